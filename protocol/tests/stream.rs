@@ -229,22 +229,25 @@ fn arb_message() -> impl Strategy<Value = Message> {
             any::<[u32; 2]>(),
             any::<u64>()
         )
-            .prop_map(|(state, pt, run_id, enc, temps, sfb, idx, up)| Message::StatusReply {
-                state,
-                position: pt[0],
-                target: pt[1],
-                run_id,
-                encoder_counts: enc,
-                gyro_temp_cdeg: temps[0],
-                board_temp_cdeg: temps[1],
-                supply_mv: sfb[0],
-                faults: Faults(sfb[1]),
-                boot_id: sfb[2],
-                oldest_index: idx[0],
-                next_index: idx[1],
-                uptime_us: up,
+            .prop_map(|(state, pt, run_id, enc, temps, sfb, idx, up)| {
+                Message::StatusReply {
+                    state,
+                    position: pt[0],
+                    target: pt[1],
+                    run_id,
+                    encoder_counts: enc,
+                    gyro_temp_cdeg: temps[0],
+                    board_temp_cdeg: temps[1],
+                    supply_mv: sfb[0],
+                    faults: Faults(sfb[1]),
+                    boot_id: sfb[2],
+                    oldest_index: idx[0],
+                    next_index: idx[1],
+                    uptime_us: up,
+                }
             }),
-        (any::<u8>(), any::<u16>()).prop_map(|(target, eta_ms)| Message::RotateAck { target, eta_ms }),
+        (any::<u8>(), any::<u16>())
+            .prop_map(|(target, eta_ms)| Message::RotateAck { target, eta_ms }),
         (any::<u16>(), any::<u32>())
             .prop_map(|(run_id, first_index)| Message::StartRunAck { run_id, first_index }),
         (any::<u16>(), any::<u32>(), any::<u32>()).prop_map(|(run_id, first_index, end_index)| {
@@ -252,12 +255,11 @@ fn arb_message() -> impl Strategy<Value = Message> {
         }),
         proptest::collection::vec(arb_sample(), 0..=MAX_SAMPLES_PER_REPLY)
             .prop_map(|v| Message::Samples(SampleBatch::from_slice(&v).unwrap())),
-        (any::<u16>(), any::<u16>()).prop_map(|(f, duration_ms)| Message::SelfTestReply {
-            failed: Faults(f),
-            duration_ms
+        (any::<u16>(), any::<u16>())
+            .prop_map(|(f, duration_ms)| Message::SelfTestReply { failed: Faults(f), duration_ms }),
+        (any::<u8>(), reasons, any::<u32>()).prop_map(|(request_type, reason, detail)| {
+            Message::Nak { request_type, reason, detail }
         }),
-        (any::<u8>(), reasons, any::<u32>())
-            .prop_map(|(request_type, reason, detail)| Message::Nak { request_type, reason, detail }),
     ]
 }
 

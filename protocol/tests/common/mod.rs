@@ -106,11 +106,7 @@ pub fn examples() -> Vec<(&'static str, u8, Message)> {
         ("SAMPLES", 6, Message::Samples(SampleBatch::from_slice(&[s0, s1]).unwrap())),
         ("RESET_ACK", 7, Message::ResetAck { boot_id: 0x2A01 }),
         ("SELF_TEST_REPLY", 8, Message::SelfTestReply { failed: Faults(0), duration_ms: 500 }),
-        (
-            "NAK",
-            3,
-            Message::Nak { request_type: 0x03, reason: NakReason::WrongState, detail: 3 },
-        ),
+        ("NAK", 3, Message::Nak { request_type: 0x03, reason: NakReason::WrongState, detail: 3 }),
     ]
 }
 

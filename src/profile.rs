@@ -1,0 +1,144 @@
+//! Instrument profiles: the a priori error figures of a gyro/platform/accelerometer
+//! combination, as the paper gives them, in one place for the solver's error budget
+//! and the simulated unit's physics (`docs/simulator.md`, `docs/error-budget.md`).
+
+use serde::{Deserialize, Serialize};
+
+/// A priori error figures. Every σ is 1σ unless its name says otherwise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    /// Profile name.
+    pub name: String,
+    /// Residual gyro drift of the two-position estimate ΔΘ/(2T) after SA reversal,
+    /// °/h, 1σ, at dwell `drift_ref_dwell_s` per position (the paper's "0.01 °/h").
+    pub drift_resid_deg_h: f64,
+    /// Dwell per position at which `drift_resid_deg_h` holds, s.
+    pub drift_ref_dwell_s: f64,
+    /// Magnetic sensitivity of the gyro, °/h per Oe along the SA.
+    pub mag_sens_deg_h_per_oe: f64,
+    /// Magnetic field, Oe, 1σ per horizontal component (the paper: up to 0.8 Oe on a vehicle).
+    pub mag_field_oe: f64,
+    /// Residual accelerometer bias that does not cancel between positions (changes at
+    /// every turn of the platform), g₀, 1σ (the paper's Δa0/g).
+    pub accel_bias_g: f64,
+    /// Accelerometer white noise density, g₀/√Hz.
+    pub accel_noise_g_rthz: f64,
+    /// Error of each position's platform angle as the solver knows it (encoder and
+    /// platform geometry), arcsec, 1σ, independent per position.
+    pub platform_sigma_arcsec: f64,
+    /// Half-width of the clutch's indexing error of each position, arcsec (uniform).
+    pub platform_index_arcsec: f64,
+    /// Linear drift trend, °/h per hour, 1σ (cancelled by symmetric and palindromic schemes).
+    pub trend_deg_h_per_h: f64,
+    /// Bias random walk, °/h/√h.
+    pub walk_deg_h_rth: f64,
+    /// Latitude uncertainty, arcsec, 1σ (GNSS 100 m at 3σ ≈ 3.6″ → 1.2″).
+    pub lat_sigma_arcsec: f64,
+    /// Gyro scale-factor error, ppm, 1σ.
+    pub scale_factor_ppm: f64,
+}
+
+/// The names `Profile::named` knows.
+pub const PROFILE_NAMES: [&str; 3] = ["dup4", "dup4m", "precision"];
+
+impl Profile {
+    /// A named profile: `dup4` (the paper's 9A184), `dup4m` (four-frequency DUP-4M,
+    /// no magnetic term) or `precision` (the paper's outlook).
+    pub fn named(name: &str) -> Option<Profile> {
+        let dup4 = Profile {
+            name: "dup4".into(),
+            drift_resid_deg_h: 0.01,
+            drift_ref_dwell_s: 230.0,
+            mag_sens_deg_h_per_oe: 0.004,
+            mag_field_oe: 0.8,
+            accel_bias_g: 1e-4,
+            accel_noise_g_rthz: 2e-5,
+            platform_sigma_arcsec: 30.0,
+            platform_index_arcsec: 5.0,
+            trend_deg_h_per_h: 0.1,
+            walk_deg_h_rth: 0.02,
+            lat_sigma_arcsec: 1.2,
+            scale_factor_ppm: 100.0,
+        };
+        Some(match name {
+            "dup4" => dup4,
+            "dup4m" => Profile {
+                name: "dup4m".into(),
+                drift_resid_deg_h: 0.004,
+                mag_sens_deg_h_per_oe: 0.0,
+                walk_deg_h_rth: 0.01,
+                ..dup4
+            },
+            "precision" => Profile {
+                name: "precision".into(),
+                drift_resid_deg_h: 0.001,
+                mag_sens_deg_h_per_oe: 0.0,
+                accel_bias_g: 1e-5,
+                accel_noise_g_rthz: 5e-6,
+                platform_sigma_arcsec: 10.0,
+                platform_index_arcsec: 5.0,
+                walk_deg_h_rth: 0.002,
+                scale_factor_ppm: 10.0,
+                ..dup4
+            },
+            _ => return None,
+        })
+    }
+
+    /// Angle random walk N of the gyro, °/√h, such that the two-position estimate
+    /// over `drift_ref_dwell_s` per position has σ = `drift_resid_deg_h`:
+    /// σ = N/√(2T) ⇒ N = σ·√(2T).
+    pub fn arw_deg_rth(&self) -> f64 {
+        self.drift_resid_deg_h * (2.0 * self.drift_ref_dwell_s / 3600.0).sqrt()
+    }
+
+    /// Set one parameter by its field name; the keys are the field names above.
+    pub fn set(&mut self, key: &str, value: f64) -> Result<(), String> {
+        if !value.is_finite() || value < 0.0 {
+            return Err(format!("{key} = {value}: must be a finite number ≥ 0"));
+        }
+        let slot = match key {
+            "drift_resid_deg_h" => &mut self.drift_resid_deg_h,
+            "drift_ref_dwell_s" => &mut self.drift_ref_dwell_s,
+            "mag_sens_deg_h_per_oe" => &mut self.mag_sens_deg_h_per_oe,
+            "mag_field_oe" => &mut self.mag_field_oe,
+            "accel_bias_g" => &mut self.accel_bias_g,
+            "accel_noise_g_rthz" => &mut self.accel_noise_g_rthz,
+            "platform_sigma_arcsec" => &mut self.platform_sigma_arcsec,
+            "platform_index_arcsec" => &mut self.platform_index_arcsec,
+            "trend_deg_h_per_h" => &mut self.trend_deg_h_per_h,
+            "walk_deg_h_rth" => &mut self.walk_deg_h_rth,
+            "lat_sigma_arcsec" => &mut self.lat_sigma_arcsec,
+            "scale_factor_ppm" => &mut self.scale_factor_ppm,
+            _ => return Err(format!("unknown profile parameter `{key}`")),
+        };
+        if key == "drift_ref_dwell_s" && value == 0.0 {
+            return Err("drift_ref_dwell_s must be > 0".into());
+        }
+        *slot = value;
+        Ok(())
+    }
+
+    /// Resolve a profile by name with a clear error listing the names known.
+    pub fn by_name(name: &str) -> Result<Profile, String> {
+        Profile::named(name)
+            .ok_or_else(|| format!("unknown profile `{name}`; known: {}", PROFILE_NAMES.join(", ")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arw_from_paper_figure() {
+        let p = Profile::named("dup4").unwrap();
+        assert!((p.arw_deg_rth() - 0.003_575).abs() < 1e-6);
+        let mut q = p.clone();
+        assert!(q.set("nonsense", 1.0).is_err());
+        assert!(q.set("mag_field_oe", f64::NAN).is_err());
+        q.set("mag_field_oe", 0.5).unwrap();
+        assert_eq!(q.mag_field_oe, 0.5);
+    }
+}

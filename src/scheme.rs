@@ -1,0 +1,133 @@
+//! Measurement schemes: which platform positions are dwelt at, in which order, for
+//! how long. Shared by the sequencer (what to do) and the a priori budget (what
+//! would be done), so the two cannot disagree.
+
+use serde::{Deserialize, Serialize};
+
+/// Number of platform working positions.
+pub const POSITIONS: u8 = 16;
+/// Angle between neighbouring positions, degrees.
+pub const STEP_DEG: f64 = 22.5;
+
+/// A measurement scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheme {
+    /// The paper's: "+" then "−" (SA reversed), each for the dwell.
+    Classic,
+    /// "+ − − +": "+" for half the dwell, "−" for the whole dwell, "+" for half the
+    /// dwell; the same total dwell, and a linear drift trend cancels.
+    Symmetric,
+    /// N evenly spaced positions visited in palindromic order (each twice,
+    /// mirrored about the middle of the run), the same total dwell split evenly.
+    Multi(u8),
+}
+
+impl Scheme {
+    /// Parse `classic`, `symmetric`, `multi` or `multi:N` (N even, 4–16, dividing 16).
+    pub fn parse(s: &str) -> Result<Scheme, String> {
+        match s {
+            "classic" => Ok(Scheme::Classic),
+            "symmetric" => Ok(Scheme::Symmetric),
+            "multi" => Ok(Scheme::Multi(16)),
+            _ => {
+                if let Some(n) = s.strip_prefix("multi:") {
+                    let n: u8 = n.parse().map_err(|_| format!("bad position count in `{s}`"))?;
+                    if [4u8, 8, 16].contains(&n) {
+                        return Ok(Scheme::Multi(n));
+                    }
+                    return Err(format!("`{s}`: multi takes 4, 8 or 16 positions"));
+                }
+                Err(format!("unknown scheme `{s}`; known: classic, symmetric, multi, multi:N"))
+            }
+        }
+    }
+
+    /// The scheme's name as in the output.
+    pub fn name(&self) -> String {
+        match self {
+            Scheme::Classic => "classic".into(),
+            Scheme::Symmetric => "symmetric".into(),
+            Scheme::Multi(16) => "multi".into(),
+            Scheme::Multi(n) => format!("multi:{n}"),
+        }
+    }
+
+    /// Whether the positions give both horizontal Earth-rate components (else only
+    /// the one along the "+" SA, and the magnitude constraint resolves the other).
+    pub fn is_two_dimensional(&self) -> bool {
+        matches!(self, Scheme::Multi(_))
+    }
+}
+
+/// One planned dwell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedDwell {
+    /// Phase name: `plus`, `minus`, `plus2` (symmetric), `p03` (multi, position 3) …
+    pub label: String,
+    /// Platform position 0–15.
+    pub position: u8,
+    /// Dwell, s of device time.
+    pub dwell_s: f64,
+}
+
+/// The fine dwells of `scheme` for a "+" position and a total dwell per
+/// direction `dwell_s` (the classic scheme's "+" dwell; every scheme has the same
+/// total time 2·`dwell_s`).
+pub fn plan(scheme: Scheme, plus_position: u8, dwell_s: f64) -> Vec<PlannedDwell> {
+    let minus = (plus_position + POSITIONS / 2) % POSITIONS;
+    let d =
+        |label: &str, position, dwell_s| PlannedDwell { label: label.into(), position, dwell_s };
+    match scheme {
+        Scheme::Classic => vec![d("plus", plus_position, dwell_s), d("minus", minus, dwell_s)],
+        Scheme::Symmetric => vec![
+            d("plus", plus_position, dwell_s / 2.0),
+            d("minus", minus, dwell_s),
+            d("plus2", plus_position, dwell_s / 2.0),
+        ],
+        Scheme::Multi(n) => {
+            let stride = POSITIONS / n;
+            let each = 2.0 * dwell_s / (2.0 * n as f64);
+            let forward: Vec<u8> =
+                (0..n).map(|k| (plus_position + k * stride) % POSITIONS).collect();
+            let mut out: Vec<PlannedDwell> =
+                forward.iter().map(|&p| d(&format!("p{p:02}a"), p, each)).collect();
+            out.extend(forward.iter().rev().map(|&p| d(&format!("p{p:02}b"), p, each)));
+            out
+        }
+    }
+}
+
+/// Platform angle of a position, degrees.
+pub fn position_deg(position: u8) -> f64 {
+    position as f64 * STEP_DEG
+}
+
+/// Steps of the shorter turn between two positions (8 for a reversal).
+pub fn steps_between(from: u8, to: u8) -> u8 {
+    let d = (to as i16 - from as i16).rem_euclid(POSITIONS as i16) as u8;
+    d.min(POSITIONS - d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plans_have_equal_total_dwell_and_are_palindromic() {
+        for s in [Scheme::Classic, Scheme::Symmetric, Scheme::Multi(16), Scheme::Multi(4)] {
+            let p = plan(s, 4, 230.0);
+            let total: f64 = p.iter().map(|d| d.dwell_s).sum();
+            assert!((total - 460.0).abs() < 1e-9, "{s:?}");
+        }
+        let m = plan(Scheme::Multi(16), 3, 230.0);
+        let pos: Vec<u8> = m.iter().map(|d| d.position).collect();
+        let mut rev = pos.clone();
+        rev.reverse();
+        assert_eq!(pos, rev);
+        assert_eq!(steps_between(15, 1), 2);
+        assert_eq!(steps_between(4, 12), 8);
+        assert!(Scheme::parse("multi:5").is_err());
+        assert!(Scheme::parse("zigzag").is_err());
+    }
+}

@@ -1,0 +1,313 @@
+//! The error budget: every term is the response of the solver itself to one error
+//! source at its 1σ size (`docs/error-budget.md`), and the paper's closed forms of
+//! eq. (10) for comparison.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use super::{
+    core, heading_from_h, synthesize, Core, Prepared, SolveError, SolveInput, SynthOptions,
+};
+use crate::attitude::{sa_in_body, Attitude};
+use crate::profile::Profile;
+use crate::scheme::{plan, Scheme};
+use crate::units::{arcsec_to_rad, deg_h_to_rad_s, wrap_rad_pi};
+
+/// p = 0.9 two-sided quantile of the normal distribution: P(|X| ≤ 1.6449σ) = 0.9.
+pub const P90_FACTOR: f64 = 1.644_853_626_951_472_2;
+
+/// One named term of the budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BudgetTerm {
+    /// Term name.
+    pub name: String,
+    /// 1σ contribution to the azimuth, degrees.
+    pub sigma_deg: f64,
+}
+
+/// An azimuth error budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Budget {
+    /// `a_priori` (from the profile alone) or `a_posteriori` (this measurement's data,
+    /// its geometry, and the profile for what the data cannot show).
+    pub kind: String,
+    /// `sensitivity` (the solver's response to each source) or `paper-eq10`.
+    pub model: String,
+    /// The terms, each a 1σ azimuth error, degrees.
+    pub terms: Vec<BudgetTerm>,
+    /// Root-sum-square of the terms: 1σ of the azimuth, degrees.
+    pub sigma_deg: f64,
+    /// Two-sided p = 0.9 bound, degrees: `P90_FACTOR` × `sigma_deg`.
+    pub p90_deg: f64,
+    /// What the figures mean.
+    pub confidence: String,
+}
+
+impl Budget {
+    /// A budget from its terms; the total is their root-sum-square.
+    pub fn from_terms(kind: &str, model: &str, terms: Vec<BudgetTerm>) -> Budget {
+        let sigma_deg = terms.iter().map(|t| t.sigma_deg.powi(2)).sum::<f64>().sqrt();
+        Budget {
+            kind: kind.into(),
+            model: model.into(),
+            terms,
+            sigma_deg,
+            p90_deg: P90_FACTOR * sigma_deg,
+            confidence:
+                "sigma_deg: 1σ; p90_deg: two-sided p = 0.9 bound, assuming a normal error (1.645σ)"
+                    .into(),
+        }
+    }
+
+    /// A term's σ by name, degrees.
+    pub fn term(&self, name: &str) -> Option<f64> {
+        self.terms.iter().find(|t| t.name == name).map(|t| t.sigma_deg)
+    }
+}
+
+fn term(name: &str, sigma_rad: f64) -> BudgetTerm {
+    BudgetTerm { name: name.into(), sigma_deg: sigma_rad.to_degrees() }
+}
+
+/// ∫_0^x∫_0^y min(t, s) ds dt.
+fn f_min(x: f64, y: f64) -> f64 {
+    let (a, b) = if x <= y { (x, y) } else { (y, x) };
+    a * a * b / 2.0 - a * a * a / 6.0
+}
+
+/// Heading gradient with respect to the fit's rows (angle increments), rad per rad.
+fn heading_gradient(
+    p: &Prepared,
+    input: &SolveInput,
+    c: &Core,
+    rough: Option<f64>,
+) -> DVector<f64> {
+    let nh = if c.two_d { 2 } else { 1 };
+    let mut g = DVector::zeros(c.rows.len());
+    for j in 0..nh {
+        let d = 1e-10;
+        let mut h: Vec<f64> = c.p.iter().take(nh).copied().collect();
+        let mut w = vec![];
+        h[j] += d;
+        let hp = heading_from_h(
+            &h,
+            c.two_d,
+            &c.up,
+            p.lat,
+            p.alpha[0],
+            input.options.method,
+            c.x_cross,
+            rough,
+            &mut w,
+        );
+        h[j] -= 2.0 * d;
+        let hm = heading_from_h(
+            &h,
+            c.two_d,
+            &c.up,
+            p.lat,
+            p.alpha[0],
+            input.options.method,
+            c.x_cross,
+            rough,
+            &mut w,
+        );
+        if let (Ok(hp), Ok(hm)) = (hp, hm) {
+            let dj = wrap_rad_pi(hp.0 - hm.0) / (2.0 * d);
+            g += c.gain.row(j).transpose() * dj;
+        }
+    }
+    g
+}
+
+fn quad(g: &DVector<f64>, m: &DMatrix<f64>) -> f64 {
+    (g.transpose() * m * g)[(0, 0)].max(0.0).sqrt()
+}
+
+/// Re-solve with a modified input and return the azimuth change, rad.
+fn delta(
+    p: &Prepared,
+    input: &SolveInput,
+    nominal: &Core,
+    rough: Option<f64>,
+    f: impl FnOnce(&mut Prepared),
+) -> Result<(f64, Core), SolveError> {
+    let mut q = p.clone();
+    f(&mut q);
+    let c = core(&q, input, nominal.x_cross, rough)?;
+    Ok((wrap_rad_pi(c.heading - nominal.heading), c))
+}
+
+/// The a posteriori budget of a solved measurement.
+pub(super) fn sensitivity_budget(
+    p: &Prepared,
+    input: &SolveInput,
+    nominal: &Core,
+    noise_ratio: Option<(f64, f64)>,
+    rough: Option<(f64, f64)>,
+) -> Result<Budget, SolveError> {
+    let prof = &input.profile;
+    let rough_h = rough.map(|r| r.0);
+    let g = heading_gradient(p, input, nominal, rough_h);
+    let rows = &nominal.rows;
+    let n = rows.len();
+    let t0 = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+
+    // Gyro white noise, pooled with what the data show.
+    let scale = match noise_ratio {
+        Some((r, dof)) => {
+            ((input.options.prior_dof + dof * r * r) / (input.options.prior_dof + dof)).sqrt()
+        }
+        None => 1.0,
+    };
+    let mut terms = vec![
+        term("gyro_noise", quad(&g, &nominal.c_white) * scale),
+        term("pulse_quantisation", quad(&g, &nominal.c_quant)),
+    ];
+    // Bias random walk.
+    let k = deg_h_to_rad_s(prof.walk_deg_h_rth) / 60.0;
+    let mut cw = DMatrix::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            let (a1, b1, a2, b2) = (rows[i].1 - t0, rows[i].2 - t0, rows[j].1 - t0, rows[j].2 - t0);
+            cw[(i, j)] = k * k * (f_min(b1, b2) - f_min(a1, b2) - f_min(b1, a2) + f_min(a1, a2));
+        }
+    }
+    terms.push(term("bias_walk", quad(&g, &cw)));
+    // Linear trend at its 1σ size; zero where the scheme or the fit cancels it.
+    let a = deg_h_to_rad_s(prof.trend_deg_h_per_h) / 3600.0;
+    let bt =
+        DVector::from_iterator(n, rows.iter().map(|r| a * (r.2 - r.1) * (0.5 * (r.1 + r.2) - t0)));
+    terms.push(term("drift_trend", g.dot(&bt).abs()));
+    // Magnetic field: east and north components independent, each mag_field_oe (1σ).
+    let att = Attitude {
+        heading_rad: nominal.heading,
+        pitch_rad: nominal.up.x.clamp(-1.0, 1.0).asin(),
+        roll_rad: nominal.up.y.atan2(nominal.up.z),
+    };
+    let cbn = att.body_to_enu();
+    let sh = deg_h_to_rad_s(prof.mag_sens_deg_h_per_oe) * prof.mag_field_oe;
+    let mut mag2 = 0.0;
+    for axis in 0..2 {
+        let b = DVector::from_iterator(
+            n,
+            rows.iter().map(|r| sh * (cbn * sa_in_body(p.alpha[r.0]))[axis] * (r.2 - r.1)),
+        );
+        mag2 += g.dot(&b).powi(2);
+    }
+    terms.push(term("magnetic", mag2.sqrt()));
+    let kappa = prof.scale_factor_ppm * 1e-6;
+    let bs = DVector::from_iterator(n, rows.iter().map(|r| kappa * r.3));
+    terms.push(term("scale_factor", g.dot(&bs).abs()));
+
+    // Platform angles, accelerometers, latitude: re-solve with each perturbed.
+    let sp = arcsec_to_rad(prof.platform_sigma_arcsec);
+    let mut plat2 = 0.0;
+    let mut acc2 = 0.0;
+    for i in 0..p.alpha.len() {
+        plat2 += delta(p, input, nominal, rough_h, |q| q.alpha[i] += sp)?.0.powi(2);
+        let sa = accel_sigma(prof, p.dur[i]);
+        acc2 += delta(p, input, nominal, rough_h, |q| q.accel_a[i] += sa)?.0.powi(2);
+        acc2 += delta(p, input, nominal, rough_h, |q| q.accel_b[i] += sa)?.0.powi(2);
+    }
+    terms.push(term("platform", plat2.sqrt()));
+    terms.push(term("accelerometer", acc2.sqrt()));
+    let sl = arcsec_to_rad(prof.lat_sigma_arcsec);
+    terms.push(term("latitude", delta(p, input, nominal, rough_h, |q| q.lat += sl)?.0.abs()));
+    Ok(Budget::from_terms(
+        if noise_ratio.is_some() { "a_posteriori" } else { "a_priori" },
+        "sensitivity",
+        terms,
+    ))
+}
+
+fn accel_sigma(prof: &Profile, dur_s: f64) -> f64 {
+    (prof.accel_bias_g.powi(2) + prof.accel_noise_g_rthz.powi(2) / dur_s).sqrt()
+}
+
+/// 1σ of pitch and roll, rad: the tilt solution's response to each accelerometer
+/// error and platform-angle error.
+pub(super) fn tilt_sigmas(
+    p: &Prepared,
+    input: &SolveInput,
+    nominal: &Core,
+    _rough: Option<(f64, f64)>,
+) -> Result<(f64, f64), SolveError> {
+    let prof = &input.profile;
+    let (p0, r0) = super::pitch_roll(&nominal.up);
+    let (mut sp2, mut sr2) = (0.0, 0.0);
+    let sp = arcsec_to_rad(prof.platform_sigma_arcsec);
+    for i in 0..p.alpha.len() {
+        let sa = accel_sigma(prof, p.dur[i]);
+        let perturb: [&dyn Fn(&mut Prepared); 3] =
+            [&|q| q.accel_a[i] += sa, &|q| q.accel_b[i] += sa, &|q| q.alpha[i] += sp];
+        for f in perturb {
+            let mut q = p.clone();
+            f(&mut q);
+            let (up, _) = super::tilts(&q, prof)?;
+            let (pp, rr) = super::pitch_roll(&up);
+            sp2 += (pp - p0).powi(2);
+            sr2 += (rr - r0).powi(2);
+        }
+    }
+    Ok((sp2.sqrt(), sr2.sqrt()))
+}
+
+/// The a priori budget of a scheme at a latitude: the sensitivity budget of a
+/// noise-free synthetic measurement, level, "+" SA pointing east.
+pub fn a_priori_budget(
+    profile: &Profile,
+    lat_deg: f64,
+    scheme: Scheme,
+    dwell_s: f64,
+    pulse_rad: f64,
+    options: &super::SolveOptions,
+) -> Result<Budget, SolveError> {
+    super::check_latitude_deg(lat_deg)?;
+    if !(dwell_s.is_finite() && dwell_s >= 2.0) {
+        return Err(SolveError::TooFew(format!("dwell of {dwell_s} s")));
+    }
+    let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
+    let lat = lat_deg.to_radians();
+    let (pre, fine) = synthesize(&truth, lat, &plan(scheme, 4, dwell_s), &SynthOptions::default());
+    let input = SolveInput {
+        preliminary: pre,
+        dwells: fine,
+        lat_rad: lat,
+        pulse_rad,
+        profile: profile.clone(),
+        options: options.clone(),
+    };
+    let p = super::prepare(&input)?;
+    let (up, _) = super::tilts(&p, profile)?;
+    let rough = super::rough(&p, &up);
+    let c = core(&p, &input, rough.map(|r| r.1), rough.map(|r| r.0))?;
+    sensitivity_budget(&p, &input, &c, None, rough)
+}
+
+/// The paper's eq. (10) with its closed-form terms: drift (13) with the magnetic
+/// term added linearly, latitude (15), accelerometer (16–17), platform.
+pub fn paper_budget(profile: &Profile, lat_deg: f64) -> Result<Budget, SolveError> {
+    super::check_latitude_deg(lat_deg)?;
+    let lat = lat_deg.to_radians();
+    let omega_deg_h = crate::units::rad_s_to_deg_h(crate::earth::OMEGA_E_RAD_S);
+    let wcos = omega_deg_h * lat.cos();
+    let drift =
+        (profile.drift_resid_deg_h + profile.mag_field_oe * profile.mag_sens_deg_h_per_oe) / wcos;
+    // Eq. (15) is ambiguous (brief §4); read as Δφ·tan φ times the largest
+    // |cos ψ₊| a 22.5° platform leaves (sin 11.25°), with the paper's 3σ Δφ.
+    let dphi = arcsec_to_rad(3.0 * profile.lat_sigma_arcsec);
+    let latitude = dphi * lat.tan().abs() * 11.25f64.to_radians().sin();
+    let accel = profile.accel_bias_g * lat.tan().abs();
+    let platform = arcsec_to_rad(profile.platform_sigma_arcsec);
+    Ok(Budget::from_terms(
+        "a_priori",
+        "paper-eq10",
+        vec![
+            term("drift", drift),
+            term("latitude", latitude),
+            term("accelerometer", accel),
+            term("platform", platform),
+        ],
+    ))
+}

@@ -1,0 +1,117 @@
+//! Angle and rate units, and the formats surveyors read them in. Every conversion of
+//! the program lives here.
+
+use std::f64::consts::PI;
+
+/// Arcseconds per radian.
+pub const ARCSEC_PER_RAD: f64 = 180.0 * 3600.0 / PI;
+
+/// Degrees per hour → radians per second.
+pub fn deg_h_to_rad_s(x: f64) -> f64 {
+    x.to_radians() / 3600.0
+}
+/// Radians per second → degrees per hour.
+pub fn rad_s_to_deg_h(x: f64) -> f64 {
+    x.to_degrees() * 3600.0
+}
+/// Arcseconds → radians.
+pub fn arcsec_to_rad(x: f64) -> f64 {
+    x / ARCSEC_PER_RAD
+}
+/// Radians → arcseconds.
+pub fn rad_to_arcsec(x: f64) -> f64 {
+    x * ARCSEC_PER_RAD
+}
+/// Radians → arcminutes.
+pub fn rad_to_arcmin(x: f64) -> f64 {
+    x * ARCSEC_PER_RAD / 60.0
+}
+
+/// An angle in degrees wrapped to [0, 360).
+pub fn wrap_deg_360(x: f64) -> f64 {
+    let r = x.rem_euclid(360.0);
+    // rem_euclid can return 360.0 for tiny negative inputs.
+    if r >= 360.0 {
+        0.0
+    } else {
+        r
+    }
+}
+
+/// An angle in radians wrapped to (−π, π].
+pub fn wrap_rad_pi(x: f64) -> f64 {
+    let r = (x + PI).rem_euclid(2.0 * PI) - PI;
+    if r <= -PI {
+        r + 2.0 * PI
+    } else {
+        r
+    }
+}
+
+/// The units an azimuth can be shown in.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleUnit {
+    /// Decimal degrees.
+    Deg,
+    /// Degrees, minutes, seconds.
+    Dms,
+    /// NATO mils, 6400 to the circle.
+    Mil6400,
+    /// Warsaw-pact mils, 6000 to the circle.
+    Mil6000,
+    /// Gon (grad), 400 to the circle.
+    Gon,
+}
+
+impl AngleUnit {
+    /// Format an angle given in degrees.
+    pub fn format(self, deg: f64) -> String {
+        match self {
+            AngleUnit::Deg => format!("{deg:.4}°"),
+            AngleUnit::Dms => format_dms(deg),
+            AngleUnit::Mil6400 => format!("{:.1} mil (6400)", deg / 360.0 * 6400.0),
+            AngleUnit::Mil6000 => format!("{:.1} mil (6000)", deg / 360.0 * 6000.0),
+            AngleUnit::Gon => format!("{:.4} gon", deg / 360.0 * 400.0),
+        }
+    }
+}
+
+/// Degrees as `d° m′ s.s″`, rounded to 0.1″ with carries done right (never 60″).
+pub fn format_dms(deg: f64) -> String {
+    let sign = if deg < 0.0 { "-" } else { "" };
+    let tenths = (deg.abs() * 36_000.0).round() as u64;
+    let (d, rem) = (tenths / 36_000, tenths % 36_000);
+    let (m, s10) = (rem / 600, rem % 600);
+    format!("{sign}{d}° {m:02}′ {:02}.{}″", s10 / 10, s10 % 10)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dms_carries() {
+        assert_eq!(format_dms(10.5), "10° 30′ 00.0″");
+        assert_eq!(format_dms(359.999_99), "360° 00′ 00.0″");
+        assert_eq!(format_dms(0.016_666_666), "0° 01′ 00.0″");
+        assert_eq!(format_dms(-1.25), "-1° 15′ 00.0″");
+    }
+
+    #[test]
+    fn wraps() {
+        assert_eq!(wrap_deg_360(-1e-15), 0.0);
+        assert!((wrap_deg_360(-90.0) - 270.0).abs() < 1e-12);
+        assert!((wrap_rad_pi(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_rad_pi(-PI) - PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn mils_and_gon() {
+        assert_eq!(AngleUnit::Mil6400.format(90.0), "1600.0 mil (6400)");
+        assert_eq!(AngleUnit::Mil6000.format(180.0), "3000.0 mil (6000)");
+        assert_eq!(AngleUnit::Gon.format(90.0), "100.0000 gon");
+    }
+}
