@@ -21,7 +21,7 @@ mod budget;
 mod synth;
 
 pub use budget::{a_priori_budget, paper_budget, Budget, BudgetTerm, P90_FACTOR};
-pub use synth::{synthesize, SynthOptions};
+pub use synth::{synthesize, SynthOptions, PRELIMINARY_POSITIONS};
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Serialize;
@@ -670,6 +670,25 @@ fn rough(p: &Prepared, up: &Vector3<f64>) -> Option<(f64, f64)> {
 
 fn pitch_roll(up: &Vector3<f64>) -> (f64, f64) {
     (up.x.clamp(-1.0, 1.0).asin(), up.y.atan2(up.z))
+}
+
+/// Rough azimuth from preliminary dwells alone (at least two positions that are not
+/// opposite), rad: used to choose the "+" position nearest east-west.
+pub fn preliminary_heading(dwells: &[Dwell], lat_rad: f64, profile: &Profile) -> Result<f64, SolveError> {
+    check_latitude_deg(lat_rad.to_degrees())?;
+    let input = SolveInput {
+        preliminary: vec![],
+        dwells: dwells.to_vec(),
+        lat_rad,
+        pulse_rad: 0.0,
+        profile: profile.clone(),
+        options: SolveOptions::default(),
+    };
+    let p = prepare(&input)?;
+    let (up, _) = tilts(&p, profile)?;
+    rough(&p, &up).map(|r| r.0).ok_or_else(|| {
+        SolveError::Degenerate("the preliminary positions do not give both horizontal Earth-rate components".into())
+    })
 }
 
 /// Solve one measurement: azimuth, tilts and the a posteriori budget.

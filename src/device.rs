@@ -1,0 +1,350 @@
+//! The typed device API over the link: identify, status, rotate, runs, samples,
+//! reset, self-test, with the unit's scale factors applied. Owns the meaning of
+//! replies and NAKs; knows nothing of the measurement method.
+
+use std::time::Duration;
+
+use gyrocompass_protocol::{
+    message::model_str, DeviceState, Faults, Message, MsgType, NakReason, Sample,
+    MAX_SAMPLES_PER_REPLY, PROTOCOL_VERSION,
+};
+use serde::Serialize;
+
+use crate::link::{Link, LinkError};
+use crate::units::arcsec_to_rad;
+
+/// Who the unit is, and its scale factors (IDENTIFY_REPLY).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeviceInfo {
+    /// Model string.
+    pub model: String,
+    /// Serial number.
+    pub serial: u32,
+    /// Firmware version `major.minor.patch`.
+    pub firmware: String,
+    /// Protocol version.
+    pub protocol_version: u8,
+    /// Angle of one gyro pulse, arcsec.
+    pub pulse_arcsec: f64,
+    /// Accelerometer LSB, g₀.
+    pub accel_lsb_g: f64,
+    /// Encoder counts per revolution.
+    pub encoder_counts_per_rev: u32,
+    /// Sample period, s.
+    pub sample_period_s: f64,
+    /// Ring buffer capacity, samples.
+    pub ring_capacity: u32,
+    /// Working positions.
+    pub positions: u8,
+}
+
+impl DeviceInfo {
+    /// Pulse weight, rad.
+    pub fn pulse_rad(&self) -> f64 {
+        arcsec_to_rad(self.pulse_arcsec)
+    }
+}
+
+/// The unit's state (STATUS_REPLY).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Status {
+    /// State name.
+    pub state: String,
+    #[serde(skip)]
+    /// State.
+    pub state_code: u8,
+    /// Locked position, if locked.
+    pub position: Option<u8>,
+    /// Target of the last rotation.
+    pub target: u8,
+    /// Active run, if any.
+    pub run_id: Option<u16>,
+    /// Platform angle from the encoder, degrees.
+    pub encoder_deg: f64,
+    /// Gyro temperature, °C.
+    pub gyro_temp_c: f64,
+    /// Board temperature, °C.
+    pub board_temp_c: f64,
+    /// Supply, V.
+    pub supply_v: f64,
+    /// Fault names.
+    pub faults: Vec<String>,
+    #[serde(skip)]
+    /// Fault bits.
+    pub fault_bits: u16,
+    /// Boot id.
+    pub boot_id: u16,
+    /// Oldest sample index held.
+    pub oldest_index: u32,
+    /// Index of the next sample.
+    pub next_index: u32,
+    /// Uptime, s.
+    pub uptime_s: f64,
+}
+
+/// Why a device operation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DeviceError {
+    /// The link failed.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    /// The unit refused a request.
+    #[error("the unit refused {command}: {reason} (detail {detail})")]
+    Nak {
+        /// Request name.
+        command: &'static str,
+        /// NAK reason name.
+        reason: &'static str,
+        /// NAK detail.
+        detail: u32,
+    },
+    /// The reply was of the wrong type.
+    #[error("{command}: unexpected reply {got}")]
+    Unexpected {
+        /// Request name.
+        command: &'static str,
+        /// What came.
+        got: &'static str,
+    },
+    /// The unit speaks another protocol version.
+    #[error("the unit speaks protocol version {0}; this program speaks version {PROTOCOL_VERSION}")]
+    Version(u8),
+    /// The unit reports faults.
+    #[error("the unit reports faults: {0}")]
+    Faulted(String),
+    /// The unit restarted (power dip, watchdog) and lost what it was doing.
+    #[error("the unit restarted during the measurement (boot id {old:#06x} → {new:#06x}); everything since its last report is lost: repeat the measurement")]
+    Restarted {
+        /// Boot id before.
+        old: u16,
+        /// Boot id now.
+        new: u16,
+    },
+    /// A rotation did not complete in time.
+    #[error("the platform did not lock at position {0} within {1:.0} s of device time")]
+    RotateTimeout(u8, f64),
+    /// The unit's identify reply is implausible.
+    #[error("implausible IDENTIFY_REPLY: {0}")]
+    Implausible(String),
+}
+
+/// A unit on a link.
+pub struct Device {
+    /// The link.
+    pub link: Link,
+    /// Its identity, after [`Device::identify`].
+    pub info: Option<DeviceInfo>,
+}
+
+fn nak_err(command: &'static str, reason: NakReason, detail: u32) -> DeviceError {
+    DeviceError::Nak { command, reason: reason.name(), detail }
+}
+
+fn unexpected(command: &'static str, m: &Message) -> DeviceError {
+    DeviceError::Unexpected { command, got: m.msg_type().name() }
+}
+
+fn state_name(s: DeviceState) -> &'static str {
+    match s {
+        DeviceState::Booting => "booting",
+        DeviceState::Idle => "idle",
+        DeviceState::Rotating => "rotating",
+        DeviceState::Accumulating => "accumulating",
+        DeviceState::Fault => "fault",
+        DeviceState::SelfTest => "self_test",
+    }
+}
+
+impl Device {
+    /// A device on a link.
+    pub fn new(link: Link) -> Device {
+        Device { link, info: None }
+    }
+
+    fn req(&mut self, m: &Message) -> Result<Message, DeviceError> {
+        let command = m.msg_type().name();
+        match self.link.request(m)? {
+            Message::Nak { reason, detail, .. } => Err(nak_err(command, reason, detail)),
+            r => Ok(r),
+        }
+    }
+
+    /// IDENTIFY; refuses a unit of another protocol version or with nonsense scales.
+    pub fn identify(&mut self) -> Result<DeviceInfo, DeviceError> {
+        let r = self.req(&Message::Identify)?;
+        let Message::IdentifyReply {
+            protocol_version,
+            model,
+            serial,
+            firmware,
+            pulse_weight_narcsec,
+            accel_lsb_ng,
+            encoder_counts_per_rev,
+            sample_period_us,
+            ring_capacity,
+            positions,
+        } = r
+        else {
+            return Err(unexpected("IDENTIFY", &r));
+        };
+        if protocol_version != PROTOCOL_VERSION {
+            return Err(DeviceError::Version(protocol_version));
+        }
+        let pulse_arcsec = pulse_weight_narcsec as f64 * 1e-9;
+        if !(0.1..=10.0).contains(&pulse_arcsec) {
+            return Err(DeviceError::Implausible(format!("gyro pulse weight {pulse_arcsec}″")));
+        }
+        if accel_lsb_ng == 0 || encoder_counts_per_rev < 360 || sample_period_us == 0 {
+            return Err(DeviceError::Implausible(
+                "zero accelerometer scale, encoder resolution or sample period".into(),
+            ));
+        }
+        if positions != 16 {
+            return Err(DeviceError::Implausible(format!("{positions} platform positions (16 expected)")));
+        }
+        let info = DeviceInfo {
+            model: model_str(&model).to_string(),
+            serial,
+            firmware: format!("{}.{}.{}", firmware[0], firmware[1], firmware[2]),
+            protocol_version,
+            pulse_arcsec,
+            accel_lsb_g: accel_lsb_ng as f64 * 1e-9,
+            encoder_counts_per_rev,
+            sample_period_s: sample_period_us as f64 * 1e-6,
+            ring_capacity,
+            positions,
+        };
+        self.info = Some(info.clone());
+        Ok(info)
+    }
+
+    fn info(&self) -> &DeviceInfo {
+        self.info.as_ref().expect("identify() first")
+    }
+
+    /// STATUS.
+    pub fn status(&mut self) -> Result<Status, DeviceError> {
+        let counts = self.info.as_ref().map(|i| i.encoder_counts_per_rev).unwrap_or(1 << 21);
+        let r = self.req(&Message::Status)?;
+        let Message::StatusReply {
+            state,
+            position,
+            target,
+            run_id,
+            encoder_counts,
+            gyro_temp_cdeg,
+            board_temp_cdeg,
+            supply_mv,
+            faults,
+            boot_id,
+            oldest_index,
+            next_index,
+            uptime_us,
+        } = r
+        else {
+            return Err(unexpected("STATUS", &r));
+        };
+        Ok(Status {
+            state: state_name(state).into(),
+            state_code: state as u8,
+            position: (position < 16).then_some(position),
+            target,
+            run_id: (run_id != 0).then_some(run_id),
+            encoder_deg: encoder_counts as f64 / counts as f64 * 360.0,
+            gyro_temp_c: gyro_temp_cdeg as f64 / 100.0,
+            board_temp_c: board_temp_cdeg as f64 / 100.0,
+            supply_v: supply_mv as f64 / 1000.0,
+            faults: faults.names().map(String::from).collect(),
+            fault_bits: faults.0,
+            boot_id,
+            oldest_index,
+            next_index,
+            uptime_s: uptime_us as f64 * 1e-6,
+        })
+    }
+
+    /// ROTATE to an absolute position; returns the expected time to lock, s.
+    pub fn rotate(&mut self, position: u8) -> Result<f64, DeviceError> {
+        match self.req(&Message::Rotate { position })? {
+            Message::RotateAck { eta_ms, .. } => Ok(eta_ms as f64 / 1000.0),
+            r => Err(unexpected("ROTATE", &r)),
+        }
+    }
+
+    /// Rotate and wait (polling STATUS every 100 ms of device time) until locked.
+    pub fn rotate_and_wait(&mut self, position: u8) -> Result<Status, DeviceError> {
+        let eta = self.rotate(position)?;
+        let limit = eta + 10.0;
+        let mut waited = 0.0;
+        loop {
+            let st = self.status()?;
+            if st.fault_bits & (Faults::CLUTCH | Faults::ENCODER | Faults::GYRO) != 0 {
+                return Err(DeviceError::Faulted(st.faults.join(", ")));
+            }
+            if st.state == "idle" && st.position == Some(position) {
+                return Ok(st);
+            }
+            if waited > limit {
+                return Err(DeviceError::RotateTimeout(position, waited));
+            }
+            let step = if eta - waited > 0.5 { 0.25 } else { 0.1 };
+            self.link.idle(Duration::from_secs_f64(step));
+            waited += step;
+        }
+    }
+
+    /// START_RUN; returns the run's first sample index.
+    pub fn start_run(&mut self, run_id: u16) -> Result<u32, DeviceError> {
+        match self.req(&Message::StartRun { run_id })? {
+            Message::StartRunAck { first_index, .. } => Ok(first_index),
+            r => Err(unexpected("START_RUN", &r)),
+        }
+    }
+
+    /// STOP_RUN; returns (first index, end index).
+    pub fn stop_run(&mut self, run_id: u16) -> Result<(u32, u32), DeviceError> {
+        match self.req(&Message::StopRun { run_id })? {
+            Message::StopRunAck { first_index, end_index, .. } => Ok((first_index, end_index)),
+            r => Err(unexpected("STOP_RUN", &r)),
+        }
+    }
+
+    /// READ_SAMPLES from `from`: the samples held (maybe none yet). If `from` was
+    /// overwritten, returns `Err(oldest)` so the caller can skip ahead: the
+    /// cumulative counters lose no angle.
+    pub fn read_samples(&mut self, from: u32) -> Result<Result<Vec<Sample>, u32>, DeviceError> {
+        let m = Message::ReadSamples { from_index: from, max_count: MAX_SAMPLES_PER_REPLY as u8 };
+        match self.link.request(&m)? {
+            Message::Samples(b) => Ok(Ok(b.as_slice().to_vec())),
+            Message::Nak { reason: NakReason::Overwritten, detail, .. } => Ok(Err(detail)),
+            Message::Nak { reason, detail, .. } => Err(nak_err("READ_SAMPLES", reason, detail)),
+            r => Err(unexpected("READ_SAMPLES", &r)),
+        }
+    }
+
+    /// RESET the present boot.
+    pub fn reset(&mut self, boot_id: u16) -> Result<(), DeviceError> {
+        match self.req(&Message::Reset { boot_id })? {
+            Message::ResetAck { .. } => Ok(()),
+            r => Err(unexpected("RESET", &r)),
+        }
+    }
+
+    /// SELF_TEST; returns the names of failed items (empty = passed).
+    pub fn self_test(&mut self) -> Result<Vec<String>, DeviceError> {
+        match self.req(&Message::SelfTest)? {
+            Message::SelfTestReply { failed, .. } => Ok(failed.names().map(String::from).collect()),
+            r => Err(unexpected("SELF_TEST", &r)),
+        }
+    }
+
+    /// Accelerometer counts → g₀.
+    pub fn accel_g(&self, counts: i32) -> f64 {
+        counts as f64 * self.info().accel_lsb_g
+    }
+}
+
+/// The message type of a request, by name, for logs.
+pub fn request_name(t: MsgType) -> &'static str {
+    t.name()
+}

@@ -1,0 +1,110 @@
+//! Quality checks on the sample stream: motion of the housing during a dwell.
+//!
+//! A bump shows as a step between consecutive 1-s block means of an accelerometer
+//! (a tilt change) or as an outlying 1-s gyro increment (the rotation itself, seen
+//! along the SA). Thresholds come from the dwell's own noise (a robust scatter of
+//! the block-to-block differences) with a floor, so a quiet unit and a noisy one are
+//! judged each by its own standard.
+
+use gyrocompass_protocol::Sample;
+
+use crate::device::DeviceInfo;
+
+/// Motion found in a dwell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motion {
+    /// Device time of the disturbed block, s since boot.
+    pub time_s: f64,
+    /// What was seen.
+    pub what: String,
+}
+
+/// Threshold of a step, in robust σ of the block-to-block differences.
+pub const MOTION_SIGMAS: f64 = 8.0;
+/// Smallest accelerometer step reported, g₀ (≈ 10″ of tilt).
+pub const ACCEL_FLOOR_G: f64 = 5e-5;
+/// Smallest gyro step reported, pulses.
+pub const GYRO_FLOOR_PULSES: f64 = 4.0;
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The largest step of a series of block values beyond its threshold, if any:
+/// (block index of the step, step, threshold).
+fn step(values: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
+    if values.len() < 4 {
+        return None;
+    }
+    let d: Vec<f64> = values.windows(2).map(|w| w[1] - w[0]).collect();
+    let mut dd = d.clone();
+    let m = median(&mut dd);
+    let mut dev: Vec<f64> = d.iter().map(|x| (x - m).abs()).collect();
+    let sigma = 1.4826 * median(&mut dev);
+    let thr = (MOTION_SIGMAS * sigma).max(floor);
+    d.iter()
+        .enumerate()
+        .filter(|(_, x)| (*x - m).abs() > thr)
+        .max_by(|a, b| (a.1 - m).abs().total_cmp(&(b.1 - m).abs()))
+        .map(|(i, x)| (i + 1, x - m, thr))
+}
+
+/// Look for motion in a dwell's samples (blocks of about 1 s).
+pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
+    let per_block = ((1.0 / info.sample_period_s).round() as usize).max(1);
+    let blocks: Vec<&[Sample]> = samples.chunks(per_block).filter(|c| c.len() == per_block).collect();
+    if blocks.len() < 4 {
+        return None;
+    }
+    let mean = |c: &[Sample], f: fn(&Sample) -> i32| {
+        c.iter().map(|s| f(s) as f64).sum::<f64>() / c.len() as f64 * info.accel_lsb_g
+    };
+    let a: Vec<f64> = blocks.iter().map(|c| mean(c, |s| s.accel_a)).collect();
+    let b: Vec<f64> = blocks.iter().map(|c| mean(c, |s| s.accel_b)).collect();
+    // Gyro: pulses in each block (last sample of one block to the last of the next).
+    let ends: Vec<f64> = blocks.iter().map(|c| c[c.len() - 1].gyro_pulses as f64).collect();
+    let g: Vec<f64> = ends.windows(2).map(|w| w[1] - w[0]).collect();
+    let t = |i: usize| blocks[i.min(blocks.len() - 1)][0].time_us as f64 * 1e-6;
+    if let Some((i, s, thr)) = step(&a, ACCEL_FLOOR_G) {
+        return Some(Motion {
+            time_s: t(i),
+            what: format!("accelerometer A stepped {s:+.2e} g (threshold {thr:.1e} g)"),
+        });
+    }
+    if let Some((i, s, thr)) = step(&b, ACCEL_FLOOR_G) {
+        return Some(Motion {
+            time_s: t(i),
+            what: format!("accelerometer B stepped {s:+.2e} g (threshold {thr:.1e} g)"),
+        });
+    }
+    // Increments, not their differences: an outlier increment is a rotation.
+    if g.len() >= 4 {
+        let mut gg = g.clone();
+        let m = median(&mut gg);
+        let mut dev: Vec<f64> = g.iter().map(|x| (x - m).abs()).collect();
+        let sigma = 1.4826 * median(&mut dev);
+        let thr = (MOTION_SIGMAS * sigma).max(GYRO_FLOOR_PULSES);
+        if let Some((i, x)) = g
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| (*x - m).abs() > thr)
+            .max_by(|p, q| (p.1 - m).abs().total_cmp(&(q.1 - m).abs()))
+        {
+            return Some(Motion {
+                time_s: t(i + 1),
+                what: format!(
+                    "the gyro turned {:+.1}″ in one second beyond its rate (threshold {:.1}″)",
+                    (x - m) * info.pulse_arcsec,
+                    thr * info.pulse_arcsec
+                ),
+            });
+        }
+    }
+    None
+}

@@ -1,0 +1,125 @@
+//! The JSON output: versioned serde types of a measurement result
+//! (`docs/output.md`). Every field names its unit.
+
+use serde::{Deserialize, Serialize};
+
+use crate::solve::Budget;
+
+/// Schema tag of [`Measurement`].
+pub const MEASUREMENT_SCHEMA: &str = "gyrocompass/measurement/v1";
+
+/// An angle with its error bar.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AngleOut {
+    /// Value, degrees.
+    pub deg: f64,
+    /// 1σ, degrees.
+    pub sigma_deg: f64,
+    /// Two-sided p = 0.9 bound, degrees (azimuth only).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub p90_deg: Option<f64>,
+}
+
+/// One phase of the method as it ran.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseOut {
+    /// `preliminary`, `plus`, `minus`, `plus2`, `pNNa`/`pNNb` (multi).
+    pub name: String,
+    /// Platform position 0–15.
+    pub position: u8,
+    /// Platform angle from the encoder, degrees.
+    pub encoder_deg: f64,
+    /// Device time at the start, s since the unit booted.
+    pub start_s: f64,
+    /// Dwell, s of device time.
+    pub duration_s: f64,
+    /// Samples used.
+    pub samples: usize,
+    /// Mean gyro rate, °/h.
+    pub rate_deg_h: f64,
+    /// Mean of accelerometer A, g₀.
+    pub accel_a_g: f64,
+    /// Mean of accelerometer B, g₀.
+    pub accel_b_g: f64,
+    /// Times the dwell was repeated after motion.
+    #[serde(default)]
+    pub repeats: u32,
+}
+
+/// The unit that measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DeviceOut {
+    /// Model.
+    pub model: String,
+    /// Serial number.
+    pub serial: u32,
+    /// Firmware version.
+    pub firmware: String,
+    /// True if this was the simulated unit.
+    pub simulated: bool,
+    /// The simulated unit's scenario, if simulated.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub scenario: Option<String>,
+    /// The port, as given.
+    pub port: String,
+}
+
+/// Quality figures of the fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QualityOut {
+    /// Gyro noise seen in the data / the profile's (√ variance ratio).
+    pub noise_ratio: Option<f64>,
+    /// Degrees of freedom behind `noise_ratio`.
+    pub noise_dof: Option<f64>,
+    /// Fitted horizontal Earth rate / (Ω cos φ), where the positions determine it.
+    pub horizontal_rate_ratio: Option<f64>,
+    /// Estimated zero drift, °/h.
+    pub drift_deg_h: f64,
+    /// Estimated drift trend, °/h per hour, where it was an unknown.
+    pub trend_deg_h_per_h: Option<f64>,
+    /// Rough azimuth from the preliminary, degrees.
+    pub rough_azimuth_deg: Option<f64>,
+    /// Link retries during the measurement.
+    pub link_retries: u64,
+    /// Rejected frames during the measurement.
+    pub link_bad_frames: u64,
+}
+
+/// One measurement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Measurement {
+    /// [`MEASUREMENT_SCHEMA`].
+    pub schema: String,
+    /// True azimuth of the reference axis, degrees in [0, 360), with σ and p = 0.9.
+    pub azimuth: AngleOut,
+    /// Pitch, degrees (nose up positive), 1σ.
+    pub pitch: AngleOut,
+    /// Roll, degrees (right side down positive), 1σ.
+    pub roll: AngleOut,
+    /// Latitude used, degrees.
+    pub latitude_deg: f64,
+    /// Scheme name.
+    pub scheme: String,
+    /// Azimuth formula.
+    pub method: String,
+    /// Instrument profile of the a priori terms.
+    pub profile: String,
+    /// The a posteriori error budget (the one `azimuth` reports).
+    pub budget: Budget,
+    /// The a priori budget of the same scheme and latitude, for comparison.
+    pub budget_a_priori: Budget,
+    /// The phases as they ran.
+    pub phases: Vec<PhaseOut>,
+    /// The unit.
+    pub device: DeviceOut,
+    /// Host UTC time at the start, RFC 3339.
+    pub started_utc: String,
+    /// Device time from the first to the last dwell sample, s.
+    pub duration_s: f64,
+    /// Host wall time of the whole command, s (volatile).
+    pub wall_s: f64,
+    /// Fit quality.
+    pub quality: QualityOut,
+    /// Warnings a user must read.
+    pub warnings: Vec<String>,
+}

@@ -1,0 +1,541 @@
+//! The measurement method as an explicit state machine:
+//! identify → preliminary → turn → "+" → turn → "−" (→ …) → solve → return.
+//!
+//! Owns the order of operations, dwell acquisition on the *device* clock (sample
+//! indices and timestamps; the host's wall clock is only for link timeouts), motion
+//! checks and recovery decisions. It must not compute azimuths (that is `solve`) or
+//! touch bytes (that is `link`). Each phase runs in a tracing span named as in the
+//! method.
+
+use std::time::{Duration, Instant};
+
+use gyrocompass_protocol::{Faults, Sample};
+
+use crate::device::{Device, DeviceError, DeviceInfo};
+use crate::link::LinkError;
+use crate::profile::Profile;
+use crate::quality::{detect_motion, Motion};
+use crate::report::{AngleOut, DeviceOut, Measurement, PhaseOut, QualityOut, MEASUREMENT_SCHEMA};
+use crate::scheme::{plan, position_deg, Scheme, STEP_DEG};
+use crate::solve::{self, Dwell, SolveError, SolveInput, SolveOptions, Solution};
+use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
+
+/// How to measure.
+#[derive(Debug, Clone)]
+pub struct MeasureConfig {
+    /// Site latitude, degrees.
+    pub lat_deg: f64,
+    /// Scheme.
+    pub scheme: Scheme,
+    /// Each preliminary dwell, s of device time.
+    pub preliminary_s: f64,
+    /// The "+" dwell of the classic scheme (every scheme: total 2×), s.
+    pub dwell_s: f64,
+    /// A priori instrument figures.
+    pub profile: Profile,
+    /// Solver options.
+    pub solve: SolveOptions,
+    /// Times a dwell disturbed by motion is repeated before giving up.
+    pub retry_on_motion: u32,
+    /// Turn back to position 0 at the end.
+    pub return_home: bool,
+}
+
+/// Phases of the method, for progress reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// IDENTIFY and STATUS checks.
+    Identify,
+    /// Rough dwells at positions 0 and 4.
+    Preliminary,
+    /// A platform turn.
+    Turn,
+    /// A fine dwell.
+    Dwell,
+    /// Computing.
+    Solve,
+    /// Turning back to position 0.
+    Return,
+}
+
+/// Progress callbacks; the CLI draws a bar from them, the library draws nothing.
+pub trait Progress {
+    /// A phase starts. `total_s` is the dwell of a dwell phase, 0 otherwise.
+    fn phase(&mut self, _phase: Phase, _label: &str, _position: u8, _total_s: f64) {}
+    /// Device time done in the present dwell, and device time left in the whole measurement.
+    fn dwell(&mut self, _done_s: f64, _left_total_s: f64) {}
+    /// A provisional azimuth after a dwell.
+    fn estimate(&mut self, _azimuth_deg: f64, _sigma_deg: f64) {}
+}
+
+/// No progress output.
+pub struct NoProgress;
+impl Progress for NoProgress {}
+
+/// Why a measurement failed.
+#[derive(Debug, thiserror::Error)]
+pub enum MeasureError {
+    /// The unit or the link failed.
+    #[error(transparent)]
+    Device(#[from] DeviceError),
+    /// The data did not give an azimuth.
+    #[error("no azimuth: {0}")]
+    Solve(#[from] SolveError),
+    /// The housing moved during a dwell.
+    #[error("the housing moved during `{phase}` at device time {time_s:.1} s ({what}); set it steady and measure again, or use --retry-on-motion N")]
+    Motion {
+        /// Phase label.
+        phase: String,
+        /// Device time, s.
+        time_s: f64,
+        /// What was seen.
+        what: String,
+    },
+    /// The samples do not make sense.
+    #[error("sample stream of `{phase}`: {what}")]
+    Samples {
+        /// Phase.
+        phase: String,
+        /// What is wrong.
+        what: String,
+    },
+    /// Bad configuration.
+    #[error("{0}")]
+    Config(String),
+}
+
+impl MeasureError {
+    /// True if the measurement ran but failed its quality checks (motion, solve).
+    pub fn is_quality(&self) -> bool {
+        matches!(self, MeasureError::Solve(_) | MeasureError::Motion { .. })
+    }
+}
+
+struct Acquired {
+    dwell: Dwell,
+    phase: PhaseOut,
+}
+
+/// Runs the method on one device.
+pub struct Sequencer<'a> {
+    dev: &'a mut Device,
+    cfg: MeasureConfig,
+    info: Option<DeviceInfo>,
+    boot_id: u16,
+    run_id: u16,
+    position: u8,
+    warnings: Vec<String>,
+    total_left_s: f64,
+}
+
+impl<'a> Sequencer<'a> {
+    /// A sequencer for `dev`.
+    pub fn new(dev: &'a mut Device, cfg: MeasureConfig) -> Sequencer<'a> {
+        Sequencer {
+            dev,
+            cfg,
+            info: None,
+            boot_id: 0,
+            run_id: 0,
+            position: 0,
+            warnings: vec![],
+            total_left_s: 0.0,
+        }
+    }
+
+    fn info(&self) -> &DeviceInfo {
+        self.info.as_ref().expect("identified")
+    }
+
+    /// Identify the unit and bring it to a known idle state.
+    fn identify(&mut self) -> Result<(), MeasureError> {
+        let _s = tracing::info_span!("identify").entered();
+        let info = self.dev.identify()?;
+        tracing::info!(model = %info.model, serial = info.serial, firmware = %info.firmware, "unit identified");
+        self.info = Some(info);
+        let mut st = self.dev.status()?;
+        let mut waited = 0.0;
+        while st.state == "booting" || st.state == "rotating" {
+            if waited > 15.0 {
+                return Err(DeviceError::RotateTimeout(st.target, waited).into());
+            }
+            self.dev.link.idle(Duration::from_millis(250));
+            waited += 0.25;
+            st = self.dev.status()?;
+        }
+        if let Some(run) = st.run_id {
+            // A run left over from an interrupted host session.
+            self.dev.stop_run(run)?;
+            self.warnings.push(format!("stopped run {run} left active by an earlier session"));
+            st = self.dev.status()?;
+        }
+        let serious = st.fault_bits & !(Faults::UNEXPECTED_RESET | Faults::OVERRUN);
+        if st.state == "fault" || serious != 0 {
+            return Err(DeviceError::Faulted(format!(
+                "{} (state {}); clear them with `gyrocompass reset` after checking the unit",
+                st.faults.join(", "),
+                st.state
+            ))
+            .into());
+        }
+        if st.fault_bits & Faults::UNEXPECTED_RESET != 0 {
+            self.warnings.push("the unit restarted unexpectedly before this measurement".into());
+        }
+        self.boot_id = st.boot_id;
+        self.position = st.position.unwrap_or(0);
+        self.run_id = st.boot_id.wrapping_mul(31).max(1);
+        Ok(())
+    }
+
+    fn check_boot(&mut self) -> Result<(), MeasureError> {
+        let st = self.dev.status()?;
+        if st.boot_id != self.boot_id {
+            return Err(DeviceError::Restarted { old: self.boot_id, new: st.boot_id }.into());
+        }
+        Ok(())
+    }
+
+    /// A link failure may be a unit that restarted: wait for it and say so.
+    fn explain(&mut self, e: DeviceError) -> MeasureError {
+        if let DeviceError::Link(LinkError::NoReply { .. }) = e {
+            self.dev.link.idle(Duration::from_secs(3));
+            if let Ok(st) = self.dev.status() {
+                if st.boot_id != self.boot_id {
+                    return DeviceError::Restarted { old: self.boot_id, new: st.boot_id }.into();
+                }
+            }
+        }
+        e.into()
+    }
+
+    fn turn(&mut self, position: u8, progress: &mut dyn Progress) -> Result<f64, MeasureError> {
+        let _s = tracing::info_span!("turn", to = position).entered();
+        progress.phase(Phase::Turn, "turn", position, 0.0);
+        let st = self.dev.rotate_and_wait(position).map_err(|e| self.explain(e))?;
+        if st.boot_id != self.boot_id {
+            return Err(DeviceError::Restarted { old: self.boot_id, new: st.boot_id }.into());
+        }
+        self.position = position;
+        let nominal = position_deg(position);
+        let off = wrap_rad_pi((st.encoder_deg - nominal).to_radians()).to_degrees();
+        if off.abs() > 0.5 {
+            return Err(DeviceError::Faulted(format!(
+                "encoder reads {:.3}° at position {position} (nominal {nominal}°)",
+                st.encoder_deg
+            ))
+            .into());
+        }
+        Ok(nominal + off)
+    }
+
+    fn acquire(
+        &mut self,
+        label: &str,
+        position: u8,
+        dwell_s: f64,
+        progress: &mut dyn Progress,
+    ) -> Result<Acquired, MeasureError> {
+        let mut repeats = 0;
+        loop {
+            let encoder_deg =
+                if self.position != position || repeats > 0 {
+                    self.turn(position, progress)?
+                } else {
+                    let st = self.dev.status()?;
+                    st.encoder_deg
+                };
+            let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
+            let _s = span.enter();
+            progress.phase(
+                if label == "preliminary" { Phase::Preliminary } else { Phase::Dwell },
+                label,
+                position,
+                dwell_s,
+            );
+            let samples = self.samples(label, dwell_s, progress)?;
+            let info = self.info().clone();
+            match detect_motion(&samples, &info) {
+                None => {}
+                Some(Motion { time_s, what }) => {
+                    if repeats < self.cfg.retry_on_motion {
+                        repeats += 1;
+                        let msg = format!(
+                            "motion in `{label}` at device time {time_s:.1} s ({what}); dwell repeated ({repeats} of {})",
+                            self.cfg.retry_on_motion
+                        );
+                        tracing::warn!("{msg}");
+                        self.warnings.push(msg);
+                        continue;
+                    }
+                    return Err(MeasureError::Motion { phase: label.into(), time_s, what });
+                }
+            }
+            let q = info.pulse_rad();
+            let t0 = samples[0].time_us as f64 * 1e-6;
+            let gyro: Vec<(f64, f64)> = samples
+                .iter()
+                .map(|s| (s.time_us as f64 * 1e-6, s.gyro_pulses as f64 * q))
+                .collect();
+            let mean = |f: &dyn Fn(&Sample) -> i32| {
+                samples.iter().skip(1).map(|s| f(s) as f64).sum::<f64>() / (samples.len() - 1) as f64
+                    * info.accel_lsb_g
+            };
+            let (aa, ab) = (mean(&|s| s.accel_a), mean(&|s| s.accel_b));
+            let dwell = Dwell {
+                label: label.into(),
+                position,
+                platform_rad: encoder_deg.to_radians(),
+                gyro,
+                accel_a_g: aa,
+                accel_b_g: ab,
+            };
+            let phase = PhaseOut {
+                name: label.into(),
+                position,
+                encoder_deg: wrap_deg_360(encoder_deg),
+                start_s: t0,
+                duration_s: dwell.duration_s(),
+                samples: samples.len(),
+                rate_deg_h: rad_s_to_deg_h(dwell.mean_rate_rad_s()),
+                accel_a_g: aa,
+                accel_b_g: ab,
+                repeats,
+            };
+            return Ok(Acquired { dwell, phase });
+        }
+    }
+
+    /// Start a run and read its samples until they span `dwell_s` of device time.
+    fn samples(
+        &mut self,
+        label: &str,
+        dwell_s: f64,
+        progress: &mut dyn Progress,
+    ) -> Result<Vec<Sample>, MeasureError> {
+        let period = self.info().sample_period_s;
+        let need = (dwell_s / period).round() as usize + 1;
+        self.run_id = self.run_id.wrapping_add(1).max(1);
+        let run = self.run_id;
+        let first = self.dev.start_run(run).map_err(|e| self.explain(e))?;
+        let mut out: Vec<Sample> = Vec::with_capacity(need);
+        let mut from = first;
+        let mut polls_empty = 0u32;
+        let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
+        while out.len() < need {
+            let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
+            match got {
+                Err(oldest) => {
+                    let msg = format!(
+                        "`{label}`: samples {from}…{} were overwritten before they were read (host too slow); their angle is kept by the cumulative counter",
+                        oldest.wrapping_sub(1)
+                    );
+                    tracing::warn!("{msg}");
+                    self.warnings.push(msg);
+                    from = oldest;
+                }
+                Ok(batch) if batch.is_empty() => {
+                    polls_empty += 1;
+                    if polls_empty % 50 == 0 {
+                        // Nothing for 4 s of device time: is the unit still this boot?
+                        self.check_boot()?;
+                    }
+                    self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
+                }
+                Ok(batch) => {
+                    polls_empty = 0;
+                    for s in batch {
+                        if s.index != from {
+                            return Err(bad(format!("sample index {} where {from} was asked", s.index)));
+                        }
+                        if let Some(prev) = out.last() {
+                            if s.time_us <= prev.time_us {
+                                return Err(bad(format!(
+                                    "device time went backwards at sample {} (the unit restarted?)",
+                                    s.index
+                                )));
+                            }
+                        }
+                        out.push(s);
+                        from = from.wrapping_add(1);
+                        if out.len() == need {
+                            break;
+                        }
+                    }
+                    let done = (out.len().saturating_sub(1)) as f64 * period;
+                    progress.dwell(done, self.total_left_s - done);
+                    if out.len() < need && out.len() % 8 != 0 {
+                        self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
+                    }
+                }
+            }
+        }
+        self.dev.stop_run(run).map_err(|e| self.explain(e))?;
+        self.total_left_s -= dwell_s;
+        if out.len() < 2 {
+            return Err(bad("fewer than two samples".into()));
+        }
+        Ok(out)
+    }
+
+    /// Run the whole method.
+    pub fn run(
+        &mut self,
+        port: &str,
+        progress: &mut dyn Progress,
+    ) -> Result<Measurement, MeasureError> {
+        let wall = Instant::now();
+        let started_utc = time::OffsetDateTime::now_utc()
+            .format(&time::format_description::well_known::Rfc3339)
+            .unwrap_or_default();
+        solve::check_latitude_deg(self.cfg.lat_deg)?;
+        if !(self.cfg.dwell_s >= 2.0 && self.cfg.preliminary_s >= 1.0) {
+            return Err(MeasureError::Config(format!(
+                "dwell {} s and preliminary {} s must be at least 2 s and 1 s",
+                self.cfg.dwell_s, self.cfg.preliminary_s
+            )));
+        }
+        progress.phase(Phase::Identify, "identify", 0, 0.0);
+        self.identify()?;
+        let stats0 = self.dev.link.stats;
+        self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
+
+        // Preliminary: positions 0 and 4 give both horizontal components, so the
+        // turn to east-west and the sign of the fine solution are unambiguous.
+        let mut pre = vec![];
+        for p in solve::PRELIMINARY_POSITIONS {
+            pre.push(self.acquire("preliminary", p, self.cfg.preliminary_s, progress)?);
+        }
+        let pre_dwells: Vec<Dwell> = pre.iter().map(|a| a.dwell.clone()).collect();
+        let rough = solve::preliminary_heading(&pre_dwells, self.cfg.lat_deg.to_radians(), &self.cfg.profile)?;
+        let plus = (0..16u8)
+            .min_by(|&a, &b| {
+                let e = |k: u8| wrap_rad_pi(rough + (k as f64 * STEP_DEG).to_radians() - std::f64::consts::FRAC_PI_2).abs();
+                e(a).total_cmp(&e(b))
+            })
+            .expect("16 positions");
+        tracing::info!(rough_deg = wrap_deg_360(rough.to_degrees()), plus, "preliminary done");
+        progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
+
+        let mut fine = vec![];
+        for d in plan(self.cfg.scheme, plus, self.cfg.dwell_s) {
+            fine.push(self.acquire(&d.label, d.position, d.dwell_s, progress)?);
+        }
+        self.check_boot()?;
+
+        progress.phase(Phase::Solve, "solve", self.position, 0.0);
+        let input = SolveInput {
+            preliminary: pre_dwells,
+            dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
+            lat_rad: self.cfg.lat_deg.to_radians(),
+            pulse_rad: self.info().pulse_rad(),
+            profile: self.cfg.profile.clone(),
+            options: self.cfg.solve.clone(),
+        };
+        let sol = {
+            let _s = tracing::info_span!("solve").entered();
+            solve::solve(&input)?
+        };
+        let a_priori = solve::a_priori_budget(
+            &self.cfg.profile,
+            self.cfg.lat_deg,
+            self.cfg.scheme,
+            self.cfg.dwell_s,
+            input.pulse_rad,
+            &self.cfg.solve,
+        )?;
+        progress.estimate(wrap_deg_360(sol.heading_rad.to_degrees()), sol.heading_sigma_rad.to_degrees());
+
+        if self.cfg.return_home && self.position != 0 {
+            let _s = tracing::info_span!("return").entered();
+            progress.phase(Phase::Return, "return", 0, 0.0);
+            if let Err(e) = self.dev.rotate_and_wait(0) {
+                self.warnings.push(format!("could not return to position 0: {e}"));
+            }
+        }
+        let stats = self.dev.link.stats;
+        let info = self.info().clone();
+        let mut warnings = std::mem::take(&mut self.warnings);
+        warnings.extend(sol.warnings.iter().cloned());
+        let simulated = self.dev.link.transport().simulated();
+        let first_t = pre.first().map(|a| a.phase.start_s).unwrap_or(0.0);
+        let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
+        Ok(build_measurement(
+            &self.cfg,
+            &sol,
+            a_priori,
+            pre.into_iter().chain(fine).map(|a| a.phase).collect(),
+            DeviceOut {
+                model: info.model,
+                serial: info.serial,
+                firmware: info.firmware,
+                simulated: simulated.is_some(),
+                scenario: simulated,
+                port: port.to_string(),
+            },
+            started_utc,
+            last - first_t,
+            wall.elapsed().as_secs_f64(),
+            (stats.retries - stats0.retries, stats.bad_frames - stats0.bad_frames),
+            warnings,
+        ))
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_measurement(
+    cfg: &MeasureConfig,
+    sol: &Solution,
+    budget_a_priori: crate::solve::Budget,
+    phases: Vec<PhaseOut>,
+    device: DeviceOut,
+    started_utc: String,
+    duration_s: f64,
+    wall_s: f64,
+    link: (u64, u64),
+    warnings: Vec<String>,
+) -> Measurement {
+    Measurement {
+        schema: MEASUREMENT_SCHEMA.into(),
+        azimuth: AngleOut {
+            deg: wrap_deg_360(sol.heading_rad.to_degrees()),
+            sigma_deg: sol.budget.sigma_deg,
+            p90_deg: Some(sol.budget.p90_deg),
+        },
+        pitch: AngleOut { deg: sol.pitch_rad.to_degrees(), sigma_deg: sol.pitch_sigma_rad.to_degrees(), p90_deg: None },
+        roll: AngleOut { deg: sol.roll_rad.to_degrees(), sigma_deg: sol.roll_sigma_rad.to_degrees(), p90_deg: None },
+        latitude_deg: cfg.lat_deg,
+        scheme: cfg.scheme.name(),
+        method: format!("{:?}", cfg.solve.method).to_lowercase(),
+        profile: cfg.profile.name.clone(),
+        budget: sol.budget.clone(),
+        budget_a_priori,
+        phases,
+        device,
+        started_utc,
+        duration_s,
+        wall_s,
+        quality: QualityOut {
+            noise_ratio: sol.noise_ratio.map(|r| r.0),
+            noise_dof: sol.noise_ratio.map(|r| r.1),
+            horizontal_rate_ratio: sol.horizontal_rate_ratio,
+            drift_deg_h: rad_s_to_deg_h(sol.drift_rad_s),
+            trend_deg_h_per_h: sol.trend_rad_s2.map(|t| rad_s_to_deg_h(t) * 3600.0),
+            rough_azimuth_deg: sol.rough_heading_rad.map(|r| wrap_deg_360(r.to_degrees())),
+            link_retries: link.0,
+            link_bad_frames: link.1,
+        },
+        warnings,
+    }
+}
+
+/// Open-link-identify-measure in one call, on any transport.
+pub fn measure_on(
+    transport: Box<dyn crate::transport::Transport>,
+    address: u8,
+    port: &str,
+    cfg: MeasureConfig,
+    progress: &mut dyn Progress,
+) -> Result<Measurement, MeasureError> {
+    let mut dev = Device::new(crate::link::Link::new(transport, address));
+    Sequencer::new(&mut dev, cfg).run(port, progress)
+}

@@ -1,0 +1,82 @@
+//! Line faults between host and unit: bit errors, dropped and inserted bytes, late
+//! and lost replies. Each draws from its own seeded generator, so a scenario's
+//! faults are the same run after run.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::Scenario;
+
+/// What becomes of one frame on the line.
+pub struct LineFaults {
+    rng: ChaCha8Rng,
+    ber: f64,
+    drop: f64,
+    insert: f64,
+    late: f64,
+    late_us: u64,
+    lose: f64,
+}
+
+/// The fate of a reply.
+pub enum Fate {
+    /// Delivered after the extra delay, µs, as these (possibly damaged) bytes.
+    Deliver(u64, Vec<u8>),
+    /// Lost entirely.
+    Lost,
+}
+
+impl LineFaults {
+    /// The faults of a scenario (the generator is seeded from the scenario's seed).
+    pub fn new(sc: &Scenario) -> LineFaults {
+        LineFaults {
+            rng: ChaCha8Rng::seed_from_u64(sc.seed ^ 0x4C49_4E45),
+            ber: sc.ber,
+            drop: sc.drop,
+            insert: sc.insert,
+            late: sc.late,
+            late_us: (sc.late_ms * 1000.0) as u64,
+            lose: sc.lose,
+        }
+    }
+
+    /// Damage bytes in transit: bit flips, drops, insertions.
+    pub fn damage(&mut self, bytes: &[u8]) -> Vec<u8> {
+        if self.ber == 0.0 && self.drop == 0.0 && self.insert == 0.0 {
+            return bytes.to_vec();
+        }
+        let mut out = Vec::with_capacity(bytes.len() + 4);
+        for &b in bytes {
+            if self.drop > 0.0 && self.rng.gen_bool(self.drop) {
+                continue;
+            }
+            let mut b = b;
+            if self.ber > 0.0 {
+                for bit in 0..8 {
+                    if self.rng.gen_bool(self.ber) {
+                        b ^= 1 << bit;
+                    }
+                }
+            }
+            out.push(b);
+            if self.insert > 0.0 && self.rng.gen_bool(self.insert) {
+                out.push(self.rng.gen());
+            }
+        }
+        out
+    }
+
+    /// What happens to a reply frame.
+    pub fn reply(&mut self, bytes: &[u8]) -> Fate {
+        if self.lose > 0.0 && self.rng.gen_bool(self.lose) {
+            return Fate::Lost;
+        }
+        let delay = if self.late > 0.0 && self.rng.gen_bool(self.late) { self.late_us } else { 0 };
+        Fate::Deliver(delay, self.damage(bytes))
+    }
+}
+
+/// Time a number of bytes takes on the line at `baud` (8N1: 10 bits a byte), µs.
+pub fn line_time_us(bytes: usize, baud: u32) -> u64 {
+    (bytes as u64 * 10 * 1_000_000).div_ceil(baud as u64)
+}

@@ -1,0 +1,266 @@
+//! The simulated unit's scenario: the truth it stands in, its instrument profile,
+//! its clock and the faults it injects, from a `KEY=VALUE,…` string or a TOML file.
+
+use serde::{Deserialize, Serialize};
+
+use crate::profile::Profile;
+
+/// Everything that defines one simulated unit and its surroundings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// True azimuth of the reference axis, degrees clockwise from true north.
+    pub azimuth: f64,
+    /// Pitch of the housing, degrees (nose up positive).
+    pub pitch: f64,
+    /// Roll of the housing, degrees (right side down positive).
+    pub roll: f64,
+    /// Site latitude, degrees; `None` = the latitude the host was given.
+    pub lat: Option<f64>,
+    /// Instrument profile name.
+    pub profile: String,
+    /// Seed of every random draw of this unit.
+    pub seed: u64,
+    /// Clock: 0 = virtual (as fast as the host asks), 1 = real time, s = s × real time.
+    pub speed: f64,
+    /// Unit address on the bus.
+    pub address: u8,
+    /// Line rate used for the virtual line time of each exchange, baud.
+    pub baud: u32,
+    /// Drift trend, °/h per hour (actual, not a priori).
+    pub trend: f64,
+    /// Bias random walk, °/h/√h (actual).
+    pub walk: f64,
+    /// Magnetic field σ per horizontal component, Oe; `None` = the profile's.
+    pub mag_oe: Option<f64>,
+    /// Bit error rate on the line, per bit, both directions.
+    pub ber: f64,
+    /// Probability that a byte is dropped on the line.
+    pub drop: f64,
+    /// Probability that a garbage byte is inserted after a byte.
+    pub insert: f64,
+    /// Probability that a reply is late.
+    pub late: f64,
+    /// Delay of a late reply, ms of device time.
+    pub late_ms: f64,
+    /// Probability that a reply is lost entirely.
+    pub lose: f64,
+    /// Position at which the clutch fails to lock (`None`: never).
+    pub clutch_fail: Option<u8>,
+    /// Device time of a bump, s since power-up (`None`: no bump).
+    pub bump_at: Option<f64>,
+    /// Azimuth step of the bump, degrees.
+    pub bump_az: f64,
+    /// Pitch and roll step of the bump, degrees.
+    pub bump_tilt: f64,
+    /// Device time of a power cycle, s since power-up (`None`: none).
+    pub power_cycle_at: Option<f64>,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            azimuth: 37.5,
+            pitch: 0.8,
+            roll: -0.4,
+            lat: None,
+            profile: "dup4".into(),
+            seed: 1,
+            speed: 0.0,
+            address: 1,
+            baud: 115_200,
+            trend: 0.0,
+            walk: 0.0,
+            mag_oe: None,
+            ber: 0.0,
+            drop: 0.0,
+            insert: 0.0,
+            late: 0.0,
+            late_ms: 150.0,
+            lose: 0.0,
+            clutch_fail: None,
+            bump_at: None,
+            bump_az: 0.5,
+            bump_tilt: 0.2,
+            power_cycle_at: None,
+        }
+    }
+}
+
+/// The keys of a scenario string, with their meaning (for `--help` and errors).
+pub const KEYS: &[(&str, &str)] = &[
+    ("azimuth", "true azimuth of the reference axis, deg (default 37.5)"),
+    ("pitch", "pitch, deg, |pitch| ≤ 10 (default 0.8)"),
+    ("roll", "roll, deg, |roll| ≤ 10 (default -0.4)"),
+    ("lat", "site latitude, deg (default: the host's --lat)"),
+    ("profile", "dup4 | dup4m | precision (default dup4)"),
+    ("seed", "seed of all random draws (default 1)"),
+    ("speed", "0 virtual clock, 1 real time, s = s × real time (default 0)"),
+    ("address", "bus address 1–247 (default 1)"),
+    ("baud", "line rate for virtual line time (default 115200)"),
+    ("trend", "drift trend, °/h per hour (default 0)"),
+    ("walk", "bias random walk, °/h/√h (default 0)"),
+    ("mag_oe", "magnetic field σ per horizontal axis, Oe (default: profile)"),
+    ("ber", "bit error rate per bit (default 0)"),
+    ("drop", "probability a byte is dropped (default 0)"),
+    ("insert", "probability a garbage byte is inserted (default 0)"),
+    ("late", "probability a reply is late (default 0)"),
+    ("late_ms", "delay of a late reply, ms (default 150)"),
+    ("lose", "probability a reply is lost (default 0)"),
+    ("clutch_fail", "position 0–15 where the clutch fails to lock (default none)"),
+    ("bump_at", "device time of a bump, s (default none)"),
+    ("bump_az", "azimuth step of the bump, deg (default 0.5)"),
+    ("bump_tilt", "tilt step of the bump, deg (default 0.2)"),
+    ("power_cycle_at", "device time of a power cycle, s (default none)"),
+];
+
+fn num(key: &str, v: &str) -> Result<f64, String> {
+    let x: f64 = v.trim().parse().map_err(|_| format!("sim key `{key}`: `{v}` is not a number"))?;
+    if !x.is_finite() {
+        return Err(format!("sim key `{key}`: `{v}` is not a finite number"));
+    }
+    Ok(x)
+}
+
+fn prob(key: &str, v: &str) -> Result<f64, String> {
+    let x = num(key, v)?;
+    if !(0.0..=1.0).contains(&x) {
+        return Err(format!("sim key `{key}`: {x} is not a probability in [0, 1]"));
+    }
+    Ok(x)
+}
+
+impl Scenario {
+    /// Parse `KEY=VALUE,…` (the part after `sim:`); an empty string gives the defaults.
+    pub fn parse(spec: &str) -> Result<Scenario, String> {
+        let mut s = Scenario::default();
+        for item in spec.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+            let (k, v) = item
+                .split_once('=')
+                .ok_or_else(|| format!("sim scenario item `{item}` is not KEY=VALUE"))?;
+            s.set(k.trim(), v.trim())?;
+        }
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Set one key.
+    pub fn set(&mut self, k: &str, v: &str) -> Result<(), String> {
+        match k {
+            "azimuth" => self.azimuth = num(k, v)?,
+            "pitch" => self.pitch = num(k, v)?,
+            "roll" => self.roll = num(k, v)?,
+            "lat" => self.lat = Some(num(k, v)?),
+            "profile" => self.profile = v.to_string(),
+            "seed" => {
+                self.seed = v.parse().map_err(|_| format!("sim key `seed`: `{v}` is not an unsigned integer"))?
+            }
+            "speed" => self.speed = num(k, v)?,
+            "address" => {
+                self.address = v.parse().map_err(|_| format!("sim key `address`: `{v}` is not 1–247"))?
+            }
+            "baud" => self.baud = v.parse().map_err(|_| format!("sim key `baud`: `{v}` is not a rate"))?,
+            "trend" => self.trend = num(k, v)?,
+            "walk" => self.walk = num(k, v)?,
+            "mag_oe" => self.mag_oe = Some(num(k, v)?),
+            "ber" => self.ber = prob(k, v)?,
+            "drop" => self.drop = prob(k, v)?,
+            "insert" => self.insert = prob(k, v)?,
+            "late" => self.late = prob(k, v)?,
+            "late_ms" => self.late_ms = num(k, v)?,
+            "lose" => self.lose = prob(k, v)?,
+            "clutch_fail" => {
+                self.clutch_fail =
+                    Some(v.parse().map_err(|_| format!("sim key `clutch_fail`: `{v}` is not 0–15"))?)
+            }
+            "bump_at" => self.bump_at = Some(num(k, v)?),
+            "bump_az" => self.bump_az = num(k, v)?,
+            "bump_tilt" => self.bump_tilt = num(k, v)?,
+            "power_cycle_at" => self.power_cycle_at = Some(num(k, v)?),
+            _ => {
+                let known: Vec<&str> = KEYS.iter().map(|(k, _)| *k).collect();
+                return Err(format!("unknown sim key `{k}`; known: {}", known.join(", ")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Check ranges.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.pitch.abs() > 10.0 || self.roll.abs() > 10.0 {
+            return Err(format!(
+                "sim: pitch {}° / roll {}° beyond ±10° (the unit's tilt range)",
+                self.pitch, self.roll
+            ));
+        }
+        if let Some(l) = self.lat {
+            if !(-90.0..=90.0).contains(&l) {
+                return Err(format!("sim key `lat`: {l}° is not a latitude"));
+            }
+        }
+        Profile::by_name(&self.profile).map_err(|e| format!("sim key `profile`: {e}"))?;
+        if !(self.speed >= 0.0 && self.speed <= 1e6) {
+            return Err(format!("sim key `speed`: {} is not 0 (virtual) or a factor > 0", self.speed));
+        }
+        if !(1..=247).contains(&self.address) {
+            return Err(format!("sim key `address`: {} is not 1–247", self.address));
+        }
+        if self.baud < 1200 {
+            return Err(format!("sim key `baud`: {} is too low", self.baud));
+        }
+        if let Some(p) = self.clutch_fail {
+            if p > 15 {
+                return Err(format!("sim key `clutch_fail`: {p} is not a position 0–15"));
+            }
+        }
+        for (k, v) in [("trend", self.trend), ("walk", self.walk), ("late_ms", self.late_ms)] {
+            if v < 0.0 {
+                return Err(format!("sim key `{k}`: {v} must be ≥ 0"));
+            }
+        }
+        if let Some(m) = self.mag_oe {
+            if m < 0.0 {
+                return Err(format!("sim key `mag_oe`: {m} must be ≥ 0"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The profile this scenario names.
+    pub fn profile(&self) -> Profile {
+        Profile::by_name(&self.profile).expect("validated")
+    }
+
+    /// Whether any line fault is switched on.
+    pub fn has_line_faults(&self) -> bool {
+        self.ber > 0.0 || self.drop > 0.0 || self.insert > 0.0 || self.late > 0.0 || self.lose > 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_keys_and_errors() {
+        let s = Scenario::parse("azimuth=123.4,pitch=1.5,roll=-0.7,lat=55.7,profile=dup4,seed=7,speed=0")
+            .unwrap();
+        assert_eq!((s.azimuth, s.pitch, s.roll, s.lat, s.seed), (123.4, 1.5, -0.7, Some(55.7), 7));
+        assert_eq!(Scenario::parse("").unwrap(), Scenario::default());
+        for bad in [
+            "azimth=3",
+            "azimuth=abc",
+            "pitch=20",
+            "profile=foo",
+            "ber=2",
+            "seed=-1",
+            "azimuth",
+            "lat=nan",
+            "clutch_fail=16",
+        ] {
+            assert!(Scenario::parse(bad).is_err(), "{bad}");
+        }
+        let e = Scenario::parse("azimth=3").unwrap_err();
+        assert!(e.contains("unknown sim key `azimth`") && e.contains("azimuth"), "{e}");
+    }
+}

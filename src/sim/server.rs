@@ -1,0 +1,108 @@
+//! The standalone simulated unit: the same firmware behind a real pseudo-terminal
+//! or a TCP port, on a real-time clock (or a speed factor), so the host's serial and
+//! TCP code is exercised exactly as with hardware.
+
+use std::collections::VecDeque;
+use std::io::{self, Read, Write};
+use std::net::TcpListener;
+use std::time::{Duration, Instant};
+
+use super::line::{line_time_us, Fate, LineFaults};
+use super::unit::PROCESSING_US;
+use super::{Scenario, SimUnit};
+
+/// Serve one byte stream until it closes (TCP) or forever (pty).
+fn serve_stream<S: Read + Write>(
+    unit: &mut SimUnit,
+    line: &mut LineFaults,
+    start: Instant,
+    speed: f64,
+    baud: u32,
+    io: &mut S,
+) -> io::Result<()> {
+    let mut queue: VecDeque<(u64, Vec<u8>)> = VecDeque::new();
+    let mut buf = [0u8; 1024];
+    loop {
+        let n = match io.read(&mut buf) {
+            Ok(0) => return Ok(()),
+            Ok(n) => n,
+            Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => 0,
+            Err(e) => return Err(e),
+        };
+        let now = (start.elapsed().as_secs_f64() * speed * 1e6) as u64;
+        unit.advance_to(now);
+        if n > 0 {
+            let damaged = line.damage(&buf[..n]);
+            for reply in unit.receive(&damaged) {
+                if let Fate::Deliver(extra, b) = line.reply(&reply) {
+                    let at = now + PROCESSING_US + line_time_us(b.len(), baud) + extra;
+                    let pos = queue.iter().position(|(t, _)| *t > at).unwrap_or(queue.len());
+                    queue.insert(pos, (at, b));
+                }
+            }
+        }
+        while let Some((t, _)) = queue.front() {
+            if *t > now {
+                break;
+            }
+            let (_, b) = queue.pop_front().expect("front");
+            io.write_all(&b)?;
+            io.flush()?;
+        }
+    }
+}
+
+fn check_speed(sc: &Scenario) -> Result<f64, String> {
+    if sc.speed > 0.0 {
+        Ok(sc.speed)
+    } else {
+        Err("a standalone simulated unit runs on a real clock: give speed=1 (real time) or a factor such as speed=100".into())
+    }
+}
+
+/// Open a pseudo-terminal, call `ready` with the device path for `--port`, serve forever.
+pub fn serve_pty(sc: &Scenario, host_lat_deg: f64, ready: impl FnOnce(&str)) -> Result<(), String> {
+    let speed = check_speed(sc)?;
+    let (mut master, slave) =
+        serialport::TTYPort::pair().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+    let path = serialport::SerialPort::name(&slave).unwrap_or_default();
+    serialport::SerialPort::set_timeout(&mut master, Duration::from_millis(1))
+        .map_err(|e| e.to_string())?;
+    let mut unit = SimUnit::new(sc, host_lat_deg);
+    let mut line = LineFaults::new(sc);
+    ready(&path);
+    // The slave end stays open here so the master never sees a hang-up between
+    // host sessions.
+    let _slave = slave;
+    let start = Instant::now();
+    loop {
+        match serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut master) {
+            Ok(()) => {}
+            Err(e) if e.raw_os_error() == Some(5) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => return Err(format!("pseudo-terminal: {e}")),
+        }
+    }
+}
+
+/// Listen on `addr`, call `ready` with the bound address, serve one connection at
+/// a time, forever. The unit keeps running between connections.
+pub fn serve_tcp(sc: &Scenario, host_lat_deg: f64, addr: &str, ready: impl FnOnce(&str)) -> Result<(), String> {
+    let speed = check_speed(sc)?;
+    let listener = TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+    let bound = listener.local_addr().map_err(|e| e.to_string())?.to_string();
+    let mut unit = SimUnit::new(sc, host_lat_deg);
+    let mut line = LineFaults::new(sc);
+    ready(&bound);
+    let start = Instant::now();
+    for conn in listener.incoming() {
+        let mut s = match conn {
+            Ok(s) => s,
+            Err(_) => continue,
+        };
+        let _ = s.set_nodelay(true);
+        let _ = s.set_read_timeout(Some(Duration::from_millis(1)));
+        unit.reset_line();
+        let _ = serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut s);
+    }
+    Ok(())
+}

@@ -1,0 +1,88 @@
+//! The device boundary: one trait, [`Transport`], and its implementations, chosen
+//! by an address string. The link and everything above cannot tell them apart.
+//!
+//! | address | transport |
+//! |---|---|
+//! | `/dev/ttyUSB0`, `COM3`, `serial:/dev/ttyUSB0` | serial port (the `serialport` crate) |
+//! | `tcp:HOST:PORT` | TCP, for RS-485 device servers |
+//! | `sim`, `sim:KEY=VALUE,…` | the in-process simulated unit |
+//! | `replay:FILE` | a recorded capture, replayed strictly |
+
+pub mod record;
+pub mod replay;
+pub mod serial;
+pub mod sim;
+pub mod tcp;
+
+use std::io;
+use std::time::Duration;
+
+/// Bytes to and from a unit.
+pub trait Transport: Send {
+    /// Send bytes (a whole frame, usually).
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Receive what arrives within `timeout`; `Ok(0)` on timeout.
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize>;
+    /// Let `d` of device time pass with the line quiet (a virtual clock jumps; a
+    /// real line sleeps).
+    fn idle(&mut self, d: Duration);
+    /// What this transport is, for logs and the capture header.
+    fn describe(&self) -> String;
+    /// The simulated unit's scenario, if this is (or replays) a simulated unit.
+    fn simulated(&self) -> Option<String> {
+        None
+    }
+}
+
+/// Options for opening a transport.
+#[derive(Debug, Clone)]
+pub struct OpenOptions {
+    /// Baud rate for serial ports.
+    pub baud: u32,
+    /// Latitude the host was given, degrees (the simulated unit's default).
+    pub lat_deg: f64,
+}
+
+/// Open a transport from its address string.
+pub fn open(address: &str, opts: &OpenOptions) -> Result<Box<dyn Transport>, OpenError> {
+    if address == "sim" || address.starts_with("sim:") {
+        let spec = address.strip_prefix("sim").unwrap_or("").trim_start_matches(':');
+        let sc = crate::sim::Scenario::parse(spec).map_err(OpenError::Scenario)?;
+        return Ok(Box::new(sim::SimTransport::new(&sc, opts.lat_deg)));
+    }
+    if let Some(rest) = address.strip_prefix("tcp:") {
+        return Ok(Box::new(tcp::TcpTransport::connect(rest)?));
+    }
+    if let Some(path) = address.strip_prefix("replay:") {
+        return Ok(Box::new(replay::ReplayTransport::open(std::path::Path::new(path))?));
+    }
+    let path = address.strip_prefix("serial:").unwrap_or(address);
+    Ok(Box::new(serial::SerialTransport::open(path, opts.baud)?))
+}
+
+/// Why a transport could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// The simulated unit's scenario is invalid.
+    #[error("{0}")]
+    Scenario(String),
+    /// The serial port could not be opened.
+    #[error("cannot open serial port `{path}`: {source}. Check the path (`gyrocompass ports` lists them) and your permission to use it (the `dialout` group)")]
+    Serial {
+        /// Port path.
+        path: String,
+        /// The OS error.
+        source: serialport::Error,
+    },
+    /// The TCP connection failed.
+    #[error("cannot connect to `{addr}`: {source}")]
+    Tcp {
+        /// Address.
+        addr: String,
+        /// The error.
+        source: io::Error,
+    },
+    /// The capture could not be read.
+    #[error("{0}")]
+    Replay(#[from] replay::ReplayError),
+}

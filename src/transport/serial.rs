@@ -1,0 +1,56 @@
+//! Serial ports through the `serialport` crate (8N1). RS-485 direction control is
+//! the adapter's (automatic send-data control) or the kernel's RS-485 mode, set
+//! outside this program (`docs/architecture.md`).
+
+use std::io::{self, Read, Write};
+use std::time::Duration;
+
+use super::{OpenError, Transport};
+
+/// A serial port.
+pub struct SerialTransport {
+    port: Box<dyn serialport::SerialPort>,
+    path: String,
+    baud: u32,
+}
+
+impl SerialTransport {
+    /// Open `path` at `baud`, 8N1, no flow control.
+    pub fn open(path: &str, baud: u32) -> Result<SerialTransport, OpenError> {
+        let port = serialport::new(path, baud)
+            .data_bits(serialport::DataBits::Eight)
+            .parity(serialport::Parity::None)
+            .stop_bits(serialport::StopBits::One)
+            .flow_control(serialport::FlowControl::None)
+            .timeout(Duration::from_millis(10))
+            .open()
+            .map_err(|source| OpenError::Serial { path: path.to_string(), source })?;
+        let _ = port.clear(serialport::ClearBuffer::All);
+        Ok(SerialTransport { port, path: path.to_string(), baud })
+    }
+}
+
+impl Transport for SerialTransport {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.port.write_all(bytes)?;
+        self.port.flush()
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        self.port.set_timeout(timeout.max(Duration::from_millis(1)))?;
+        match self.port.read(buf) {
+            Ok(n) => Ok(n),
+            Err(e) if e.kind() == io::ErrorKind::TimedOut => Ok(0),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(0),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn idle(&mut self, d: Duration) {
+        std::thread::sleep(d);
+    }
+
+    fn describe(&self) -> String {
+        format!("serial {} {} 8N1", self.path, self.baud)
+    }
+}

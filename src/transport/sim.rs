@@ -1,0 +1,149 @@
+//! The simulated unit in process, behind the same [`Transport`] trait as a serial
+//! port: request bytes go through the line-fault model into the unit's firmware,
+//! reply bytes come back after the line time, processing time and any injected
+//! delay. On the virtual clock, device time advances only as the host sends, waits
+//! for a reply or idles, so a whole measurement takes milliseconds of wall time.
+
+use std::collections::VecDeque;
+use std::io;
+use std::time::{Duration, Instant};
+
+use super::Transport;
+use crate::sim::line::{line_time_us, Fate, LineFaults};
+use crate::sim::unit::PROCESSING_US;
+use crate::sim::{Scenario, SimUnit};
+
+enum Clock {
+    Virtual,
+    Scaled { start: Instant, speed: f64 },
+}
+
+/// The in-process simulated unit.
+pub struct SimTransport {
+    unit: SimUnit,
+    line: LineFaults,
+    clock: Clock,
+    now_us: u64,
+    queue: VecDeque<(u64, Vec<u8>)>,
+    pending: VecDeque<u8>,
+    baud: u32,
+    spec: String,
+}
+
+impl SimTransport {
+    /// A unit for `sc`; `host_lat_deg` is its latitude unless the scenario names one.
+    pub fn new(sc: &Scenario, host_lat_deg: f64) -> SimTransport {
+        let clock = if sc.speed > 0.0 {
+            Clock::Scaled { start: Instant::now(), speed: sc.speed }
+        } else {
+            Clock::Virtual
+        };
+        let unit = SimUnit::new(sc, host_lat_deg);
+        let spec = crate::sim::describe(sc, unit.lat_deg());
+        SimTransport {
+            unit,
+            line: LineFaults::new(sc),
+            clock,
+            now_us: 0,
+            queue: VecDeque::new(),
+            pending: VecDeque::new(),
+            baud: sc.baud,
+            spec,
+        }
+    }
+
+    /// The unit (for tests: its truth and counters).
+    pub fn unit(&self) -> &SimUnit {
+        &self.unit
+    }
+
+    fn now(&self) -> u64 {
+        match self.clock {
+            Clock::Virtual => self.now_us,
+            Clock::Scaled { start, speed } => (start.elapsed().as_secs_f64() * speed * 1e6) as u64,
+        }
+    }
+
+    fn deliver_due(&mut self, now: u64, buf: &mut [u8]) -> usize {
+        while let Some((t, _)) = self.queue.front() {
+            if *t > now {
+                break;
+            }
+            let (_, b) = self.queue.pop_front().expect("front");
+            self.pending.extend(b);
+        }
+        let n = buf.len().min(self.pending.len());
+        for (i, b) in self.pending.drain(..n).enumerate() {
+            buf[i] = b;
+        }
+        n
+    }
+}
+
+impl Transport for SimTransport {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        if let Clock::Virtual = self.clock {
+            self.now_us += line_time_us(bytes.len(), self.baud);
+        }
+        let now = self.now();
+        self.unit.advance_to(now);
+        let damaged = self.line.damage(bytes);
+        for reply in self.unit.receive(&damaged) {
+            if let Fate::Deliver(extra, b) = self.line.reply(&reply) {
+                let at = now + PROCESSING_US + line_time_us(b.len(), self.baud) + extra;
+                let pos = self.queue.iter().position(|(t, _)| *t > at).unwrap_or(self.queue.len());
+                self.queue.insert(pos, (at, b));
+            }
+        }
+        Ok(())
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        if !self.pending.is_empty() {
+            return Ok(self.deliver_due(self.now(), buf));
+        }
+        match self.clock {
+            Clock::Virtual => {
+                let deadline = self.now_us + timeout.as_micros() as u64;
+                match self.queue.front() {
+                    Some((t, _)) if *t <= deadline => {
+                        self.now_us = self.now_us.max(*t);
+                    }
+                    _ => self.now_us = deadline,
+                }
+                self.unit.advance_to(self.now_us);
+                Ok(self.deliver_due(self.now_us, buf))
+            }
+            Clock::Scaled { .. } => {
+                let wall_deadline = Instant::now() + timeout;
+                loop {
+                    let now = self.now();
+                    self.unit.advance_to(now);
+                    let n = self.deliver_due(now, buf);
+                    if n > 0 || Instant::now() >= wall_deadline {
+                        return Ok(n);
+                    }
+                    std::thread::sleep(Duration::from_micros(500));
+                }
+            }
+        }
+    }
+
+    fn idle(&mut self, d: Duration) {
+        match self.clock {
+            Clock::Virtual => {
+                self.now_us += d.as_micros() as u64;
+                self.unit.advance_to(self.now_us);
+            }
+            Clock::Scaled { speed, .. } => std::thread::sleep(d.div_f64(speed)),
+        }
+    }
+
+    fn describe(&self) -> String {
+        format!("simulated unit in process ({})", self.spec)
+    }
+
+    fn simulated(&self) -> Option<String> {
+        Some(self.spec.clone())
+    }
+}

@@ -1,0 +1,53 @@
+//! TCP, for RS-485 device servers (raw TCP socket mode) and the standalone
+//! simulated unit's `--tcp`.
+
+use std::io::{self, Read, Write};
+use std::net::{TcpStream, ToSocketAddrs};
+use std::time::Duration;
+
+use super::{OpenError, Transport};
+
+/// A TCP connection to a device server.
+pub struct TcpTransport {
+    stream: TcpStream,
+    addr: String,
+}
+
+impl TcpTransport {
+    /// Connect to `HOST:PORT` (5 s timeout).
+    pub fn connect(addr: &str) -> Result<TcpTransport, OpenError> {
+        let err = |source| OpenError::Tcp { addr: addr.to_string(), source };
+        let sa = addr
+            .to_socket_addrs()
+            .map_err(err)?
+            .next()
+            .ok_or_else(|| err(io::Error::new(io::ErrorKind::NotFound, "no address")))?;
+        let stream = TcpStream::connect_timeout(&sa, Duration::from_secs(5)).map_err(err)?;
+        stream.set_nodelay(true).map_err(err)?;
+        Ok(TcpTransport { stream, addr: addr.to_string() })
+    }
+}
+
+impl Transport for TcpTransport {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.stream.write_all(bytes)
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        self.stream.set_read_timeout(Some(timeout.max(Duration::from_millis(1))))?;
+        match self.stream.read(buf) {
+            Ok(0) => Err(io::Error::new(io::ErrorKind::UnexpectedEof, "the device server closed the connection")),
+            Ok(n) => Ok(n),
+            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => Ok(0),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn idle(&mut self, d: Duration) {
+        std::thread::sleep(d);
+    }
+
+    fn describe(&self) -> String {
+        format!("tcp {}", self.addr)
+    }
+}
