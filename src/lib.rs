@@ -15,3 +15,4 @@ pub mod link;
 pub mod quality;
 pub mod report;
 pub mod sequencer;
+pub mod cli_support;

@@ -1,4 +1,464 @@
-fn main() {
-    eprintln!("gyrocompass: the driver is not built yet");
-    std::process::exit(2);
+//! `gyrocompass`: the command line. One function per subcommand; errors become the
+//! documented exit codes (`docs/output.md`).
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{anyhow, Context};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use gyrocompass::cli_support::*;
+use gyrocompass::profile::{Profile, PROFILE_NAMES};
+use gyrocompass::scheme::Scheme;
+use gyrocompass::sequencer::{MeasureConfig, MeasureError};
+use gyrocompass::sim::Scenario;
+use gyrocompass::solve::{self, Method, SolveOptions, TrendMode};
+use gyrocompass::transport::{self, OpenOptions};
+use gyrocompass::units::AngleUnit;
+
+#[derive(Parser)]
+#[command(name = "gyrocompass", version, about = "Host driver for 9A184-class ring-laser-gyro north finders", long_about = None)]
+struct Cli {
+    /// More log output on stderr (-v info, -vv debug, -vvv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Also write logs as JSON lines (one span per phase) to this file.
+    #[arg(long, global = true, value_name = "FILE")]
+    log_json: Option<PathBuf>,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Args, Clone)]
+struct PortArgs {
+    /// The unit: a serial port (/dev/ttyUSB0), tcp:HOST:PORT, sim or sim:KEY=VALUE,…, replay:FILE.
+    #[arg(long, env = "GYROCOMPASS_PORT")]
+    port: String,
+    /// Serial line rate, baud.
+    #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200)]
+    baud: u32,
+    /// Unit address on the RS-485 bus.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=247))]
+    address: u8,
+    /// Record every byte on the wire to this capture file (`docs/capture.md`).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum Format {
+    Json,
+    Text,
+}
+
+#[derive(Args, Clone)]
+struct MeasureArgs {
+    /// Site latitude, degrees (north positive), |lat| ≤ 80.
+    #[arg(long, allow_negative_numbers = true)]
+    lat: f64,
+    #[command(flatten)]
+    port: PortArgs,
+    /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
+    #[arg(long, default_value = "classic")]
+    scheme: String,
+    /// Each preliminary dwell (device time), e.g. 10s.
+    #[arg(long, default_value = "10s")]
+    preliminary: String,
+    /// The "+" dwell (device time), e.g. 230s or 4m; every scheme spends 2× this in total.
+    #[arg(long, default_value = "230s")]
+    dwell: String,
+    /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
+    #[arg(long)]
+    profile: Option<String>,
+    /// Override a profile parameter (KEY=VALUE, repeatable; keys in docs/error-budget.md).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Azimuth formula.
+    #[arg(long, value_enum, default_value = "exact")]
+    method: Method,
+    /// Drift trend: auto (estimated where free), off, samples (from blocks inside each dwell).
+    #[arg(long, value_enum, default_value = "auto")]
+    trend: TrendMode,
+    /// Repeat a dwell disturbed by motion up to N times.
+    #[arg(long, default_value_t = 0)]
+    retry_on_motion: u32,
+    /// Output format on stdout.
+    #[arg(long, value_enum, default_value = "json")]
+    format: Format,
+    /// Units of the azimuth in text output.
+    #[arg(long, value_enum, value_delimiter = ',', default_values = ["deg", "dms", "mil6000"])]
+    units: Vec<AngleUnit>,
+    /// Append the JSON result line to this file (synced to disk before exit).
+    #[arg(long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Leave the platform where it ends instead of returning to position 0.
+    #[arg(long)]
+    no_return: bool,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Measure azimuth, pitch and roll.
+    Measure(MeasureArgs),
+    /// The a priori error budget of a scheme at a latitude.
+    Budget {
+        /// Latitude, degrees.
+        #[arg(long, allow_negative_numbers = true)]
+        lat: f64,
+        /// Instrument profile.
+        #[arg(long, default_value = "dup4")]
+        profile: String,
+        /// Scheme.
+        #[arg(long, default_value = "classic")]
+        scheme: String,
+        /// The "+" dwell.
+        #[arg(long, default_value = "230s")]
+        dwell: String,
+        /// paper: eq. (10) as printed (magnetic added linearly); sensitivity: this solver's own response.
+        #[arg(long, value_enum, default_value = "paper")]
+        model: BudgetModel,
+        /// Override a profile parameter (KEY=VALUE, repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Residual gyro drift after reversal, °/h (the profile's drift_resid_deg_h).
+        #[arg(long)]
+        gyro_drift: Option<f64>,
+        /// Magnetic sensitivity, °/h per Oe.
+        #[arg(long)]
+        mag_sens: Option<f64>,
+        /// Magnetic field, Oe.
+        #[arg(long)]
+        mag_field: Option<f64>,
+        /// Residual accelerometer bias, g.
+        #[arg(long)]
+        accel_bias: Option<f64>,
+        /// Platform angle error, arcsec.
+        #[arg(long)]
+        platform: Option<f64>,
+        /// Latitude uncertainty, arcsec (1σ).
+        #[arg(long)]
+        lat_sigma: Option<f64>,
+        /// Pulse weight for the quantisation term (sensitivity model), arcsec.
+        #[arg(long, default_value_t = 0.82)]
+        pulse: f64,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run the simulated unit standalone on a pseudo-terminal or a TCP port.
+    Sim {
+        /// Serve on a new pseudo-terminal (its path is printed on stdout).
+        #[arg(long, conflicts_with = "tcp")]
+        pty: bool,
+        /// Serve on TCP, e.g. 127.0.0.1:4001 (port 0: any free port; the address is printed).
+        #[arg(long)]
+        tcp: Option<String>,
+        /// Scenario as KEY=VALUE,… (the same keys as --port sim:…).
+        #[arg(long, default_value = "")]
+        scenario: String,
+        /// Scenario as a TOML file (keys as in the string form).
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// Set one scenario key (repeatable), e.g. --set azimuth=120.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Latitude when the scenario names none, degrees.
+        #[arg(long, default_value_t = 55.7, allow_negative_numbers = true)]
+        lat: f64,
+    },
+    /// Identify the unit.
+    Info {
+        #[command(flatten)]
+        port: PortArgs,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The unit's state.
+    Status {
+        #[command(flatten)]
+        port: PortArgs,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Turn the platform to a position 0–15 and wait until it locks.
+    Rotate {
+        /// Position 0–15.
+        #[arg(value_parser = clap::value_parser!(u8).range(0..=15))]
+        position: u8,
+        #[command(flatten)]
+        port: PortArgs,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Restart the unit (clears faults).
+    Reset {
+        #[command(flatten)]
+        port: PortArgs,
+    },
+    /// List serial ports.
+    Ports {
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum BudgetModel {
+    Paper,
+    Sensitivity,
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_USAGE } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    if let Err(e) = init_logging(cli.verbose, cli.log_json.as_deref()) {
+        eprintln!("error: {e:#}");
+        return ExitCode::from(EXIT_USAGE);
+    }
+    let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format == Format::Json);
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let code = exit_code(&e);
+            eprintln!("error: {e:#}");
+            if json_errors {
+                let v = serde_json::json!({
+                    "schema": "gyrocompass/error/v1",
+                    "error": format!("{e:#}"),
+                    "exit_code": code,
+                });
+                print_stdout(&v.to_string());
+            }
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.cmd {
+        Cmd::Measure(a) => measure(a),
+        Cmd::Budget {
+            lat,
+            profile,
+            scheme,
+            dwell,
+            model,
+            set,
+            gyro_drift,
+            mag_sens,
+            mag_field,
+            accel_bias,
+            platform,
+            lat_sigma,
+            pulse,
+            json,
+        } => {
+            let mut prof = Profile::by_name(&profile).map_err(usage)?;
+            apply_sets(&mut prof, &set)?;
+            for (k, v) in [
+                ("drift_resid_deg_h", gyro_drift),
+                ("mag_sens_deg_h_per_oe", mag_sens),
+                ("mag_field_oe", mag_field),
+                ("accel_bias_g", accel_bias),
+                ("platform_sigma_arcsec", platform),
+                ("lat_sigma_arcsec", lat_sigma),
+            ] {
+                if let Some(v) = v {
+                    prof.set(k, v).map_err(usage)?;
+                }
+            }
+            let scheme = Scheme::parse(&scheme).map_err(usage)?;
+            let dwell_s = parse_duration_s(&dwell).map_err(usage)?;
+            solve::check_latitude_deg(lat).map_err(|e| usage(e.to_string()))?;
+            let b = match model {
+                BudgetModel::Paper => solve::paper_budget(&prof, lat)?,
+                BudgetModel::Sensitivity => solve::a_priori_budget(
+                    &prof,
+                    lat,
+                    scheme,
+                    dwell_s,
+                    gyrocompass::units::arcsec_to_rad(pulse),
+                    &SolveOptions::default(),
+                )?,
+            };
+            if json {
+                let v = serde_json::json!({
+                    "budget": b,
+                    "latitude_deg": lat,
+                    "profile": prof,
+                    "scheme": scheme.name(),
+                    "dwell_s": dwell_s,
+                });
+                print_stdout(&serde_json::to_string_pretty(&v)?);
+            } else {
+                print_stdout(&budget_table(&b, lat, &prof, &scheme.name(), dwell_s));
+            }
+            Ok(())
+        }
+        Cmd::Sim { pty, tcp, scenario, config, set, lat } => {
+            let mut sc = match config {
+                Some(path) => {
+                    let text = std::fs::read_to_string(&path)
+                        .with_context(|| format!("cannot read {}", path.display()))?;
+                    let mut sc: Scenario = toml::from_str(&text)
+                        .map_err(|e| usage(format!("{}: {e}", path.display())))?;
+                    if sc.speed == 0.0 {
+                        sc.speed = 1.0;
+                    }
+                    sc
+                }
+                None => {
+                    let mut spec = scenario.clone();
+                    if !spec.split(',').any(|kv| kv.trim_start().starts_with("speed=")) {
+                        spec = if spec.is_empty() { "speed=1".into() } else { format!("{spec},speed=1") };
+                    }
+                    Scenario::parse(&spec).map_err(usage)?
+                }
+            };
+            for kv in &set {
+                let (k, v) = kv.split_once('=').ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
+                sc.set(k, v).map_err(usage)?;
+            }
+            sc.validate().map_err(usage)?;
+            let ready = |where_: &str| {
+                print_stdout(where_);
+                let _ = std::io::stdout().flush();
+            };
+            let r = if pty {
+                gyrocompass::sim::server::serve_pty(&sc, lat, ready)
+            } else if let Some(addr) = tcp {
+                gyrocompass::sim::server::serve_tcp(&sc, lat, &addr, ready)
+            } else {
+                return Err(usage("give --pty or --tcp ADDR"));
+            };
+            r.map_err(|e| anyhow!(DeviceFailure(e)))
+        }
+        Cmd::Info { port, json } => {
+            let mut dev = open_device(&port, 0.0, "info")?;
+            let info = dev.identify().map_err(device_err)?;
+            if json {
+                print_stdout(&serde_json::to_string_pretty(&info)?);
+            } else {
+                print_stdout(&format!(
+                    "model {}  serial {}  firmware {}  protocol v{}\npulse {:.6}″  accelerometer LSB {:e} g  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
+                    info.model, info.serial, info.firmware, info.protocol_version, info.pulse_arcsec,
+                    info.accel_lsb_g, info.encoder_counts_per_rev, info.sample_period_s * 1e3,
+                    info.ring_capacity, info.positions
+                ));
+            }
+            Ok(())
+        }
+        Cmd::Status { port, json } => {
+            let mut dev = open_device(&port, 0.0, "status")?;
+            dev.identify().map_err(device_err)?;
+            let st = dev.status().map_err(device_err)?;
+            if json {
+                print_stdout(&serde_json::to_string_pretty(&st)?);
+            } else {
+                print_stdout(&status_text(&st));
+            }
+            Ok(())
+        }
+        Cmd::Rotate { position, port, json } => {
+            let mut dev = open_device(&port, 0.0, "rotate")?;
+            dev.identify().map_err(device_err)?;
+            let st = dev.rotate_and_wait(position).map_err(device_err)?;
+            if json {
+                print_stdout(&serde_json::to_string_pretty(&st)?);
+            } else {
+                print_stdout(&status_text(&st));
+            }
+            Ok(())
+        }
+        Cmd::Reset { port } => {
+            let mut dev = open_device(&port, 0.0, "reset")?;
+            dev.identify().map_err(device_err)?;
+            let st = dev.status().map_err(device_err)?;
+            dev.reset(st.boot_id).map_err(device_err)?;
+            print_stdout("reset sent; the unit restarts (about 2 s)");
+            Ok(())
+        }
+        Cmd::Ports { json } => {
+            let ports = serialport::available_ports().map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
+            if json {
+                let v: Vec<_> = ports
+                    .iter()
+                    .map(|p| serde_json::json!({"port": p.port_name, "type": format!("{:?}", p.port_type)}))
+                    .collect();
+                print_stdout(&serde_json::to_string_pretty(&v)?);
+            } else if ports.is_empty() {
+                print_stdout("no serial ports found");
+            } else {
+                for p in ports {
+                    print_stdout(&p.port_name);
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+fn open_device(p: &PortArgs, lat_deg: f64, command: &str) -> anyhow::Result<gyrocompass::device::Device> {
+    let t = transport::open(&p.port, &OpenOptions { baud: p.baud, lat_deg })
+        .map_err(|e| match e {
+            transport::OpenError::Scenario(s) => usage(s),
+            other => anyhow!(DeviceFailure(other.to_string())),
+        })?;
+    let t = wrap_recorder(t, p.record.as_deref(), command)?;
+    Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
+}
+
+fn measure(a: MeasureArgs) -> anyhow::Result<()> {
+    solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
+    let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
+    let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
+    let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
+    let sim_profile = a.port.port.strip_prefix("sim").and_then(|rest| {
+        Scenario::parse(rest.trim_start_matches(':')).ok().map(|s| s.profile)
+    });
+    let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
+    let mut profile = Profile::by_name(&profile_name)
+        .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
+    apply_sets(&mut profile, &a.set)?;
+    let cfg = MeasureConfig {
+        lat_deg: a.lat,
+        scheme,
+        preliminary_s,
+        dwell_s,
+        profile,
+        solve: SolveOptions { method: a.method, trend: a.trend, ..SolveOptions::default() },
+        retry_on_motion: a.retry_on_motion,
+        return_home: !a.no_return,
+    };
+    let mut dev = open_device(&a.port, a.lat, "measure")?;
+    let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
+    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
+    bar.finish();
+    let m = result.map_err(|e| match e {
+        e @ (MeasureError::Solve(_) | MeasureError::Motion { .. } | MeasureError::Samples { .. }) => {
+            anyhow!(QualityFailure(e.to_string()))
+        }
+        MeasureError::Config(s) => usage(s),
+        other => anyhow!(DeviceFailure(other.to_string())),
+    })?;
+    let line = serde_json::to_string(&m)?;
+    if let Some(path) = &a.output {
+        append_synced(path, &line).with_context(|| format!("cannot append to {}", path.display()))?;
+    }
+    match a.format {
+        Format::Json => print_stdout(&line),
+        Format::Text => print_stdout(&measurement_text(&m, &a.units)),
+    }
+    Ok(())
 }
