@@ -83,7 +83,8 @@ pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()>
     };
     let filter = tracing_subscriber::EnvFilter::try_from_env("GYROCOMPASS_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    let stderr = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).compact().with_target(false);
+    let stderr =
+        tracing_subscriber::fmt::layer().with_writer(std::io::stderr).compact().with_target(false);
     let json = match json_file {
         Some(p) => {
             let f = OpenOptions::new()
@@ -129,7 +130,8 @@ pub fn parse_duration_s(s: &str) -> Result<f64, String> {
     } else {
         (t, 1.0)
     };
-    let x: f64 = num.trim().parse().map_err(|_| format!("`{s}` is not a duration (e.g. 230s, 4m)"))?;
+    let x: f64 =
+        num.trim().parse().map_err(|_| format!("`{s}` is not a duration (e.g. 230s, 4m)"))?;
     let v = x * mul;
     if !v.is_finite() || v <= 0.0 || v > 86_400.0 {
         return Err(format!("duration `{s}` must be between 0 and 24 h"));
@@ -140,8 +142,10 @@ pub fn parse_duration_s(s: &str) -> Result<f64, String> {
 /// Apply `KEY=VALUE` profile overrides.
 pub fn apply_sets(p: &mut Profile, sets: &[String]) -> anyhow::Result<()> {
     for kv in sets {
-        let (k, v) = kv.split_once('=').ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
-        let x: f64 = v.trim().parse().map_err(|_| usage(format!("--set {kv}: `{v}` is not a number")))?;
+        let (k, v) =
+            kv.split_once('=').ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
+        let x: f64 =
+            v.trim().parse().map_err(|_| usage(format!("--set {kv}: `{v}` is not a number")))?;
         p.set(k.trim(), x).map_err(usage)?;
     }
     Ok(())
@@ -163,10 +167,25 @@ pub fn budget_table(b: &Budget, lat: f64, prof: &Profile, scheme: &str, dwell_s:
     );
     s.push_str(&format!("{:<20} {:>12} {:>10}\n", "term", "1σ arcmin", "1σ arcsec"));
     for t in &b.terms {
-        s.push_str(&format!("{:<20} {:>12.3} {:>10.1}\n", t.name, t.sigma_deg * 60.0, t.sigma_deg * 3600.0));
+        s.push_str(&format!(
+            "{:<20} {:>12.3} {:>10.1}\n",
+            t.name,
+            t.sigma_deg * 60.0,
+            t.sigma_deg * 3600.0
+        ));
     }
-    s.push_str(&format!("{:<20} {:>12.3} {:>10.1}\n", "total (RSS, 1σ)", b.sigma_deg * 60.0, b.sigma_deg * 3600.0));
-    s.push_str(&format!("{:<20} {:>12.3} {:>10.1}", "p = 0.9 (1.645σ)", b.p90_deg * 60.0, b.p90_deg * 3600.0));
+    s.push_str(&format!(
+        "{:<20} {:>12.3} {:>10.1}\n",
+        "total (RSS, 1σ)",
+        b.sigma_deg * 60.0,
+        b.sigma_deg * 3600.0
+    ));
+    s.push_str(&format!(
+        "{:<20} {:>12.3} {:>10.1}",
+        "p = 0.9 (1.645σ)",
+        b.p90_deg * 60.0,
+        b.p90_deg * 3600.0
+    ));
     s
 }
 
@@ -260,7 +279,11 @@ impl Progress for ProgressBar {
     fn dwell(&mut self, done_s: f64, left_total_s: f64) {
         if let Some(b) = &self.bar {
             b.set_position((done_s * 10.0) as u64);
-            b.set_message(format!("{:.0} s of device time left {}", left_total_s.max(0.0), self.estimate));
+            b.set_message(format!(
+                "{:.0} s of device time left {}",
+                left_total_s.max(0.0),
+                self.estimate
+            ));
         }
     }
     fn estimate(&mut self, azimuth_deg: f64, sigma_deg: f64) {

@@ -107,7 +107,9 @@ pub enum DeviceError {
         got: &'static str,
     },
     /// The unit speaks another protocol version.
-    #[error("the unit speaks protocol version {0}; this program speaks version {PROTOCOL_VERSION}")]
+    #[error(
+        "the unit speaks protocol version {0}; this program speaks version {PROTOCOL_VERSION}"
+    )]
     Version(u8),
     /// The unit reports faults.
     #[error("the unit reports faults: {0}")]
@@ -200,7 +202,9 @@ impl Device {
             ));
         }
         if positions != 16 {
-            return Err(DeviceError::Implausible(format!("{positions} platform positions (16 expected)")));
+            return Err(DeviceError::Implausible(format!(
+                "{positions} platform positions (16 expected)"
+            )));
         }
         let info = DeviceInfo {
             model: model_str(&model).to_string(),

@@ -3,16 +3,16 @@
 //! See `docs/architecture.md` for the layers and what each module owns.
 
 pub mod attitude;
-pub mod earth;
-pub mod profile;
-pub mod scheme;
-pub mod solve;
-pub mod units;
-pub mod sim;
-pub mod transport;
+pub mod cli_support;
 pub mod device;
+pub mod earth;
 pub mod link;
+pub mod profile;
 pub mod quality;
 pub mod report;
+pub mod scheme;
 pub mod sequencer;
-pub mod cli_support;
+pub mod sim;
+pub mod solve;
+pub mod transport;
+pub mod units;

@@ -142,8 +142,10 @@ impl Link {
             // wait per attempt is the policy's timeout.
             while waited < pol.timeout {
                 let slice = (pol.timeout - waited).min(Duration::from_millis(10));
-                let got =
-                    self.t.recv(&mut buf, slice).map_err(|source| LinkError::Io { command, source })?;
+                let got = self
+                    .t
+                    .recv(&mut buf, slice)
+                    .map_err(|source| LinkError::Io { command, source })?;
                 if got == 0 {
                     waited += slice;
                     continue;

@@ -321,13 +321,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => {
                     let mut spec = scenario.clone();
                     if !spec.split(',').any(|kv| kv.trim_start().starts_with("speed=")) {
-                        spec = if spec.is_empty() { "speed=1".into() } else { format!("{spec},speed=1") };
+                        spec = if spec.is_empty() {
+                            "speed=1".into()
+                        } else {
+                            format!("{spec},speed=1")
+                        };
                     }
                     Scenario::parse(&spec).map_err(usage)?
                 }
             };
             for kv in &set {
-                let (k, v) = kv.split_once('=').ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
+                let (k, v) = kv
+                    .split_once('=')
+                    .ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
                 sc.set(k, v).map_err(usage)?;
             }
             sc.validate().map_err(usage)?;
@@ -390,7 +396,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Cmd::Ports { json } => {
-            let ports = serialport::available_ports().map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
+            let ports =
+                serialport::available_ports().map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
             if json {
                 let v: Vec<_> = ports
                     .iter()
@@ -409,9 +416,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-fn open_device(p: &PortArgs, lat_deg: f64, command: &str) -> anyhow::Result<gyrocompass::device::Device> {
-    let t = transport::open(&p.port, &OpenOptions { baud: p.baud, lat_deg })
-        .map_err(|e| match e {
+fn open_device(
+    p: &PortArgs,
+    lat_deg: f64,
+    command: &str,
+) -> anyhow::Result<gyrocompass::device::Device> {
+    let t =
+        transport::open(&p.port, &OpenOptions { baud: p.baud, lat_deg }).map_err(|e| match e {
             transport::OpenError::Scenario(s) => usage(s),
             other => anyhow!(DeviceFailure(other.to_string())),
         })?;
@@ -424,9 +435,11 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
     let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
     let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
     let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
-    let sim_profile = a.port.port.strip_prefix("sim").and_then(|rest| {
-        Scenario::parse(rest.trim_start_matches(':')).ok().map(|s| s.profile)
-    });
+    let sim_profile = a
+        .port
+        .port
+        .strip_prefix("sim")
+        .and_then(|rest| Scenario::parse(rest.trim_start_matches(':')).ok().map(|s| s.profile));
     let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
     let mut profile = Profile::by_name(&profile_name)
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
@@ -446,7 +459,9 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
     let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
     bar.finish();
     let m = result.map_err(|e| match e {
-        e @ (MeasureError::Solve(_) | MeasureError::Motion { .. } | MeasureError::Samples { .. }) => {
+        e @ (MeasureError::Solve(_)
+        | MeasureError::Motion { .. }
+        | MeasureError::Samples { .. }) => {
             anyhow!(QualityFailure(e.to_string()))
         }
         MeasureError::Config(s) => usage(s),
@@ -454,7 +469,8 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
     })?;
     let line = serde_json::to_string(&m)?;
     if let Some(path) = &a.output {
-        append_synced(path, &line).with_context(|| format!("cannot append to {}", path.display()))?;
+        append_synced(path, &line)
+            .with_context(|| format!("cannot append to {}", path.display()))?;
     }
     match a.format {
         Format::Json => print_stdout(&line),

@@ -58,7 +58,8 @@ fn step(values: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
 /// Look for motion in a dwell's samples (blocks of about 1 s).
 pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
     let per_block = ((1.0 / info.sample_period_s).round() as usize).max(1);
-    let blocks: Vec<&[Sample]> = samples.chunks(per_block).filter(|c| c.len() == per_block).collect();
+    let blocks: Vec<&[Sample]> =
+        samples.chunks(per_block).filter(|c| c.len() == per_block).collect();
     if blocks.len() < 4 {
         return None;
     }

@@ -17,7 +17,7 @@ use crate::profile::Profile;
 use crate::quality::{detect_motion, Motion};
 use crate::report::{AngleOut, DeviceOut, Measurement, PhaseOut, QualityOut, MEASUREMENT_SCHEMA};
 use crate::scheme::{plan, position_deg, Scheme, STEP_DEG};
-use crate::solve::{self, Dwell, SolveError, SolveInput, SolveOptions, Solution};
+use crate::solve::{self, Dwell, Solution, SolveError, SolveInput, SolveOptions};
 use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
 
 /// How to measure.
@@ -237,13 +237,12 @@ impl<'a> Sequencer<'a> {
     ) -> Result<Acquired, MeasureError> {
         let mut repeats = 0;
         loop {
-            let encoder_deg =
-                if self.position != position || repeats > 0 {
-                    self.turn(position, progress)?
-                } else {
-                    let st = self.dev.status()?;
-                    st.encoder_deg
-                };
+            let encoder_deg = if self.position != position || repeats > 0 {
+                self.turn(position, progress)?
+            } else {
+                let st = self.dev.status()?;
+                st.encoder_deg
+            };
             let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
             let _s = span.enter();
             progress.phase(
@@ -277,7 +276,8 @@ impl<'a> Sequencer<'a> {
                 .map(|s| (s.time_us as f64 * 1e-6, s.gyro_pulses as f64 * q))
                 .collect();
             let mean = |f: &dyn Fn(&Sample) -> i32| {
-                samples.iter().skip(1).map(|s| f(s) as f64).sum::<f64>() / (samples.len() - 1) as f64
+                samples.iter().skip(1).map(|s| f(s) as f64).sum::<f64>()
+                    / (samples.len() - 1) as f64
                     * info.accel_lsb_g
             };
             let (aa, ab) = (mean(&|s| s.accel_a), mean(&|s| s.accel_b));
@@ -345,7 +345,10 @@ impl<'a> Sequencer<'a> {
                     polls_empty = 0;
                     for s in batch {
                         if s.index != from {
-                            return Err(bad(format!("sample index {} where {from} was asked", s.index)));
+                            return Err(bad(format!(
+                                "sample index {} where {from} was asked",
+                                s.index
+                            )));
                         }
                         if let Some(prev) = out.last() {
                             if s.time_us <= prev.time_us {
@@ -406,10 +409,19 @@ impl<'a> Sequencer<'a> {
             pre.push(self.acquire("preliminary", p, self.cfg.preliminary_s, progress)?);
         }
         let pre_dwells: Vec<Dwell> = pre.iter().map(|a| a.dwell.clone()).collect();
-        let rough = solve::preliminary_heading(&pre_dwells, self.cfg.lat_deg.to_radians(), &self.cfg.profile)?;
+        let rough = solve::preliminary_heading(
+            &pre_dwells,
+            self.cfg.lat_deg.to_radians(),
+            &self.cfg.profile,
+        )?;
         let plus = (0..16u8)
             .min_by(|&a, &b| {
-                let e = |k: u8| wrap_rad_pi(rough + (k as f64 * STEP_DEG).to_radians() - std::f64::consts::FRAC_PI_2).abs();
+                let e = |k: u8| {
+                    wrap_rad_pi(
+                        rough + (k as f64 * STEP_DEG).to_radians() - std::f64::consts::FRAC_PI_2,
+                    )
+                    .abs()
+                };
                 e(a).total_cmp(&e(b))
             })
             .expect("16 positions");
@@ -443,7 +455,10 @@ impl<'a> Sequencer<'a> {
             input.pulse_rad,
             &self.cfg.solve,
         )?;
-        progress.estimate(wrap_deg_360(sol.heading_rad.to_degrees()), sol.heading_sigma_rad.to_degrees());
+        progress.estimate(
+            wrap_deg_360(sol.heading_rad.to_degrees()),
+            sol.heading_sigma_rad.to_degrees(),
+        );
 
         if self.cfg.return_home && self.position != 0 {
             let _s = tracing::info_span!("return").entered();
@@ -501,8 +516,16 @@ fn build_measurement(
             sigma_deg: sol.budget.sigma_deg,
             p90_deg: Some(sol.budget.p90_deg),
         },
-        pitch: AngleOut { deg: sol.pitch_rad.to_degrees(), sigma_deg: sol.pitch_sigma_rad.to_degrees(), p90_deg: None },
-        roll: AngleOut { deg: sol.roll_rad.to_degrees(), sigma_deg: sol.roll_sigma_rad.to_degrees(), p90_deg: None },
+        pitch: AngleOut {
+            deg: sol.pitch_rad.to_degrees(),
+            sigma_deg: sol.pitch_sigma_rad.to_degrees(),
+            p90_deg: None,
+        },
+        roll: AngleOut {
+            deg: sol.roll_rad.to_degrees(),
+            sigma_deg: sol.roll_sigma_rad.to_degrees(),
+            p90_deg: None,
+        },
         latitude_deg: cfg.lat_deg,
         scheme: cfg.scheme.name(),
         method: format!("{:?}", cfg.solve.method).to_lowercase(),

@@ -33,7 +33,11 @@ pub fn describe(sc: &Scenario, lat_deg: f64) -> String {
         ("bump_at", sc.bump_at.is_some(), format!("{}", sc.bump_at.unwrap_or(0.0))),
         ("bump_az", sc.bump_at.is_some(), sc.bump_az.to_string()),
         ("bump_tilt", sc.bump_at.is_some(), sc.bump_tilt.to_string()),
-        ("power_cycle_at", sc.power_cycle_at.is_some(), format!("{}", sc.power_cycle_at.unwrap_or(0.0))),
+        (
+            "power_cycle_at",
+            sc.power_cycle_at.is_some(),
+            format!("{}", sc.power_cycle_at.unwrap_or(0.0)),
+        ),
     ];
     for (k, on, v) in extra {
         if on {

@@ -153,13 +153,18 @@ impl Scenario {
             "lat" => self.lat = Some(num(k, v)?),
             "profile" => self.profile = v.to_string(),
             "seed" => {
-                self.seed = v.parse().map_err(|_| format!("sim key `seed`: `{v}` is not an unsigned integer"))?
+                self.seed = v
+                    .parse()
+                    .map_err(|_| format!("sim key `seed`: `{v}` is not an unsigned integer"))?
             }
             "speed" => self.speed = num(k, v)?,
             "address" => {
-                self.address = v.parse().map_err(|_| format!("sim key `address`: `{v}` is not 1–247"))?
+                self.address =
+                    v.parse().map_err(|_| format!("sim key `address`: `{v}` is not 1–247"))?
             }
-            "baud" => self.baud = v.parse().map_err(|_| format!("sim key `baud`: `{v}` is not a rate"))?,
+            "baud" => {
+                self.baud = v.parse().map_err(|_| format!("sim key `baud`: `{v}` is not a rate"))?
+            }
             "trend" => self.trend = num(k, v)?,
             "walk" => self.walk = num(k, v)?,
             "mag_oe" => self.mag_oe = Some(num(k, v)?),
@@ -170,8 +175,9 @@ impl Scenario {
             "late_ms" => self.late_ms = num(k, v)?,
             "lose" => self.lose = prob(k, v)?,
             "clutch_fail" => {
-                self.clutch_fail =
-                    Some(v.parse().map_err(|_| format!("sim key `clutch_fail`: `{v}` is not 0–15"))?)
+                self.clutch_fail = Some(
+                    v.parse().map_err(|_| format!("sim key `clutch_fail`: `{v}` is not 0–15"))?,
+                )
             }
             "bump_at" => self.bump_at = Some(num(k, v)?),
             "bump_az" => self.bump_az = num(k, v)?,
@@ -200,7 +206,10 @@ impl Scenario {
         }
         Profile::by_name(&self.profile).map_err(|e| format!("sim key `profile`: {e}"))?;
         if !(self.speed >= 0.0 && self.speed <= 1e6) {
-            return Err(format!("sim key `speed`: {} is not 0 (virtual) or a factor > 0", self.speed));
+            return Err(format!(
+                "sim key `speed`: {} is not 0 (virtual) or a factor > 0",
+                self.speed
+            ));
         }
         if !(1..=247).contains(&self.address) {
             return Err(format!("sim key `address`: {} is not 1–247", self.address));
@@ -243,8 +252,10 @@ mod tests {
 
     #[test]
     fn parse_keys_and_errors() {
-        let s = Scenario::parse("azimuth=123.4,pitch=1.5,roll=-0.7,lat=55.7,profile=dup4,seed=7,speed=0")
-            .unwrap();
+        let s = Scenario::parse(
+            "azimuth=123.4,pitch=1.5,roll=-0.7,lat=55.7,profile=dup4,seed=7,speed=0",
+        )
+        .unwrap();
         assert_eq!((s.azimuth, s.pitch, s.roll, s.lat, s.seed), (123.4, 1.5, -0.7, Some(55.7), 7));
         assert_eq!(Scenario::parse("").unwrap(), Scenario::default());
         for bad in [

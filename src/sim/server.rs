@@ -26,7 +26,16 @@ fn serve_stream<S: Read + Write>(
         let n = match io.read(&mut buf) {
             Ok(0) => return Ok(()),
             Ok(n) => n,
-            Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => 0,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::TimedOut
+                        | io::ErrorKind::WouldBlock
+                        | io::ErrorKind::Interrupted
+                ) =>
+            {
+                0
+            }
             Err(e) => return Err(e),
         };
         let now = (start.elapsed().as_secs_f64() * speed * 1e6) as u64;
@@ -86,7 +95,12 @@ pub fn serve_pty(sc: &Scenario, host_lat_deg: f64, ready: impl FnOnce(&str)) -> 
 
 /// Listen on `addr`, call `ready` with the bound address, serve one connection at
 /// a time, forever. The unit keeps running between connections.
-pub fn serve_tcp(sc: &Scenario, host_lat_deg: f64, addr: &str, ready: impl FnOnce(&str)) -> Result<(), String> {
+pub fn serve_tcp(
+    sc: &Scenario,
+    host_lat_deg: f64,
+    addr: &str,
+    ready: impl FnOnce(&str),
+) -> Result<(), String> {
     let speed = check_speed(sc)?;
     let listener = TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
     let bound = listener.local_addr().map_err(|e| e.to_string())?.to_string();

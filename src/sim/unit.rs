@@ -11,8 +11,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use gyrocompass_protocol::{
-    encode_message, Decoder, DeviceState, Faults, Message, MsgType, NakReason,
-    Sample, SampleBatch, MAX_SAMPLES_PER_REPLY, MAX_WIRE,
+    encode_message, Decoder, DeviceState, Faults, Message, MsgType, NakReason, Sample, SampleBatch,
+    MAX_SAMPLES_PER_REPLY, MAX_WIRE,
 };
 
 use super::Scenario;
@@ -141,7 +141,8 @@ impl SimUnit {
         let mut index_err_rad = [0.0; 16];
         let mut encoder_err_rad = [0.0; 16];
         for i in 0..16 {
-            index_err_rad[i] = arcsec_to_rad(prof.platform_index_arcsec) * rng.gen_range(-1.0..=1.0);
+            index_err_rad[i] =
+                arcsec_to_rad(prof.platform_index_arcsec) * rng.gen_range(-1.0..=1.0);
             encoder_err_rad[i] = arcsec_to_rad(prof.platform_sigma_arcsec) * gauss(&mut rng);
         }
         let mag_sigma = sc.mag_oe.unwrap_or(prof.mag_field_oe);
@@ -288,6 +289,11 @@ impl SimUnit {
         if let Some(tb) = self.sc.bump_at {
             if !self.bumped && (t1 as f64) * 1e-6 >= tb {
                 self.bumped = true;
+                // The gyro sees the bump's rotation along its SA: body rotation
+                // vector (Δroll, −Δpitch, −Δheading) for small steps.
+                let (daz, dt_) = (self.sc.bump_az.to_radians(), self.sc.bump_tilt.to_radians());
+                let r_b = Vector3::new(-dt_, -dt_, -daz);
+                self.theta_rad += r_b.dot(&sa_in_body(self.platform_rad));
                 self.att.heading_rad += self.sc.bump_az.to_radians();
                 self.att.pitch_rad += self.sc.bump_tilt.to_radians();
                 self.att.roll_rad -= self.sc.bump_tilt.to_radians();
@@ -322,7 +328,8 @@ impl SimUnit {
         // and read as whole pulses, so no angle is lost to rounding.
         let s = self.sa_enu(alpha_mid);
         let tt = t1 as f64 * 1e-6;
-        let along = (1.0 + self.k.scale_err) * (self.omega_enu.dot(&s) + self.k.mag_rate_enu.dot(&s));
+        let along =
+            (1.0 + self.k.scale_err) * (self.omega_enu.dot(&s) + self.k.mag_rate_enu.dot(&s));
         let bias = self.k.drift0_rad_s + self.k.trend_rad_s2 * tt + self.walk_bias;
         let noise = self.k.arw_rad_rts * dt.sqrt() * gauss(&mut self.rng);
         self.theta_rad += (along + bias) * dt + noise;
@@ -370,7 +377,8 @@ impl SimUnit {
         }
         // Store a sample while a run is active.
         if self.run.is_some() {
-            let temp = 21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());
+            let temp =
+                21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());
             let sample = Sample {
                 index: self.next_index,
                 time_us: t1 - self.boot_start_us,
@@ -507,8 +515,12 @@ impl SimUnit {
                         return Self::nak(t, NakReason::Faulted, self.faults as u32)
                     }
                     DeviceState::Rotating if self.target == position => {
-                        let eta = self.motion.as_ref().map(|m| m.lock_end_us - self.t_us).unwrap_or(0);
-                        return Message::RotateAck { target: position, eta_ms: (eta / 1000) as u16 };
+                        let eta =
+                            self.motion.as_ref().map(|m| m.lock_end_us - self.t_us).unwrap_or(0);
+                        return Message::RotateAck {
+                            target: position,
+                            eta_ms: (eta / 1000) as u16,
+                        };
                     }
                     DeviceState::Idle => {}
                     s => return wrong(s),
@@ -518,7 +530,8 @@ impl SimUnit {
                 }
                 let from = self.position.unwrap_or(0);
                 let steps = steps_between(from, position) as u64;
-                let to_rad = (position as f64 * STEP_DEG).to_radians() + self.k.index_err_rad[position as usize];
+                let to_rad = (position as f64 * STEP_DEG).to_radians()
+                    + self.k.index_err_rad[position as usize];
                 // The shorter way; a reversal (8 steps) turns clockwise.
                 let fwd = (position as i16 - from as i16).rem_euclid(POSITIONS as i16) as u8;
                 let mut to_unwrapped = to_rad;
@@ -542,7 +555,10 @@ impl SimUnit {
                 self.state = DeviceState::Rotating;
                 self.position = None;
                 self.target = position;
-                Message::RotateAck { target: position, eta_ms: ((move_end + LOCK_US - start) / 1000) as u16 }
+                Message::RotateAck {
+                    target: position,
+                    eta_ms: ((move_end + LOCK_US - start) / 1000) as u16,
+                }
             }
             Message::StartRun { run_id } => {
                 if run_id == 0 {

@@ -674,7 +674,11 @@ fn pitch_roll(up: &Vector3<f64>) -> (f64, f64) {
 
 /// Rough azimuth from preliminary dwells alone (at least two positions that are not
 /// opposite), rad: used to choose the "+" position nearest east-west.
-pub fn preliminary_heading(dwells: &[Dwell], lat_rad: f64, profile: &Profile) -> Result<f64, SolveError> {
+pub fn preliminary_heading(
+    dwells: &[Dwell],
+    lat_rad: f64,
+    profile: &Profile,
+) -> Result<f64, SolveError> {
     check_latitude_deg(lat_rad.to_degrees())?;
     let input = SolveInput {
         preliminary: vec![],
@@ -687,7 +691,9 @@ pub fn preliminary_heading(dwells: &[Dwell], lat_rad: f64, profile: &Profile) ->
     let p = prepare(&input)?;
     let (up, _) = tilts(&p, profile)?;
     rough(&p, &up).map(|r| r.0).ok_or_else(|| {
-        SolveError::Degenerate("the preliminary positions do not give both horizontal Earth-rate components".into())
+        SolveError::Degenerate(
+            "the preliminary positions do not give both horizontal Earth-rate components".into(),
+        )
     })
 }
 

@@ -36,9 +36,14 @@ impl Transport for TcpTransport {
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         self.stream.set_read_timeout(Some(timeout.max(Duration::from_millis(1))))?;
         match self.stream.read(buf) {
-            Ok(0) => Err(io::Error::new(io::ErrorKind::UnexpectedEof, "the device server closed the connection")),
+            Ok(0) => Err(io::Error::new(
+                io::ErrorKind::UnexpectedEof,
+                "the device server closed the connection",
+            )),
             Ok(n) => Ok(n),
-            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => Ok(0),
+            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
+                Ok(0)
+            }
             Err(e) => Err(e),
         }
     }

@@ -1,0 +1,227 @@
+//! The simulated unit's firmware: every rule of docs/protocol.md §4–6 and every
+//! fault kind, shown by what the unit does.
+
+mod common;
+
+use common::Host;
+use gyrocompass::sim::{Scenario, SimUnit};
+use gyrocompass_protocol::*;
+
+fn unit(spec: &str) -> (SimUnit, Host) {
+    let mut u = SimUnit::new(&Scenario::parse(spec).unwrap(), 55.7);
+    u.advance_to(2_100_000);
+    (u, Host { seq: 0 })
+}
+
+fn status(u: &mut SimUnit, h: &mut Host) -> (DeviceState, u8, Faults, u16) {
+    match h.req(u, &Message::Status) {
+        Message::StatusReply { state, position, faults, boot_id, .. } => {
+            (state, position, faults, boot_id)
+        }
+        m => panic!("{m:?}"),
+    }
+}
+
+#[test]
+fn booting_then_idle_at_position_zero() {
+    let mut u = SimUnit::new(&Scenario::default(), 55.7);
+    let mut h = Host { seq: 0 };
+    assert_eq!(status(&mut u, &mut h).0, DeviceState::Booting);
+    assert!(matches!(
+        h.req(&mut u, &Message::Rotate { position: 3 }),
+        Message::Nak { reason: NakReason::WrongState, .. }
+    ));
+    u.advance_to(2_100_000);
+    let (s, p, f, _) = status(&mut u, &mut h);
+    assert_eq!((s, p, f), (DeviceState::Idle, 0, Faults(0)));
+}
+
+#[test]
+fn naks_for_range_state_length_and_type() {
+    let (mut u, mut h) = unit("");
+    let nak = |m: Message| match m {
+        Message::Nak { reason, detail, .. } => (reason, detail),
+        m => panic!("{m:?}"),
+    };
+    assert_eq!(nak(h.req(&mut u, &Message::Rotate { position: 16 })), (NakReason::OutOfRange, 16));
+    assert_eq!(nak(h.req(&mut u, &Message::StartRun { run_id: 0 })).0, NakReason::OutOfRange);
+    assert_eq!(
+        nak(h.req(&mut u, &Message::ReadSamples { from_index: 0, max_count: 9 })).0,
+        NakReason::OutOfRange
+    );
+    assert!(matches!(h.req(&mut u, &Message::StartRun { run_id: 4 }), Message::StartRunAck { .. }));
+    assert_eq!(nak(h.req(&mut u, &Message::Rotate { position: 3 })), (NakReason::WrongState, 3));
+    assert_eq!(nak(h.req(&mut u, &Message::StopRun { run_id: 5 })), (NakReason::Mismatch, 4));
+    // A reply type sent as a request; a request with a bad length.
+    let mut out = [0u8; MAX_WIRE];
+    let n =
+        encode_frame(Header { version: 1, address: 1, msg_type: 0x82, seq: 200 }, &[], &mut out)
+            .unwrap();
+    let r = Host::decode(&u.receive(&out[..n])[0]);
+    assert!(matches!(r[0], Message::Nak { reason: NakReason::UnknownType, .. }));
+    let n = encode_frame(
+        Header { version: 1, address: 1, msg_type: 0x03, seq: 201 },
+        &[1, 2],
+        &mut out,
+    )
+    .unwrap();
+    let r = Host::decode(&u.receive(&out[..n])[0]);
+    assert!(matches!(r[0], Message::Nak { reason: NakReason::BadLength, detail: 2, .. }));
+    // Frames for another address are ignored, silently.
+    let n = encode_message(9, 202, &Message::Status, &mut out).unwrap();
+    assert!(u.receive(&out[..n]).is_empty());
+    assert_eq!(u.stats.other_address, 1);
+}
+
+#[test]
+fn a_retried_request_is_answered_from_cache_and_not_executed_twice() {
+    let (mut u, mut h) = unit("");
+    let f = h.frame(&Message::Rotate { position: 8 });
+    let first = u.receive(&f);
+    u.advance_to(u.now_us() + 3_000_000);
+    let again = u.receive(&f); // the same bytes, same seq: a retry
+    assert_eq!(first, again, "the cached reply, byte for byte");
+    assert_eq!((u.stats.executed, u.stats.cached), (1, 1));
+    // A new request with a new seq for the same target while turning: ACKed, no new turn.
+    assert!(matches!(
+        h.req(&mut u, &Message::Rotate { position: 8 }),
+        Message::RotateAck { target: 8, .. }
+    ));
+    u.advance_to(u.now_us() + 10_000_000);
+    assert_eq!(status(&mut u, &mut h).1, 8);
+    // START_RUN of the active run and STOP_RUN of the stopped run are idempotent.
+    let Message::StartRunAck { first_index: a, .. } =
+        h.req(&mut u, &Message::StartRun { run_id: 9 })
+    else {
+        panic!()
+    };
+    u.advance_to(u.now_us() + 1_000_000);
+    let Message::StartRunAck { first_index: b, .. } =
+        h.req(&mut u, &Message::StartRun { run_id: 9 })
+    else {
+        panic!()
+    };
+    assert_eq!(a, b);
+    let s1 = h.req(&mut u, &Message::StopRun { run_id: 9 });
+    u.advance_to(u.now_us() + 1_000_000);
+    let s2 = h.req(&mut u, &Message::StopRun { run_id: 9 });
+    assert_eq!(s1, s2);
+}
+
+#[test]
+fn ring_buffer_overwrites_and_says_so() {
+    let (mut u, mut h) = unit("");
+    let Message::StartRunAck { first_index, .. } = h.req(&mut u, &Message::StartRun { run_id: 1 })
+    else {
+        panic!()
+    };
+    u.advance_to(u.now_us() + 100_000_000); // 100 s: 10 000 samples > 8192
+    match h.req(&mut u, &Message::ReadSamples { from_index: first_index, max_count: 8 }) {
+        Message::Nak { reason: NakReason::Overwritten, detail, .. } => {
+            assert!(detail > first_index + 1000)
+        }
+        m => panic!("{m:?}"),
+    }
+    assert!(status(&mut u, &mut h).2.has(Faults::OVERRUN));
+    // Not yet stored: an empty SAMPLES.
+    match h.req(&mut u, &Message::ReadSamples { from_index: 1_000_000, max_count: 8 }) {
+        Message::Samples(b) => assert!(b.as_slice().is_empty()),
+        m => panic!("{m:?}"),
+    }
+}
+
+#[test]
+fn clutch_fault_stops_the_unit_until_reset() {
+    let (mut u, mut h) = unit("clutch_fail=4");
+    assert!(matches!(h.req(&mut u, &Message::Rotate { position: 4 }), Message::RotateAck { .. }));
+    u.advance_to(u.now_us() + 10_000_000);
+    let (s, p, f, boot) = status(&mut u, &mut h);
+    assert_eq!((s, p), (DeviceState::Fault, 0xFF));
+    assert!(f.has(Faults::CLUTCH));
+    assert!(matches!(
+        h.req(&mut u, &Message::StartRun { run_id: 1 }),
+        Message::Nak { reason: NakReason::Faulted, .. }
+    ));
+    // RESET of a wrong boot is refused with the present one; of the right one, restarts.
+    match h.req(&mut u, &Message::Reset { boot_id: boot.wrapping_add(1) }) {
+        Message::Nak { reason: NakReason::Mismatch, detail, .. } => assert_eq!(detail, boot as u32),
+        m => panic!("{m:?}"),
+    }
+    assert!(matches!(h.req(&mut u, &Message::Reset { boot_id: boot }), Message::ResetAck { .. }));
+    u.advance_to(u.now_us() + 3_000_000);
+    let (s, p, f, boot2) = status(&mut u, &mut h);
+    assert_eq!((s, p, f), (DeviceState::Idle, 0, Faults(0)));
+    assert_ne!(boot, boot2);
+}
+
+#[test]
+fn power_cycle_goes_silent_then_restarts_with_a_new_boot() {
+    let (mut u, mut h) = unit("power_cycle_at=5");
+    let (_, _, _, boot) = status(&mut u, &mut h);
+    let _ = h.req(&mut u, &Message::StartRun { run_id: 1 });
+    u.advance_to(5_500_000);
+    assert!(u.receive(&h.frame(&Message::Status)).is_empty(), "silent while off");
+    u.advance_to(9_000_000);
+    let (s, _, f, boot2) = status(&mut u, &mut h);
+    assert_eq!(s, DeviceState::Idle);
+    assert!(f.has(Faults::UNEXPECTED_RESET));
+    assert_ne!(boot, boot2);
+    match h.req(&mut u, &Message::Status) {
+        Message::StatusReply { run_id, next_index, .. } => assert_eq!((run_id, next_index), (0, 0)),
+        m => panic!("{m:?}"),
+    }
+}
+
+#[test]
+fn bump_steps_the_attitude_and_shows_in_the_data() {
+    let (mut u, mut h) = unit("bump_at=8,bump_az=0.5,bump_tilt=0.2");
+    let before = u.truth();
+    let Message::StartRunAck { first_index, .. } = h.req(&mut u, &Message::StartRun { run_id: 1 })
+    else {
+        panic!()
+    };
+    u.advance_to(14_000_000);
+    let after = u.truth();
+    assert!(((after.heading_rad - before.heading_rad).to_degrees() - 0.5).abs() < 1e-12);
+    let mut samples = vec![];
+    let mut from = first_index;
+    loop {
+        let Message::Samples(b) =
+            h.req(&mut u, &Message::ReadSamples { from_index: from, max_count: 8 })
+        else {
+            panic!()
+        };
+        if b.as_slice().is_empty() {
+            break;
+        }
+        from += b.as_slice().len() as u32;
+        samples.extend_from_slice(b.as_slice());
+    }
+    let early = samples[100].accel_a as f64 * 1e-7;
+    let late = samples[samples.len() - 100].accel_a as f64 * 1e-7;
+    assert!((late - early).abs() > 1e-3, "a 0.2° tilt step is 3.5e-3 g");
+}
+
+#[test]
+fn line_faults_damage_drop_insert_and_are_seeded() {
+    use gyrocompass::sim::line::{Fate, LineFaults};
+    let sc = Scenario::parse("ber=0.01,drop=0.01,insert=0.01,lose=0.2,late=0.2,seed=4").unwrap();
+    let bytes: Vec<u8> = (0..=255u8).cycle().take(20_000).collect();
+    let mut a = LineFaults::new(&sc);
+    let mut b = LineFaults::new(&sc);
+    let da = a.damage(&bytes);
+    assert_eq!(da, b.damage(&bytes), "same seed, same faults");
+    assert_ne!(da, bytes);
+    let flipped = da.iter().zip(&bytes).filter(|(x, y)| x != y).count();
+    assert!(flipped > 100);
+    let (mut lost, mut late) = (0, 0);
+    for _ in 0..1000 {
+        match a.reply(&bytes[..20]) {
+            Fate::Lost => lost += 1,
+            Fate::Deliver(d, _) if d > 0 => late += 1,
+            _ => {}
+        }
+    }
+    assert!((150..250).contains(&lost), "lost {lost}");
+    assert!((120..220).contains(&late), "late {late}");
+}
