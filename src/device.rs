@@ -267,18 +267,25 @@ impl Device {
         })
     }
 
-    /// ROTATE to an absolute position; returns the expected time to lock, s.
-    pub fn rotate(&mut self, position: u8) -> Result<f64, DeviceError> {
+    /// ROTATE to an absolute position; returns the expected time to lock, s, and the
+    /// device uptime of the lock, s.
+    pub fn rotate(&mut self, position: u8) -> Result<(f64, f64), DeviceError> {
         match self.req(&Message::Rotate { position })? {
-            Message::RotateAck { eta_ms, .. } => Ok(eta_ms as f64 / 1000.0),
+            Message::RotateAck { eta_ms, lock_at_us, .. } => {
+                Ok((eta_ms as f64 / 1000.0, lock_at_us as f64 * 1e-6))
+            }
             r => Err(unexpected("ROTATE", &r)),
         }
     }
 
-    /// Rotate and wait (polling STATUS every 100 ms of device time) until locked.
-    pub fn rotate_and_wait(&mut self, position: u8) -> Result<Status, DeviceError> {
-        let eta = self.rotate(position)?;
-        let limit = eta + 10.0;
+    /// Rotate and wait until locked: idle for the announced time, then poll STATUS
+    /// every 50 ms of device time. Returns the status and the lock's device uptime, s.
+    pub fn rotate_and_wait(&mut self, position: u8) -> Result<(Status, f64), DeviceError> {
+        let (eta, lock_at) = self.rotate(position)?;
+        if eta > 0.0 {
+            self.link.idle(Duration::from_secs_f64(eta));
+        }
+        let limit = 10.0;
         let mut waited = 0.0;
         loop {
             let st = self.status()?;
@@ -286,14 +293,13 @@ impl Device {
                 return Err(DeviceError::Faulted(st.faults.join(", ")));
             }
             if st.state == "idle" && st.position == Some(position) {
-                return Ok(st);
+                return Ok((st, lock_at));
             }
             if waited > limit {
-                return Err(DeviceError::RotateTimeout(position, waited));
+                return Err(DeviceError::RotateTimeout(position, eta + waited));
             }
-            let step = if eta - waited > 0.5 { 0.25 } else { 0.1 };
-            self.link.idle(Duration::from_secs_f64(step));
-            waited += step;
+            self.link.idle(Duration::from_millis(50));
+            waited += 0.05;
         }
     }
 

@@ -23,7 +23,7 @@ pub struct Policy {
 pub fn policy_for(t: MsgType) -> Policy {
     let ms = Duration::from_millis;
     match t {
-        MsgType::ReadSamples => Policy { timeout: ms(60), retries: 5 },
+        MsgType::ReadSamples => Policy { timeout: ms(60), retries: 20 },
         MsgType::SelfTest => Policy { timeout: ms(1000), retries: 1 },
         _ => Policy { timeout: ms(50), retries: 3 },
     }

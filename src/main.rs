@@ -379,7 +379,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Cmd::Rotate { position, port, json } => {
             let mut dev = open_device(&port, 0.0, "rotate")?;
             dev.identify().map_err(device_err)?;
-            let st = dev.rotate_and_wait(position).map_err(device_err)?;
+            let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
             if json {
                 print_stdout(&serde_json::to_string_pretty(&st)?);
             } else {

@@ -21,8 +21,8 @@ pub struct Motion {
 
 /// Threshold of a step, in robust σ of the block-to-block differences.
 pub const MOTION_SIGMAS: f64 = 8.0;
-/// Smallest accelerometer step reported, g₀ (≈ 10″ of tilt).
-pub const ACCEL_FLOOR_G: f64 = 5e-5;
+/// Smallest accelerometer step reported, g₀ (≈ 20″ of tilt).
+pub const ACCEL_FLOOR_G: f64 = 1e-4;
 /// Smallest gyro step reported, pulses.
 pub const GYRO_FLOOR_PULSES: f64 = 4.0;
 
@@ -36,23 +36,33 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// The largest step of a series of block values beyond its threshold, if any:
-/// (block index of the step, step, threshold).
+/// The value of `d` farthest from its median, if beyond the threshold: (index,
+/// deviation, threshold). The scatter is the RMS deviation of all other values (so
+/// one step does not hide itself), and at least the floor.
+fn outlier(d: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
+    if d.len() < 3 {
+        return None;
+    }
+    let mut dd = d.to_vec();
+    let m = median(&mut dd);
+    let (imax, _) =
+        d.iter().enumerate().max_by(|a, b| (a.1 - m).abs().total_cmp(&(b.1 - m).abs()))?;
+    let rest: Vec<f64> =
+        d.iter().enumerate().filter(|(i, _)| *i != imax).map(|(_, x)| (x - m).powi(2)).collect();
+    let sigma = (rest.iter().sum::<f64>() / rest.len() as f64).sqrt();
+    let thr = (MOTION_SIGMAS * sigma).max(floor);
+    let dev = d[imax] - m;
+    (dev.abs() > thr).then_some((imax, dev, thr))
+}
+
+/// A step between consecutive block values beyond its threshold: (block index
+/// after the step, step, threshold).
 fn step(values: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
     if values.len() < 4 {
         return None;
     }
     let d: Vec<f64> = values.windows(2).map(|w| w[1] - w[0]).collect();
-    let mut dd = d.clone();
-    let m = median(&mut dd);
-    let mut dev: Vec<f64> = d.iter().map(|x| (x - m).abs()).collect();
-    let sigma = 1.4826 * median(&mut dev);
-    let thr = (MOTION_SIGMAS * sigma).max(floor);
-    d.iter()
-        .enumerate()
-        .filter(|(_, x)| (*x - m).abs() > thr)
-        .max_by(|a, b| (a.1 - m).abs().total_cmp(&(b.1 - m).abs()))
-        .map(|(i, x)| (i + 1, x - m, thr))
+    outlier(&d, floor).map(|(i, s, t)| (i + 1, s, t))
 }
 
 /// Look for motion in a dwell's samples (blocks of about 1 s).
@@ -85,27 +95,15 @@ pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
         });
     }
     // Increments, not their differences: an outlier increment is a rotation.
-    if g.len() >= 4 {
-        let mut gg = g.clone();
-        let m = median(&mut gg);
-        let mut dev: Vec<f64> = g.iter().map(|x| (x - m).abs()).collect();
-        let sigma = 1.4826 * median(&mut dev);
-        let thr = (MOTION_SIGMAS * sigma).max(GYRO_FLOOR_PULSES);
-        if let Some((i, x)) = g
-            .iter()
-            .enumerate()
-            .filter(|(_, x)| (*x - m).abs() > thr)
-            .max_by(|p, q| (p.1 - m).abs().total_cmp(&(q.1 - m).abs()))
-        {
-            return Some(Motion {
-                time_s: t(i + 1),
-                what: format!(
-                    "the gyro turned {:+.1}″ in one second beyond its rate (threshold {:.1}″)",
-                    (x - m) * info.pulse_arcsec,
-                    thr * info.pulse_arcsec
-                ),
-            });
-        }
+    if let Some((i, x, thr)) = outlier(&g, GYRO_FLOOR_PULSES) {
+        return Some(Motion {
+            time_s: t(i + 1),
+            what: format!(
+                "the gyro turned {:+.1}″ in one second beyond its rate (threshold {:.1}″)",
+                x * info.pulse_arcsec,
+                thr * info.pulse_arcsec
+            ),
+        });
     }
     None
 }

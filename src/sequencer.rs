@@ -20,6 +20,9 @@ use crate::scheme::{plan, position_deg, Scheme, STEP_DEG};
 use crate::solve::{self, Dwell, Solution, SolveError, SolveInput, SolveOptions};
 use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
 
+/// Settling time after a turn before a dwell may start, s of device time.
+pub const SETTLE_S: f64 = 0.2;
+
 /// How to measure.
 #[derive(Debug, Clone)]
 pub struct MeasureConfig {
@@ -126,6 +129,8 @@ pub struct Sequencer<'a> {
     position: u8,
     warnings: Vec<String>,
     total_left_s: f64,
+    /// Device uptime of the last platform lock, s.
+    lock_at_s: Option<f64>,
 }
 
 impl<'a> Sequencer<'a> {
@@ -140,6 +145,7 @@ impl<'a> Sequencer<'a> {
             position: 0,
             warnings: vec![],
             total_left_s: 0.0,
+            lock_at_s: None,
         }
     }
 
@@ -211,7 +217,8 @@ impl<'a> Sequencer<'a> {
     fn turn(&mut self, position: u8, progress: &mut dyn Progress) -> Result<f64, MeasureError> {
         let _s = tracing::info_span!("turn", to = position).entered();
         progress.phase(Phase::Turn, "turn", position, 0.0);
-        let st = self.dev.rotate_and_wait(position).map_err(|e| self.explain(e))?;
+        let (st, lock_at) = self.dev.rotate_and_wait(position).map_err(|e| self.explain(e))?;
+        self.lock_at_s = Some(lock_at);
         if st.boot_id != self.boot_id {
             return Err(DeviceError::Restarted { old: self.boot_id, new: st.boot_id }.into());
         }
@@ -320,17 +327,14 @@ impl<'a> Sequencer<'a> {
         let mut out: Vec<Sample> = Vec::with_capacity(need);
         let mut from = first;
         let mut polls_empty = 0u32;
+        let mut lost = 0u64;
+        let mut grid_us: Option<u64> = None;
         let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
         while out.len() < need {
             let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
             match got {
                 Err(oldest) => {
-                    let msg = format!(
-                        "`{label}`: samples {from}…{} were overwritten before they were read (host too slow); their angle is kept by the cumulative counter",
-                        oldest.wrapping_sub(1)
-                    );
-                    tracing::warn!("{msg}");
-                    self.warnings.push(msg);
+                    lost += oldest.wrapping_sub(from) as u64;
                     from = oldest;
                 }
                 Ok(batch) if batch.is_empty() => {
@@ -343,7 +347,18 @@ impl<'a> Sequencer<'a> {
                 }
                 Ok(batch) => {
                     polls_empty = 0;
+                    let short = batch.len() < gyrocompass_protocol::MAX_SAMPLES_PER_REPLY;
                     for s in batch {
+                        // Dwells start on a whole second of device time at least
+                        // SETTLE_S after the run starts: the clutch's vibration has
+                        // died down, and the dwell windows do not depend on how long
+                        // the link took (retries shift requests, not windows).
+                        let lock = self.lock_at_s;
+                        let start_us = *grid_us.get_or_insert_with(|| {
+                            let first = s.time_us as f64 * 1e-6;
+                            let t = lock.filter(|l| *l <= first).unwrap_or(first) + SETTLE_S;
+                            ((t.ceil().max(first)) * 1e6) as u64
+                        });
                         if s.index != from {
                             return Err(bad(format!(
                                 "sample index {} where {from} was asked",
@@ -358,15 +373,18 @@ impl<'a> Sequencer<'a> {
                                 )));
                             }
                         }
-                        out.push(s);
                         from = from.wrapping_add(1);
+                        if s.time_us < start_us {
+                            continue;
+                        }
+                        out.push(s);
                         if out.len() == need {
                             break;
                         }
                     }
                     let done = (out.len().saturating_sub(1)) as f64 * period;
                     progress.dwell(done, self.total_left_s - done);
-                    if out.len() < need && out.len() % 8 != 0 {
+                    if out.len() < need && short {
                         self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
                     }
                 }
@@ -374,6 +392,13 @@ impl<'a> Sequencer<'a> {
         }
         self.dev.stop_run(run).map_err(|e| self.explain(e))?;
         self.total_left_s -= dwell_s;
+        if lost > 0 {
+            let msg = format!(
+                "`{label}`: {lost} samples were overwritten in the unit before they were read (host too slow); the cumulative counter keeps their angle, only time resolution is lost"
+            );
+            tracing::warn!("{msg}");
+            self.warnings.push(msg);
+        }
         if out.len() < 2 {
             return Err(bad("fewer than two samples".into()));
         }
@@ -463,7 +488,7 @@ impl<'a> Sequencer<'a> {
         if self.cfg.return_home && self.position != 0 {
             let _s = tracing::info_span!("return").entered();
             progress.phase(Phase::Return, "return", 0, 0.0);
-            if let Err(e) = self.dev.rotate_and_wait(0) {
+            if let Err(e) = self.dev.rotate_and_wait(0).map(|_| ()) {
                 self.warnings.push(format!("could not return to position 0: {e}"));
             }
         }

@@ -299,8 +299,11 @@ impl fmt::Debug for SampleBatch {
 }
 
 /// Every message of the catalogue, with its fields.
+///
+/// `Samples` makes the enum ~250 bytes: boxing it would need an allocator, which
+/// this `no_std` crate does without; a message is built, sent and dropped.
 #[derive(Debug, Clone, PartialEq, Eq)]
-#[allow(missing_docs)]
+#[allow(missing_docs, clippy::large_enum_variant)]
 pub enum Message {
     /// Ask who the unit is. Allowed in every state.
     Identify,
@@ -373,8 +376,11 @@ pub enum Message {
     },
     RotateAck {
         target: u8,
-        /// Expected time to lock, ms of device time.
+        /// Expected time to lock, ms of device time from the request's execution.
         eta_ms: u16,
+        /// Device uptime at which the platform will be locked, µs (the same in a
+        /// cached reply: the host can place its dwells on the unit's own timeline).
+        lock_at_us: u64,
     },
     StartRunAck {
         run_id: u16,
@@ -580,9 +586,10 @@ impl Message {
                 w.put(&next_index.to_le_bytes());
                 w.put(&uptime_us.to_le_bytes());
             }
-            Message::RotateAck { target, eta_ms } => {
+            Message::RotateAck { target, eta_ms, lock_at_us } => {
                 w.put(&[*target]);
                 w.put(&eta_ms.to_le_bytes());
+                w.put(&lock_at_us.to_le_bytes());
             }
             Message::StartRunAck { run_id, first_index } => {
                 w.put(&run_id.to_le_bytes());
@@ -626,7 +633,7 @@ impl Message {
             MsgType::ReadSamples => 5,
             MsgType::IdentifyReply => IDENTIFY_REPLY_LEN,
             MsgType::StatusReply => STATUS_REPLY_LEN,
-            MsgType::RotateAck => 3,
+            MsgType::RotateAck => 11,
             MsgType::StartRunAck => 6,
             MsgType::StopRunAck => 10,
             MsgType::Samples => {
@@ -678,7 +685,9 @@ impl Message {
                 next_index: r.u32(),
                 uptime_us: r.u64(),
             },
-            MsgType::RotateAck => Message::RotateAck { target: r.u8(), eta_ms: r.u16() },
+            MsgType::RotateAck => {
+                Message::RotateAck { target: r.u8(), eta_ms: r.u16(), lock_at_us: r.u64() }
+            }
             MsgType::StartRunAck => Message::StartRunAck { run_id: r.u16(), first_index: r.u32() },
             MsgType::StopRunAck => {
                 Message::StopRunAck { run_id: r.u16(), first_index: r.u32(), end_index: r.u32() }

@@ -246,8 +246,9 @@ fn arb_message() -> impl Strategy<Value = Message> {
                     uptime_us: up,
                 }
             }),
-        (any::<u8>(), any::<u16>())
-            .prop_map(|(target, eta_ms)| Message::RotateAck { target, eta_ms }),
+        (any::<u8>(), any::<u16>(), any::<u64>()).prop_map(|(target, eta_ms, lock_at_us)| {
+            Message::RotateAck { target, eta_ms, lock_at_us }
+        }),
         (any::<u16>(), any::<u32>())
             .prop_map(|(run_id, first_index)| Message::StartRunAck { run_id, first_index }),
         (any::<u16>(), any::<u32>(), any::<u32>()).prop_map(|(run_id, first_index, end_index)| {

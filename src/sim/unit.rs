@@ -79,6 +79,12 @@ pub struct SimUnit {
     sc: Scenario,
     k: Constants,
     rng: ChaCha8Rng,
+    /// Draws made on request (encoder read noise, boot ids), kept apart from the
+    /// physics stream so that the number of requests never changes the physics.
+    aux: ChaCha8Rng,
+    /// Accelerometer bias changes at each lock: a stream of their own, so that the
+    /// moment a turn ends never shifts the physics stream.
+    turn_rng: ChaCha8Rng,
     lat_rad: f64,
     g_local: f64,
     omega_enu: Vector3<f64>,
@@ -178,6 +184,8 @@ impl SimUnit {
             sc: sc.clone(),
             k,
             rng,
+            aux: ChaCha8Rng::seed_from_u64(sc.seed ^ 0x0041_5558),
+            turn_rng: ChaCha8Rng::seed_from_u64(sc.seed ^ 0x5455_524E),
             lat_rad,
             g_local: normal_gravity_g0(lat_rad),
             omega_enu: Vector3::from(earth_rate_enu(lat_rad)),
@@ -215,7 +223,7 @@ impl SimUnit {
 
     fn boot(&mut self, now_us: u64, faults: u16) {
         self.boot_start_us = now_us;
-        self.boot_id = self.rng.gen_range(1..=u16::MAX);
+        self.boot_id = self.aux.gen_range(1..=u16::MAX);
         self.state = DeviceState::Booting;
         self.faults = faults;
         self.theta_rad = 0.0;
@@ -236,7 +244,7 @@ impl SimUnit {
 
     fn draw_turn_bias(&mut self) -> [f64; 2] {
         let s = self.k.accel_turn_bias_g;
-        [s * gauss(&mut self.rng), s * gauss(&mut self.rng)]
+        [s * gauss(&mut self.turn_rng), s * gauss(&mut self.turn_rng)]
     }
 
     /// Device time since power-up, µs.
@@ -403,7 +411,7 @@ impl SimUnit {
             Some(p) => self.k.encoder_err_rad[p as usize],
             None => 0.0,
         };
-        let noise = 0.3 * gauss(&mut self.rng);
+        let noise = 0.3 * gauss(&mut self.aux);
         let turn = std::f64::consts::TAU;
         let a = (self.platform_rad + err).rem_euclid(turn);
         let c = (a / turn * ENCODER_COUNTS as f64 + noise).round() as i64;
@@ -515,18 +523,22 @@ impl SimUnit {
                         return Self::nak(t, NakReason::Faulted, self.faults as u32)
                     }
                     DeviceState::Rotating if self.target == position => {
-                        let eta =
-                            self.motion.as_ref().map(|m| m.lock_end_us - self.t_us).unwrap_or(0);
+                        let lock = self.motion.as_ref().map(|m| m.lock_end_us).unwrap_or(self.t_us);
                         return Message::RotateAck {
                             target: position,
-                            eta_ms: (eta / 1000) as u16,
+                            eta_ms: ((lock - self.t_us) / 1000) as u16,
+                            lock_at_us: lock - self.boot_start_us,
                         };
                     }
                     DeviceState::Idle => {}
                     s => return wrong(s),
                 }
                 if self.position == Some(position) {
-                    return Message::RotateAck { target: position, eta_ms: 0 };
+                    return Message::RotateAck {
+                        target: position,
+                        eta_ms: 0,
+                        lock_at_us: self.t_us - self.boot_start_us,
+                    };
                 }
                 let from = self.position.unwrap_or(0);
                 let steps = steps_between(from, position) as u64;
@@ -558,6 +570,7 @@ impl SimUnit {
                 Message::RotateAck {
                     target: position,
                     eta_ms: ((move_end + LOCK_US - start) / 1000) as u16,
+                    lock_at_us: move_end + LOCK_US - self.boot_start_us,
                 }
             }
             Message::StartRun { run_id } => {

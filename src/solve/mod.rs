@@ -375,7 +375,7 @@ fn tilts(p: &Prepared, profile: &Profile) -> Result<(Vector3<f64>, Vec<String>),
     };
     let (uf, ul) = (x[0], x[1]);
     let h2 = uf * uf + ul * ul;
-    if !(h2 < 0.25) {
+    if h2.is_nan() || h2 >= 0.25 {
         return Err(SolveError::Tilt(format!(
             "the accelerometers give a tilt of {:.1}° (> 30°): not a static setup, or an accelerometer fault",
             h2.sqrt().min(1.0).asin().to_degrees()
@@ -396,7 +396,7 @@ fn gls(
     let yw = l.solve_lower_triangular(y)?;
     let svd = xw.clone().svd(true, true);
     let sv = &svd.singular_values;
-    if sv.len() == 0 || sv.min() <= 1e-9 * sv.max() || xw.nrows() < xw.ncols() {
+    if sv.is_empty() || sv.min() <= 1e-9 * sv.max() || xw.nrows() < xw.ncols() {
         return None;
     }
     let nrm = xw.transpose() * &xw;

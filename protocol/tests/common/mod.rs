@@ -96,7 +96,7 @@ pub fn examples() -> Vec<(&'static str, u8, Message)> {
                 uptime_us: 12_500_000,
             },
         ),
-        ("ROTATE_ACK", 3, Message::RotateAck { target: 4, eta_ms: 4500 }),
+        ("ROTATE_ACK", 3, Message::RotateAck { target: 4, eta_ms: 4500, lock_at_us: 17_000_000 }),
         ("START_RUN_ACK", 4, Message::StartRunAck { run_id: 17, first_index: 1000 }),
         (
             "STOP_RUN_ACK",
