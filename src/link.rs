@@ -130,24 +130,29 @@ impl Link {
         let mut seen = LineSeen::default();
         self.stats.requests += 1;
         let command = t.name();
+        tracing::trace!(command, seq, "request");
         for attempt in 0..=pol.retries {
             if attempt > 0 {
                 self.stats.retries += 1;
                 tracing::debug!(command, attempt, "retry");
             }
             self.t.send(&frame[..n]).map_err(|source| LinkError::Io { command, source })?;
-            let mut waited = Duration::ZERO;
             let mut buf = [0u8; 512];
-            // Read in slices so a reply that arrives is taken at once; the total
-            // wait per attempt is the policy's timeout.
-            while waited < pol.timeout {
-                let slice = (pol.timeout - waited).min(Duration::from_millis(10));
+            // The deadline is on the transport's own clock (wall time on a real
+            // line, device time on the virtual one), so a stream of garbage cannot
+            // hold the link forever.
+            let deadline = self.t.clock() + pol.timeout;
+            loop {
+                let now = self.t.clock();
+                if now >= deadline {
+                    break;
+                }
+                let slice = (deadline - now).min(Duration::from_millis(10));
                 let got = self
                     .t
                     .recv(&mut buf, slice)
                     .map_err(|source| LinkError::Io { command, source })?;
                 if got == 0 {
-                    waited += slice;
                     continue;
                 }
                 seen.bytes += got as u64;

@@ -41,6 +41,10 @@ struct PortArgs {
     /// Unit address on the RS-485 bus.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=247))]
     address: u8,
+    /// Device time per wall time of the unit: 1 for hardware; for a standalone
+    /// simulated unit running faster than real time, its speed factor.
+    #[arg(long, default_value_t = 1.0, hide_short_help = true)]
+    device_speed: f64,
     /// Record every byte on the wire to this capture file (`docs/capture.md`).
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
@@ -337,6 +341,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 sc.set(k, v).map_err(usage)?;
             }
             sc.validate().map_err(usage)?;
+            if sc.speed <= 0.0 {
+                return Err(usage(
+                    "a standalone simulated unit runs on a real clock: give speed=1 (real time) or a factor such as speed=100",
+                ));
+            }
             let ready = |where_: &str| {
                 print_stdout(where_);
                 let _ = std::io::stdout().flush();
@@ -421,11 +430,14 @@ fn open_device(
     lat_deg: f64,
     command: &str,
 ) -> anyhow::Result<gyrocompass::device::Device> {
-    let t =
-        transport::open(&p.port, &OpenOptions { baud: p.baud, lat_deg }).map_err(|e| match e {
-            transport::OpenError::Scenario(s) => usage(s),
-            other => anyhow!(DeviceFailure(other.to_string())),
-        })?;
+    if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
+        return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
+    }
+    let opts = OpenOptions { baud: p.baud, lat_deg, device_speed: p.device_speed };
+    let t = transport::open(&p.port, &opts).map_err(|e| match e {
+        transport::OpenError::Scenario(s) => usage(s),
+        other => anyhow!(DeviceFailure(other.to_string())),
+    })?;
     let t = wrap_recorder(t, p.record.as_deref(), command)?;
     Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
 }

@@ -55,40 +55,50 @@ fn outlier(d: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
     (dev.abs() > thr).then_some((imax, dev, thr))
 }
 
-/// A step between consecutive block values beyond its threshold: (block index
-/// after the step, step, threshold).
-fn step(values: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
-    if values.len() < 4 {
-        return None;
-    }
-    let d: Vec<f64> = values.windows(2).map(|w| w[1] - w[0]).collect();
-    outlier(&d, floor).map(|(i, s, t)| (i + 1, s, t))
-}
-
 /// Look for motion in a dwell's samples (blocks of about 1 s).
 pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
+    // Blocks of 1 s of device time; only complete blocks count, and only steps
+    // between neighbouring complete blocks (samples lost to a slow host leave gaps).
     let per_block = ((1.0 / info.sample_period_s).round() as usize).max(1);
-    let blocks: Vec<&[Sample]> =
-        samples.chunks(per_block).filter(|c| c.len() == per_block).collect();
+    let t0 = samples.first()?.time_us;
+    let mut blocks: Vec<(u64, Vec<&Sample>)> = vec![];
+    for s in samples {
+        let k = (s.time_us - t0) / 1_000_000;
+        match blocks.last_mut() {
+            Some((kk, v)) if *kk == k => v.push(s),
+            _ => blocks.push((k, vec![s])),
+        }
+    }
+    blocks.retain(|(_, v)| v.len() == per_block);
     if blocks.len() < 4 {
         return None;
     }
-    let mean = |c: &[Sample], f: fn(&Sample) -> i32| {
+    let mean = |c: &[&Sample], f: fn(&Sample) -> i32| {
         c.iter().map(|s| f(s) as f64).sum::<f64>() / c.len() as f64 * info.accel_lsb_g
     };
-    let a: Vec<f64> = blocks.iter().map(|c| mean(c, |s| s.accel_a)).collect();
-    let b: Vec<f64> = blocks.iter().map(|c| mean(c, |s| s.accel_b)).collect();
-    // Gyro: pulses in each block (last sample of one block to the last of the next).
-    let ends: Vec<f64> = blocks.iter().map(|c| c[c.len() - 1].gyro_pulses as f64).collect();
-    let g: Vec<f64> = ends.windows(2).map(|w| w[1] - w[0]).collect();
-    let t = |i: usize| blocks[i.min(blocks.len() - 1)][0].time_us as f64 * 1e-6;
-    if let Some((i, s, thr)) = step(&a, ACCEL_FLOOR_G) {
+    // Runs of neighbouring blocks; a step is looked for within each run.
+    let mut a = vec![];
+    let mut b = vec![];
+    let mut g = vec![];
+    let mut at = vec![];
+    for w in blocks.windows(2) {
+        if w[1].0 != w[0].0 + 1 {
+            continue;
+        }
+        a.push(mean(&w[1].1, |s| s.accel_a) - mean(&w[0].1, |s| s.accel_a));
+        b.push(mean(&w[1].1, |s| s.accel_b) - mean(&w[0].1, |s| s.accel_b));
+        let end = |v: &Vec<&Sample>| v[v.len() - 1].gyro_pulses as f64;
+        g.push(end(&w[1].1) - end(&w[0].1));
+        at.push(w[1].1[0].time_us as f64 * 1e-6);
+    }
+    let t = |i: usize| at[i.min(at.len() - 1)];
+    if let Some((i, s, thr)) = outlier(&a, ACCEL_FLOOR_G) {
         return Some(Motion {
             time_s: t(i),
             what: format!("accelerometer A stepped {s:+.2e} g (threshold {thr:.1e} g)"),
         });
     }
-    if let Some((i, s, thr)) = step(&b, ACCEL_FLOOR_G) {
+    if let Some((i, s, thr)) = outlier(&b, ACCEL_FLOOR_G) {
         return Some(Motion {
             time_s: t(i),
             what: format!("accelerometer B stepped {s:+.2e} g (threshold {thr:.1e} g)"),
@@ -97,7 +107,7 @@ pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
     // Increments, not their differences: an outlier increment is a rotation.
     if let Some((i, x, thr)) = outlier(&g, GYRO_FLOOR_PULSES) {
         return Some(Motion {
-            time_s: t(i + 1),
+            time_s: t(i),
             what: format!(
                 "the gyro turned {:+.1}″ in one second beyond its rate (threshold {:.1}″)",
                 x * info.pulse_arcsec,

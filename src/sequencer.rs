@@ -320,22 +320,28 @@ impl<'a> Sequencer<'a> {
         progress: &mut dyn Progress,
     ) -> Result<Vec<Sample>, MeasureError> {
         let period = self.info().sample_period_s;
-        let need = (dwell_s / period).round() as usize + 1;
+        let ring = self.info().ring_capacity;
+        let nominal = (dwell_s / period).round() as usize + 1;
         self.run_id = self.run_id.wrapping_add(1).max(1);
         let run = self.run_id;
         let first = self.dev.start_run(run).map_err(|e| self.explain(e))?;
-        let mut out: Vec<Sample> = Vec::with_capacity(need);
+        let mut out: Vec<Sample> = Vec::with_capacity(nominal);
         let mut from = first;
         let mut polls_empty = 0u32;
         let mut lost = 0u64;
-        let mut grid_us: Option<u64> = None;
+        // (start, end) of the dwell, µs of device uptime.
+        let mut window: Option<(u64, u64)> = None;
         let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
-        while out.len() < need {
+        let dwell_us = (dwell_s * 1e6).round() as u64;
+        'read: loop {
             let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
             match got {
                 Err(oldest) => {
-                    lost += oldest.wrapping_sub(from) as u64;
-                    from = oldest;
+                    // The host fell a whole ring behind. Jump well inside what the
+                    // unit holds, or the next request would find it overwritten again.
+                    let to = oldest.wrapping_add(ring / 4);
+                    lost += to.wrapping_sub(from) as u64;
+                    from = to;
                 }
                 Ok(batch) if batch.is_empty() => {
                     polls_empty += 1;
@@ -349,16 +355,6 @@ impl<'a> Sequencer<'a> {
                     polls_empty = 0;
                     let short = batch.len() < gyrocompass_protocol::MAX_SAMPLES_PER_REPLY;
                     for s in batch {
-                        // Dwells start on a whole second of device time at least
-                        // SETTLE_S after the run starts: the clutch's vibration has
-                        // died down, and the dwell windows do not depend on how long
-                        // the link took (retries shift requests, not windows).
-                        let lock = self.lock_at_s;
-                        let start_us = *grid_us.get_or_insert_with(|| {
-                            let first = s.time_us as f64 * 1e-6;
-                            let t = lock.filter(|l| *l <= first).unwrap_or(first) + SETTLE_S;
-                            ((t.ceil().max(first)) * 1e6) as u64
-                        });
                         if s.index != from {
                             return Err(bad(format!(
                                 "sample index {} where {from} was asked",
@@ -374,17 +370,30 @@ impl<'a> Sequencer<'a> {
                             }
                         }
                         from = from.wrapping_add(1);
+                        // Dwells start on a whole second of device time at least
+                        // SETTLE_S after the platform locked: the clutch's vibration
+                        // has died down, and the windows do not depend on how long the
+                        // link took (retries shift requests, never windows).
+                        let lock = self.lock_at_s;
+                        let (start_us, end_us) = *window.get_or_insert_with(|| {
+                            let t0 = s.time_us as f64 * 1e-6;
+                            let t = lock.filter(|l| *l <= t0).unwrap_or(t0) + SETTLE_S;
+                            let start = (t.ceil().max(t0) * 1e6) as u64;
+                            (start, start + dwell_us)
+                        });
                         if s.time_us < start_us {
                             continue;
                         }
                         out.push(s);
-                        if out.len() == need {
-                            break;
+                        if s.time_us >= end_us {
+                            break 'read;
                         }
                     }
-                    let done = (out.len().saturating_sub(1)) as f64 * period;
-                    progress.dwell(done, self.total_left_s - done);
-                    if out.len() < need && short {
+                    if let (Some(first), Some(last)) = (out.first(), out.last()) {
+                        let done = (last.time_us - first.time_us) as f64 * 1e-6;
+                        progress.dwell(done, self.total_left_s - done);
+                    }
+                    if short {
                         self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
                     }
                 }
@@ -497,6 +506,7 @@ impl<'a> Sequencer<'a> {
         let mut warnings = std::mem::take(&mut self.warnings);
         warnings.extend(sol.warnings.iter().cloned());
         let simulated = self.dev.link.transport().simulated();
+        let is_sim = simulated.is_some() || info.model.ends_with("-SIM");
         let first_t = pre.first().map(|a| a.phase.start_s).unwrap_or(0.0);
         let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
         Ok(build_measurement(
@@ -508,7 +518,7 @@ impl<'a> Sequencer<'a> {
                 model: info.model,
                 serial: info.serial,
                 firmware: info.firmware,
-                simulated: simulated.is_some(),
+                simulated: is_sim,
                 scenario: simulated,
                 port: port.to_string(),
             },

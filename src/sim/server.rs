@@ -50,9 +50,18 @@ fn serve_stream<S: Read + Write>(
                 }
             }
         }
+        // Reply on time. A blocking read's timeout is rounded to the kernel's tick
+        // (4 ms here), far coarser than a reply's few ms of device time, so a reply
+        // due within 5 ms of wall time is waited for here rather than in read().
         while let Some((t, _)) = queue.front() {
+            let now = (start.elapsed().as_secs_f64() * speed * 1e6) as u64;
             if *t > now {
-                break;
+                let wait_s = (*t - now) as f64 * 1e-6 / speed;
+                if wait_s > 0.005 {
+                    break;
+                }
+                std::thread::sleep(Duration::from_secs_f64(wait_s));
+                unit.advance_to((start.elapsed().as_secs_f64() * speed * 1e6) as u64);
             }
             let (_, b) = queue.pop_front().expect("front");
             io.write_all(&b)?;

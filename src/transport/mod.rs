@@ -26,6 +26,9 @@ pub trait Transport: Send {
     /// Let `d` of device time pass with the line quiet (a virtual clock jumps; a
     /// real line sleeps).
     fn idle(&mut self, d: Duration);
+    /// This transport's monotonic clock for timeouts: wall time on a real line,
+    /// device time for the in-process simulated unit's virtual clock.
+    fn clock(&self) -> Duration;
     /// What this transport is, for logs and the capture header.
     fn describe(&self) -> String;
     /// The simulated unit's scenario, if this is (or replays) a simulated unit.
@@ -41,6 +44,10 @@ pub struct OpenOptions {
     pub baud: u32,
     /// Latitude the host was given, degrees (the simulated unit's default).
     pub lat_deg: f64,
+    /// Device time per wall time of the unit behind a serial or TCP port: 1 for
+    /// hardware; a standalone simulated unit may run faster (its `speed`), and the
+    /// host's quiet waits shrink by this factor.
+    pub device_speed: f64,
 }
 
 /// Open a transport from its address string.
@@ -51,13 +58,13 @@ pub fn open(address: &str, opts: &OpenOptions) -> Result<Box<dyn Transport>, Ope
         return Ok(Box::new(sim::SimTransport::new(&sc, opts.lat_deg)));
     }
     if let Some(rest) = address.strip_prefix("tcp:") {
-        return Ok(Box::new(tcp::TcpTransport::connect(rest)?));
+        return Ok(Box::new(tcp::TcpTransport::connect(rest, opts.device_speed)?));
     }
     if let Some(path) = address.strip_prefix("replay:") {
         return Ok(Box::new(replay::ReplayTransport::open(std::path::Path::new(path))?));
     }
     let path = address.strip_prefix("serial:").unwrap_or(address);
-    Ok(Box::new(serial::SerialTransport::open(path, opts.baud)?))
+    Ok(Box::new(serial::SerialTransport::open(path, opts.baud, opts.device_speed)?))
 }
 
 /// Why a transport could not be opened.

@@ -29,6 +29,9 @@ impl super::Transport for ReplayTransport {
         Ok(0)
     }
     fn idle(&mut self, _d: Duration) {}
+    fn clock(&self) -> Duration {
+        Duration::ZERO
+    }
     fn describe(&self) -> String {
         "replay".into()
     }

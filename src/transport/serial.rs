@@ -12,11 +12,13 @@ pub struct SerialTransport {
     port: Box<dyn serialport::SerialPort>,
     path: String,
     baud: u32,
+    device_speed: f64,
+    opened: std::time::Instant,
 }
 
 impl SerialTransport {
     /// Open `path` at `baud`, 8N1, no flow control.
-    pub fn open(path: &str, baud: u32) -> Result<SerialTransport, OpenError> {
+    pub fn open(path: &str, baud: u32, device_speed: f64) -> Result<SerialTransport, OpenError> {
         let port = serialport::new(path, baud)
             .data_bits(serialport::DataBits::Eight)
             .parity(serialport::Parity::None)
@@ -26,7 +28,13 @@ impl SerialTransport {
             .open()
             .map_err(|source| OpenError::Serial { path: path.to_string(), source })?;
         let _ = port.clear(serialport::ClearBuffer::All);
-        Ok(SerialTransport { port, path: path.to_string(), baud })
+        Ok(SerialTransport {
+            port,
+            path: path.to_string(),
+            baud,
+            device_speed: device_speed.max(1e-3),
+            opened: std::time::Instant::now(),
+        })
     }
 }
 
@@ -47,7 +55,11 @@ impl Transport for SerialTransport {
     }
 
     fn idle(&mut self, d: Duration) {
-        std::thread::sleep(d);
+        std::thread::sleep(d.div_f64(self.device_speed));
+    }
+
+    fn clock(&self) -> Duration {
+        self.opened.elapsed()
     }
 
     fn describe(&self) -> String {

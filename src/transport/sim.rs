@@ -139,6 +139,10 @@ impl Transport for SimTransport {
         }
     }
 
+    fn clock(&self) -> Duration {
+        Duration::from_micros(self.now())
+    }
+
     fn describe(&self) -> String {
         format!("simulated unit in process ({})", self.spec)
     }

@@ -11,11 +11,13 @@ use super::{OpenError, Transport};
 pub struct TcpTransport {
     stream: TcpStream,
     addr: String,
+    device_speed: f64,
+    opened: std::time::Instant,
 }
 
 impl TcpTransport {
     /// Connect to `HOST:PORT` (5 s timeout).
-    pub fn connect(addr: &str) -> Result<TcpTransport, OpenError> {
+    pub fn connect(addr: &str, device_speed: f64) -> Result<TcpTransport, OpenError> {
         let err = |source| OpenError::Tcp { addr: addr.to_string(), source };
         let sa = addr
             .to_socket_addrs()
@@ -24,7 +26,12 @@ impl TcpTransport {
             .ok_or_else(|| err(io::Error::new(io::ErrorKind::NotFound, "no address")))?;
         let stream = TcpStream::connect_timeout(&sa, Duration::from_secs(5)).map_err(err)?;
         stream.set_nodelay(true).map_err(err)?;
-        Ok(TcpTransport { stream, addr: addr.to_string() })
+        Ok(TcpTransport {
+            stream,
+            addr: addr.to_string(),
+            device_speed: device_speed.max(1e-3),
+            opened: std::time::Instant::now(),
+        })
     }
 }
 
@@ -49,7 +56,11 @@ impl Transport for TcpTransport {
     }
 
     fn idle(&mut self, d: Duration) {
-        std::thread::sleep(d);
+        std::thread::sleep(d.div_f64(self.device_speed));
+    }
+
+    fn clock(&self) -> Duration {
+        self.opened.elapsed()
     }
 
     fn describe(&self) -> String {

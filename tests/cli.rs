@@ -1,0 +1,161 @@
+//! The command line: documented exit codes and clear errors for bad input of every
+//! kind, never a panic; the budget figures of the paper's worked example.
+
+mod common;
+
+use std::io::Write;
+use std::process::{Command, Output};
+use std::sync::Mutex;
+use std::time::Duration;
+
+use common::bin;
+
+static PTY: Mutex<()> = Mutex::new(());
+
+fn run(args: &[&str]) -> Output {
+    Command::new(bin()).args(args).env_remove("GYROCOMPASS_PORT").output().unwrap()
+}
+
+fn code_and_err(args: &[&str]) -> (i32, String) {
+    let o = run(args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    (o.status.code().unwrap(), err)
+}
+
+#[test]
+fn bad_flags_are_usage_errors_exit_2() {
+    for (args, needle) in [
+        (vec!["measure", "--lat", "95", "--port", "sim"], "latitude"),
+        (vec!["measure", "--lat", "nan", "--port", "sim"], "latitude"),
+        (vec!["measure", "--lat", "-85", "--port", "sim"], "latitude"),
+        (vec!["measure", "--lat", "55.7", "--port", "sim", "--scheme", "zigzag"], "unknown scheme"),
+        (vec!["measure", "--lat", "55.7", "--port", "sim:azimth=3"], "unknown sim key"),
+        (vec!["measure", "--lat", "55.7", "--port", "sim:pitch=45"], "pitch"),
+        (vec!["measure", "--lat", "55.7", "--port", "sim", "--dwell=-3s"], "duration"),
+        (vec!["measure", "--lat", "55.7", "--port", "sim", "--profile", "dup9"], "unknown profile"),
+        (
+            vec!["measure", "--lat", "55.7", "--port", "sim", "--set", "bogus=1"],
+            "unknown profile parameter",
+        ),
+        (vec!["measure", "--lat", "55.7"], "--port"),
+        (vec!["budget", "--lat", "91"], "latitude"),
+        (vec!["rotate", "16", "--port", "sim"], "16"),
+        (vec!["sim", "--pty", "--scenario", "speed=0"], "real clock"),
+    ] {
+        let (code, err) = code_and_err(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in: {err}");
+    }
+}
+
+#[test]
+fn a_port_that_does_not_exist_is_exit_3() {
+    let (code, err) = code_and_err(&["measure", "--lat", "55.7", "--port", "/dev/ttyNOPE9"]);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("cannot open serial port") && err.contains("ttyNOPE9"), "{err}");
+    let (code, err) = code_and_err(&["info", "--port", "tcp:127.0.0.1:1"]);
+    assert_eq!(code, 3, "{err}");
+}
+
+#[test]
+fn a_port_where_nothing_answers_is_exit_3() {
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let (_master, slave) = serialport::TTYPort::pair().unwrap();
+    let path = serialport::SerialPort::name(&slave).unwrap();
+    let (code, err) = code_and_err(&["measure", "--lat", "55.7", "--port", &path]);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("IDENTIFY: no valid reply") && err.contains("nothing at all"), "{err}");
+}
+
+#[test]
+fn a_port_that_answers_garbage_is_exit_3() {
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut master, slave) = serialport::TTYPort::pair().unwrap();
+    let path = serialport::SerialPort::name(&slave).unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let s2 = stop.clone();
+    let t = std::thread::spawn(move || {
+        let mut x = 12345u32;
+        while !s2.load(std::sync::atomic::Ordering::Relaxed) {
+            let junk: Vec<u8> = (0..64)
+                .map(|_| {
+                    x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                    (x >> 16) as u8
+                })
+                .collect();
+            let _ = master.write_all(&junk);
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    });
+    let (code, err) = code_and_err(&["info", "--port", &path]);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    t.join().unwrap();
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("rejected frames"), "{err}");
+}
+
+#[test]
+fn measure_on_sim_prints_one_json_object_and_appends_output() {
+    let dir = std::env::temp_dir().join(format!("gc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("results.jsonl");
+    for _ in 0..2 {
+        let o =
+            run(&["measure", "--lat", "55.7", "--port", "sim", "--output", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["schema"], "gyrocompass/measurement/v1");
+        assert_eq!(v["device"]["simulated"], true);
+    }
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(text.lines().count(), 2);
+    let o = run(&[
+        "measure",
+        "--lat",
+        "55.7",
+        "--port",
+        "sim",
+        "--format",
+        "text",
+        "--units",
+        "deg,dms,mil6400,gon",
+    ]);
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("azimuth")
+            && s.contains("mil (6400)")
+            && s.contains("gon")
+            && s.contains("SIMULATED"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_bump_is_exit_4_with_a_json_error_object() {
+    let o = run(&["measure", "--lat", "55.7", "--port", "sim:bump_at=120"]);
+    assert_eq!(o.status.code(), Some(4), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["schema"], "gyrocompass/error/v1");
+    assert_eq!(v["exit_code"], 4);
+    assert!(v["error"].as_str().unwrap().contains("moved"));
+}
+
+#[test]
+fn budget_reproduces_the_paper() {
+    let get = |profile: &str| {
+        let o = run(&["budget", "--lat", "70", "--profile", profile, "--json"]);
+        assert!(o.status.success());
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["budget"].clone()
+    };
+    let b = get("dup4");
+    let sigma_arcmin = b["sigma_deg"].as_f64().unwrap() * 60.0;
+    assert!((sigma_arcmin - 8.9).abs() <= 0.1, "{sigma_arcmin}′");
+    let drift = b["terms"].as_array().unwrap().iter().find(|t| t["name"] == "drift").unwrap();
+    assert!((drift["sigma_deg"].as_f64().unwrap() * 60.0 - 8.8).abs() <= 0.05);
+    let m = get("dup4m")["sigma_deg"].as_f64().unwrap() * 60.0;
+    assert!((m - 2.9).abs() <= 0.1, "dup4m {m}′");
+    let o = run(&["budget", "--lat", "70", "--profile", "dup4"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("p = 0.9"));
+}

@@ -1,0 +1,101 @@
+//! End to end over real ports: the standalone simulated unit on a pseudo-terminal
+//! (opened through the `serialport` crate, as hardware would be) and on TCP.
+
+mod common;
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use common::bin;
+use gyrocompass_protocol::*;
+
+/// `TTYPort::pair()` (used by `sim --pty` and by these tests) is not thread-safe.
+static PTY: Mutex<()> = Mutex::new(());
+
+struct Server(Child, String);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn serve(args: &[&str]) -> Server {
+    let mut child = Command::new(bin())
+        .arg("sim")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    Server(child, line.trim().to_string())
+}
+
+#[test]
+fn sim_pty_answers_identify_through_serialport() {
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let srv = serve(&["--pty", "--scenario", "speed=50"]);
+    assert!(srv.1.starts_with("/dev/"), "pty path: {}", srv.1);
+    let mut port =
+        serialport::new(&srv.1, 115_200).timeout(Duration::from_millis(50)).open().unwrap();
+    let mut out = [0u8; MAX_WIRE];
+    let n = encode_message(1, 42, &Message::Identify, &mut out).unwrap();
+    port.write_all(&out[..n]).unwrap();
+    let mut d = Decoder::new();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    let mut buf = [0u8; 256];
+    let reply = loop {
+        assert!(Instant::now() < deadline, "no reply on the pty");
+        let k = port.read(&mut buf).unwrap_or(0);
+        if let Some(f) = buf[..k].iter().filter_map(|&b| d.push(b)).find_map(|r| r.ok()) {
+            break f;
+        }
+    };
+    assert_eq!(reply.header.seq, 42);
+    match Message::from_frame(&reply).unwrap() {
+        Message::IdentifyReply { protocol_version, model, positions, .. } => {
+            assert_eq!(protocol_version, 1);
+            assert_eq!(message::model_str(&model), "9A184-SIM");
+            assert_eq!(positions, 16);
+        }
+        m => panic!("{m:?}"),
+    }
+}
+
+fn measure_json(port: &str) -> serde_json::Value {
+    let out = Command::new(bin())
+        .args(["measure", "--lat", "55.7", "--port", port, "--device-speed", "200"])
+        .args(["--dwell", "30s", "--preliminary", "3s"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn check(m: &serde_json::Value, truth: f64) {
+    let az = m["azimuth"]["deg"].as_f64().unwrap();
+    let p90 = m["azimuth"]["p90_deg"].as_f64().unwrap();
+    let e = ((az - truth + 540.0) % 360.0) - 180.0;
+    // A single run: within 3 × p90 (p ≈ 1e-6 of failing by chance).
+    assert!(e.abs() < 3.0 * p90, "error {e}° vs p90 {p90}°");
+    assert_eq!(m["device"]["simulated"], true);
+    assert_eq!(m["phases"].as_array().unwrap().len(), 4);
+}
+
+#[test]
+fn measure_over_a_real_pseudo_terminal() {
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let srv = serve(&["--pty", "--scenario", "speed=200,azimuth=300,seed=4"]);
+    check(&measure_json(&srv.1), 300.0);
+}
+
+#[test]
+fn measure_over_tcp_on_loopback() {
+    let srv = serve(&["--tcp", "127.0.0.1:0", "--scenario", "speed=200,azimuth=77,seed=5"]);
+    check(&measure_json(&format!("tcp:{}", srv.1)), 77.0);
+}
