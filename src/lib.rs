@@ -16,3 +16,4 @@ pub mod sim;
 pub mod solve;
 pub mod transport;
 pub mod units;
+pub mod montecarlo;

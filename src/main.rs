@@ -203,6 +203,39 @@ enum Cmd {
         #[command(flatten)]
         port: PortArgs,
     },
+    /// The accuracy benchmark: many simulated measurements with random truth.
+    Montecarlo {
+        /// Profiles, comma-separated.
+        #[arg(long, default_value = "dup4")]
+        profile: String,
+        /// Latitudes, degrees, comma-separated.
+        #[arg(long, default_value = "55.7", allow_negative_numbers = true)]
+        lat: String,
+        /// Schemes, comma-separated.
+        #[arg(long, default_value = "classic")]
+        scheme: String,
+        /// Drift models (white, trend, walk), comma-separated.
+        #[arg(long, default_value = "white")]
+        drift: String,
+        /// Measurements per configuration.
+        #[arg(short = 'n', long, default_value_t = 500)]
+        n: usize,
+        /// Base seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The "+" dwell.
+        #[arg(long, default_value = "230s")]
+        dwell: String,
+        /// A small run: 50 measurements per configuration.
+        #[arg(long)]
+        quick: bool,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// List serial ports.
     Ports {
         /// JSON on stdout.
@@ -402,6 +435,66 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let st = dev.status().map_err(device_err)?;
             dev.reset(st.boot_id).map_err(device_err)?;
             print_stdout("reset sent; the unit restarts (about 2 s)");
+            Ok(())
+        }
+        Cmd::Montecarlo { profile, lat, scheme, drift, n, seed, dwell, quick, threads, json } => {
+            use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
+            let list = |s: &str| s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>();
+            let mut configs = vec![];
+            for p in list(&profile) {
+                Profile::by_name(&p).map_err(usage)?;
+                for l in list(&lat) {
+                    let lat_deg: f64 = l.parse().map_err(|_| usage(format!("--lat: `{l}` is not a number")))?;
+                    solve::check_latitude_deg(lat_deg).map_err(|e| usage(e.to_string()))?;
+                    for sc in list(&scheme) {
+                        let scheme = Scheme::parse(&sc).map_err(usage)?;
+                        for d in list(&drift) {
+                            let drift = Drift::parse(&d).map_err(usage)?;
+                            configs.push(Config { profile: p.clone(), lat_deg, scheme, drift });
+                        }
+                    }
+                }
+            }
+            if configs.is_empty() {
+                return Err(usage("no configuration to run"));
+            }
+            let n = if quick { 50 } else { n };
+            if n < 2 {
+                return Err(usage("-n must be at least 2"));
+            }
+            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1));
+            let plan = Plan { configs, n, seed, dwell_s: parse_duration_s(&dwell).map_err(usage)?, threads };
+            let bar = std::io::stderr().is_terminal().then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));
+            let t0 = std::time::Instant::now();
+            let rs = mc::run(&plan, &|done, _| {
+                if let Some(b) = &bar {
+                    b.set_position(done as u64);
+                }
+            })
+            .map_err(|e| anyhow!(e))?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            let wall = t0.elapsed().as_secs_f64();
+            let total = plan.configs.len() * n;
+            if json {
+                let v = serde_json::json!({
+                    "configs": rs,
+                    "n_per_config": n,
+                    "seed": seed,
+                    "dwell_s": plan.dwell_s,
+                    "threads": threads,
+                    "wall_s": wall,
+                    "measurements_per_s": total as f64 / wall,
+                });
+                print_stdout(&serde_json::to_string_pretty(&v)?);
+            } else {
+                print_stdout(&mc::table(&rs));
+                print_stdout(&format!(
+                    "{total} measurements in {wall:.1} s on {threads} threads: {:.1} measurements/s",
+                    total as f64 / wall
+                ));
+            }
             Ok(())
         }
         Cmd::Ports { json } => {

@@ -1,0 +1,267 @@
+//! The accuracy benchmark: many simulated measurements with random truth, through
+//! the host's real measurement code on the in-process simulated unit, compared with
+//! the truth, with the program's own error bars and with the statistical limit.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::profile::Profile;
+use crate::scheme::Scheme;
+use crate::sequencer::{measure_on, MeasureConfig, NoProgress};
+use crate::sim::Scenario;
+use crate::solve::{a_priori_budget, SolveOptions};
+use crate::transport::sim::SimTransport;
+use crate::units::{arcsec_to_rad, wrap_rad_pi};
+
+/// Drift models of the benchmark.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Drift {
+    /// White rate noise only (plus the constant zero drift).
+    White,
+    /// Plus a linear trend of 0.1 °/h per hour.
+    Trend,
+    /// Plus a bias random walk at the profile's a priori figure.
+    Walk,
+}
+
+impl Drift {
+    /// Parse `white`, `trend`, `walk`.
+    pub fn parse(s: &str) -> Result<Drift, String> {
+        match s {
+            "white" => Ok(Drift::White),
+            "trend" => Ok(Drift::Trend),
+            "walk" => Ok(Drift::Walk),
+            _ => Err(format!("unknown drift model `{s}`; known: white, trend, walk")),
+        }
+    }
+}
+
+/// Trend of the `trend` configuration, °/h per hour.
+pub const TREND_DEG_H_PER_H: f64 = 0.1;
+/// Tilt range of the random truths, degrees (uniform in ±).
+pub const TILT_RANGE_DEG: f64 = 3.0;
+
+/// One configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Profile name.
+    pub profile: String,
+    /// Latitude, degrees.
+    pub lat_deg: f64,
+    /// Scheme.
+    pub scheme: Scheme,
+    /// Drift model.
+    pub drift: Drift,
+}
+
+/// Results of one configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConfigResult {
+    /// Profile.
+    pub profile: String,
+    /// Latitude, degrees.
+    pub latitude_deg: f64,
+    /// Scheme name.
+    pub scheme: String,
+    /// Drift model.
+    pub drift: Drift,
+    /// Measurements that gave a result.
+    pub n: usize,
+    /// Measurements that failed (should be 0).
+    pub failures: usize,
+    /// Mean error, degrees.
+    pub bias_deg: f64,
+    /// Standard error of the mean error, degrees.
+    pub bias_se_deg: f64,
+    /// RMS error, degrees.
+    pub rms_deg: f64,
+    /// 90th percentile of |error|, degrees.
+    pub p90_abs_deg: f64,
+    /// Mean reported σ, degrees.
+    pub mean_sigma_deg: f64,
+    /// Mean reported p = 0.9 bound, degrees.
+    pub mean_p90_deg: f64,
+    /// Share of runs with |error| ≤ the reported p90.
+    pub coverage_p90: f64,
+    /// Statistical limit: white-noise bound and counter quantisation, degrees.
+    pub limit_deg: f64,
+    /// The white-noise bound alone, degrees.
+    pub limit_white_deg: f64,
+    /// limit_deg / rms_deg.
+    pub efficiency: f64,
+    /// Wall time per measurement, ms.
+    pub wall_ms_per_measurement: f64,
+    /// First failure message, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_failure: Option<String>,
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Configurations.
+    pub configs: Vec<Config>,
+    /// Measurements per configuration.
+    pub n: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// "+" dwell, s.
+    pub dwell_s: f64,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+struct Run {
+    err_deg: f64,
+    sigma_deg: f64,
+    p90_deg: f64,
+    wall_s: f64,
+}
+
+fn one(cfg: &Config, plan: &Plan, ci: usize, k: usize) -> Result<Run, String> {
+    // Each run's truth and unit come from (seed, configuration, run) alone, so a
+    // run is the same whatever thread does it and whatever else is run.
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ ((ci as u64) << 32) ^ k as u64);
+    let az: f64 = rng.gen_range(0.0..360.0);
+    let pitch: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
+    let roll: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
+    let unit_seed: u64 = rng.gen();
+    let profile = Profile::by_name(&cfg.profile)?;
+    let mut sc = Scenario {
+        azimuth: az,
+        pitch,
+        roll,
+        lat: Some(cfg.lat_deg),
+        profile: cfg.profile.clone(),
+        seed: unit_seed,
+        ..Scenario::default()
+    };
+    match cfg.drift {
+        Drift::White => {}
+        Drift::Trend => sc.trend = TREND_DEG_H_PER_H,
+        Drift::Walk => sc.walk = profile.walk_deg_h_rth,
+    }
+    let mc = MeasureConfig {
+        lat_deg: cfg.lat_deg,
+        scheme: cfg.scheme,
+        preliminary_s: 10.0,
+        dwell_s: plan.dwell_s,
+        profile,
+        solve: SolveOptions::default(),
+        retry_on_motion: 0,
+        return_home: false,
+    };
+    let t = Instant::now();
+    let m = measure_on(Box::new(SimTransport::new(&sc, cfg.lat_deg)), 1, "sim", mc, &mut NoProgress)
+        .map_err(|e| e.to_string())?;
+    Ok(Run {
+        err_deg: wrap_rad_pi((m.azimuth.deg - az).to_radians()).to_degrees(),
+        sigma_deg: m.azimuth.sigma_deg,
+        p90_deg: m.azimuth.p90_deg.unwrap_or(f64::NAN),
+        wall_s: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// Run the plan on `plan.threads` threads; `tick` is called after every measurement.
+pub fn run(plan: &Plan, tick: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<ConfigResult>, String> {
+    let total = plan.configs.len() * plan.n;
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Vec<Result<Run, String>>>> =
+        Mutex::new(plan.configs.iter().map(|_| Vec::with_capacity(plan.n)).collect());
+    std::thread::scope(|s| {
+        for _ in 0..plan.threads.max(1) {
+            s.spawn(|| loop {
+                let j = next.fetch_add(1, Ordering::Relaxed);
+                if j >= total {
+                    break;
+                }
+                let (ci, k) = (j / plan.n, j % plan.n);
+                let r = one(&plan.configs[ci], plan, ci, k);
+                results.lock().expect("no panics while held")[ci].push(r);
+                tick(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            });
+        }
+    });
+    let results = results.into_inner().expect("threads joined");
+    plan.configs
+        .iter()
+        .zip(results)
+        .map(|(c, runs)| summarise(c, plan, runs))
+        .collect()
+}
+
+fn summarise(c: &Config, plan: &Plan, runs: Vec<Result<Run, String>>) -> Result<ConfigResult, String> {
+    let profile = Profile::by_name(&c.profile)?;
+    let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
+    let b = a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &SolveOptions::default())
+        .map_err(|e| e.to_string())?;
+    let white = b.term("gyro_noise").unwrap_or(f64::NAN);
+    let quant = b.term("pulse_quantisation").unwrap_or(0.0);
+    let limit = (white * white + quant * quant).sqrt();
+    let failures: Vec<&String> = runs.iter().filter_map(|r| r.as_ref().err()).collect();
+    let ok: Vec<&Run> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
+    let n = ok.len();
+    let nf = n.max(1) as f64;
+    let mean = ok.iter().map(|r| r.err_deg).sum::<f64>() / nf;
+    let rms = (ok.iter().map(|r| r.err_deg.powi(2)).sum::<f64>() / nf).sqrt();
+    let sd = (ok.iter().map(|r| (r.err_deg - mean).powi(2)).sum::<f64>() / (nf - 1.0).max(1.0)).sqrt();
+    let mut abs: Vec<f64> = ok.iter().map(|r| r.err_deg.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let p90_abs = if abs.is_empty() { f64::NAN } else { abs[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1] };
+    Ok(ConfigResult {
+        profile: c.profile.clone(),
+        latitude_deg: c.lat_deg,
+        scheme: c.scheme.name(),
+        drift: c.drift,
+        n,
+        failures: failures.len(),
+        bias_deg: mean,
+        bias_se_deg: sd / nf.sqrt(),
+        rms_deg: rms,
+        p90_abs_deg: p90_abs,
+        mean_sigma_deg: ok.iter().map(|r| r.sigma_deg).sum::<f64>() / nf,
+        mean_p90_deg: ok.iter().map(|r| r.p90_deg).sum::<f64>() / nf,
+        coverage_p90: ok.iter().filter(|r| r.err_deg.abs() <= r.p90_deg).count() as f64 / nf,
+        limit_deg: limit,
+        limit_white_deg: white,
+        efficiency: limit / rms,
+        wall_ms_per_measurement: ok.iter().map(|r| r.wall_s).sum::<f64>() / nf * 1e3,
+        first_failure: failures.first().map(|s| s.to_string()),
+    })
+}
+
+/// The results as a table for people (angles in arcminutes).
+pub fn table(rs: &[ConfigResult]) -> String {
+    let mut s = String::from(
+        "profile   lat°   scheme     drift     n  fail  bias′ (±se)     rms′   p90|e|′  σ̄′    p90̄′   cover  limit′  effic  ms/meas\n",
+    );
+    for r in rs {
+        s.push_str(&format!(
+            "{:<9} {:>5.1}  {:<9} {:<6} {:>5} {:>4}  {:>+6.2} (±{:.2})  {:>6.2}  {:>6.2}  {:>5.2}  {:>6.2}  {:>5.3}  {:>6.2}  {:>5.2}  {:>7.1}\n",
+            r.profile,
+            r.latitude_deg,
+            r.scheme,
+            format!("{:?}", r.drift).to_lowercase(),
+            r.n,
+            r.failures,
+            r.bias_deg * 60.0,
+            r.bias_se_deg * 60.0,
+            r.rms_deg * 60.0,
+            r.p90_abs_deg * 60.0,
+            r.mean_sigma_deg * 60.0,
+            r.mean_p90_deg * 60.0,
+            r.coverage_p90,
+            r.limit_deg * 60.0,
+            r.efficiency,
+            r.wall_ms_per_measurement,
+        ));
+    }
+    s.trim_end().to_string()
+}
