@@ -295,16 +295,74 @@ impl Progress for ProgressBar {
     }
 }
 
-/// Wrap a transport in a recorder when `--record` is given.
+/// Wrap a transport in a recorder when `--record` is given. The provenance holds
+/// the program, the command line (as JSON, for `gyrocompass replay`), the date and
+/// the latitude.
 pub fn wrap_recorder(
     t: Box<dyn crate::transport::Transport>,
     record: Option<&Path>,
-    _command: &str,
+    command: &str,
+    lat_deg: Option<f64>,
 ) -> anyhow::Result<Box<dyn crate::transport::Transport>> {
-    match record {
-        None => Ok(t),
-        Some(_) => Err(usage("--record is not built yet")),
+    let Some(path) = record else { return Ok(t) };
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let date = time::OffsetDateTime::now_utc()
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_default();
+    let mut prov = vec![
+        ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
+        ("command", command.to_string()),
+        ("argv", serde_json::to_string(&argv).unwrap_or_default()),
+        ("date", date),
+    ];
+    if let Some(l) = lat_deg {
+        prov.push(("latitude_deg", l.to_string()));
     }
+    let r = crate::transport::record::Recorder::create(t, path, &prov).map_err(|e| {
+        anyhow::Error::new(CaptureFailure(format!("--record {}: {e}", path.display())))
+    })?;
+    Ok(Box::new(r))
+}
+
+/// Decode every frame of a capture: one line (or JSON object) per frame or error.
+pub fn decode_capture(cap: &crate::capture::Capture, json: bool) -> Vec<String> {
+    use crate::capture::Dir;
+    use gyrocompass_protocol::{Decoder, Message, MsgType};
+    let mut dec = [Decoder::new(), Decoder::new()];
+    let mut out = vec![];
+    for r in &cap.records {
+        let (k, d) = match r.dir {
+            Dir::ToUnit => (0, ">"),
+            Dir::ToHost => (1, "<"),
+        };
+        for &b in &r.bytes {
+            let Some(res) = dec[k].push(b) else { continue };
+            let (kind, text, seq) = match res {
+                Err(e) => ("rejected", e.to_string(), None),
+                Ok(f) => {
+                    let name =
+                        MsgType::from_code(f.header.msg_type).map(|t| t.name()).unwrap_or("?");
+                    match Message::from_frame(&f) {
+                        Ok(m) => ("frame", format!("{name} {m:?}"), Some(f.header.seq)),
+                        Err(e) => ("bad_message", format!("{name}: {e}"), Some(f.header.seq)),
+                    }
+                }
+            };
+            if json {
+                out.push(
+                    serde_json::json!({
+                        "line": r.line, "t_s": r.t_s, "dir": d, "kind": kind, "seq": seq,
+                        "crc": if kind == "rejected" { "bad" } else { "ok" }, "text": text,
+                    })
+                    .to_string(),
+                );
+            } else {
+                let seq = seq.map(|s| format!("#{s:<3}")).unwrap_or_else(|| "    ".into());
+                out.push(format!("{:>12.6} {d} {seq} line {:<6} {kind:<11} {text}", r.t_s, r.line));
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]

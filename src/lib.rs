@@ -3,10 +3,12 @@
 //! See `docs/architecture.md` for the layers and what each module owns.
 
 pub mod attitude;
+pub mod capture;
 pub mod cli_support;
 pub mod device;
 pub mod earth;
 pub mod link;
+pub mod montecarlo;
 pub mod profile;
 pub mod quality;
 pub mod report;
@@ -16,4 +18,3 @@ pub mod sim;
 pub mod solve;
 pub mod transport;
 pub mod units;
-pub mod montecarlo;

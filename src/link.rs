@@ -82,6 +82,9 @@ pub enum LinkError {
         /// What was seen.
         seen: LineSeen,
     },
+    /// A replayed capture does not match what the host did.
+    #[error("{0}")]
+    Replay(String),
     /// The transport failed.
     #[error("{command}: the port failed: {source}")]
     Io {
@@ -90,6 +93,14 @@ pub enum LinkError {
         /// The error.
         source: std::io::Error,
     },
+}
+
+fn io_err(command: &'static str, source: std::io::Error) -> LinkError {
+    if source.kind() == std::io::ErrorKind::InvalidData {
+        LinkError::Replay(source.to_string())
+    } else {
+        LinkError::Io { command, source }
+    }
 }
 
 /// Request/response over a transport.
@@ -136,7 +147,7 @@ impl Link {
                 self.stats.retries += 1;
                 tracing::debug!(command, attempt, "retry");
             }
-            self.t.send(&frame[..n]).map_err(|source| LinkError::Io { command, source })?;
+            self.t.send(&frame[..n]).map_err(|source| io_err(command, source))?;
             let mut buf = [0u8; 512];
             // The deadline is on the transport's own clock (wall time on a real
             // line, device time on the virtual one), so a stream of garbage cannot
@@ -148,10 +159,7 @@ impl Link {
                     break;
                 }
                 let slice = (deadline - now).min(Duration::from_millis(10));
-                let got = self
-                    .t
-                    .recv(&mut buf, slice)
-                    .map_err(|source| LinkError::Io { command, source })?;
+                let got = self.t.recv(&mut buf, slice).map_err(|source| io_err(command, source))?;
                 if got == 0 {
                     continue;
                 }

@@ -236,6 +236,19 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Re-run a recorded command against its capture, strictly.
+    Replay {
+        /// The capture file.
+        file: PathBuf,
+    },
+    /// Decode every frame of a capture.
+    Decode {
+        /// The capture file.
+        file: PathBuf,
+        /// JSON Lines on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// List serial ports.
     Ports {
         /// JSON on stdout.
@@ -263,7 +276,8 @@ fn main() -> ExitCode {
         eprintln!("error: {e:#}");
         return ExitCode::from(EXIT_USAGE);
     }
-    let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format == Format::Json);
+    let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format == Format::Json)
+        || matches!(&cli.cmd, Cmd::Replay { .. });
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -439,12 +453,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Cmd::Montecarlo { profile, lat, scheme, drift, n, seed, dwell, quick, threads, json } => {
             use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
-            let list = |s: &str| s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>();
+            let list = |s: &str| {
+                s.split(',')
+                    .map(str::trim)
+                    .filter(|x| !x.is_empty())
+                    .map(String::from)
+                    .collect::<Vec<_>>()
+            };
             let mut configs = vec![];
             for p in list(&profile) {
                 Profile::by_name(&p).map_err(usage)?;
                 for l in list(&lat) {
-                    let lat_deg: f64 = l.parse().map_err(|_| usage(format!("--lat: `{l}` is not a number")))?;
+                    let lat_deg: f64 =
+                        l.parse().map_err(|_| usage(format!("--lat: `{l}` is not a number")))?;
                     solve::check_latitude_deg(lat_deg).map_err(|e| usage(e.to_string()))?;
                     for sc in list(&scheme) {
                         let scheme = Scheme::parse(&sc).map_err(usage)?;
@@ -462,9 +483,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if n < 2 {
                 return Err(usage("-n must be at least 2"));
             }
-            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1));
-            let plan = Plan { configs, n, seed, dwell_s: parse_duration_s(&dwell).map_err(usage)?, threads };
-            let bar = std::io::stderr().is_terminal().then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));
+            let threads = threads.unwrap_or_else(|| {
+                std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1)
+            });
+            let plan = Plan {
+                configs,
+                n,
+                seed,
+                dwell_s: parse_duration_s(&dwell).map_err(usage)?,
+                threads,
+            };
+            let bar = std::io::stderr()
+                .is_terminal()
+                .then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));
             let t0 = std::time::Instant::now();
             let rs = mc::run(&plan, &|done, _| {
                 if let Some(b) = &bar {
@@ -494,6 +525,63 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "{total} measurements in {wall:.1} s on {threads} threads: {:.1} measurements/s",
                     total as f64 / wall
                 ));
+            }
+            Ok(())
+        }
+        Cmd::Replay { file } => {
+            let cap = gyrocompass::capture::Capture::read(&file)
+                .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+            let argv: Vec<String> =
+                serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
+                    anyhow!(CaptureFailure(format!(
+                        "{}: no `# argv:` line to replay",
+                        file.display()
+                    )))
+                })?;
+            // The recorded command, with its port replaced by the capture and no new recording.
+            let mut args = vec!["gyrocompass".to_string()];
+            let mut it = argv.into_iter();
+            while let Some(a) = it.next() {
+                if a == "--port" || a == "--record" || a == "--output" || a == "--log-json" {
+                    it.next();
+                } else if a.starts_with("--port=")
+                    || a.starts_with("--record=")
+                    || a.starts_with("--output=")
+                {
+                } else {
+                    args.push(a);
+                }
+            }
+            args.push("--port".into());
+            args.push(format!("replay:{}", file.display()));
+            let cli = Cli::try_parse_from(&args).map_err(|e| {
+                anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
+            })?;
+            match cli.cmd {
+                Cmd::Replay { .. }
+                | Cmd::Decode { .. }
+                | Cmd::Sim { .. }
+                | Cmd::Montecarlo { .. }
+                | Cmd::Ports { .. }
+                | Cmd::Budget { .. } => {
+                    Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())))
+                }
+                cmd => run(Cli { cmd, ..cli }),
+            }
+        }
+        Cmd::Decode { file, json } => {
+            let cap = gyrocompass::capture::Capture::read(&file)
+                .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+            if !json {
+                for (k, v) in &cap.header {
+                    print_stdout(&format!("# {k}: {v}"));
+                }
+            }
+            for l in decode_capture(&cap, json) {
+                print_stdout(&l);
+            }
+            if cap.end.is_none() && !json {
+                print_stdout("# (no `# end:` line: the capture was cut short)");
             }
             Ok(())
         }
@@ -531,7 +619,8 @@ fn open_device(
         transport::OpenError::Scenario(s) => usage(s),
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
-    let t = wrap_recorder(t, p.record.as_deref(), command)?;
+    let lat = (command == "measure").then_some(lat_deg);
+    let t = wrap_recorder(t, p.record.as_deref(), command, lat)?;
     Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
 }
 
@@ -563,7 +652,19 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
     let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
     let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
     bar.finish();
+    let outcome = match &result {
+        Ok(_) => "ok".to_string(),
+        Err(e) => format!("error: {e}"),
+    };
+    let finished = dev.link.transport().finish(&outcome);
+    if let Err(e) = finished {
+        // A mismatch found during the run says more than "left over" at its end.
+        if !matches!(&result, Err(e) if e.is_replay_mismatch()) {
+            return Err(anyhow!(CaptureFailure(format!("capture: {e}"))));
+        }
+    }
     let m = result.map_err(|e| match e {
+        e if e.is_replay_mismatch() => anyhow!(CaptureFailure(e.to_string())),
         e @ (MeasureError::Solve(_)
         | MeasureError::Motion { .. }
         | MeasureError::Samples { .. }) => {

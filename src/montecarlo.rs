@@ -124,10 +124,22 @@ struct Run {
     wall_s: f64,
 }
 
-fn one(cfg: &Config, plan: &Plan, ci: usize, k: usize) -> Result<Run, String> {
+impl Config {
+    /// A stable 64-bit key of the configuration (FNV-1a of its name).
+    fn key(&self) -> u64 {
+        let name =
+            format!("{}/{}/{}/{:?}", self.profile, self.lat_deg, self.scheme.name(), self.drift);
+        name.bytes()
+            .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+    }
+}
+
+fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, String> {
     // Each run's truth and unit come from (seed, configuration, run) alone, so a
-    // run is the same whatever thread does it and whatever else is run.
-    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ ((ci as u64) << 32) ^ k as u64);
+    // run is the same whatever thread does it and whatever else is run with it.
+    let mut rng = ChaCha8Rng::seed_from_u64(
+        plan.seed ^ cfg.key() ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    );
     let az: f64 = rng.gen_range(0.0..360.0);
     let pitch: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
     let roll: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
@@ -158,8 +170,9 @@ fn one(cfg: &Config, plan: &Plan, ci: usize, k: usize) -> Result<Run, String> {
         return_home: false,
     };
     let t = Instant::now();
-    let m = measure_on(Box::new(SimTransport::new(&sc, cfg.lat_deg)), 1, "sim", mc, &mut NoProgress)
-        .map_err(|e| e.to_string())?;
+    let m =
+        measure_on(Box::new(SimTransport::new(&sc, cfg.lat_deg)), 1, "sim", mc, &mut NoProgress)
+            .map_err(|e| e.to_string())?;
     Ok(Run {
         err_deg: wrap_rad_pi((m.azimuth.deg - az).to_radians()).to_degrees(),
         sigma_deg: m.azimuth.sigma_deg,
@@ -183,25 +196,26 @@ pub fn run(plan: &Plan, tick: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<Conf
                     break;
                 }
                 let (ci, k) = (j / plan.n, j % plan.n);
-                let r = one(&plan.configs[ci], plan, ci, k);
+                let r = one(&plan.configs[ci], plan, k);
                 results.lock().expect("no panics while held")[ci].push(r);
                 tick(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             });
         }
     });
     let results = results.into_inner().expect("threads joined");
-    plan.configs
-        .iter()
-        .zip(results)
-        .map(|(c, runs)| summarise(c, plan, runs))
-        .collect()
+    plan.configs.iter().zip(results).map(|(c, runs)| summarise(c, plan, runs)).collect()
 }
 
-fn summarise(c: &Config, plan: &Plan, runs: Vec<Result<Run, String>>) -> Result<ConfigResult, String> {
+fn summarise(
+    c: &Config,
+    plan: &Plan,
+    runs: Vec<Result<Run, String>>,
+) -> Result<ConfigResult, String> {
     let profile = Profile::by_name(&c.profile)?;
     let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
-    let b = a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &SolveOptions::default())
-        .map_err(|e| e.to_string())?;
+    let b =
+        a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &SolveOptions::default())
+            .map_err(|e| e.to_string())?;
     let white = b.term("gyro_noise").unwrap_or(f64::NAN);
     let quant = b.term("pulse_quantisation").unwrap_or(0.0);
     let limit = (white * white + quant * quant).sqrt();
@@ -211,10 +225,15 @@ fn summarise(c: &Config, plan: &Plan, runs: Vec<Result<Run, String>>) -> Result<
     let nf = n.max(1) as f64;
     let mean = ok.iter().map(|r| r.err_deg).sum::<f64>() / nf;
     let rms = (ok.iter().map(|r| r.err_deg.powi(2)).sum::<f64>() / nf).sqrt();
-    let sd = (ok.iter().map(|r| (r.err_deg - mean).powi(2)).sum::<f64>() / (nf - 1.0).max(1.0)).sqrt();
+    let sd =
+        (ok.iter().map(|r| (r.err_deg - mean).powi(2)).sum::<f64>() / (nf - 1.0).max(1.0)).sqrt();
     let mut abs: Vec<f64> = ok.iter().map(|r| r.err_deg.abs()).collect();
     abs.sort_by(f64::total_cmp);
-    let p90_abs = if abs.is_empty() { f64::NAN } else { abs[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1] };
+    let p90_abs = if abs.is_empty() {
+        f64::NAN
+    } else {
+        abs[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1]
+    };
     Ok(ConfigResult {
         profile: c.profile.clone(),
         latitude_deg: c.lat_deg,

@@ -112,6 +112,11 @@ impl MeasureError {
     pub fn is_quality(&self) -> bool {
         matches!(self, MeasureError::Solve(_) | MeasureError::Motion { .. })
     }
+
+    /// True if a replayed capture did not match.
+    pub fn is_replay_mismatch(&self) -> bool {
+        matches!(self, MeasureError::Device(DeviceError::Link(LinkError::Replay(_))))
+    }
 }
 
 struct Acquired {
@@ -250,6 +255,10 @@ impl<'a> Sequencer<'a> {
                 let st = self.dev.status()?;
                 st.encoder_deg
             };
+            self.dev
+                .link
+                .transport()
+                .mark(&format!("{label} position {position} dwell {dwell_s} s"));
             let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
             let _s = span.enter();
             progress.phase(
@@ -432,6 +441,7 @@ impl<'a> Sequencer<'a> {
             )));
         }
         progress.phase(Phase::Identify, "identify", 0, 0.0);
+        self.dev.link.transport().mark("identify");
         self.identify()?;
         let stats0 = self.dev.link.stats;
         self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
@@ -469,6 +479,7 @@ impl<'a> Sequencer<'a> {
         self.check_boot()?;
 
         progress.phase(Phase::Solve, "solve", self.position, 0.0);
+        self.dev.link.transport().mark("solve");
         let input = SolveInput {
             preliminary: pre_dwells,
             dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
@@ -497,6 +508,7 @@ impl<'a> Sequencer<'a> {
         if self.cfg.return_home && self.position != 0 {
             let _s = tracing::info_span!("return").entered();
             progress.phase(Phase::Return, "return", 0, 0.0);
+            self.dev.link.transport().mark("return");
             if let Err(e) = self.dev.rotate_and_wait(0).map(|_| ()) {
                 self.warnings.push(format!("could not return to position 0: {e}"));
             }

@@ -35,6 +35,13 @@ pub trait Transport: Send {
     fn simulated(&self) -> Option<String> {
         None
     }
+    /// A phase boundary (a recorder writes it and syncs the capture to disk).
+    fn mark(&mut self, _note: &str) {}
+    /// The command is done: a recorder closes the capture, a replayer checks that
+    /// nothing is left over.
+    fn finish(&mut self, _outcome: &str) -> io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Options for opening a transport.

@@ -1,1 +1,129 @@
-//! Recording (capture issue).
+//! The recorder: a tee on any transport that writes every chunk on the wire to a
+//! capture file (`docs/capture.md`) as it happens, flushed and synced to disk at
+//! every phase boundary and at the end, so a crash or power loss leaves a valid
+//! capture of all that came before.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
+use std::time::Duration;
+
+use gyrocompass_protocol::{message::model_str, Decoder, Message};
+
+use super::Transport;
+use crate::capture::{hex, MAGIC};
+
+/// A transport that records.
+pub struct Recorder {
+    inner: Box<dyn Transport>,
+    out: BufWriter<File>,
+    from_unit: Decoder,
+    identified: bool,
+}
+
+impl Recorder {
+    /// Record `inner` to `path` (created or truncated), with provenance lines.
+    pub fn create(
+        inner: Box<dyn Transport>,
+        path: &Path,
+        provenance: &[(&str, String)],
+    ) -> io::Result<Recorder> {
+        let f = File::create(path)?;
+        let mut out = BufWriter::new(f);
+        writeln!(out, "{MAGIC}")?;
+        for (k, v) in provenance {
+            writeln!(out, "# {k}: {}", v.replace('\n', " "))?;
+        }
+        writeln!(out, "# port: {}", inner.describe())?;
+        if let Some(s) = inner.simulated() {
+            writeln!(out, "# scenario: {s}")?;
+        }
+        let mut r = Recorder { inner, out, from_unit: Decoder::new(), identified: false };
+        r.sync()?;
+        Ok(r)
+    }
+
+    fn sync(&mut self) -> io::Result<()> {
+        self.out.flush()?;
+        self.out.get_ref().sync_data()
+    }
+
+    fn line(&mut self, dir: char, bytes: &[u8]) {
+        let t = self.inner.clock().as_secs_f64();
+        // A failing disk must not stop the measurement; it is reported at the end.
+        let _ = writeln!(self.out, "{t:.6} {dir} {}", hex(bytes));
+    }
+}
+
+impl Transport for Recorder {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.line('>', bytes);
+        self.inner.send(bytes)
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        let n = self.inner.recv(buf, timeout)?;
+        if n > 0 {
+            self.line('<', &buf[..n]);
+            if !self.identified {
+                for &b in &buf[..n] {
+                    if let Some(Ok(f)) = self.from_unit.push(b) {
+                        if let Ok(Message::IdentifyReply {
+                            model,
+                            serial,
+                            firmware,
+                            protocol_version,
+                            pulse_weight_narcsec,
+                            ..
+                        }) = Message::from_frame(&f)
+                        {
+                            self.identified = true;
+                            let _ = writeln!(
+                                self.out,
+                                "# identify: model={} serial={serial} firmware={}.{}.{} protocol={protocol_version} pulse_narcsec={pulse_weight_narcsec}",
+                                model_str(&model),
+                                firmware[0],
+                                firmware[1],
+                                firmware[2]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        Ok(n)
+    }
+
+    fn idle(&mut self, d: Duration) {
+        self.inner.idle(d)
+    }
+
+    fn clock(&self) -> Duration {
+        self.inner.clock()
+    }
+
+    fn describe(&self) -> String {
+        format!("{} (recorded)", self.inner.describe())
+    }
+
+    fn simulated(&self) -> Option<String> {
+        self.inner.simulated()
+    }
+
+    fn mark(&mut self, note: &str) {
+        let _ = writeln!(self.out, "# phase: {note}");
+        let _ = self.sync();
+    }
+
+    fn finish(&mut self, outcome: &str) -> io::Result<()> {
+        writeln!(self.out, "# end: {}", outcome.replace('\n', " "))?;
+        self.sync()?;
+        self.inner.finish(outcome)
+    }
+}
+
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        let _ = self.sync();
+    }
+}

@@ -1,38 +1,156 @@
-//! Replay of captures (capture issue).
+//! The strict replayer: a capture played back as a transport. Every byte the host
+//! sends must match the recording; a reply is given only where the recording has
+//! one; a mismatch, a missing reply or anything left over is an error naming the
+//! capture line.
+
+use std::collections::VecDeque;
 use std::io;
 use std::path::Path;
 use std::time::Duration;
 
+use super::Transport;
+use crate::capture::{hex, Capture, CaptureError, Dir, Record};
+
 /// Why a capture cannot be replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
-    /// Not implemented yet.
-    #[error("replay is not built yet")]
-    NotBuilt,
+    /// The capture could not be read or parsed.
+    #[error(transparent)]
+    Capture(#[from] CaptureError),
 }
 
 /// A capture replayed strictly.
-pub struct ReplayTransport;
+pub struct ReplayTransport {
+    cap: Capture,
+    next: usize,
+    pending: VecDeque<u8>,
+    now: Duration,
+    path: String,
+}
+
+/// The message of a replay mismatch (an `io::Error` of kind `InvalidData`).
+fn mismatch(msg: String) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, msg)
+}
 
 impl ReplayTransport {
-    /// Open a capture.
-    pub fn open(_path: &Path) -> Result<ReplayTransport, ReplayError> {
-        Err(ReplayError::NotBuilt)
+    /// Open a capture file.
+    pub fn open(path: &Path) -> Result<ReplayTransport, ReplayError> {
+        Ok(ReplayTransport::from_capture(Capture::read(path)?, &path.display().to_string()))
+    }
+
+    /// Replay a parsed capture.
+    pub fn from_capture(cap: Capture, path: &str) -> ReplayTransport {
+        ReplayTransport {
+            cap,
+            next: 0,
+            pending: VecDeque::new(),
+            now: Duration::ZERO,
+            path: path.to_string(),
+        }
+    }
+
+    fn peek(&self) -> Option<&Record> {
+        self.cap.records.get(self.next)
     }
 }
 
-impl super::Transport for ReplayTransport {
-    fn send(&mut self, _bytes: &[u8]) -> io::Result<()> {
-        Ok(())
+impl Transport for ReplayTransport {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        if !self.pending.is_empty() {
+            let line = self.cap.records.get(self.next.wrapping_sub(1)).map(|r| r.line).unwrap_or(0);
+            return Err(mismatch(format!(
+                "{}: the host sent before reading all of the reply recorded at line {line}",
+                self.path
+            )));
+        }
+        match self.peek() {
+            Some(r) if r.dir == Dir::ToUnit && r.bytes == bytes => {
+                self.now = Duration::from_secs_f64(r.t_s.max(0.0)).max(self.now);
+                self.next += 1;
+                Ok(())
+            }
+            Some(r) if r.dir == Dir::ToUnit => {
+                let torn = self.next + 1 == self.cap.records.len() && self.cap.end.is_none();
+                Err(mismatch(format!(
+                    "{} line {}: the host sent `{}`, the recording has `{}`{}",
+                    self.path,
+                    r.line,
+                    hex(bytes),
+                    hex(&r.bytes),
+                    if torn {
+                        " (the last line, and no `# end:`: the capture was cut short)"
+                    } else {
+                        ""
+                    }
+                )))
+            }
+            Some(r) => Err(mismatch(format!(
+                "{} line {}: the host sent `{}` where the recording has the unit's reply",
+                self.path,
+                r.line,
+                hex(bytes)
+            ))),
+            None => Err(mismatch(format!(
+                "{}: the recording ends at line {}, but the host sent `{}`{}",
+                self.path,
+                self.cap.lines,
+                hex(bytes),
+                if self.cap.end.is_none() { " (the capture was cut short)" } else { "" }
+            ))),
+        }
     }
-    fn recv(&mut self, _buf: &mut [u8], _timeout: Duration) -> io::Result<usize> {
-        Ok(0)
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        if self.pending.is_empty() {
+            if let Some(r) = self.peek() {
+                if r.dir == Dir::ToHost {
+                    let r = r.clone();
+                    self.pending.extend(r.bytes);
+                    self.now = Duration::from_secs_f64(r.t_s.max(0.0)).max(self.now);
+                    self.next += 1;
+                }
+            }
+        }
+        if self.pending.is_empty() {
+            // The recording has no reply here: the original waited out its timeout.
+            self.now += timeout;
+            return Ok(0);
+        }
+        let n = buf.len().min(self.pending.len());
+        for (i, b) in self.pending.drain(..n).enumerate() {
+            buf[i] = b;
+        }
+        Ok(n)
     }
-    fn idle(&mut self, _d: Duration) {}
+
+    fn idle(&mut self, d: Duration) {
+        self.now += d;
+    }
+
     fn clock(&self) -> Duration {
-        Duration::ZERO
+        self.now
     }
+
     fn describe(&self) -> String {
-        "replay".into()
+        format!("replay of {}", self.path)
+    }
+
+    fn simulated(&self) -> Option<String> {
+        self.cap.get("scenario").map(String::from)
+    }
+
+    fn finish(&mut self, _outcome: &str) -> io::Result<()> {
+        // A reply the host never read is left over too.
+        match self.peek() {
+            None if self.pending.is_empty() => Ok(()),
+            Some(r) => Err(mismatch(format!(
+                "{} line {}: the host stopped, but the recording goes on ({} more chunks)",
+                self.path,
+                r.line,
+                self.cap.records.len() - self.next
+            ))),
+            None => Err(mismatch(format!("{}: the host did not read the last reply", self.path))),
+        }
     }
 }

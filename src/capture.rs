@@ -1,0 +1,184 @@
+//! The capture format (`docs/capture.md`): a text file of `# key: value` provenance
+//! lines, then one line per chunk on the wire, both directions, with a timestamp.
+//! Diffable, greppable, appendable, replayable.
+
+use std::path::Path;
+
+/// First line of every capture.
+pub const MAGIC: &str = "# gyrocompass capture v1";
+
+/// Direction of a chunk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dir {
+    /// Host → unit (`>`).
+    ToUnit,
+    /// Unit → host (`<`).
+    ToHost,
+}
+
+/// One chunk on the wire.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    /// Line number in the file (1-based).
+    pub line: usize,
+    /// Transport clock, s (device time on a virtual clock, wall time on a real line).
+    pub t_s: f64,
+    /// Direction.
+    pub dir: Dir,
+    /// The bytes.
+    pub bytes: Vec<u8>,
+}
+
+/// A parsed capture.
+#[derive(Debug, Clone, Default)]
+pub struct Capture {
+    /// Provenance, in file order.
+    pub header: Vec<(String, String)>,
+    /// The chunks.
+    pub records: Vec<Record>,
+    /// Phase marks: (line, text).
+    pub marks: Vec<(usize, String)>,
+    /// Whether the capture says how it ended (`# end: …`).
+    pub end: Option<String>,
+    /// Lines in the file.
+    pub lines: usize,
+}
+
+/// Why a capture cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CaptureError {
+    /// The file could not be read.
+    #[error("cannot read capture {path}: {msg}")]
+    Io {
+        /// Path.
+        path: String,
+        /// OS message.
+        msg: String,
+    },
+    /// A line is malformed.
+    #[error("capture line {line}: {msg}")]
+    Line {
+        /// Line number.
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+impl Capture {
+    /// A header value by key (the first).
+    pub fn get(&self, key: &str) -> Option<&str> {
+        self.header.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    }
+
+    /// Parse capture text.
+    pub fn parse(text: &str) -> Result<Capture, CaptureError> {
+        let mut c = Capture::default();
+        let err = |line, msg: String| CaptureError::Line { line, msg };
+        for (i, raw) in text.split('\n').enumerate() {
+            let line = i + 1;
+            c.lines = line;
+            if raw.is_empty() {
+                continue;
+            }
+            if line == 1 {
+                if raw != MAGIC {
+                    return Err(err(
+                        line,
+                        format!("not a gyrocompass capture (expected `{MAGIC}`)"),
+                    ));
+                }
+                continue;
+            }
+            if let Some(rest) = raw.strip_prefix("# ") {
+                let (k, v) = rest.split_once(": ").unwrap_or((rest, ""));
+                match k {
+                    "phase" => c.marks.push((line, v.to_string())),
+                    "end" => c.end = Some(v.to_string()),
+                    _ if c.records.is_empty() => c.header.push((k.to_string(), v.to_string())),
+                    _ => c.marks.push((line, rest.to_string())),
+                }
+                continue;
+            }
+            let mut parts = raw.splitn(3, ' ');
+            let t = parts.next().unwrap_or("");
+            let d = parts.next().unwrap_or("");
+            let hex = parts.next().unwrap_or("");
+            let t_s: f64 = t
+                .parse()
+                .ok()
+                .filter(|x: &f64| x.is_finite())
+                .ok_or_else(|| err(line, format!("bad timestamp `{t}`")))?;
+            let dir = match d {
+                ">" => Dir::ToUnit,
+                "<" => Dir::ToHost,
+                _ => return Err(err(line, format!("bad direction `{d}` (expected > or <)"))),
+            };
+            let mut bytes = Vec::with_capacity(hex.len() / 3 + 1);
+            for tok in hex.split(' ').filter(|x| !x.is_empty()) {
+                if tok.len() != 2 {
+                    return Err(err(line, format!("bad byte `{tok}` (two hex digits each)")));
+                }
+                bytes.push(
+                    u8::from_str_radix(tok, 16)
+                        .map_err(|_| err(line, format!("bad byte `{tok}`")))?,
+                );
+            }
+            if bytes.is_empty() {
+                return Err(err(line, "a chunk with no bytes (the line is cut short)".into()));
+            }
+            c.records.push(Record { line, t_s, dir, bytes });
+        }
+        Ok(c)
+    }
+
+    /// Read and parse a capture file.
+    pub fn read(path: &Path) -> Result<Capture, CaptureError> {
+        let text = std::fs::read_to_string(path).map_err(|e| CaptureError::Io {
+            path: path.display().to_string(),
+            msg: e.to_string(),
+        })?;
+        Capture::parse(&text)
+    }
+}
+
+/// Bytes as the capture writes them: two lowercase hex digits, space-separated.
+pub fn hex(bytes: &[u8]) -> String {
+    let mut s = String::with_capacity(bytes.len() * 3);
+    for (i, b) in bytes.iter().enumerate() {
+        if i > 0 {
+            s.push(' ');
+        }
+        s.push_str(&format!("{b:02x}"));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_and_errors() {
+        let text = format!("{MAGIC}\n# program: x\n0.001000 > 00 01 00\n0.002000 < 00 02 00\n# phase: plus\n# end: ok\n");
+        let c = Capture::parse(&text).unwrap();
+        assert_eq!(c.get("program"), Some("x"));
+        assert_eq!(c.records.len(), 2);
+        assert_eq!(c.records[1].dir, Dir::ToHost);
+        assert_eq!(c.marks, vec![(5, "plus".to_string())]);
+        assert_eq!(c.end.as_deref(), Some("ok"));
+        for (bad, line) in [
+            (format!("{MAGIC}\n0.1 > 0g\n"), 2),
+            (format!("{MAGIC}\n0.1 ? 00\n"), 2),
+            (format!("{MAGIC}\nx > 00\n"), 2),
+            (format!("{MAGIC}\n0.1 > 0\n"), 2),
+            (format!("{MAGIC}\n0.1 >\n"), 2),
+            ("hello\n".to_string(), 1),
+        ] {
+            match Capture::parse(&bad) {
+                Err(CaptureError::Line { line: l, .. }) => assert_eq!(l, line, "{bad:?}"),
+                r => panic!("{bad:?}: {r:?}"),
+            }
+        }
+    }
+}
