@@ -21,8 +21,8 @@ pub struct Motion {
 
 /// Threshold of a step, in robust σ of the block-to-block differences.
 pub const MOTION_SIGMAS: f64 = 8.0;
-/// Smallest accelerometer step reported, g₀ (≈ 20″ of tilt).
-pub const ACCEL_FLOOR_G: f64 = 1e-4;
+/// Smallest accelerometer step reported, g₀ (≈ 1′ of tilt; a real bump tilts by far more, and the gyro sees smaller ones).
+pub const ACCEL_FLOOR_G: f64 = 3e-4;
 /// Smallest gyro step reported, pulses.
 pub const GYRO_FLOOR_PULSES: f64 = 4.0;
 
