@@ -7,6 +7,7 @@ pub mod capture;
 pub mod cli_support;
 pub mod device;
 pub mod earth;
+pub mod geodesy;
 pub mod link;
 pub mod montecarlo;
 pub mod profile;

@@ -3,8 +3,9 @@
 //!
 //!     UPDATE_GOLDEN=1 cargo test --test replay_golden
 //!
-//! re-records every session listed in `SESSIONS` (with the simulated unit) and
-//! rewrites every golden. A capture without a golden fails.
+//! rewrites every golden from its capture; with `UPDATE_CAPTURES=1` as well, it
+//! first re-records every session listed in `SESSIONS` (with the simulated unit).
+//! A capture without a golden fails.
 
 mod common;
 
@@ -97,7 +98,7 @@ fn diff(want: &str, got: &str) -> String {
 #[test]
 fn every_capture_replays_to_its_golden() {
     let update = std::env::var_os("UPDATE_GOLDEN").is_some();
-    if update {
+    if update && std::env::var_os("UPDATE_CAPTURES").is_some() {
         for (name, args, cut) in SESSIONS {
             record(name, args, *cut);
         }
