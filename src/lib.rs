@@ -8,6 +8,7 @@ pub mod cli_support;
 pub mod device;
 pub mod earth;
 pub mod geodesy;
+pub mod gnss;
 pub mod link;
 pub mod montecarlo;
 pub mod profile;

@@ -1,0 +1,311 @@
+//! Latitude from a GNSS receiver: NMEA 0183 GGA and RMC through the `nmea` crate.
+//!
+//! A fix is accepted from a GGA sentence with a valid checksum, fix quality GPS,
+//! DGPS, PPS, RTK or float RTK (not invalid, estimated, manual or simulated), at
+//! least [`FixPolicy::min_satellites`] satellites and HDOP at most
+//! [`FixPolicy::max_hdop`]. RMC sentences with status V (no fix) are counted as such;
+//! every other rejected sentence is counted by reason and reported.
+
+use std::io::BufRead;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+/// What makes a fix good enough.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixPolicy {
+    /// Fewest satellites.
+    pub min_satellites: u32,
+    /// Largest HDOP.
+    pub max_hdop: f64,
+}
+
+impl Default for FixPolicy {
+    fn default() -> Self {
+        FixPolicy { min_satellites: 4, max_hdop: 5.0 }
+    }
+}
+
+/// A position from the receiver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fix {
+    /// Latitude, degrees.
+    pub lat_deg: f64,
+    /// Longitude, degrees.
+    pub lon_deg: f64,
+    /// Height above mean sea level, m.
+    pub height_m: Option<f64>,
+    /// Fix quality name.
+    pub quality: String,
+    /// Satellites used.
+    pub satellites: Option<u32>,
+    /// Horizontal dilution of precision.
+    pub hdop: Option<f64>,
+    /// 1σ of the latitude, arcsec: HDOP × 2.5 m (a typical single-frequency user
+    /// range error), over 30.87 m per arcsec.
+    pub lat_sigma_arcsec: f64,
+    /// Where it came from (port) and the sentence.
+    pub source: String,
+}
+
+/// The verdict on one line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// A fix that meets the policy.
+    Fix(Fix),
+    /// A sentence that gives no usable fix, and why.
+    Rejected(String),
+}
+
+/// Judge one NMEA line; `None` for blank lines and sentences other than GGA/RMC.
+pub fn judge(line: &str, policy: &FixPolicy, source: &str) -> Option<Verdict> {
+    let line = line.trim();
+    if line.is_empty() {
+        return None;
+    }
+    let kind = line.get(3..6).unwrap_or("");
+    if !(line.starts_with('$') && (kind == "GGA" || kind == "RMC")) {
+        return None;
+    }
+    let parsed = match nmea::parse_str(line) {
+        Ok(p) => p,
+        Err(e) => return Some(Verdict::Rejected(format!("unreadable {kind}: {e}"))),
+    };
+    match parsed {
+        nmea::ParseResult::GGA(g) => {
+            use nmea::sentences::FixType;
+            let quality = match g.fix_type {
+                Some(FixType::Gps) => "gps",
+                Some(FixType::DGps) => "dgps",
+                Some(FixType::Pps) => "pps",
+                Some(FixType::Rtk) => "rtk",
+                Some(FixType::FloatRtk) => "float_rtk",
+                Some(FixType::Invalid) | None => {
+                    return Some(Verdict::Rejected("GGA: no fix".into()))
+                }
+                Some(other) => {
+                    return Some(Verdict::Rejected(format!(
+                        "GGA: fix type {other:?} is not a measurement"
+                    )))
+                }
+            };
+            let (Some(lat), Some(lon)) = (g.latitude, g.longitude) else {
+                return Some(Verdict::Rejected("GGA: no position".into()));
+            };
+            let sats = g.fix_satellites;
+            if sats.unwrap_or(0) < policy.min_satellites {
+                return Some(Verdict::Rejected(format!(
+                    "GGA: {} satellites (need {})",
+                    sats.map(|s| s.to_string()).unwrap_or_else(|| "no count of".into()),
+                    policy.min_satellites
+                )));
+            }
+            let hdop = g.hdop.map(|h| h as f64);
+            match hdop {
+                Some(h) if h <= policy.max_hdop => {}
+                _ => {
+                    return Some(Verdict::Rejected(format!(
+                        "GGA: HDOP {} (need ≤ {})",
+                        hdop.map(|h| h.to_string()).unwrap_or_else(|| "missing".into()),
+                        policy.max_hdop
+                    )))
+                }
+            }
+            let h = hdop.unwrap_or(policy.max_hdop);
+            Some(Verdict::Fix(Fix {
+                lat_deg: lat,
+                lon_deg: lon,
+                height_m: g.altitude.map(|a| a as f64),
+                quality: quality.into(),
+                satellites: sats,
+                hdop,
+                lat_sigma_arcsec: (h * 2.5 / 30.87).max(0.01),
+                source: format!("{source}: {line}"),
+            }))
+        }
+        nmea::ParseResult::RMC(r) => match r.status_of_fix {
+            nmea::sentences::rmc::RmcStatusOfFix::Invalid => {
+                Some(Verdict::Rejected("RMC: status V (no fix)".into()))
+            }
+            // RMC carries no quality figures; the fix is taken from GGA.
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// Why no fix was had.
+#[derive(Debug, thiserror::Error)]
+pub enum GnssError {
+    /// Reading the receiver failed.
+    #[error("GNSS receiver {source_name}: {msg}")]
+    Io {
+        /// Port.
+        source_name: String,
+        /// Message.
+        msg: String,
+    },
+    /// No sentence met the policy in time.
+    #[error("GNSS receiver {source_name}: no fix of the required quality in {waited_s:.0} s ({lines} lines; rejected: {rejected})")]
+    NoFix {
+        /// Port.
+        source_name: String,
+        /// Wait, s.
+        waited_s: f64,
+        /// Lines read.
+        lines: usize,
+        /// Rejections by reason.
+        rejected: String,
+    },
+}
+
+/// Read lines until a fix meets the policy, the stream ends, or `timeout` passes.
+pub fn wait_for_fix(
+    r: &mut dyn BufRead,
+    source: &str,
+    policy: &FixPolicy,
+    timeout: Duration,
+) -> Result<Fix, GnssError> {
+    let start = Instant::now();
+    let mut lines = 0usize;
+    let mut rejected: Vec<(String, usize)> = vec![];
+    let mut buf = String::new();
+    while start.elapsed() < timeout {
+        buf.clear();
+        match r.read_line(&mut buf) {
+            Ok(0) => break,
+            Ok(_) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
+                ) =>
+            {
+                continue
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
+                rejected.push(("not text".into(), 1));
+                continue;
+            }
+            Err(e) => return Err(GnssError::Io { source_name: source.into(), msg: e.to_string() }),
+        }
+        lines += 1;
+        match judge(&buf, policy, source) {
+            Some(Verdict::Fix(f)) => return Ok(f),
+            Some(Verdict::Rejected(why)) => {
+                tracing::debug!(%why, "GNSS sentence rejected");
+                match rejected.iter_mut().find(|(w, _)| *w == why) {
+                    Some((_, n)) => *n += 1,
+                    None => rejected.push((why, 1)),
+                }
+            }
+            None => {}
+        }
+    }
+    let rej: Vec<String> = rejected.iter().map(|(w, n)| format!("{n}× {w}")).collect();
+    Err(GnssError::NoFix {
+        source_name: source.into(),
+        waited_s: start.elapsed().as_secs_f64(),
+        lines,
+        rejected: if rej.is_empty() { "none".into() } else { rej.join("; ") },
+    })
+}
+
+/// Open a receiver: `file:PATH` (a log), or a serial port at `baud`.
+pub fn open(spec: &str, baud: u32) -> Result<Box<dyn BufRead>, GnssError> {
+    let err = |msg: String| GnssError::Io { source_name: spec.into(), msg };
+    if let Some(path) = spec.strip_prefix("file:") {
+        let f = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+        return Ok(Box::new(std::io::BufReader::new(f)));
+    }
+    let port = serialport::new(spec, baud)
+        .timeout(Duration::from_millis(200))
+        .open()
+        .map_err(|e| err(format!("cannot open: {e}")))?;
+    Ok(Box::new(std::io::BufReader::new(port)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_checksum(body: &str) -> String {
+        let c = body.bytes().fold(0u8, |a, b| a ^ b);
+        format!("${body}*{c:02X}")
+    }
+
+    #[test]
+    fn sentences_as_receivers_send_them() {
+        let p = FixPolicy::default();
+        // The NMEA reference GGA (checksum as published).
+        let good = "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47";
+        match judge(good, &p, "test") {
+            Some(Verdict::Fix(f)) => {
+                assert!(
+                    (f.lat_deg - 48.1173).abs() < 1e-4 && (f.lon_deg - 11.516_667).abs() < 1e-5
+                );
+                assert_eq!((f.quality.as_str(), f.satellites), ("gps", Some(8)));
+                assert!((f.lat_sigma_arcsec - 0.9 * 2.5 / 30.87).abs() < 1e-6);
+            }
+            v => panic!("{v:?}"),
+        }
+        // A multi-constellation talker, southern and western, DGPS.
+        let gn = with_checksum(
+            "GNGGA,091530.00,3352.1234,S,15112.5678,W,2,12,0.7,12.0,M,-3.1,M,1.0,0001",
+        );
+        assert!(
+            matches!(judge(&gn, &p, "t"), Some(Verdict::Fix(f)) if f.lat_deg < 0.0 && f.lon_deg < 0.0)
+        );
+        // No fix; empty fields (a receiver at power-up); too few satellites; high HDOP.
+        for (s, why) in [
+            (with_checksum("GPGGA,123519,4807.038,N,01131.000,E,0,00,,,M,,M,,"), "no fix"),
+            (with_checksum("GPGGA,,,,,,0,,,,,,,,"), "no fix"),
+            (
+                with_checksum("GPGGA,123519,4807.038,N,01131.000,E,1,03,0.9,545.4,M,46.9,M,,"),
+                "satellites",
+            ),
+            (
+                with_checksum("GPGGA,123519,4807.038,N,01131.000,E,1,08,9.9,545.4,M,46.9,M,,"),
+                "HDOP",
+            ),
+            (
+                with_checksum("GPGGA,123519,4807.038,N,01131.000,E,6,08,0.9,545.4,M,46.9,M,,"),
+                "not a measurement",
+            ),
+            (
+                "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*48".to_string(),
+                "unreadable",
+            ),
+            (with_checksum("GPRMC,123519,V,4807.038,N,01131.000,E,,,230394,003.1,W"), "status V"),
+        ] {
+            match judge(&s, &p, "t") {
+                Some(Verdict::Rejected(r)) => assert!(r.contains(why), "{s}: {r}"),
+                v => panic!("{s}: {v:?}"),
+            }
+        }
+        assert_eq!(
+            judge("$GPGSV,3,1,11,03,03,111,00,04,15,270,00,06,01,010,00,13,06,292,00*74", &p, "t"),
+            None
+        );
+        assert_eq!(judge("", &p, "t"), None);
+    }
+
+    #[test]
+    fn waits_for_the_first_good_fix_and_reports_the_rest() {
+        let log = format!(
+            "{}\n{}\ngarbage\n{}\n",
+            with_checksum("GPGGA,,,,,,0,,,,,,,,"),
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*00",
+            "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47"
+        );
+        let f =
+            wait_for_fix(&mut log.as_bytes(), "log", &FixPolicy::default(), Duration::from_secs(1))
+                .unwrap();
+        assert_eq!(f.satellites, Some(8));
+        let bad = with_checksum("GPGGA,,,,,,0,,,,,,,,") + "\n";
+        let e =
+            wait_for_fix(&mut bad.as_bytes(), "log", &FixPolicy::default(), Duration::from_secs(1))
+                .unwrap_err();
+        assert!(e.to_string().contains("1× GGA: no fix"), "{e}");
+    }
+}
