@@ -18,5 +18,6 @@ pub mod scheme;
 pub mod sequencer;
 pub mod sim;
 pub mod solve;
+pub mod survey;
 pub mod transport;
 pub mod units;

@@ -249,11 +249,49 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// A scripted field survey from a plan (TOML), with a crash-safe journal.
+    #[command(args_conflicts_with_subcommands = true)]
+    Survey {
+        /// The plan.
+        plan: Option<PathBuf>,
+        /// Do not wait for Enter between stations.
+        #[arg(long)]
+        non_interactive: bool,
+        /// Latitude (and longitude) from a GNSS receiver: a serial port or file:LOG.
+        #[arg(long, value_name = "PORT")]
+        gnss: Option<String>,
+        /// GNSS serial rate, baud.
+        #[arg(long, default_value_t = 4800)]
+        gnss_baud: u32,
+        /// Longest wait for a GNSS fix, s.
+        #[arg(long, default_value_t = 120.0)]
+        gnss_timeout: f64,
+        #[command(subcommand)]
+        report: Option<SurveyCmd>,
+    },
     /// List serial ports.
     Ports {
         /// JSON on stdout.
         #[arg(long)]
         json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum SurveyCmd {
+    /// Print a journal's statistics again.
+    Report {
+        /// The journal.
+        journal: PathBuf,
+        /// JSON on stdout.
+        #[arg(long, conflicts_with = "csv")]
+        json: bool,
+        /// CSV on stdout.
+        #[arg(long)]
+        csv: bool,
+        /// Units.
+        #[arg(long, value_enum, value_delimiter = ',', default_values = ["deg", "dms"])]
+        units: Vec<AngleUnit>,
     },
 }
 
@@ -585,6 +623,40 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        Cmd::Survey { report: Some(SurveyCmd::Report { journal, json, csv, units }), .. } => {
+            use gyrocompass::survey;
+            let j =
+                survey::read_journal(&journal, false).map_err(|e| anyhow!(CaptureFailure(e)))?;
+            for (l, why) in &j.bad_lines {
+                eprintln!("warning: journal line {l}: {why}");
+            }
+            if j.entries.is_empty() {
+                return Err(anyhow!(CaptureFailure(format!(
+                    "{}: no survey entries",
+                    journal.display()
+                ))));
+            }
+            let st = survey::stats(&j.entries);
+            if json {
+                print_stdout(&serde_json::to_string_pretty(&serde_json::json!({"stations": st}))?);
+            } else if csv {
+                print!("{}", survey::report_csv(&st));
+            } else {
+                print_stdout(&survey::report_text(&st, &units));
+            }
+            Ok(())
+        }
+        Cmd::Survey { plan: None, .. } => {
+            Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
+        }
+        Cmd::Survey {
+            plan: Some(plan),
+            non_interactive,
+            gnss,
+            gnss_baud,
+            gnss_timeout,
+            report: None,
+        } => survey_run(&plan, non_interactive, gnss.as_deref(), gnss_baud, gnss_timeout),
         Cmd::Ports { json } => {
             let ports =
                 serialport::available_ports().map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
@@ -682,5 +754,150 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
         Format::Json => print_stdout(&line),
         Format::Text => print_stdout(&measurement_text(&m, &a.units)),
     }
+    Ok(())
+}
+
+fn survey_run(
+    plan_path: &std::path::Path,
+    non_interactive: bool,
+    gnss: Option<&str>,
+    gnss_baud: u32,
+    gnss_timeout: f64,
+) -> anyhow::Result<()> {
+    use gyrocompass::survey::{self, Position};
+    let plan = survey::load_plan(plan_path).map_err(usage)?;
+    let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(usage)?;
+    let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(usage)?;
+    let preliminary_s =
+        parse_duration_s(plan.preliminary.as_deref().unwrap_or("10s")).map_err(usage)?;
+    let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(usage)?;
+    let grid = plan.grid.unwrap_or(gyrocompass::geodesy::Grid::Utm);
+    let units = plan.units.clone().unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
+    for s in &plan.station {
+        if s.lat.is_none() && gnss.is_none() {
+            return Err(usage(format!(
+                "station `{}` has no lat and no --gnss receiver is given",
+                s.id
+            )));
+        }
+    }
+    let jpath = survey::journal_path(&plan, plan_path);
+    let journal = survey::read_journal(&jpath, true).map_err(|e| anyhow!(CaptureFailure(e)))?;
+    for (l, why) in &journal.bad_lines {
+        eprintln!("warning: journal {} line {l}: {why}", jpath.display());
+    }
+    if let Some(p) = &journal.torn_saved_to {
+        eprintln!("warning: the torn line was moved to {}", p.display());
+    }
+    let done: std::collections::HashSet<(String, u32)> =
+        journal.entries.iter().map(|e| (e.station.clone(), e.repeat)).collect();
+    if !done.is_empty() {
+        eprintln!("resuming: {} measurements already in {}", done.len(), jpath.display());
+    }
+    let interactive = !non_interactive && std::io::stdin().is_terminal();
+    let mut measured_any = false;
+    for (si, st) in plan.station.iter().enumerate() {
+        let todo: Vec<u32> =
+            (1..=st.repeats).filter(|r| !done.contains(&(st.id.clone(), *r))).collect();
+        if todo.is_empty() {
+            continue;
+        }
+        if interactive && measured_any {
+            eprint!(
+                "set up at station {} ({}), then press Enter: ",
+                st.id,
+                st.note.clone().unwrap_or_default()
+            );
+            let mut line = String::new();
+            std::io::stdin().read_line(&mut line)?;
+        }
+        let position = match gnss {
+            Some(g) => {
+                let mut r = gyrocompass::gnss::open(g, gnss_baud)
+                    .map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
+                let f = gyrocompass::gnss::wait_for_fix(
+                    &mut r,
+                    g,
+                    &gyrocompass::gnss::FixPolicy::default(),
+                    std::time::Duration::from_secs_f64(gnss_timeout.max(0.1)),
+                )
+                .map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
+                solve::check_latitude_deg(f.lat_deg)
+                    .map_err(|e| anyhow!(QualityFailure(e.to_string())))?;
+                Position {
+                    lat_deg: f.lat_deg,
+                    lat_sigma_arcsec: Some(f.lat_sigma_arcsec),
+                    lon_deg: Some(f.lon_deg),
+                    height_m: f.height_m,
+                    source: format!(
+                        "gnss {} ({}, {} satellites, HDOP {:?}): {}",
+                        g,
+                        f.quality,
+                        f.satellites.unwrap_or(0),
+                        f.hdop,
+                        f.source
+                    ),
+                }
+            }
+            None => Position {
+                lat_deg: st.lat.expect("checked"),
+                lat_sigma_arcsec: st.lat_sigma_arcsec,
+                lon_deg: st.lon,
+                height_m: st.height,
+                source: "plan".into(),
+            },
+        };
+        for r in todo {
+            let mut prof = profile.clone();
+            if let Some(s) = position.lat_sigma_arcsec {
+                prof.set("lat_sigma_arcsec", s).map_err(usage)?;
+            }
+            // A simulated unit gets its own seed per station and repeat, as a real
+            // setup gets its own noise.
+            let port = if plan.port == "sim" || plan.port.starts_with("sim:") {
+                let sc = Scenario::parse(
+                    plan.port.strip_prefix("sim").unwrap_or("").trim_start_matches(':'),
+                )
+                .map_err(usage)?;
+                let seed = sc.seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64);
+                let sep = if plan.port == "sim" { ":" } else { "," };
+                format!("{}{sep}seed={seed}", plan.port)
+            } else {
+                plan.port.clone()
+            };
+            let cfg = MeasureConfig {
+                lat_deg: position.lat_deg,
+                scheme,
+                preliminary_s,
+                dwell_s,
+                profile: prof,
+                solve: SolveOptions::default(),
+                retry_on_motion: plan.retry_on_motion.unwrap_or(0),
+                return_home: true,
+            };
+            eprintln!("station {} repeat {r} of {}: measuring", st.id, st.repeats);
+            let pa = PortArgs {
+                port: port.clone(),
+                baud: plan.baud.unwrap_or(115_200),
+                address: 1,
+                device_speed: 1.0,
+                record: None,
+            };
+            let mut dev = open_device(&pa, position.lat_deg, "survey")?;
+            let m = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)
+                .run(&port, &mut gyrocompass::sequencer::NoProgress)
+                .map_err(|e| match e {
+                    e if e.is_quality() => {
+                        anyhow!(QualityFailure(format!("station {} repeat {r}: {e}", st.id)))
+                    }
+                    e => anyhow!(DeviceFailure(format!("station {} repeat {r}: {e}", st.id))),
+                })?;
+            let e = survey::entry(st, r, position.clone(), grid, m);
+            survey::append(&jpath, &e).map_err(|e| anyhow!(CaptureFailure(e)))?;
+            measured_any = true;
+        }
+    }
+    let j = survey::read_journal(&jpath, false).map_err(|e| anyhow!(CaptureFailure(e)))?;
+    print_stdout(&survey::report_text(&survey::stats(&j.entries), &units));
     Ok(())
 }

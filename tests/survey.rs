@@ -1,0 +1,163 @@
+//! Surveys: a run killed in the middle of a measurement and run again ends with
+//! exactly every planned result; a torn journal line is reported and not trusted.
+
+mod common;
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::bin;
+
+fn plan(dir: &std::path::Path, speed: u32) -> std::path::PathBuf {
+    let p = dir.join("plan.toml");
+    std::fs::write(
+        &p,
+        format!(
+            r#"port = "sim:azimuth=100,speed={speed}"
+dwell = "30s"
+preliminary = "3s"
+journal = "survey.jsonl"
+
+[[station]]
+id = "A1"
+lat = 55.7512
+lon = 37.6184
+repeats = 3
+known_azimuth = 100.0
+
+[[station]]
+id = "B2"
+lat = -33.9
+lon = 151.2
+repeats = 3
+
+[[station]]
+id = "C3"
+lat = 70.0
+repeats = 3
+"#
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn lines(path: &std::path::Path) -> usize {
+    std::fs::read_to_string(path).map(|s| s.lines().count()).unwrap_or(0)
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("gc-survey-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn killed_mid_measurement_and_resumed_gives_exactly_nine_results() {
+    let dir = tmp("kill");
+    // speed=100: each measurement takes about 0.8 s of wall time.
+    let p = plan(&dir, 100);
+    let journal = dir.join("survey.jsonl");
+    let mut child = Command::new(bin())
+        .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while lines(&journal) < 4 {
+        assert!(t.elapsed() < Duration::from_secs(60), "the survey made no progress");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // In the middle of the fifth measurement.
+    std::thread::sleep(Duration::from_millis(300));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = lines(&journal);
+    assert!((4..9).contains(&before), "{before} entries when killed");
+    let o = Command::new(bin())
+        .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains(&format!("resuming: {before} measurements"))
+    );
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let entries: Vec<serde_json::Value> =
+        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(entries.len(), 9);
+    let mut keys: Vec<(String, u64)> = entries
+        .iter()
+        .map(|e| (e["station"].as_str().unwrap().to_string(), e["repeat"].as_u64().unwrap()))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    assert_eq!(keys.len(), 9, "nothing measured twice");
+    // The statistics: every station with 3 results; grid bearings where there is a longitude.
+    let o = Command::new(bin())
+        .args(["survey", "report", journal.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let st = v["stations"].as_array().unwrap();
+    assert_eq!(st.len(), 3);
+    for s in st {
+        assert_eq!(s["n"], 3);
+        let m = s["mean_azimuth_deg"].as_f64().unwrap();
+        let se = s["se_deg"].as_f64().unwrap();
+        assert!(((m - 100.0 + 540.0) % 360.0 - 180.0).abs() < 6.0 * se.max(0.05), "{s}");
+    }
+    assert!(st[0]["grid"]["zone"] == 37 && st[0]["instrument_constant_deg"].is_number());
+    assert!(st[1]["grid"]["zone"] == 56, "{}", st[1]);
+    assert!(st[2]["grid"].is_null());
+}
+
+#[test]
+fn a_torn_journal_line_is_reported_kept_aside_and_not_trusted() {
+    let dir = tmp("torn");
+    let p = plan(&dir, 0);
+    let journal = dir.join("survey.jsonl");
+    let o = Command::new(bin())
+        .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    // Power cut while the last line was written: drop it, append half of it.
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let mut ls: Vec<&str> = text.lines().collect();
+    let last = ls.pop().unwrap().to_string();
+    std::fs::write(&journal, ls.join("\n") + "\n" + &last[..last.len() / 2]).unwrap();
+    let o = Command::new(bin())
+        .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("torn line") && err.contains("not trusted"), "{err}");
+    assert_eq!(lines(&journal), 9);
+    assert!(std::fs::read_to_string(dir.join("survey.torn"))
+        .unwrap()
+        .contains(&last[..last.len() / 2]));
+}
+
+#[test]
+fn bad_plans_are_usage_errors() {
+    let dir = tmp("bad");
+    for (text, needle) in [
+        ("port = \"sim\"\n", "station"),
+        ("port = \"sim\"\n[[station]]\nid = \"A\"\nlat = 95\n", "latitude"),
+        ("port = \"sim\"\n[[station]]\nid = \"A\"\nlat = 50\nbogus = 1\n", "unknown field"),
+        ("port = \"sim\"\n[[station]]\nid = \"A\"\n", "no lat"),
+    ] {
+        let p = dir.join("p.toml");
+        std::fs::write(&p, text).unwrap();
+        let o = Command::new(bin())
+            .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(needle), "{text}: {err}");
+    }
+}
