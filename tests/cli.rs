@@ -159,3 +159,47 @@ fn budget_reproduces_the_paper() {
     let o = run(&["budget", "--lat", "70", "--profile", "dup4"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("p = 0.9"));
 }
+
+#[test]
+fn montecarlo_runs_and_reports_every_field() {
+    let o = run(&[
+        "montecarlo",
+        "-n",
+        "4",
+        "--lat",
+        "35,-45",
+        "--scheme",
+        "classic,symmetric",
+        "--json",
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cs = v["configs"].as_array().unwrap();
+    assert_eq!(cs.len(), 4);
+    for c in cs {
+        for k in [
+            "profile",
+            "latitude_deg",
+            "scheme",
+            "drift",
+            "n",
+            "bias_deg",
+            "rms_deg",
+            "p90_abs_deg",
+            "mean_sigma_deg",
+            "mean_p90_deg",
+            "coverage_p90",
+            "limit_deg",
+            "efficiency",
+            "wall_ms_per_measurement",
+        ] {
+            assert!(c.get(k).is_some(), "{k}");
+        }
+        assert_eq!(c["n"], 4);
+        assert_eq!(c["failures"], 0);
+    }
+    let (code, err) = code_and_err(&["montecarlo", "--drift", "pink"]);
+    assert_eq!(code, 2, "{err}");
+}
