@@ -84,34 +84,27 @@ fn heading_gradient(
 ) -> DVector<f64> {
     let nh = if c.two_d { 2 } else { 1 };
     let mut g = DVector::zeros(c.rows.len());
+    let heading_at = |h: &[f64]| {
+        let mut w = vec![];
+        heading_from_h(
+            h,
+            c.two_d,
+            &c.up,
+            p.lat,
+            p.alpha[0],
+            input.options.method,
+            c.x_cross,
+            rough,
+            &mut w,
+        )
+    };
     for j in 0..nh {
         let d = 1e-10;
         let mut h: Vec<f64> = c.p.iter().take(nh).copied().collect();
-        let mut w = vec![];
         h[j] += d;
-        let hp = heading_from_h(
-            &h,
-            c.two_d,
-            &c.up,
-            p.lat,
-            p.alpha[0],
-            input.options.method,
-            c.x_cross,
-            rough,
-            &mut w,
-        );
+        let hp = heading_at(&h);
         h[j] -= 2.0 * d;
-        let hm = heading_from_h(
-            &h,
-            c.two_d,
-            &c.up,
-            p.lat,
-            p.alpha[0],
-            input.options.method,
-            c.x_cross,
-            rough,
-            &mut w,
-        );
+        let hm = heading_at(&h);
         if let (Ok(hp), Ok(hm)) = (hp, hm) {
             let dj = wrap_rad_pi(hp.0 - hm.0) / (2.0 * d);
             g += c.gain.row(j).transpose() * dj;
