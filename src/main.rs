@@ -143,6 +143,9 @@ enum Cmd {
         /// Latitude uncertainty, arcsec (1σ).
         #[arg(long)]
         lat_sigma: Option<f64>,
+        /// Drift trend handling of the solver (sensitivity model).
+        #[arg(long, value_enum, default_value = "auto")]
+        trend: TrendMode,
         /// Pulse weight for the quantisation term (sensitivity model), arcsec.
         #[arg(long, default_value_t = 0.82)]
         pulse: f64,
@@ -350,6 +353,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             accel_bias,
             platform,
             lat_sigma,
+            trend,
             pulse,
             json,
         } => {
@@ -378,7 +382,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     scheme,
                     dwell_s,
                     gyrocompass::units::arcsec_to_rad(pulse),
-                    &SolveOptions::default(),
+                    &SolveOptions { trend, ..SolveOptions::default() },
                 )?,
             };
             if json {

@@ -213,9 +213,12 @@ fn summarise(
 ) -> Result<ConfigResult, String> {
     let profile = Profile::by_name(&c.profile)?;
     let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
-    let b =
-        a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &SolveOptions::default())
-            .map_err(|e| e.to_string())?;
+    // The limit belongs to the scheme, not to an estimator: the white noise and the
+    // counter read through the dwells' means, no trend estimated.
+    let white_only =
+        SolveOptions { trend: crate::solve::TrendMode::Off, ..SolveOptions::default() };
+    let b = a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &white_only)
+        .map_err(|e| e.to_string())?;
     let white = b.term("gyro_noise").unwrap_or(f64::NAN);
     let quant = b.term("pulse_quantisation").unwrap_or(0.0);
     let limit = (white * white + quant * quant).sqrt();

@@ -29,7 +29,7 @@ use serde::Serialize;
 use crate::attitude::{accel_b_in_body, heading_from_north_in_body, sa_in_body};
 use crate::earth::{normal_gravity_g0, OMEGA_E_RAD_S};
 use crate::profile::Profile;
-use crate::units::wrap_rad_pi;
+use crate::units::{deg_h_to_rad_s, wrap_rad_pi};
 
 /// Highest |latitude| the method is used at, degrees: beyond it cos φ makes the
 /// horizontal Earth rate too small for a meaningful azimuth.
@@ -500,45 +500,48 @@ fn core(
     let w_plus = accel_b_in_body(a0);
     let two_d = (0..p.n_fine).any(|i| (p.alpha[i] - a0).sin().abs() > 10f64.to_radians().sin());
 
-    let samples_trend = input.options.trend == TrendMode::Samples;
-    let rows: Vec<Row> = if samples_trend {
-        p.incr.iter().map(|r| (r.dwell, r.t_a, r.t_b, r.dy)).collect()
-    } else {
-        (0..p.n_fine)
-            .map(|i| {
-                let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
-                let dy: f64 = inc.iter().map(|r| r.dy).sum();
-                (i, inc[0].t_a, inc[inc.len() - 1].t_b, dy)
-            })
-            .collect()
-    };
-    let n = rows.len();
-    let (sw, st) = rows.iter().fold((0.0, 0.0), |(sw, st), r| {
-        let dt = r.2 - r.1;
-        (sw + dt, st + dt * 0.5 * (r.1 + r.2))
-    });
-    let t_ref = st / sw;
+    let whole: Vec<Row> = (0..p.n_fine)
+        .map(|i| {
+            let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
+            let dy: f64 = inc.iter().map(|r| r.dy).sum();
+            (i, inc[0].t_a, inc[inc.len() - 1].t_b, dy)
+        })
+        .collect();
+    let blocks: Vec<Row> = p.incr.iter().map(|r| (r.dwell, r.t_a, r.t_b, r.dy)).collect();
+    let prior_a = deg_h_to_rad_s(input.profile.trend_deg_h_per_h) / 3600.0;
+    let ncol_h = if two_d { 2 } else { 1 };
+    let cross_rate = |x: f64| co * x + so * up.dot(&w_plus);
     let nwhite = arw_rad_rts(&input.profile);
     let q2 = input.pulse_rad.powi(2) / 12.0;
-    let mut c_white = DMatrix::zeros(n, n);
-    let mut c_quant = DMatrix::zeros(n, n);
-    for k in 0..n {
-        c_white[(k, k)] = nwhite * nwhite * (rows[k].2 - rows[k].1);
-        c_quant[(k, k)] = 2.0 * q2;
-        if k + 1 < n && rows[k + 1].0 == rows[k].0 {
-            c_quant[(k, k + 1)] = -q2;
-            c_quant[(k + 1, k)] = -q2;
-        }
-    }
-    // A floor keeps C positive definite for noise-free profiles.
-    let floor = 1e-30 + 1e-12 * (c_white.max() + c_quant.max());
-    let c = &c_white + &c_quant + DMatrix::identity(n, n) * floor;
 
-    let ncol_h = if two_d { 2 } else { 1 };
-    let build = |with_trend: bool, h_w: f64| {
+    // One generalised least-squares fit over `rows`, the trend an unknown if asked,
+    // with an optional prior N(0, prior²) on it as one more observation.
+    let fit = |rows: &[Row], with_trend: bool, prior: Option<f64>, h_w: f64| {
+        let n = rows.len();
+        let (sw, st) = rows.iter().fold((0.0, 0.0), |(sw, st), r| {
+            let dt = r.2 - r.1;
+            (sw + dt, st + dt * 0.5 * (r.1 + r.2))
+        });
+        let t_ref = st / sw;
+        let mut c_white = DMatrix::zeros(n, n);
+        let mut c_quant = DMatrix::zeros(n, n);
+        for k in 0..n {
+            c_white[(k, k)] = nwhite * nwhite * (rows[k].2 - rows[k].1);
+            c_quant[(k, k)] = 2.0 * q2;
+            if k + 1 < n && rows[k + 1].0 == rows[k].0 {
+                c_quant[(k, k + 1)] = -q2;
+                c_quant[(k + 1, k)] = -q2;
+            }
+        }
+        let extra = usize::from(prior.is_some());
+        let m = n + extra;
+        // A floor keeps C positive definite for noise-free profiles.
+        let floor = 1e-30 + 1e-12 * (c_white.max() + c_quant.max());
+        let mut c = DMatrix::identity(m, m) * floor;
+        c.view_mut((0, 0), (n, n)).copy_from(&(&c_white + &c_quant));
         let cols = ncol_h + 1 + usize::from(with_trend);
-        let mut x = DMatrix::zeros(n, cols);
-        let mut y = DVector::zeros(n);
+        let mut x = DMatrix::zeros(m, cols);
+        let mut y = DVector::zeros(m);
         for (k, r) in rows.iter().enumerate() {
             let dt = r.2 - r.1;
             let s = sa_in_body(p.alpha[r.0]);
@@ -557,40 +560,51 @@ fn core(
             }
             y[k] = yk;
         }
-        (x, y)
+        if let Some(pa) = prior {
+            x[(n, ncol_h + 1)] = 1.0;
+            c[(n, n)] = pa * pa;
+        }
+        gls(&x, &y, &c).map(|(pp, gain, _)| {
+            // The prior's own column is not a measurement: its effect is the trend term.
+            let gain = gain.columns(0, n).into_owned();
+            (pp, gain, c_white, c_quant)
+        })
     };
-    let want_trend = input.options.trend != TrendMode::Off;
-    let cross_rate = |x: f64| co * x + so * up.dot(&w_plus);
+    // Which fit: the scheme's own means where they determine a trend at no cost
+    // (symmetric, palindromic); otherwise, in Auto, blocks inside the dwells with the
+    // profile's trend as a prior (a "+ −" run learns what its samples say of the trend,
+    // and its budget carries only what remains); `samples`: blocks, no prior.
+    let plans: Vec<(&[Row], bool, Option<f64>)> = match input.options.trend {
+        TrendMode::Off => vec![(&whole, false, None)],
+        TrendMode::Samples => vec![(&blocks, true, None)],
+        TrendMode::Auto => {
+            let mut v: Vec<(&[Row], bool, Option<f64>)> = vec![(&whole, true, None)];
+            if prior_a > 0.0 && blocks.len() > whole.len() {
+                v.push((&blocks, true, Some(prior_a)));
+            }
+            v.push((&whole, false, None));
+            v
+        }
+    };
     let mut x_cross = x_ref;
     let mut result = None;
     for _ in 0..if two_d { 1 } else { 3 } {
         let h_w = x_cross.map(cross_rate).unwrap_or(0.0);
-        let mut fit = None;
-        if want_trend {
-            let (x, y) = build(true, h_w);
-            match gls(&x, &y, &c) {
-                Some(f) => fit = Some((f, x.ncols(), Some(ncol_h + 1))),
-                None if samples_trend => {
-                    return Err(SolveError::Degenerate(
-                        "the drift trend cannot be estimated from these dwells".into(),
-                    ))
-                }
-                None => {}
+        let mut chosen = None;
+        for (rows, with_trend, prior) in &plans {
+            if let Some(f) = fit(rows, *with_trend, *prior, h_w) {
+                chosen = Some((f, rows.to_vec(), with_trend.then_some(ncol_h + 1)));
+                break;
             }
         }
-        let ((pp, gain, _chi2), _ncols, trend_col) = match fit {
-            Some(f) => f,
-            None => {
-                let (x, y) = build(false, h_w);
-                let f = gls(&x, &y, &c).ok_or_else(|| {
-                    SolveError::Degenerate(
-                        "the dwells' positions do not determine the Earth-rate components and the drift"
-                            .into(),
-                    )
-                })?;
-                (f, x.ncols(), None)
-            }
-        };
+        let ((pp, gain, c_white, c_quant), rows, trend_col) = chosen.ok_or_else(|| {
+            SolveError::Degenerate(if input.options.trend == TrendMode::Samples {
+                "the drift trend cannot be estimated from these dwells".into()
+            } else {
+                "the dwells' positions do not determine the Earth-rate components and the drift"
+                    .into()
+            })
+        })?;
         let mut w = vec![];
         let (heading, xc) = heading_from_h(
             pp.as_slice(),
@@ -612,9 +626,9 @@ fn core(
             two_d,
             trend_col,
             x_cross,
-            c_white: c_white.clone(),
-            c_quant: c_quant.clone(),
-            rows: rows.clone(),
+            c_white,
+            c_quant,
+            rows,
             warnings: w,
         });
     }
