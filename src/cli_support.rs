@@ -49,7 +49,12 @@ pub fn usage(s: impl Into<String>) -> anyhow::Error {
 
 /// Wrap a device error.
 pub fn device_err(e: crate::device::DeviceError) -> anyhow::Error {
-    anyhow::Error::new(DeviceFailure(e.to_string()))
+    use crate::device::DeviceError;
+    use crate::link::LinkError;
+    match e {
+        DeviceError::Link(LinkError::Replay(m)) => anyhow::Error::new(CaptureFailure(m)),
+        e => anyhow::Error::new(DeviceFailure(e.to_string())),
+    }
 }
 
 /// The exit code of an error.

@@ -303,6 +303,22 @@ impl Device {
         }
     }
 
+    /// Wait (polling STATUS every 250 ms of device time, at most 15 s) while the unit
+    /// boots or turns; returns its status once it is neither.
+    pub fn wait_ready(&mut self) -> Result<Status, DeviceError> {
+        let mut st = self.status()?;
+        let mut waited = 0.0;
+        while st.state == "booting" || st.state == "rotating" {
+            if waited > 15.0 {
+                return Err(DeviceError::RotateTimeout(st.target, waited));
+            }
+            self.link.idle(Duration::from_millis(250));
+            waited += 0.25;
+            st = self.status()?;
+        }
+        Ok(st)
+    }
+
     /// START_RUN; returns the run's first sample index.
     pub fn start_run(&mut self, run_id: u16) -> Result<u32, DeviceError> {
         match self.req(&Message::StartRun { run_id })? {

@@ -450,48 +450,61 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Cmd::Info { port, json } => {
             let mut dev = open_device(&port, 0.0, "info")?;
-            let info = dev.identify().map_err(device_err)?;
-            if json {
-                print_stdout(&serde_json::to_string_pretty(&info)?);
-            } else {
-                print_stdout(&format!(
-                    "model {}  serial {}  firmware {}  protocol v{}\npulse {:.6}″  accelerometer LSB {:e} g  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
-                    info.model, info.serial, info.firmware, info.protocol_version, info.pulse_arcsec,
-                    info.accel_lsb_g, info.encoder_counts_per_rev, info.sample_period_s * 1e3,
-                    info.ring_capacity, info.positions
-                ));
-            }
-            Ok(())
+            let r = (|| -> anyhow::Result<()> {
+                let info = dev.identify().map_err(device_err)?;
+                if json {
+                    print_stdout(&serde_json::to_string_pretty(&info)?);
+                } else {
+                    print_stdout(&format!(
+                        "model {}  serial {}  firmware {}  protocol v{}\npulse {:.6}″  accelerometer LSB {:e} g  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
+                        info.model, info.serial, info.firmware, info.protocol_version, info.pulse_arcsec,
+                        info.accel_lsb_g, info.encoder_counts_per_rev, info.sample_period_s * 1e3,
+                        info.ring_capacity, info.positions
+                    ));
+                }
+                Ok(())
+            })();
+            close(&mut dev, r)
         }
         Cmd::Status { port, json } => {
             let mut dev = open_device(&port, 0.0, "status")?;
-            dev.identify().map_err(device_err)?;
-            let st = dev.status().map_err(device_err)?;
-            if json {
-                print_stdout(&serde_json::to_string_pretty(&st)?);
-            } else {
-                print_stdout(&status_text(&st));
-            }
-            Ok(())
+            let r = (|| -> anyhow::Result<()> {
+                dev.identify().map_err(device_err)?;
+                let st = dev.status().map_err(device_err)?;
+                if json {
+                    print_stdout(&serde_json::to_string_pretty(&st)?);
+                } else {
+                    print_stdout(&status_text(&st));
+                }
+                Ok(())
+            })();
+            close(&mut dev, r)
         }
         Cmd::Rotate { position, port, json } => {
             let mut dev = open_device(&port, 0.0, "rotate")?;
-            dev.identify().map_err(device_err)?;
-            let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
-            if json {
-                print_stdout(&serde_json::to_string_pretty(&st)?);
-            } else {
-                print_stdout(&status_text(&st));
-            }
-            Ok(())
+            let r = (|| -> anyhow::Result<()> {
+                dev.identify().map_err(device_err)?;
+                dev.wait_ready().map_err(device_err)?;
+                let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
+                if json {
+                    print_stdout(&serde_json::to_string_pretty(&st)?);
+                } else {
+                    print_stdout(&status_text(&st));
+                }
+                Ok(())
+            })();
+            close(&mut dev, r)
         }
         Cmd::Reset { port } => {
             let mut dev = open_device(&port, 0.0, "reset")?;
-            dev.identify().map_err(device_err)?;
-            let st = dev.status().map_err(device_err)?;
-            dev.reset(st.boot_id).map_err(device_err)?;
-            print_stdout("reset sent; the unit restarts (about 2 s)");
-            Ok(())
+            let r = (|| -> anyhow::Result<()> {
+                dev.identify().map_err(device_err)?;
+                let st = dev.status().map_err(device_err)?;
+                dev.reset(st.boot_id).map_err(device_err)?;
+                print_stdout("reset sent; the unit restarts (about 2 s)");
+                Ok(())
+            })();
+            close(&mut dev, r)
         }
         Cmd::Montecarlo { profile, lat, scheme, drift, n, seed, dwell, quick, threads, json } => {
             use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
@@ -904,4 +917,16 @@ fn survey_run(
     let j = survey::read_journal(&jpath, false).map_err(|e| anyhow!(CaptureFailure(e)))?;
     print_stdout(&survey::report_text(&survey::stats(&j.entries), &units));
     Ok(())
+}
+
+/// End a command on a unit: a recorder closes its capture, a replayer checks that
+/// nothing is left over (a mismatch found during the command wins).
+fn close(dev: &mut gyrocompass::device::Device, r: anyhow::Result<()>) -> anyhow::Result<()> {
+    let outcome = match &r {
+        Ok(()) => "ok".to_string(),
+        Err(e) => format!("error: {e:#}"),
+    };
+    let finished = dev.link.transport().finish(&outcome);
+    r?;
+    finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))
 }

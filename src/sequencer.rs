@@ -164,16 +164,7 @@ impl<'a> Sequencer<'a> {
         let info = self.dev.identify()?;
         tracing::info!(model = %info.model, serial = info.serial, firmware = %info.firmware, "unit identified");
         self.info = Some(info);
-        let mut st = self.dev.status()?;
-        let mut waited = 0.0;
-        while st.state == "booting" || st.state == "rotating" {
-            if waited > 15.0 {
-                return Err(DeviceError::RotateTimeout(st.target, waited).into());
-            }
-            self.dev.link.idle(Duration::from_millis(250));
-            waited += 0.25;
-            st = self.dev.status()?;
-        }
+        let mut st = self.dev.wait_ready()?;
         if let Some(run) = st.run_id {
             // A run left over from an interrupted host session.
             self.dev.stop_run(run)?;

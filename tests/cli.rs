@@ -203,3 +203,20 @@ fn montecarlo_runs_and_reports_every_field() {
     let (code, err) = code_and_err(&["montecarlo", "--drift", "pink"]);
     assert_eq!(code, 2, "{err}");
 }
+
+#[test]
+fn unit_commands_record_and_replay_to_the_same_output() {
+    let dir = std::env::temp_dir().join(format!("gc-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for args in [vec!["info", "--json"], vec!["status", "--json"], vec!["rotate", "5", "--json"]] {
+        let cap = dir.join(format!("{}.capture", args[0]));
+        let mut a = args.clone();
+        a.extend(["--port", "sim", "--record", cap.to_str().unwrap()]);
+        let rec = run(&a);
+        assert!(rec.status.success(), "{args:?}: {}", String::from_utf8_lossy(&rec.stderr));
+        let rep = run(&["replay", cap.to_str().unwrap()]);
+        assert!(rep.status.success(), "{args:?}: {}", String::from_utf8_lossy(&rep.stderr));
+        assert_eq!(rec.stdout, rep.stdout, "{args:?}");
+        assert!(std::fs::read_to_string(&cap).unwrap().trim_end().ends_with("# end: ok"));
+    }
+}
