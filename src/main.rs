@@ -471,12 +471,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let r = (|| -> anyhow::Result<()> {
                 dev.identify().map_err(device_err)?;
                 let st = dev.status().map_err(device_err)?;
-                if json {
-                    print_stdout(&serde_json::to_string_pretty(&st)?);
-                } else {
-                    print_stdout(&status_text(&st));
-                }
-                Ok(())
+                print_status(&st, json)
             })();
             close(&mut dev, r)
         }
@@ -486,12 +481,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 dev.identify().map_err(device_err)?;
                 dev.wait_ready().map_err(device_err)?;
                 let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
-                if json {
-                    print_stdout(&serde_json::to_string_pretty(&st)?);
-                } else {
-                    print_stdout(&status_text(&st));
-                }
-                Ok(())
+                print_status(&st, json)
             })();
             close(&mut dev, r)
         }
@@ -929,4 +919,14 @@ fn close(dev: &mut gyrocompass::device::Device, r: anyhow::Result<()>) -> anyhow
     let finished = dev.link.transport().finish(&outcome);
     r?;
     finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))
+}
+
+/// A unit's status on stdout, as JSON or for people.
+fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Result<()> {
+    if json {
+        print_stdout(&serde_json::to_string_pretty(st)?);
+    } else {
+        print_stdout(&status_text(st));
+    }
+    Ok(())
 }
