@@ -89,14 +89,10 @@ fn every_single_and_double_bit_flip_is_detected() {
             g[i / 8] ^= 1 << (i % 8);
             check(&g);
         }
-        // Double flips over the whole frame for short messages; for the long
-        // SAMPLES frame every pair within the first 40 bytes and a stride beyond.
-        let limit = if f.len() > 64 { 40 * 8 } else { bits };
-        for i in 0..limit {
+        // Every pair of bits, over every example frame (the longest is 74 bytes:
+        // 175 000 pairs).
+        for i in 0..bits {
             for j in (i + 1)..bits {
-                if f.len() > 64 && j >= limit && (j - i) % 7 != 0 {
-                    continue;
-                }
                 let mut g = f.clone();
                 g[i / 8] ^= 1 << (i % 8);
                 g[j / 8] ^= 1 << (j % 8);
