@@ -5,8 +5,8 @@
 use std::time::Duration;
 
 use gyrocompass_protocol::{
-    message::model_str, DeviceState, Faults, Message, MsgType, NakReason, Sample,
-    MAX_SAMPLES_PER_REPLY, PROTOCOL_VERSION,
+    message::model_str, DeviceState, Faults, Message, NakReason, Sample, MAX_SAMPLES_PER_REPLY,
+    PROTOCOL_VERSION,
 };
 use serde::Serialize;
 
@@ -368,9 +368,4 @@ impl Device {
     pub fn accel_g(&self, counts: i32) -> f64 {
         counts as f64 * self.info().accel_lsb_g
     }
-}
-
-/// The message type of a request, by name, for logs.
-pub fn request_name(t: MsgType) -> &'static str {
-    t.name()
 }

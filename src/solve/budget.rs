@@ -124,11 +124,11 @@ fn delta(
     nominal: &Core,
     rough: Option<f64>,
     f: impl FnOnce(&mut Prepared),
-) -> Result<(f64, Core), SolveError> {
+) -> Result<f64, SolveError> {
     let mut q = p.clone();
     f(&mut q);
     let c = core(&q, input, nominal.x_cross, rough)?;
-    Ok((wrap_rad_pi(c.heading - nominal.heading), c))
+    Ok(wrap_rad_pi(c.heading - nominal.heading))
 }
 
 /// The a posteriori budget of a solved measurement.
@@ -198,15 +198,15 @@ pub(super) fn sensitivity_budget(
     let mut plat2 = 0.0;
     let mut acc2 = 0.0;
     for i in 0..p.alpha.len() {
-        plat2 += delta(p, input, nominal, rough_h, |q| q.alpha[i] += sp)?.0.powi(2);
+        plat2 += delta(p, input, nominal, rough_h, |q| q.alpha[i] += sp)?.powi(2);
         let sa = accel_sigma(prof, p.dur[i]);
-        acc2 += delta(p, input, nominal, rough_h, |q| q.accel_a[i] += sa)?.0.powi(2);
-        acc2 += delta(p, input, nominal, rough_h, |q| q.accel_b[i] += sa)?.0.powi(2);
+        acc2 += delta(p, input, nominal, rough_h, |q| q.accel_a[i] += sa)?.powi(2);
+        acc2 += delta(p, input, nominal, rough_h, |q| q.accel_b[i] += sa)?.powi(2);
     }
     terms.push(term("platform", plat2.sqrt()));
     terms.push(term("accelerometer", acc2.sqrt()));
     let sl = arcsec_to_rad(prof.lat_sigma_arcsec);
-    terms.push(term("latitude", delta(p, input, nominal, rough_h, |q| q.lat += sl)?.0.abs()));
+    terms.push(term("latitude", delta(p, input, nominal, rough_h, |q| q.lat += sl)?.abs()));
     Ok(Budget::from_terms(
         if noise_ratio.is_some() { "a_posteriori" } else { "a_priori" },
         "sensitivity",
@@ -224,7 +224,6 @@ pub(super) fn tilt_sigmas(
     p: &Prepared,
     input: &SolveInput,
     nominal: &Core,
-    _rough: Option<(f64, f64)>,
 ) -> Result<(f64, f64), SolveError> {
     let prof = &input.profile;
     let (p0, r0) = super::pitch_roll(&nominal.up);

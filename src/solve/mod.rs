@@ -384,16 +384,16 @@ fn tilts(p: &Prepared, profile: &Profile) -> Result<(Vector3<f64>, Vec<String>),
     Ok((Vector3::new(uf, ul, (1.0 - h2).sqrt()), warnings))
 }
 
-/// Generalised least squares: p = (XᵀC⁻¹X)⁻¹XᵀC⁻¹y. Returns (p, gain, χ², rank ok).
+/// Generalised least squares: p = G y with the gain G = (XᵀC⁻¹X)⁻¹XᵀC⁻¹. Returns
+/// (p, G), or `None` if X does not determine p.
 fn gls(
     x: &DMatrix<f64>,
     y: &DVector<f64>,
     c: &DMatrix<f64>,
-) -> Option<(DVector<f64>, DMatrix<f64>, f64)> {
+) -> Option<(DVector<f64>, DMatrix<f64>)> {
     let chol = c.clone().cholesky()?;
     let l = chol.l();
     let xw = l.solve_lower_triangular(x)?;
-    let yw = l.solve_lower_triangular(y)?;
     let svd = xw.clone().svd(true, true);
     let sv = &svd.singular_values;
     if sv.is_empty() || sv.min() <= 1e-9 * sv.max() || xw.nrows() < xw.ncols() {
@@ -404,8 +404,7 @@ fn gls(
     let linv = l.solve_lower_triangular(&DMatrix::identity(c.nrows(), c.nrows()))?;
     let gain = &inv * xw.transpose() * linv;
     let p = &gain * y;
-    let resid = &yw - &xw * &p;
-    Some((p, gain, resid.norm_squared()))
+    Some((p, gain))
 }
 
 fn arw_rad_rts(profile: &Profile) -> f64 {
@@ -564,7 +563,7 @@ fn core(
             x[(n, ncol_h + 1)] = 1.0;
             c[(n, n)] = pa * pa;
         }
-        gls(&x, &y, &c).map(|(pp, gain, _)| {
+        gls(&x, &y, &c).map(|(pp, gain)| {
             // The prior's own column is not a measurement: its effect is the trend term.
             let gain = gain.columns(0, n).into_owned();
             (pp, gain, c_white, c_quant)
@@ -744,9 +743,9 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
             ));
         }
     }
-    let noise_ratio = noise_ratio(&prep, input, &nominal);
+    let noise_ratio = noise_ratio(&prep, input);
     let budget = budget::sensitivity_budget(&prep, input, &nominal, noise_ratio, rough)?;
-    let (pitch_sigma_rad, roll_sigma_rad) = budget::tilt_sigmas(&prep, input, &nominal, rough)?;
+    let (pitch_sigma_rad, roll_sigma_rad) = budget::tilt_sigmas(&prep, input, &nominal)?;
     Ok(Solution {
         heading_rad: nominal.heading,
         pitch_rad: pitch,
@@ -768,7 +767,7 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
 /// each fine dwell, their scatter about the dwell's mean against its expectation
 /// under the profile (white noise + quantisation). Returns (√ratio of the white
 /// part, degrees of freedom).
-fn noise_ratio(p: &Prepared, input: &SolveInput, _core: &Core) -> Option<(f64, f64)> {
+fn noise_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64)> {
     let nw = arw_rad_rts(&input.profile);
     let q2 = input.pulse_rad.powi(2) / 12.0;
     let (mut obs, mut e_white, mut e_quant, mut dof) = (0.0, 0.0, 0.0, 0.0);

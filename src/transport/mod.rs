@@ -44,6 +44,33 @@ pub trait Transport: Send {
     }
 }
 
+/// What serial and TCP lines share: the wall clock since opening, quiet waits
+/// scaled by the unit's device speed, and a read timeout that is no error.
+pub(crate) struct WallClock {
+    opened: std::time::Instant,
+    device_speed: f64,
+}
+
+impl WallClock {
+    pub(crate) fn new(device_speed: f64) -> WallClock {
+        WallClock { opened: std::time::Instant::now(), device_speed: device_speed.max(1e-3) }
+    }
+    pub(crate) fn idle(&self, d: Duration) {
+        std::thread::sleep(d.div_f64(self.device_speed));
+    }
+    pub(crate) fn clock(&self) -> Duration {
+        self.opened.elapsed()
+    }
+}
+
+/// A read that timed out is an empty read, not an error.
+pub(crate) fn timeout_is_empty(r: io::Result<usize>) -> io::Result<usize> {
+    match r {
+        Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock) => Ok(0),
+        r => r,
+    }
+}
+
 /// Options for opening a transport.
 #[derive(Debug, Clone)]
 pub struct OpenOptions {

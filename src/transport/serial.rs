@@ -12,8 +12,7 @@ pub struct SerialTransport {
     port: Box<dyn serialport::SerialPort>,
     path: String,
     baud: u32,
-    device_speed: f64,
-    opened: std::time::Instant,
+    wall: super::WallClock,
 }
 
 impl SerialTransport {
@@ -32,8 +31,7 @@ impl SerialTransport {
             port,
             path: path.to_string(),
             baud,
-            device_speed: device_speed.max(1e-3),
-            opened: std::time::Instant::now(),
+            wall: super::WallClock::new(device_speed),
         })
     }
 }
@@ -46,20 +44,15 @@ impl Transport for SerialTransport {
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         self.port.set_timeout(timeout.max(Duration::from_millis(1)))?;
-        match self.port.read(buf) {
-            Ok(n) => Ok(n),
-            Err(e) if e.kind() == io::ErrorKind::TimedOut => Ok(0),
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(0),
-            Err(e) => Err(e),
-        }
+        super::timeout_is_empty(self.port.read(buf))
     }
 
     fn idle(&mut self, d: Duration) {
-        std::thread::sleep(d.div_f64(self.device_speed));
+        self.wall.idle(d)
     }
 
     fn clock(&self) -> Duration {
-        self.opened.elapsed()
+        self.wall.clock()
     }
 
     fn describe(&self) -> String {

@@ -11,8 +11,7 @@ use super::{OpenError, Transport};
 pub struct TcpTransport {
     stream: TcpStream,
     addr: String,
-    device_speed: f64,
-    opened: std::time::Instant,
+    wall: super::WallClock,
 }
 
 impl TcpTransport {
@@ -29,8 +28,7 @@ impl TcpTransport {
         Ok(TcpTransport {
             stream,
             addr: addr.to_string(),
-            device_speed: device_speed.max(1e-3),
-            opened: std::time::Instant::now(),
+            wall: super::WallClock::new(device_speed),
         })
     }
 }
@@ -45,22 +43,18 @@ impl Transport for TcpTransport {
         match self.stream.read(buf) {
             Ok(0) => Err(io::Error::new(
                 io::ErrorKind::UnexpectedEof,
-                "the device server closed the connection",
+                "the device server closed the connection: check that it is running and serving this unit",
             )),
-            Ok(n) => Ok(n),
-            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
-                Ok(0)
-            }
-            Err(e) => Err(e),
+            r => super::timeout_is_empty(r),
         }
     }
 
     fn idle(&mut self, d: Duration) {
-        std::thread::sleep(d.div_f64(self.device_speed));
+        self.wall.idle(d)
     }
 
     fn clock(&self) -> Duration {
-        self.opened.elapsed()
+        self.wall.clock()
     }
 
     fn describe(&self) -> String {
