@@ -744,11 +744,7 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
     }
     let m = result.map_err(|e| match e {
         e if e.is_replay_mismatch() => anyhow!(CaptureFailure(e.to_string())),
-        e @ (MeasureError::Solve(_)
-        | MeasureError::Motion { .. }
-        | MeasureError::Samples { .. }) => {
-            anyhow!(QualityFailure(e.to_string()))
-        }
+        e if e.is_quality() => anyhow!(QualityFailure(e.to_string())),
         MeasureError::Config(s) => usage(s),
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;

@@ -73,6 +73,11 @@ pub struct QualityOut {
     pub noise_dof: Option<f64>,
     /// Fitted horizontal Earth rate / (Ω cos φ), where the positions determine it.
     pub horizontal_rate_ratio: Option<f64>,
+    /// 1σ of `horizontal_rate_ratio`.
+    pub horizontal_rate_sigma: Option<f64>,
+    /// Every self-check with its statistic, limits and verdict (`docs/output.md`).
+    #[serde(default)]
+    pub checks: Vec<crate::solve::checks::Check>,
     /// Estimated zero drift, °/h.
     pub drift_deg_h: f64,
     /// Estimated drift trend, °/h per hour, where it was an unknown.

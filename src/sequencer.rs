@@ -17,11 +17,154 @@ use crate::profile::Profile;
 use crate::quality::{detect_motion, Motion};
 use crate::report::{AngleOut, DeviceOut, Measurement, PhaseOut, QualityOut, MEASUREMENT_SCHEMA};
 use crate::scheme::{plan, position_deg, Scheme, STEP_DEG};
+use crate::solve::checks::Check;
 use crate::solve::{self, Dwell, Solution, SolveError, SolveInput, SolveOptions};
 use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
 
 /// Settling time after a turn before a dwell may start, s of device time.
 pub const SETTLE_S: f64 = 0.2;
+
+/// Device time a dwell must span before motion is looked for while it runs, s.
+pub const EARLY_MOTION_MIN_S: f64 = 10.0;
+
+/// Largest gyro bias a working unit can have, °/h (a DUP-4's zero drift is a few
+/// tenths; the simulated unit's is 0.5 °/h 1σ): a rate beyond Ω + this is a fault.
+pub const MAX_CREDIBLE_BIAS_DEG_H: f64 = 30.0;
+
+/// A counter is called stuck when it did not move in a dwell over which the gyro's
+/// white noise alone has a σ of this many pulses (a random walk of σ 2 pulses stays
+/// within one pulse with a probability of about 1e-8).
+pub const STUCK_NOISE_PULSES: f64 = 2.0;
+
+/// The unit's reported constants must be numbers a real unit could have.
+fn check_unit_config(info: &DeviceInfo) -> Result<(), MeasureError> {
+    let bad = |what: String| {
+        Err(MeasureError::Rejected(vec![Check::new(
+            "unit_config",
+            Some("identify".into()),
+            f64::NAN,
+            (None, None),
+            "the unit's reported constants",
+            what,
+            "the unit reports impossible constants: check its firmware and configuration",
+        )]))
+    };
+    let ranges = [
+        ("pulse weight", info.pulse_arcsec, 1e-3, 100.0, "″"),
+        ("accelerometer LSB", info.accel_lsb_g, 1e-12, 1e-2, " g"),
+        ("sample period", info.sample_period_s, 1e-4, 1.0, " s"),
+    ];
+    for (name, v, lo, hi, unit) in ranges {
+        if !(v.is_finite() && v >= lo && v <= hi) {
+            return bad(format!("{name} {v}{unit} is outside {lo}–{hi}{unit}"));
+        }
+    }
+    if info.positions != 16 {
+        return bad(format!("{} platform positions where this method needs 16", info.positions));
+    }
+    if info.ring_capacity < 64 || info.encoder_counts_per_rev < 1024 {
+        return bad(format!(
+            "ring of {} samples, encoder of {} counts per revolution: too small",
+            info.ring_capacity, info.encoder_counts_per_rev
+        ));
+    }
+    Ok(())
+}
+
+/// The gyro counter of one dwell must move, never sit at its limits, never jump,
+/// and give a rate a working gyro can give.
+fn check_counter(
+    label: &str,
+    samples: &[Sample],
+    info: &DeviceInfo,
+    profile: &Profile,
+) -> Result<(), MeasureError> {
+    let fail = |value: f64, max: f64, stat: &str, detail: String| {
+        Err(MeasureError::Rejected(vec![Check::new(
+            "gyro_counter",
+            Some(label.into()),
+            value,
+            (None, Some(max)),
+            stat,
+            detail,
+            "the gyro counter is stuck, saturated or faulty: check the unit (`gyrocompass status`, `reset`) before measuring again",
+        )]))
+    };
+    let limit = i64::MAX - 1;
+    if let Some(s) = samples.iter().find(|s| s.gyro_pulses >= limit || s.gyro_pulses <= -limit) {
+        return fail(
+            s.gyro_pulses as f64,
+            limit as f64,
+            "gyro counter, pulses",
+            format!("the counter sits at its limit ({}) at sample {}", s.gyro_pulses, s.index),
+        );
+    }
+    let (first, last) = (samples[0], samples[samples.len() - 1]);
+    let span_s = (last.time_us - first.time_us) as f64 * 1e-6;
+    let q = info.pulse_rad();
+    let max_rate =
+        crate::earth::OMEGA_E_RAD_S + crate::units::deg_h_to_rad_s(MAX_CREDIBLE_BIAS_DEG_H);
+    // A jump between two samples of more than a whole turn: a wrap or a corrupted
+    // count (a bump turns the housing by degrees at most, and is motion's to judge).
+    let max_step = (std::f64::consts::TAU / q).ceil();
+    for w in samples.windows(2) {
+        let step = w[1].gyro_pulses as f64 - w[0].gyro_pulses as f64;
+        if step.abs() > max_step {
+            return fail(
+                step.abs(),
+                max_step,
+                "gyro counter step between samples, pulses",
+                format!("the counter jumped {step:+.0} pulses at sample {}", w[1].index),
+            );
+        }
+    }
+    // A counter that never moves is stuck only where the gyro's own noise would
+    // have moved it by several pulses (a short dwell near east-west may not move).
+    let noise_pulses = profile.arw_deg_rth().to_radians() / 60.0 * span_s.sqrt() / q;
+    if noise_pulses >= STUCK_NOISE_PULSES
+        && samples.iter().all(|s| s.gyro_pulses == first.gyro_pulses)
+    {
+        return fail(
+            0.0,
+            0.0,
+            "gyro counter change over the dwell, pulses",
+            format!("the counter did not move in {span_s:.1} s (stuck at {})", first.gyro_pulses),
+        );
+    }
+    if span_s > 0.0 {
+        let rate = (last.gyro_pulses as f64 - first.gyro_pulses as f64) * q / span_s;
+        if rate.abs() > max_rate {
+            return fail(
+                rad_s_to_deg_h(rate.abs()),
+                rad_s_to_deg_h(max_rate),
+                "gyro rate, °/h",
+                format!(
+                    "the gyro turned at {:.1} °/h: more than Earth rate and the largest credible bias ({:.1} °/h)",
+                    rad_s_to_deg_h(rate),
+                    rad_s_to_deg_h(max_rate)
+                ),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// White noise density of the accelerometers in a dwell, g₀/√Hz (the larger axis),
+/// from successive differences so a slow drift does not count.
+fn accel_noise(samples: &[Sample], info: &DeviceInfo) -> Option<f64> {
+    if samples.len() < 10 {
+        return None;
+    }
+    let sd = |f: fn(&Sample) -> i32| {
+        let n = (samples.len() - 1) as f64;
+        let v =
+            samples.windows(2).map(|w| (f(&w[1]) as f64 - f(&w[0]) as f64).powi(2)).sum::<f64>()
+                / (2.0 * n);
+        v.sqrt() * info.accel_lsb_g
+    };
+    let d = sd(|s| s.accel_a).max(sd(|s| s.accel_b)) * info.sample_period_s.sqrt();
+    d.is_finite().then_some(d)
+}
 
 /// How to measure.
 #[derive(Debug, Clone)]
@@ -105,12 +248,21 @@ pub enum MeasureError {
     /// Bad configuration.
     #[error("{0}")]
     Config(String),
+    /// The measurement ran but failed one or more of its self-checks.
+    #[error("{}", .0.iter().map(Check::message).collect::<Vec<_>>().join("; "))]
+    Rejected(Vec<Check>),
 }
 
 impl MeasureError {
     /// True if the measurement ran but failed its quality checks (motion, solve).
     pub fn is_quality(&self) -> bool {
-        matches!(self, MeasureError::Solve(_) | MeasureError::Motion { .. })
+        matches!(
+            self,
+            MeasureError::Solve(_)
+                | MeasureError::Motion { .. }
+                | MeasureError::Samples { .. }
+                | MeasureError::Rejected(_)
+        )
     }
 
     /// True if a replayed capture did not match.
@@ -163,6 +315,7 @@ impl<'a> Sequencer<'a> {
         let _s = tracing::info_span!("identify").entered();
         let info = self.dev.identify()?;
         tracing::info!(model = %info.model, serial = info.serial, firmware = %info.firmware, "unit identified");
+        check_unit_config(&info)?;
         self.info = Some(info);
         let mut st = self.dev.wait_ready()?;
         if let Some(run) = st.run_id {
@@ -258,9 +411,11 @@ impl<'a> Sequencer<'a> {
                 position,
                 dwell_s,
             );
-            let samples = self.samples(label, dwell_s, progress)?;
+            let (samples, early) = self.samples(label, dwell_s, progress)?;
             let info = self.info().clone();
-            match detect_motion(&samples, &info) {
+            // A counter at its limit or jumping is a fault of the unit, not motion.
+            check_counter(label, &samples, &info, &self.cfg.profile)?;
+            match early.or_else(|| detect_motion(&samples, &info)) {
                 None => {}
                 Some(Motion { time_s, what }) => {
                     if repeats < self.cfg.retry_on_motion {
@@ -295,6 +450,7 @@ impl<'a> Sequencer<'a> {
                 gyro,
                 accel_a_g: aa,
                 accel_b_g: ab,
+                accel_noise_g_rthz: accel_noise(&samples, &info),
             };
             let phase = PhaseOut {
                 name: label.into(),
@@ -312,13 +468,14 @@ impl<'a> Sequencer<'a> {
         }
     }
 
-    /// Start a run and read its samples until they span `dwell_s` of device time.
+    /// Start a run and read its samples until they span `dwell_s` of device time,
+    /// or until motion is seen in them (the motion is returned with what was read).
     fn samples(
         &mut self,
         label: &str,
         dwell_s: f64,
         progress: &mut dyn Progress,
-    ) -> Result<Vec<Sample>, MeasureError> {
+    ) -> Result<(Vec<Sample>, Option<Motion>), MeasureError> {
         let period = self.info().sample_period_s;
         let ring = self.info().ring_capacity;
         let nominal = (dwell_s / period).round() as usize + 1;
@@ -333,6 +490,9 @@ impl<'a> Sequencer<'a> {
         let mut window: Option<(u64, u64)> = None;
         let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
         let dwell_us = (dwell_s * 1e6).round() as u64;
+        let info = self.info().clone();
+        let mut next_check_us = 0u64;
+        let mut motion = None;
         'read: loop {
             let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
             match got {
@@ -392,6 +552,16 @@ impl<'a> Sequencer<'a> {
                     if let (Some(first), Some(last)) = (out.first(), out.last()) {
                         let done = (last.time_us - first.time_us) as f64 * 1e-6;
                         progress.dwell(done, self.total_left_s - done);
+                        // Look for motion every second of device time once there
+                        // are enough blocks to judge by: a disturbed dwell is
+                        // abandoned at once, not at its end.
+                        if done >= EARLY_MOTION_MIN_S && last.time_us >= next_check_us {
+                            next_check_us = last.time_us + 1_000_000;
+                            if let Some(m) = detect_motion(&out, &info) {
+                                motion = Some(m);
+                                break 'read;
+                            }
+                        }
                     }
                     if short {
                         self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
@@ -411,32 +581,15 @@ impl<'a> Sequencer<'a> {
         if out.len() < 2 {
             return Err(bad("fewer than two samples".into()));
         }
-        Ok(out)
+        Ok((out, motion))
     }
 
-    /// Run the whole method.
-    pub fn run(
+    /// The preliminary dwells, the choice of "+", and the fine dwells of the scheme.
+    #[allow(clippy::type_complexity)]
+    fn dwells(
         &mut self,
-        port: &str,
         progress: &mut dyn Progress,
-    ) -> Result<Measurement, MeasureError> {
-        let wall = Instant::now();
-        let started_utc = time::OffsetDateTime::now_utc()
-            .format(&time::format_description::well_known::Rfc3339)
-            .unwrap_or_default();
-        solve::check_latitude_deg(self.cfg.lat_deg)?;
-        if !(self.cfg.dwell_s >= 2.0 && self.cfg.preliminary_s >= 1.0) {
-            return Err(MeasureError::Config(format!(
-                "dwell {} s and preliminary {} s must be at least 2 s and 1 s",
-                self.cfg.dwell_s, self.cfg.preliminary_s
-            )));
-        }
-        progress.phase(Phase::Identify, "identify", 0, 0.0);
-        self.dev.link.transport().mark("identify");
-        self.identify()?;
-        let stats0 = self.dev.link.stats;
-        self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
-
+    ) -> Result<(Vec<Acquired>, Vec<Acquired>), MeasureError> {
         // Preliminary: positions 0 and 4 give both horizontal components, so the
         // turn to east-west and the sign of the fine solution are unambiguous.
         let mut pre = vec![];
@@ -462,26 +615,73 @@ impl<'a> Sequencer<'a> {
             .expect("16 positions");
         tracing::info!(rough_deg = wrap_deg_360(rough.to_degrees()), plus, "preliminary done");
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
-
         let mut fine = vec![];
         for d in plan(self.cfg.scheme, plus, self.cfg.dwell_s) {
             fine.push(self.acquire(&d.label, d.position, d.dwell_s, progress)?);
         }
-        self.check_boot()?;
+        Ok((pre, fine))
+    }
 
-        progress.phase(Phase::Solve, "solve", self.position, 0.0);
-        self.dev.link.transport().mark("solve");
-        let input = SolveInput {
-            preliminary: pre_dwells,
-            dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
-            lat_rad: self.cfg.lat_deg.to_radians(),
-            pulse_rad: self.info().pulse_rad(),
-            profile: self.cfg.profile.clone(),
-            options: self.cfg.solve.clone(),
-        };
-        let sol = {
-            let _s = tracing::info_span!("solve").entered();
-            solve::solve(&input)?
+    /// Run the whole method.
+    pub fn run(
+        &mut self,
+        port: &str,
+        progress: &mut dyn Progress,
+    ) -> Result<Measurement, MeasureError> {
+        let wall = Instant::now();
+        let started_utc = time::OffsetDateTime::now_utc()
+            .format(&time::format_description::well_known::Rfc3339)
+            .unwrap_or_default();
+        solve::check_latitude_deg(self.cfg.lat_deg)?;
+        if !(self.cfg.dwell_s >= 2.0 && self.cfg.preliminary_s >= 1.0) {
+            return Err(MeasureError::Config(format!(
+                "dwell {} s and preliminary {} s must be at least 2 s and 1 s",
+                self.cfg.dwell_s, self.cfg.preliminary_s
+            )));
+        }
+        progress.phase(Phase::Identify, "identify", 0, 0.0);
+        self.dev.link.transport().mark("identify");
+        self.identify()?;
+        let stats0 = self.dev.link.stats;
+        self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
+
+        // The whole set of dwells is measured again (preliminaries included) when the
+        // accelerometers say the tilt changed between dwells and retries are allowed.
+        let mut attempt = 0;
+        let (pre, fine, input, sol) = loop {
+            let (pre, fine) = self.dwells(progress)?;
+            self.check_boot()?;
+            progress.phase(Phase::Solve, "solve", self.position, 0.0);
+            self.dev.link.transport().mark("solve");
+            let input = SolveInput {
+                preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
+                dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
+                lat_rad: self.cfg.lat_deg.to_radians(),
+                pulse_rad: self.info().pulse_rad(),
+                profile: self.cfg.profile.clone(),
+                options: self.cfg.solve.clone(),
+            };
+            let sol = {
+                let _s = tracing::info_span!("solve").entered();
+                solve::solve(&input)?
+            };
+            let failed: Vec<Check> = sol.checks.iter().filter(|c| !c.passed).cloned().collect();
+            if failed.is_empty() {
+                break (pre, fine, input, sol);
+            }
+            let tilt_only = failed.iter().all(|c| c.name == "tilt_consistency");
+            if tilt_only && attempt < self.cfg.retry_on_motion {
+                attempt += 1;
+                let msg = format!(
+                    "{}; every dwell measured again ({attempt} of {})",
+                    failed[0].detail, self.cfg.retry_on_motion
+                );
+                tracing::warn!("{msg}");
+                self.warnings.push(msg);
+                self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
+                continue;
+            }
+            return Err(MeasureError::Rejected(failed));
         };
         let a_priori = solve::a_priori_budget(
             &self.cfg.profile,
@@ -579,6 +779,8 @@ fn build_measurement(
             noise_ratio: sol.noise_ratio.map(|r| r.0),
             noise_dof: sol.noise_ratio.map(|r| r.1),
             horizontal_rate_ratio: sol.horizontal_rate_ratio,
+            horizontal_rate_sigma: sol.horizontal_rate_sigma,
+            checks: sol.checks.clone(),
             drift_deg_h: rad_s_to_deg_h(sol.drift_rad_s),
             trend_deg_h_per_h: sol.trend_rad_s2.map(|t| rad_s_to_deg_h(t) * 3600.0),
             rough_azimuth_deg: sol.rough_heading_rad.map(|r| wrap_deg_360(r.to_degrees())),

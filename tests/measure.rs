@@ -153,7 +153,115 @@ fn bump_during_plus_is_detected_and_can_be_retried() {
     c.retry_on_motion = 1;
     let m = run("seed=5,bump_at=120", c).unwrap();
     assert!(m.warnings.iter().any(|w| w.contains("motion in `plus`")), "{:?}", m.warnings);
-    assert_eq!(m.phases[2].repeats, 1);
+    // The bump also tilted the housing, so the preliminaries no longer agree with the
+    // repeated "+": every dwell was measured again after it.
+    assert!(
+        m.warnings.iter().any(|w| w.contains("every dwell measured again")),
+        "{:?}",
+        m.warnings
+    );
+    assert!(m.phases[0].start_s > 120.0, "{:?}", m.phases[0]);
+    // The bump turned the housing by bump_az = 0.5°.
+    assert!(err_deg(&m, 38.0).abs() < m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
+}
+
+fn rejected_by(e: &MeasureError) -> Vec<String> {
+    match e {
+        MeasureError::Rejected(c) => c.iter().map(|c| c.name.clone()).collect(),
+        e => panic!("not a rejection: {e}"),
+    }
+}
+
+#[test]
+fn a_tilt_step_outside_any_dwell_is_refused_or_measured_again() {
+    // The timeline at the default dwells: preliminaries 3–13 s and 18–28 s, the turn
+    // to "+" 28–31 s, "+" 31–261 s, the turn to "−" 261–270 s, "−" 270–500 s.
+    for (at, tilt) in [(29.5, 1.0), (265.0, 1.0), (265.0, 0.2), (15.5, 0.5)] {
+        let spec = format!("seed=3,bump_at={at},bump_az=0,bump_tilt={tilt}");
+        let e = run(&spec, cfg(Scheme::Classic)).unwrap_err();
+        assert_eq!(rejected_by(&e), ["tilt_consistency"], "{spec}: {e}");
+        assert!(e.is_quality());
+        assert!(e.to_string().contains("re-level"), "{e}");
+        let mut c = cfg(Scheme::Classic);
+        c.retry_on_motion = 1;
+        let m = run(&spec, c).unwrap();
+        let err = err_deg(&m, 37.5).abs();
+        assert!(err < m.azimuth.p90_deg.unwrap(), "{spec}: error {err}° vs {:?}", m.azimuth);
+        assert!(
+            (m.pitch.deg - 0.8 - tilt).abs() < 4.0 * m.pitch.sigma_deg,
+            "{spec}: {:?}",
+            m.pitch
+        );
+    }
+}
+
+#[test]
+fn a_stuck_or_saturated_gyro_counter_is_refused() {
+    for spec in [
+        "seed=3,counter_stuck_at=100",
+        "seed=3,counter_stuck_at=0",
+        "seed=3,counter_saturate_at=300",
+    ] {
+        let e = run(spec, cfg(Scheme::Classic)).unwrap_err();
+        assert_eq!(rejected_by(&e), ["gyro_counter"], "{spec}: {e}");
+        assert!(e.is_quality());
+    }
+}
+
+#[test]
+fn a_latitude_the_gyro_disagrees_with_is_refused() {
+    for (host, unit) in [(55.7, 20.0), (80.0, 20.0), (55.7, 0.0), (55.7, -55.7 + 111.4 - 50.0)] {
+        let mut c = cfg(Scheme::Classic);
+        c.lat_deg = host;
+        let e = run(&format!("seed=3,lat={unit}"), c).unwrap_err();
+        assert_eq!(rejected_by(&e), ["latitude"], "{host} vs {unit}: {e}");
+        assert!(e.to_string().contains("implies |φ|"), "{e}");
+    }
+    // A clean run passes every check, and says so.
+    let m = run("seed=3", cfg(Scheme::Classic)).unwrap();
+    let names: Vec<&str> = m.quality.checks.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["tilt_consistency", "latitude", "gyro_noise"]);
+    assert!(m.quality.checks.iter().all(|c| c.passed), "{:?}", m.quality.checks);
+}
+
+/// Records the device time done in each dwell.
+#[derive(Default)]
+struct Watch {
+    label: String,
+    done: Vec<(String, f64)>,
+}
+
+impl gyrocompass::sequencer::Progress for Watch {
+    fn phase(&mut self, _: gyrocompass::sequencer::Phase, label: &str, _: u8, _: f64) {
+        self.label = label.into();
+    }
+    fn dwell(&mut self, done_s: f64, _: f64) {
+        self.done.push((self.label.clone(), done_s));
+    }
+}
+
+#[test]
+fn motion_abandons_the_dwell_at_once() {
+    // A small tilt step 150 s into "+", which starts at 31 s: the dwell is
+    // abandoned about 120 s in, not read to its end at 230 s.
+    let sc = Scenario::parse("seed=3,bump_at=150,bump_tilt=0.05,bump_az=0").unwrap();
+    let mut w = Watch::default();
+    let c = cfg(Scheme::Classic);
+    let e = measure_on(Box::new(SimTransport::new(&sc, 55.7)), 1, "sim", c, &mut w).unwrap_err();
+    assert!(matches!(e, MeasureError::Motion { .. }), "{e}");
+    let most = w.done.iter().filter(|(l, _)| l == "plus").map(|d| d.1).fold(0.0, f64::max);
+    assert!((118.0..125.0).contains(&most), "read {most} s of `plus`");
+}
+
+#[test]
+fn the_paper_method_carries_its_own_model_error() {
+    let mut c = cfg(Scheme::Classic);
+    c.lat_deg = 64.1;
+    c.solve.method = gyrocompass::solve::Method::Paper;
+    let m = run("seed=3,pitch=3,roll=3", c).unwrap();
+    let model = m.budget.term("paper_model").unwrap();
+    assert!(model > 0.05, "{model}");
+    assert!(err_deg(&m, 37.5).abs() < m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
 }
 
 #[test]

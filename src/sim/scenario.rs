@@ -55,6 +55,10 @@ pub struct Scenario {
     pub bump_tilt: f64,
     /// Device time of a power cycle, s since power-up (`None`: none).
     pub power_cycle_at: Option<f64>,
+    /// Device time from which the gyro counter is frozen, s (`None`: never).
+    pub counter_stuck_at: Option<f64>,
+    /// Device time from which the gyro counter reads its largest value, s (`None`: never).
+    pub counter_saturate_at: Option<f64>,
 }
 
 impl Default for Scenario {
@@ -83,6 +87,8 @@ impl Default for Scenario {
             bump_az: 0.5,
             bump_tilt: 0.2,
             power_cycle_at: None,
+            counter_stuck_at: None,
+            counter_saturate_at: None,
         }
     }
 }
@@ -112,6 +118,11 @@ pub const KEYS: &[(&str, &str)] = &[
     ("bump_az", "azimuth step of the bump, deg (default 0.5)"),
     ("bump_tilt", "tilt step of the bump, deg (default 0.2)"),
     ("power_cycle_at", "device time of a power cycle, s (default none)"),
+    ("counter_stuck_at", "device time from which the gyro counter is frozen, s (default none)"),
+    (
+        "counter_saturate_at",
+        "device time from which the gyro counter reads i64::MAX, s (default none)",
+    ),
 ];
 
 fn num(key: &str, v: &str) -> Result<f64, String> {
@@ -183,6 +194,8 @@ impl Scenario {
             "bump_az" => self.bump_az = num(k, v)?,
             "bump_tilt" => self.bump_tilt = num(k, v)?,
             "power_cycle_at" => self.power_cycle_at = Some(num(k, v)?),
+            "counter_stuck_at" => self.counter_stuck_at = Some(num(k, v)?),
+            "counter_saturate_at" => self.counter_saturate_at = Some(num(k, v)?),
             _ => {
                 let known: Vec<&str> = KEYS.iter().map(|(k, _)| *k).collect();
                 return Err(format!("unknown sim key `{k}`; known: {}", known.join(", ")));

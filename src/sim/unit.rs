@@ -113,6 +113,8 @@ pub struct SimUnit {
     cache: Option<(u8, u8, Vec<u8>, Vec<u8>)>,
     decoder: Decoder,
     bumped: bool,
+    /// The frozen counter value once `counter_stuck_at` has passed.
+    stuck_pulses: Option<i64>,
     power_cycled: bool,
     pending_reset: bool,
     /// Frames the unit received, and of them, rejected by the decoder.
@@ -213,6 +215,7 @@ impl SimUnit {
             cache: None,
             decoder: Decoder::new(),
             bumped: false,
+            stuck_pulses: None,
             power_cycled: false,
             pending_reset: false,
             stats: UnitStats::default(),
@@ -387,10 +390,17 @@ impl SimUnit {
         if self.run.is_some() {
             let temp =
                 21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());
+            let mut gyro_pulses = (self.theta_rad / self.k.q_rad).floor() as i64;
+            if self.sc.counter_stuck_at.is_some_and(|t| tt >= t) {
+                gyro_pulses = *self.stuck_pulses.get_or_insert(gyro_pulses);
+            }
+            if self.sc.counter_saturate_at.is_some_and(|t| tt >= t) {
+                gyro_pulses = i64::MAX;
+            }
             let sample = Sample {
                 index: self.next_index,
                 time_us: t1 - self.boot_start_us,
-                gyro_pulses: (self.theta_rad / self.k.q_rad).floor() as i64,
+                gyro_pulses,
                 accel_a: (a * 1e9 / ACCEL_LSB_NG as f64).round() as i32,
                 accel_b: (b * 1e9 / ACCEL_LSB_NG as f64).round() as i32,
                 temp_cdeg: (temp * 100.0).round() as i16,

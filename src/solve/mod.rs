@@ -18,6 +18,7 @@
 //!    at its 1σ size, so it holds for every scheme, latitude and tilt.
 
 mod budget;
+pub mod checks;
 mod synth;
 
 pub use budget::{a_priori_budget, paper_budget, Budget, BudgetTerm, P90_FACTOR};
@@ -51,6 +52,10 @@ pub struct Dwell {
     pub accel_a_g: f64,
     /// Mean of accelerometer B over the dwell, g₀.
     pub accel_b_g: f64,
+    /// Accelerometer white noise density seen in this dwell's samples, g₀/√Hz (the
+    /// larger of the two axes), if measured. The tilt consistency check uses the
+    /// larger of this and the profile's figure.
+    pub accel_noise_g_rthz: Option<f64>,
 }
 
 impl Dwell {
@@ -161,8 +166,12 @@ pub struct Solution {
     /// Fitted horizontal Earth rate / (Ω·cos φ), where the positions determine it
     /// (self-check: a wrong latitude or scale factor shows as a ratio away from 1).
     pub horizontal_rate_ratio: Option<f64>,
+    /// 1σ of `horizontal_rate_ratio`.
+    pub horizontal_rate_sigma: Option<f64>,
     /// Gyro noise seen in the data over the profile's (√ of the variance ratio), and its dof.
     pub noise_ratio: Option<(f64, f64)>,
+    /// The self-checks, passed and failed (`checks`); the caller refuses on a failure.
+    pub checks: Vec<checks::Check>,
     /// The error budget.
     pub budget: Budget,
     /// Warnings: conditions that did not stop the solution but that a user must see.
@@ -203,6 +212,10 @@ struct Incr {
 
 #[derive(Debug, Clone)]
 struct Prepared {
+    /// Dwell labels (fine dwells then preliminary).
+    labels: Vec<String>,
+    /// Measured accelerometer noise densities, g₀/√Hz (0 where unknown).
+    accel_noise: Vec<f64>,
     alpha: Vec<f64>,
     accel_a: Vec<f64>,
     accel_b: Vec<f64>,
@@ -264,6 +277,8 @@ fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
     }
     let block = input.options.block_s;
     let mut p = Prepared {
+        labels: vec![],
+        accel_noise: vec![],
         alpha: vec![],
         accel_a: vec![],
         accel_b: vec![],
@@ -295,6 +310,8 @@ fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         if dur < 1.0 {
             return Err(SolveError::TooFew(format!("dwell `{}` lasts {dur:.3} s", d.label)));
         }
+        p.labels.push(d.label.clone());
+        p.accel_noise.push(d.accel_noise_g_rthz.filter(|x| x.is_finite()).unwrap_or(0.0));
         p.alpha.push(d.platform_rad);
         p.accel_a.push(d.accel_a_g);
         p.accel_b.push(d.accel_b_g);
@@ -329,50 +346,60 @@ fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
     Ok(p)
 }
 
-/// Tilts: least squares for the up direction (in body axes, units of local g) and
-/// the two accelerometer biases from all dwells. Returns up (unit-norm z) and a
-/// warning if the biases could not be separated.
-fn tilts(p: &Prepared, profile: &Profile) -> Result<(Vector3<f64>, Vec<String>), SolveError> {
+/// A least-squares tilt fit over a set of dwells.
+#[derive(Debug, Clone)]
+struct TiltFit {
+    /// Up in body axes (unit norm).
+    up: Vector3<f64>,
+    /// Whether the accelerometer biases were unknowns of the fit.
+    with_bias: bool,
+    /// Residuals (A, B) of each dwell of the fit, in its order, units of local g.
+    resid: Vec<(f64, f64)>,
+}
+
+/// Tilts from the dwells `idx`: least squares for the up direction (in body axes,
+/// units of local g) and, where these positions separate them, the two accelerometer
+/// biases.
+fn tilt_fit(p: &Prepared, profile: &Profile, idx: &[usize]) -> Result<TiltFit, SolveError> {
     let gl = normal_gravity_g0(p.lat);
-    let n = p.alpha.len();
-    let mut warnings = vec![];
+    let n = idx.len();
     let build = |with_bias: bool| {
         let cols = if with_bias { 4 } else { 2 };
         let mut a = DMatrix::zeros(2 * n, cols);
         let mut y = DVector::zeros(2 * n);
-        for i in 0..n {
+        let mut w_of = vec![0.0; n];
+        for (k, &i) in idx.iter().enumerate() {
             let w = 1.0
                 / (profile.accel_bias_g.powi(2)
                     + profile.accel_noise_g_rthz.powi(2) / p.dur[i]
                     + 1e-18)
                     .sqrt();
+            w_of[k] = w;
             let (s, c) = p.alpha[i].sin_cos();
-            a[(2 * i, 0)] = c * w;
-            a[(2 * i, 1)] = -s * w;
-            a[(2 * i + 1, 0)] = -s * w;
-            a[(2 * i + 1, 1)] = -c * w;
+            a[(2 * k, 0)] = c * w;
+            a[(2 * k, 1)] = -s * w;
+            a[(2 * k + 1, 0)] = -s * w;
+            a[(2 * k + 1, 1)] = -c * w;
             if with_bias {
-                a[(2 * i, 2)] = w;
-                a[(2 * i + 1, 3)] = w;
+                a[(2 * k, 2)] = w;
+                a[(2 * k + 1, 3)] = w;
             }
-            y[2 * i] = p.accel_a[i] / gl * w;
-            y[2 * i + 1] = p.accel_b[i] / gl * w;
+            y[2 * k] = p.accel_a[i] / gl * w;
+            y[2 * k + 1] = p.accel_b[i] / gl * w;
         }
-        (a, y)
+        (a, y, w_of)
     };
-    let (a, y) = build(true);
+    let (a, y, w) = build(true);
     let svd = a.clone().svd(true, true);
-    let full = svd.singular_values.min() > 1e-9 * svd.singular_values.max();
-    let x = if full {
-        svd.solve(&y, 1e-12).map_err(|e| SolveError::Degenerate(e.to_string()))?
-    } else {
-        warnings.push(
-            "the positions do not separate the accelerometer biases from the tilts; biases assumed zero"
-                .into(),
-        );
-        let (a, y) = build(false);
-        a.svd(true, true).solve(&y, 1e-12).map_err(|e| SolveError::Degenerate(e.to_string()))?
-    };
+    let with_bias = a.nrows() >= 4 && svd.singular_values.min() > 1e-9 * svd.singular_values.max();
+    let (a, y, w) = if with_bias { (a, y, w) } else { build(false) };
+    let x = a
+        .clone()
+        .svd(true, true)
+        .solve(&y, 1e-12)
+        .map_err(|e| SolveError::Degenerate(e.to_string()))?;
+    let r = &y - &a * &x;
+    let resid = (0..n).map(|k| (r[2 * k] / w[k], r[2 * k + 1] / w[k])).collect();
     let (uf, ul) = (x[0], x[1]);
     let h2 = uf * uf + ul * ul;
     if h2.is_nan() || h2 >= 0.25 {
@@ -381,7 +408,29 @@ fn tilts(p: &Prepared, profile: &Profile) -> Result<(Vector3<f64>, Vec<String>),
             h2.sqrt().min(1.0).asin().to_degrees()
         )));
     }
-    Ok((Vector3::new(uf, ul, (1.0 - h2).sqrt()), warnings))
+    Ok(TiltFit { up: Vector3::new(uf, ul, (1.0 - h2).sqrt()), with_bias, resid })
+}
+
+/// Tilts for the azimuth: from the dwells that carry it (the fine dwells) where
+/// their positions separate the accelerometer biases, so a tilt change before them
+/// (during the preliminary, or a turn) cannot leak in; otherwise from every dwell.
+/// Returns up (unit-norm z) and a warning if the biases could not be separated.
+fn tilts(p: &Prepared, profile: &Profile) -> Result<(Vector3<f64>, Vec<String>), SolveError> {
+    let fine: Vec<usize> = (0..p.n_fine).collect();
+    let f = tilt_fit(p, profile, &fine)?;
+    if f.with_bias {
+        return Ok((f.up, vec![]));
+    }
+    let all: Vec<usize> = (0..p.alpha.len()).collect();
+    let f = tilt_fit(p, profile, &all)?;
+    let mut warnings = vec![];
+    if !f.with_bias {
+        warnings.push(
+            "the positions do not separate the accelerometer biases from the tilts; biases assumed zero"
+                .into(),
+        );
+    }
+    Ok((f.up, warnings))
 }
 
 /// Generalised least squares: p = G y with the gain G = (XᵀC⁻¹X)⁻¹XᵀC⁻¹. Returns
@@ -719,21 +768,23 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
     let (pitch, roll) = pitch_roll(&nominal.up);
     let mut warnings = nominal.warnings.clone();
 
-    let horizontal_rate_ratio = if nominal.two_d {
-        let (so, co) = (OMEGA_E_RAD_S * prep.lat.sin(), OMEGA_E_RAD_S * prep.lat.cos());
-        let nf = (nominal.p[0] - so * nominal.up.x) / co;
-        let nl = (nominal.p[1] - so * nominal.up.y) / co;
-        let nu = -(nf * nominal.up.x + nl * nominal.up.y) / nominal.up.z;
-        Some((nf * nf + nl * nl + nu * nu).sqrt())
-    } else {
-        None
-    };
-    if let Some(r) = horizontal_rate_ratio {
-        if (r - 1.0).abs() > 0.05 {
-            warnings.push(format!(
-                "the fitted horizontal Earth rate is {r:.3} × Ω·cos φ: check the latitude and the gyro scale factor"
-            ));
-        }
+    let noise_ratio = noise_ratio(&prep, input);
+    let mut checks = vec![];
+    if let Some(c) = checks::tilt_consistency(&prep, &input.profile) {
+        checks.push(c);
+    }
+    let hr = checks::horizontal_rate(
+        &prep,
+        &nominal.up,
+        &input.profile,
+        input.pulse_rad,
+        noise_ratio.map_or(1.0, |r| r.0),
+    );
+    if let Some((r, sr)) = hr {
+        checks.push(checks::latitude(r, sr, prep.lat));
+    }
+    if let Some((r, dof, quant_share)) = noise_total_ratio(&prep, input) {
+        checks.push(checks::gyro_noise(r, dof, quant_share));
     }
     if let Some((rh, _)) = rough {
         let d = wrap_rad_pi(rh - nominal.heading).abs().to_degrees();
@@ -743,8 +794,18 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
             ));
         }
     }
-    let noise_ratio = noise_ratio(&prep, input);
-    let budget = budget::sensitivity_budget(&prep, input, &nominal, noise_ratio, rough)?;
+    let mut budget = budget::sensitivity_budget(&prep, input, &nominal, noise_ratio, rough)?;
+    if input.options.method == Method::Paper {
+        // The approximation's own error, on this very geometry: the exact rotation
+        // of the same fitted rates. A systematic, carried as a term of its own.
+        let mut exact = input.clone();
+        exact.options.method = Method::Exact;
+        let e = core(&prep, &exact, rough.map(|r| r.1), rough.map(|r| r.0))?;
+        let d = wrap_rad_pi(nominal.heading - e.heading).abs();
+        let mut terms = budget.terms.clone();
+        terms.push(BudgetTerm { name: "paper_model".into(), sigma_deg: d.to_degrees() });
+        budget = Budget::from_terms(&budget.kind, &budget.model, terms);
+    }
     let (pitch_sigma_rad, roll_sigma_rad) = budget::tilt_sigmas(&prep, input, &nominal)?;
     Ok(Solution {
         heading_rad: nominal.heading,
@@ -756,8 +817,10 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
         rough_heading_rad: rough.map(|r| r.0),
         drift_rad_s: nominal.p[if nominal.two_d { 2 } else { 1 }],
         trend_rad_s2: nominal.trend_col.map(|c| nominal.p[c]),
-        horizontal_rate_ratio,
+        horizontal_rate_ratio: hr.map(|h| h.0),
+        horizontal_rate_sigma: hr.map(|h| h.1),
         noise_ratio,
+        checks,
         budget,
         warnings,
     })
@@ -768,6 +831,22 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
 /// under the profile (white noise + quantisation). Returns (√ratio of the white
 /// part, degrees of freedom).
 fn noise_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64)> {
+    let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
+    let ratio = ((obs - e_quant) / e_white).max(0.0);
+    Some((ratio.sqrt(), dof))
+}
+
+/// The whole gyro noise seen (white and quantisation) over what the profile and the
+/// pulse weight lead one to expect, √ of the variance ratio, and its dof.
+/// Also the share of quantisation in the expectation.
+fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64)> {
+    let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
+    Some(((obs / (e_white + e_quant)).sqrt(), dof, e_quant / (e_white + e_quant)))
+}
+
+/// Σ(r_b − r̄)² of the block rates of the fine dwells, its expectations under white
+/// noise and quantisation, and the degrees of freedom.
+fn noise_sums(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64, f64)> {
     let nw = arw_rad_rts(&input.profile);
     let q2 = input.pulse_rad.powi(2) / 12.0;
     let (mut obs, mut e_white, mut e_quant, mut dof) = (0.0, 0.0, 0.0, 0.0);
@@ -801,8 +880,7 @@ fn noise_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64)> {
     if dof < 2.0 || e_white <= 0.0 {
         return None;
     }
-    let ratio = ((obs - e_quant) / e_white).max(0.0);
-    Some((ratio.sqrt(), dof))
+    Some((obs, e_white, e_quant, dof))
 }
 
 #[cfg(test)]

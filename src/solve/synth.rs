@@ -85,6 +85,7 @@ pub fn synthesize(
             gyro,
             accel_a_g: gl * up.dot(&s),
             accel_b_g: gl * up.dot(&accel_b_in_body(alpha)),
+            accel_noise_g_rthz: None,
         }
     };
     let pre: Vec<Dwell> = PRELIMINARY_POSITIONS
