@@ -42,7 +42,18 @@ pub struct Capture {
     pub end: Option<String>,
     /// Lines in the file.
     pub lines: usize,
+    /// Where the file was torn (the last line, cut short without its newline, as
+    /// power loss or a kill leaves it): (line, what is wrong). Everything before it
+    /// is read.
+    pub torn: Option<(usize, String)>,
 }
+
+/// Largest capture read, bytes (a day-long 100 Hz run is about 200 MB).
+pub const MAX_CAPTURE_BYTES: u64 = 1 << 30;
+/// Largest line of a capture, bytes (a chunk of 64 KiB of hex).
+pub const MAX_LINE_BYTES: usize = 200_000;
+/// Largest timestamp, s (about 31 years).
+pub const MAX_TIMESTAMP_S: f64 = 1e9;
 
 /// Why a capture cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -71,15 +82,45 @@ impl Capture {
         self.header.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
 
-    /// Parse capture text.
+    /// Parse capture text. Lines may end in LF or CRLF. A malformed last line
+    /// without its newline is a tear (`torn`), not an error.
     pub fn parse(text: &str) -> Result<Capture, CaptureError> {
         let mut c = Capture::default();
-        let err = |line, msg: String| CaptureError::Line { line, msg };
-        for (i, raw) in text.split('\n').enumerate() {
+        if text.is_empty() {
+            return Err(CaptureError::Line {
+                line: 1,
+                msg: format!("the file is empty: not a gyrocompass capture (expected `{MAGIC}`)"),
+            });
+        }
+        let lines: Vec<&str> = text.split('\n').collect();
+        let last = lines.len();
+        let torn_ok = !text.ends_with('\n');
+        for (i, raw) in lines.into_iter().enumerate() {
             let line = i + 1;
             c.lines = line;
+            match c.parse_line(line, raw.strip_suffix('\r').unwrap_or(raw)) {
+                Ok(()) => {}
+                Err(CaptureError::Line { line, msg }) if torn_ok && line == last && line > 1 => {
+                    c.torn = Some((line, msg));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(c)
+    }
+
+    fn parse_line(&mut self, line: usize, raw: &str) -> Result<(), CaptureError> {
+        let c = self;
+        let err = |line, msg: String| CaptureError::Line { line, msg };
+        {
+            if raw.len() > MAX_LINE_BYTES {
+                return Err(err(
+                    line,
+                    format!("a line of {} bytes (at most {MAX_LINE_BYTES})", raw.len()),
+                ));
+            }
             if raw.is_empty() {
-                continue;
+                return Ok(());
             }
             if line == 1 {
                 if raw != MAGIC {
@@ -88,7 +129,7 @@ impl Capture {
                         format!("not a gyrocompass capture (expected `{MAGIC}`)"),
                     ));
                 }
-                continue;
+                return Ok(());
             }
             if let Some(rest) = raw.strip_prefix("# ") {
                 let (k, v) = rest.split_once(": ").unwrap_or((rest, ""));
@@ -98,7 +139,7 @@ impl Capture {
                     _ if c.records.is_empty() => c.header.push((k.to_string(), v.to_string())),
                     _ => c.marks.push((line, rest.to_string())),
                 }
-                continue;
+                return Ok(());
             }
             let mut parts = raw.splitn(3, ' ');
             let t = parts.next().unwrap_or("");
@@ -107,8 +148,10 @@ impl Capture {
             let t_s: f64 = t
                 .parse()
                 .ok()
-                .filter(|x: &f64| x.is_finite())
-                .ok_or_else(|| err(line, format!("bad timestamp `{t}`")))?;
+                .filter(|x: &f64| (0.0..=MAX_TIMESTAMP_S).contains(x))
+                .ok_or_else(|| {
+                    err(line, format!("bad timestamp `{t}` (seconds, 0 to {MAX_TIMESTAMP_S:e})"))
+                })?;
             let dir = match d {
                 ">" => Dir::ToUnit,
                 "<" => Dir::ToHost,
@@ -129,16 +172,53 @@ impl Capture {
             }
             c.records.push(Record { line, t_s, dir, bytes });
         }
-        Ok(c)
+        Ok(())
     }
 
-    /// Read and parse a capture file.
+    /// Read and parse a capture file, at most [`MAX_CAPTURE_BYTES`] of it.
     pub fn read(path: &Path) -> Result<Capture, CaptureError> {
-        let text = std::fs::read_to_string(path).map_err(|e| CaptureError::Io {
-            path: path.display().to_string(),
-            msg: e.to_string(),
-        })?;
-        Capture::parse(&text)
+        use std::io::Read;
+        let io = |msg: String| CaptureError::Io { path: path.display().to_string(), msg };
+        let f = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+        if f.metadata().map(|m| m.is_dir()).unwrap_or(false) {
+            return Err(io("a directory, not a capture file".into()));
+        }
+        let mut f = f;
+        let mut bytes = vec![0u8; MAGIC.len()];
+        let mut got = 0;
+        while got < bytes.len() {
+            match f.read(&mut bytes[got..]) {
+                Ok(0) => break,
+                Ok(k) => got += k,
+                Err(e) => return Err(io(e.to_string())),
+            }
+        }
+        bytes.truncate(got);
+        if got == 0 {
+            return Capture::parse("");
+        }
+        if bytes != MAGIC.as_bytes() {
+            return Err(CaptureError::Line {
+                line: 1,
+                msg: format!("not a gyrocompass capture (expected `{MAGIC}`)"),
+            });
+        }
+        f.take(MAX_CAPTURE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| io(e.to_string()))?;
+        if bytes.len() as u64 > MAX_CAPTURE_BYTES {
+            return Err(io(format!("larger than {MAX_CAPTURE_BYTES} bytes: not a capture")));
+        }
+        let text = match std::str::from_utf8(&bytes) {
+            Ok(t) => t,
+            Err(e) => {
+                let at = e.valid_up_to();
+                let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+                return Err(CaptureError::Line {
+                    line,
+                    msg: format!("not UTF-8 text at byte {at}: not a gyrocompass capture"),
+                });
+            }
+        };
+        Capture::parse(text)
     }
 }
 

@@ -24,6 +24,11 @@ pub const EXIT_DEVICE: u8 = 3;
 pub const EXIT_QUALITY: u8 = 4;
 /// A capture does not match (replay) or cannot be read.
 pub const EXIT_CAPTURE: u8 = 5;
+/// A result was computed and printed on stdout, but a file it was to go to (or
+/// stdout itself, or the log) could not be written.
+pub const EXIT_OUTPUT: u8 = 6;
+/// Interrupted by Ctrl-C, SIGTERM or SIGHUP (128 + SIGINT).
+pub const EXIT_INTERRUPTED: u8 = 130;
 
 /// A usage error (exit 2).
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +46,15 @@ pub struct QualityFailure(pub String);
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct CaptureFailure(pub String);
+
+/// An output failure after the result existed (exit 6).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct OutputFailure(pub String);
+/// Interrupted by a signal (exit 130).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
 
 /// Wrap a message as a usage error.
 pub fn usage(s: impl Into<String>) -> anyhow::Error {
@@ -67,6 +81,10 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
         EXIT_QUALITY
     } else if e.downcast_ref::<CaptureFailure>().is_some() {
         EXIT_CAPTURE
+    } else if e.downcast_ref::<OutputFailure>().is_some() {
+        EXIT_OUTPUT
+    } else if e.downcast_ref::<Interrupted>().is_some() {
+        EXIT_INTERRUPTED
     } else if e.downcast_ref::<crate::solve::SolveError>().is_some() {
         EXIT_USAGE
     } else if e.downcast_ref::<std::io::Error>().is_some() {
@@ -101,7 +119,7 @@ pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()>
                 tracing_subscriber::fmt::layer()
                     .json()
                     .with_span_events(FmtSpan::CLOSE)
-                    .with_writer(std::sync::Mutex::new(f))
+                    .with_writer(std::sync::Mutex::new(LogFile(f)))
                     .with_filter(tracing_subscriber::EnvFilter::new("debug")),
             )
         }
@@ -111,12 +129,64 @@ pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()>
     Ok(())
 }
 
-/// Print a line on stdout; quiet on a broken pipe (`gyrocompass … | head`).
+/// Whether a write to the `--log-json` file has failed.
+pub static LOG_WRITE_FAILED: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+/// The `--log-json` file: a failed write is remembered, so the command can say so
+/// at its end instead of losing the log in silence.
+struct LogFile(std::fs::File);
+
+impl Write for LogFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf).inspect_err(|_| {
+            LOG_WRITE_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
+        })
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush().inspect_err(|_| {
+            LOG_WRITE_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
+        })
+    }
+}
+
+/// Whether stdout failed with something other than a closed pipe.
+pub static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Print a line on stdout; quiet on a broken pipe (`gyrocompass … | head`); any
+/// other failure (a full disk) is remembered in [`STDOUT_FAILED`] for the exit code.
 pub fn print_stdout(s: &str) {
     let mut out = std::io::stdout().lock();
-    if writeln!(out, "{s}").and_then(|_| out.flush()).is_err() {
-        // A closed pipe is not an error worth a message.
+    if let Err(e) = writeln!(out, "{s}").and_then(|_| out.flush()) {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            STDOUT_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
     }
+}
+
+/// Open a file a command will append records to, before any work, so a bad path
+/// is a usage error and not a lost result: created if missing, never a directory.
+pub fn open_for_append(path: &Path, what: &str) -> anyhow::Result<std::fs::File> {
+    if path.is_dir() {
+        return Err(usage(format!("{what} {}: a directory, not a file", path.display())));
+    }
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| usage(format!("{what} {}: {e}", path.display())))
+}
+
+/// Append one record as a single `write` (the line and its newline together, so
+/// concurrent appenders never interleave), under an exclusive lock, then sync.
+pub fn append_record(f: &mut std::fs::File, line: &str) -> std::io::Result<()> {
+    let mut buf = Vec::with_capacity(line.len() + 1);
+    buf.extend_from_slice(line.as_bytes());
+    buf.push(b'\n');
+    f.lock()?;
+    let r = f.write_all(&buf).and_then(|_| f.sync_data());
+    let _ = f.unlock();
+    r
 }
 
 /// Parse `230`, `230s`, `4m`, `4min`, `1.5h`, `500ms` into seconds.
@@ -159,9 +229,7 @@ pub fn apply_sets(p: &mut Profile, sets: &[String]) -> anyhow::Result<()> {
 /// Append one line to a file and sync it to disk before returning.
 pub fn append_synced(path: &Path, line: &str) -> std::io::Result<()> {
     let mut f = OpenOptions::new().create(true).append(true).open(path)?;
-    f.write_all(line.as_bytes())?;
-    f.write_all(b"\n")?;
-    f.sync_all()
+    append_record(&mut f, line)
 }
 
 /// The budget as a table for people.
@@ -306,10 +374,20 @@ impl Progress for ProgressBar {
 pub fn wrap_recorder(
     t: Box<dyn crate::transport::Transport>,
     record: Option<&Path>,
+    force: bool,
     command: &str,
     lat_deg: Option<f64>,
 ) -> anyhow::Result<Box<dyn crate::transport::Transport>> {
     let Some(path) = record else { return Ok(t) };
+    if path.is_dir() {
+        return Err(usage(format!("--record {}: a directory, not a file", path.display())));
+    }
+    if path.exists() && !force {
+        return Err(usage(format!(
+            "--record {}: the file exists; give another name, or --force to overwrite it",
+            path.display()
+        )));
+    }
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let date = time::OffsetDateTime::now_utc()
         .format(&time::format_description::well_known::Rfc3339)
@@ -323,9 +401,8 @@ pub fn wrap_recorder(
     if let Some(l) = lat_deg {
         prov.push(("latitude_deg", l.to_string()));
     }
-    let r = crate::transport::record::Recorder::create(t, path, &prov).map_err(|e| {
-        anyhow::Error::new(CaptureFailure(format!("--record {}: {e}", path.display())))
-    })?;
+    let r = crate::transport::record::Recorder::create(t, path, &prov)
+        .map_err(|e| usage(format!("--record {}: {e}", path.display())))?;
     Ok(Box::new(r))
 }
 

@@ -9,6 +9,7 @@ pub mod device;
 pub mod earth;
 pub mod geodesy;
 pub mod gnss;
+pub mod interrupt;
 pub mod link;
 pub mod montecarlo;
 pub mod profile;

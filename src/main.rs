@@ -48,6 +48,9 @@ struct PortArgs {
     /// Record every byte on the wire to this capture file (`docs/capture.md`).
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
+    /// Overwrite an existing --record file.
+    #[arg(long, requires = "record")]
+    force: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -235,6 +238,13 @@ enum Cmd {
         /// Worker threads (default: the machine's cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Extra simulated-unit keys for every run (KEY=VALUE,…), e.g. a tilt step:
+        /// bump_at=28.5,bump_az=0,bump_tilt=0.2.
+        #[arg(long, default_value = "")]
+        fault: String,
+        /// The unit's true latitude minus the one the host is given, degrees.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        lat_error: f64,
         /// JSON on stdout.
         #[arg(long)]
         json: bool,
@@ -317,24 +327,41 @@ fn main() -> ExitCode {
         eprintln!("error: {e:#}");
         return ExitCode::from(EXIT_USAGE);
     }
+    if let Err(e) = gyrocompass::interrupt::install() {
+        eprintln!("warning: Ctrl-C will not stop the unit cleanly: {e}");
+    }
     let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format == Format::Json)
         || matches!(&cli.cmd, Cmd::Replay { .. });
-    match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+    let code = match run(cli) {
+        Ok(()) => EXIT_OK,
         Err(e) => {
             let code = exit_code(&e);
             eprintln!("error: {e:#}");
             if json_errors {
-                let v = serde_json::json!({
+                let mut v = serde_json::json!({
                     "schema": "gyrocompass/error/v1",
                     "error": format!("{e:#}"),
                     "exit_code": code,
                 });
+                if code == EXIT_INTERRUPTED {
+                    v["interrupted"] = true.into();
+                }
                 print_stdout(&v.to_string());
             }
-            ExitCode::from(code)
+            code
         }
+    };
+    // What was printed must have reached stdout, and the log its file.
+    use std::sync::atomic::Ordering;
+    if STDOUT_FAILED.load(Ordering::Relaxed) {
+        eprintln!("error: standard output could not be written (disk full?): the output is lost");
+        return ExitCode::from(if code == EXIT_OK { EXIT_OUTPUT } else { code });
     }
+    if LOG_WRITE_FAILED.load(Ordering::Relaxed) {
+        eprintln!("error: the --log-json file could not be written (disk full?)");
+        return ExitCode::from(if code == EXIT_OK { EXIT_OUTPUT } else { code });
+    }
+    ExitCode::from(code)
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -496,7 +523,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             })();
             close(&mut dev, r)
         }
-        Cmd::Montecarlo { profile, lat, scheme, drift, n, seed, dwell, quick, threads, json } => {
+        Cmd::Montecarlo {
+            profile,
+            lat,
+            scheme,
+            drift,
+            n,
+            seed,
+            dwell,
+            quick,
+            threads,
+            fault,
+            lat_error,
+            json,
+        } => {
             use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
             let list = |s: &str| {
                 s.split(',')
@@ -525,8 +565,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 return Err(usage("no configuration to run"));
             }
             let n = if quick { 50 } else { n };
-            if n < 2 {
-                return Err(usage("-n must be at least 2"));
+            if !(2..=MAX_MONTECARLO_RUNS).contains(&n) {
+                return Err(usage(format!("-n must be 2 to {MAX_MONTECARLO_RUNS}")));
+            }
+            if !(lat_error.is_finite() && lat_error.abs() <= 90.0) {
+                return Err(usage(format!("--lat-error {lat_error}: at most ±90°")));
+            }
+            if let Err(e) = Scenario::parse(&fault) {
+                return Err(usage(format!("--fault: {e}")));
             }
             let threads = threads.unwrap_or_else(|| {
                 std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1)
@@ -537,6 +583,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 seed,
                 dwell_s: parse_duration_s(&dwell).map_err(usage)?,
                 threads,
+                fault,
+                lat_error_deg: lat_error,
             };
             let bar = std::io::stderr()
                 .is_terminal()
@@ -625,6 +673,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             for l in decode_capture(&cap, json) {
                 print_stdout(&l);
             }
+            if let Some((line, why)) = &cap.torn {
+                eprintln!(
+                    "warning: {}: torn at line {line} ({why}); decoded up to line {}",
+                    file.display(),
+                    line - 1
+                );
+            }
             if cap.end.is_none() && !json {
                 print_stdout("# (no `# end:` line: the capture was cut short)");
             }
@@ -685,6 +740,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Most measurements per configuration of `montecarlo`.
+const MAX_MONTECARLO_RUNS: usize = 10_000_000;
+
 fn open_device(
     p: &PortArgs,
     lat_deg: f64,
@@ -699,7 +757,7 @@ fn open_device(
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
     let lat = (command == "measure").then_some(lat_deg);
-    let t = wrap_recorder(t, p.record.as_deref(), command, lat)?;
+    let t = wrap_recorder(t, p.record.as_deref(), p.force, command, lat)?;
     Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
 }
 
@@ -727,35 +785,57 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
         retry_on_motion: a.retry_on_motion,
         return_home: !a.no_return,
     };
+    // Every output is opened before the unit is touched: a bad path costs nothing.
+    let mut out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
     let mut dev = open_device(&a.port, a.lat, "measure")?;
     let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
     let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
     bar.finish();
     let outcome = match &result {
         Ok(_) => "ok".to_string(),
+        Err(MeasureError::Interrupted(_)) => "interrupted".to_string(),
         Err(e) => format!("error: {e}"),
     };
     let finished = dev.link.transport().finish(&outcome);
-    if let Err(e) = finished {
+    let capture_fault = dev.link.transport().fault();
+    if let Err(e) = &finished {
         // A mismatch found during the run says more than "left over" at its end.
-        if !matches!(&result, Err(e) if e.is_replay_mismatch()) {
+        if capture_fault.is_none()
+            && !matches!(&result, Err(e) if e.is_replay_mismatch())
+            && !matches!(&result, Err(MeasureError::Interrupted(_)))
+        {
             return Err(anyhow!(CaptureFailure(format!("capture: {e}"))));
         }
     }
-    let m = result.map_err(|e| match e {
+    let mut m = result.map_err(|e| match e {
         e if e.is_replay_mismatch() => anyhow!(CaptureFailure(e.to_string())),
+        e @ MeasureError::Interrupted(_) => anyhow!(Interrupted(e.to_string())),
         e if e.is_quality() => anyhow!(QualityFailure(e.to_string())),
         MeasureError::Config(s) => usage(s),
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
-    let line = serde_json::to_string(&m)?;
-    if let Some(path) = &a.output {
-        append_synced(path, &line)
-            .with_context(|| format!("cannot append to {}", path.display()))?;
+    if let Some(f) = &capture_fault {
+        m.warnings.push(f.clone());
     }
+    // The result reaches stdout first, whatever happens to the files after it.
+    let line = serde_json::to_string(&m)?;
     match a.format {
         Format::Json => print_stdout(&line),
         Format::Text => print_stdout(&measurement_text(&m, &a.units)),
+    }
+    if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
+        append_record(f, &line).map_err(|e| {
+            anyhow!(OutputFailure(format!(
+                "the result is on stdout, but it could not be appended to {}: {e}",
+                path.display()
+            )))
+        })?;
+    }
+    if let (Some(f), Some(path)) = (capture_fault, &a.port.record) {
+        return Err(anyhow!(OutputFailure(format!(
+            "the result is on stdout, but the capture {} is incomplete: {f}",
+            path.display()
+        ))));
     }
     Ok(())
 }
@@ -885,6 +965,7 @@ fn survey_run(
                 address: 1,
                 device_speed: 1.0,
                 record: None,
+                force: false,
             };
             let mut dev = open_device(&pa, position.lat_deg, "survey")?;
             let m = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)

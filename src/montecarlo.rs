@@ -73,8 +73,13 @@ pub struct ConfigResult {
     pub drift: Drift,
     /// Measurements that gave a result.
     pub n: usize,
-    /// Measurements that failed (should be 0).
+    /// Measurements that failed (should be 0), rejections included.
     pub failures: usize,
+    /// Of the failures, measurements a self-check rejected (false alarms: the
+    /// benchmark's runs are clean), by check name.
+    pub rejected: usize,
+    /// Rejections by check (`tilt_consistency`, `latitude`, …, or `motion`).
+    pub rejected_by: std::collections::BTreeMap<String, usize>,
     /// Mean error, degrees.
     pub bias_deg: f64,
     /// Standard error of the mean error, degrees.
@@ -83,6 +88,10 @@ pub struct ConfigResult {
     pub rms_deg: f64,
     /// 90th percentile of |error|, degrees.
     pub p90_abs_deg: f64,
+    /// Largest |error| of the runs that gave a result, degrees.
+    pub max_abs_deg: f64,
+    /// Largest |error| / reported p90 of the runs that gave a result.
+    pub max_error_over_p90: f64,
     /// Mean reported σ, degrees.
     pub mean_sigma_deg: f64,
     /// Mean reported p = 0.9 bound, degrees.
@@ -115,6 +124,10 @@ pub struct Plan {
     pub dwell_s: f64,
     /// Worker threads.
     pub threads: usize,
+    /// Extra scenario keys for every run (`KEY=VALUE,…`), e.g. a tilt step.
+    pub fault: String,
+    /// The unit's true latitude minus the latitude the host is given, degrees.
+    pub lat_error_deg: f64,
 }
 
 struct Run {
@@ -134,7 +147,10 @@ impl Config {
     }
 }
 
-fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, String> {
+/// Why a run gave no result: the check that rejected it (None: another failure), and the message.
+type Fail = (Option<String>, String);
+
+fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
     // Each run's truth and unit come from (seed, configuration, run) alone, so a
     // run is the same whatever thread does it and whatever else is run with it.
     let mut rng = ChaCha8Rng::seed_from_u64(
@@ -144,7 +160,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, String> {
     let pitch: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
     let roll: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
     let unit_seed: u64 = rng.gen();
-    let profile = Profile::by_name(&cfg.profile)?;
+    let profile = Profile::by_name(&cfg.profile).map_err(|e| (None, e))?;
     let mut sc = Scenario {
         azimuth: az,
         pitch,
@@ -154,6 +170,11 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, String> {
         seed: unit_seed,
         ..Scenario::default()
     };
+    sc.lat = Some(cfg.lat_deg + plan.lat_error_deg);
+    for item in plan.fault.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+        let (k, v) = item.split_once('=').ok_or_else(|| (None, format!("fault `{item}`")))?;
+        sc.set(k.trim(), v.trim()).map_err(|e| (None, e))?;
+    }
     match cfg.drift {
         Drift::White => {}
         Drift::Trend => sc.trend = TREND_DEG_H_PER_H,
@@ -172,7 +193,17 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, String> {
     let t = Instant::now();
     let m =
         measure_on(Box::new(SimTransport::new(&sc, cfg.lat_deg)), 1, "sim", mc, &mut NoProgress)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| {
+                let by = match &e {
+                    crate::sequencer::MeasureError::Rejected(c) => {
+                        Some(c.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join("+"))
+                    }
+                    crate::sequencer::MeasureError::Motion { .. } => Some("motion".into()),
+                    e if e.is_quality() => Some("quality".into()),
+                    _ => None,
+                };
+                (by, e.to_string())
+            })?;
     Ok(Run {
         err_deg: wrap_rad_pi((m.azimuth.deg - az).to_radians()).to_degrees(),
         sigma_deg: m.azimuth.sigma_deg,
@@ -186,7 +217,7 @@ pub fn run(plan: &Plan, tick: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<Conf
     let total = plan.configs.len() * plan.n;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Vec<Result<Run, String>>>> =
+    let results: Mutex<Vec<Vec<Result<Run, Fail>>>> =
         Mutex::new(plan.configs.iter().map(|_| Vec::with_capacity(plan.n)).collect());
     std::thread::scope(|s| {
         for _ in 0..plan.threads.max(1) {
@@ -209,7 +240,7 @@ pub fn run(plan: &Plan, tick: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<Conf
 fn summarise(
     c: &Config,
     plan: &Plan,
-    runs: Vec<Result<Run, String>>,
+    runs: Vec<Result<Run, Fail>>,
 ) -> Result<ConfigResult, String> {
     let profile = Profile::by_name(&c.profile)?;
     let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
@@ -222,7 +253,13 @@ fn summarise(
     let white = b.term("gyro_noise").unwrap_or(f64::NAN);
     let quant = b.term("pulse_quantisation").unwrap_or(0.0);
     let limit = (white * white + quant * quant).sqrt();
-    let failures: Vec<&String> = runs.iter().filter_map(|r| r.as_ref().err()).collect();
+    let failures: Vec<&Fail> = runs.iter().filter_map(|r| r.as_ref().err()).collect();
+    let mut rejected_by = std::collections::BTreeMap::new();
+    for (by, _) in &failures {
+        if let Some(b) = by {
+            *rejected_by.entry(b.clone()).or_insert(0) += 1;
+        }
+    }
     let ok: Vec<&Run> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
     let n = ok.len();
     let nf = n.max(1) as f64;
@@ -244,10 +281,14 @@ fn summarise(
         drift: c.drift,
         n,
         failures: failures.len(),
+        rejected: rejected_by.values().sum(),
+        rejected_by,
         bias_deg: mean,
         bias_se_deg: sd / nf.sqrt(),
         rms_deg: rms,
         p90_abs_deg: p90_abs,
+        max_abs_deg: abs.last().copied().unwrap_or(f64::NAN),
+        max_error_over_p90: ok.iter().map(|r| r.err_deg.abs() / r.p90_deg).fold(f64::NAN, f64::max),
         mean_sigma_deg: ok.iter().map(|r| r.sigma_deg).sum::<f64>() / nf,
         mean_p90_deg: ok.iter().map(|r| r.p90_deg).sum::<f64>() / nf,
         coverage_p90: ok.iter().filter(|r| r.err_deg.abs() <= r.p90_deg).count() as f64 / nf,
@@ -255,24 +296,25 @@ fn summarise(
         limit_white_deg: white,
         efficiency: limit / rms,
         wall_ms_per_measurement: ok.iter().map(|r| r.wall_s).sum::<f64>() / nf * 1e3,
-        first_failure: failures.first().map(|s| s.to_string()),
+        first_failure: failures.first().map(|s| s.1.clone()),
     })
 }
 
 /// The results as a table for people (angles in arcminutes).
 pub fn table(rs: &[ConfigResult]) -> String {
     let mut s = String::from(
-        "profile   lat°   scheme     drift     n  fail  bias′ (±se)     rms′   p90|e|′  σ̄′    p90̄′   cover  limit′  effic  ms/meas\n",
+        "profile   lat°   scheme     drift     n  fail  rej  bias′ (±se)     rms′   p90|e|′  σ̄′    p90̄′   cover  limit′  effic  ms/meas\n",
     );
     for r in rs {
         s.push_str(&format!(
-            "{:<9} {:>5.1}  {:<9} {:<6} {:>5} {:>4}  {:>+6.2} (±{:.2})  {:>6.2}  {:>6.2}  {:>5.2}  {:>6.2}  {:>5.3}  {:>6.2}  {:>5.2}  {:>7.1}\n",
+            "{:<9} {:>5.1}  {:<9} {:<6} {:>5} {:>4} {:>4}  {:>+6.2} (±{:.2})  {:>6.2}  {:>6.2}  {:>5.2}  {:>6.2}  {:>5.3}  {:>6.2}  {:>5.2}  {:>7.1}\n",
             r.profile,
             r.latitude_deg,
             r.scheme,
             format!("{:?}", r.drift).to_lowercase(),
             r.n,
             r.failures,
+            r.rejected,
             r.bias_deg * 60.0,
             r.bias_se_deg * 60.0,
             r.rms_deg * 60.0,

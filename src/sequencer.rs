@@ -248,6 +248,10 @@ pub enum MeasureError {
     /// Bad configuration.
     #[error("{0}")]
     Config(String),
+    /// Ctrl-C, SIGTERM or SIGHUP: the unit's run was stopped and the platform
+    /// returned (as far as the unit answered).
+    #[error("interrupted{0}")]
+    Interrupted(String),
     /// The measurement ran but failed one or more of its self-checks.
     #[error("{}", .0.iter().map(Check::message).collect::<Vec<_>>().join("; "))]
     Rejected(Vec<Check>),
@@ -288,6 +292,8 @@ pub struct Sequencer<'a> {
     total_left_s: f64,
     /// Device uptime of the last platform lock, s.
     lock_at_s: Option<f64>,
+    /// The unit's run in progress, if any.
+    active_run: Option<u16>,
 }
 
 impl<'a> Sequencer<'a> {
@@ -303,6 +309,39 @@ impl<'a> Sequencer<'a> {
             warnings: vec![],
             total_left_s: 0.0,
             lock_at_s: None,
+            active_run: None,
+        }
+    }
+
+    /// Stop here if a stop was requested (a signal, or a replayed interruption).
+    fn poll_interrupt(&mut self) -> Result<(), MeasureError> {
+        if crate::interrupt::requested() || self.dev.link.transport().interrupt_due() {
+            self.dev.link.transport().mark("interrupted");
+            return Err(MeasureError::Interrupted(String::new()));
+        }
+        Ok(())
+    }
+
+    /// After an interruption: stop the unit's run and return the platform to
+    /// position 0, each bounded by the link's own timeouts and retries.
+    fn leave_idle(&mut self) -> String {
+        let mut done = vec![];
+        if let Some(run) = self.active_run.take() {
+            match self.dev.stop_run(run) {
+                Ok(_) => done.push(format!("run {run} stopped")),
+                Err(e) => done.push(format!("run {run} could not be stopped: {e}")),
+            }
+        }
+        if self.cfg.return_home && self.position != 0 && self.info.is_some() {
+            match self.dev.rotate_and_wait(0) {
+                Ok(_) => done.push("platform returned to position 0".into()),
+                Err(e) => done.push(format!("platform not returned: {e}")),
+            }
+        }
+        if done.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", done.join("; "))
         }
     }
 
@@ -393,6 +432,7 @@ impl<'a> Sequencer<'a> {
     ) -> Result<Acquired, MeasureError> {
         let mut repeats = 0;
         loop {
+            self.poll_interrupt()?;
             let encoder_deg = if self.position != position || repeats > 0 {
                 self.turn(position, progress)?
             } else {
@@ -482,6 +522,7 @@ impl<'a> Sequencer<'a> {
         self.run_id = self.run_id.wrapping_add(1).max(1);
         let run = self.run_id;
         let first = self.dev.start_run(run).map_err(|e| self.explain(e))?;
+        self.active_run = Some(run);
         let mut out: Vec<Sample> = Vec::with_capacity(nominal);
         let mut from = first;
         let mut polls_empty = 0u32;
@@ -494,6 +535,7 @@ impl<'a> Sequencer<'a> {
         let mut next_check_us = 0u64;
         let mut motion = None;
         'read: loop {
+            self.poll_interrupt()?;
             let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
             match got {
                 Err(oldest) => {
@@ -570,6 +612,7 @@ impl<'a> Sequencer<'a> {
             }
         }
         self.dev.stop_run(run).map_err(|e| self.explain(e))?;
+        self.active_run = None;
         self.total_left_s -= dwell_s;
         if lost > 0 {
             let msg = format!(
@@ -622,8 +665,19 @@ impl<'a> Sequencer<'a> {
         Ok((pre, fine))
     }
 
-    /// Run the whole method.
+    /// Run the whole method. Interrupted, it leaves the unit idle at position 0.
     pub fn run(
+        &mut self,
+        port: &str,
+        progress: &mut dyn Progress,
+    ) -> Result<Measurement, MeasureError> {
+        match self.run_inner(port, progress) {
+            Err(MeasureError::Interrupted(_)) => Err(MeasureError::Interrupted(self.leave_idle())),
+            r => r,
+        }
+    }
+
+    fn run_inner(
         &mut self,
         port: &str,
         progress: &mut dyn Progress,

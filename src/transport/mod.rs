@@ -42,6 +42,15 @@ pub trait Transport: Send {
     fn finish(&mut self, _outcome: &str) -> io::Result<()> {
         Ok(())
     }
+    /// The first failure of this transport's own bookkeeping that did not stop the
+    /// link (a recorder that could not write its capture).
+    fn fault(&self) -> Option<String> {
+        None
+    }
+    /// A replayer: the recorded command was interrupted at this point.
+    fn interrupt_due(&self) -> bool {
+        false
+    }
 }
 
 /// What serial and TCP lines share: the wall clock since opening, quiet waits
@@ -66,7 +75,15 @@ impl WallClock {
 /// A read that timed out is an empty read, not an error.
 pub(crate) fn timeout_is_empty(r: io::Result<usize>) -> io::Result<usize> {
     match r {
-        Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock) => Ok(0),
+        // A signal (Ctrl-C) interrupting the wait is no error: the sequencer polls for it.
+        Err(e)
+            if matches!(
+                e.kind(),
+                io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+            ) =>
+        {
+            Ok(0)
+        }
         r => r,
     }
 }

@@ -19,6 +19,8 @@ pub struct Recorder {
     out: BufWriter<File>,
     from_unit: Decoder,
     identified: bool,
+    /// The first write error; the measurement goes on without the capture.
+    failed: Option<String>,
 }
 
 impl Recorder {
@@ -38,7 +40,8 @@ impl Recorder {
         if let Some(s) = inner.simulated() {
             writeln!(out, "# scenario: {s}")?;
         }
-        let mut r = Recorder { inner, out, from_unit: Decoder::new(), identified: false };
+        let mut r =
+            Recorder { inner, out, from_unit: Decoder::new(), identified: false, failed: None };
         r.sync()?;
         Ok(r)
     }
@@ -48,10 +51,27 @@ impl Recorder {
         self.out.get_ref().sync_data()
     }
 
+    /// A failing disk must not stop the measurement: the first error is reported at
+    /// once on stderr and kept for the result; later writes are not tried.
+    fn check(&mut self, r: io::Result<()>) {
+        if let Err(e) = r {
+            if self.failed.is_none() {
+                let msg = format!(
+                    "the capture could not be written ({e}); the measurement goes on without it"
+                );
+                tracing::warn!("{msg}");
+                self.failed = Some(msg);
+            }
+        }
+    }
+
     fn line(&mut self, dir: char, bytes: &[u8]) {
+        if self.failed.is_some() {
+            return;
+        }
         let t = self.inner.clock().as_secs_f64();
-        // A failing disk must not stop the measurement; it is reported at the end.
-        let _ = writeln!(self.out, "{t:.6} {dir} {}", hex(bytes));
+        let r = writeln!(self.out, "{t:.6} {dir} {}", hex(bytes));
+        self.check(r);
     }
 }
 
@@ -78,7 +98,7 @@ impl Transport for Recorder {
                         }) = Message::from_frame(&f)
                         {
                             self.identified = true;
-                            let _ = writeln!(
+                            let r = writeln!(
                                 self.out,
                                 "# identify: model={} serial={serial} firmware={}.{}.{} protocol={protocol_version} pulse_narcsec={pulse_weight_narcsec}",
                                 model_str(&model),
@@ -86,6 +106,7 @@ impl Transport for Recorder {
                                 firmware[1],
                                 firmware[2]
                             );
+                            self.check(r);
                         }
                     }
                 }
@@ -111,14 +132,24 @@ impl Transport for Recorder {
     }
 
     fn mark(&mut self, note: &str) {
-        let _ = writeln!(self.out, "# phase: {note}");
-        let _ = self.sync();
+        if self.failed.is_some() {
+            return;
+        }
+        let r = writeln!(self.out, "# phase: {note}").and_then(|_| self.sync());
+        self.check(r);
     }
 
     fn finish(&mut self, outcome: &str) -> io::Result<()> {
-        writeln!(self.out, "# end: {}", outcome.replace('\n', " "))?;
-        self.sync()?;
+        if self.failed.is_none() {
+            let r = writeln!(self.out, "# end: {}", outcome.replace('\n', " "))
+                .and_then(|_| self.sync());
+            self.check(r);
+        }
         self.inner.finish(outcome)
+    }
+
+    fn fault(&self) -> Option<String> {
+        self.failed.clone().or_else(|| self.inner.fault())
     }
 }
 

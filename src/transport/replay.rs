@@ -56,6 +56,12 @@ impl ReplayTransport {
 }
 
 impl Transport for ReplayTransport {
+    fn interrupt_due(&self) -> bool {
+        // The recorded command saw its interrupt after every chunk before the mark.
+        let next_line = self.peek().map(|r| r.line).unwrap_or(usize::MAX);
+        self.cap.marks.iter().any(|(l, m)| m == "interrupted" && *l < next_line)
+    }
+
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         if !self.pending.is_empty() {
             let line = self.cap.records.get(self.next.wrapping_sub(1)).map(|r| r.line).unwrap_or(0);
