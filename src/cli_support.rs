@@ -180,13 +180,19 @@ pub fn open_for_append(path: &Path, what: &str) -> anyhow::Result<std::fs::File>
 /// Append one record as a single `write` (the line and its newline together, so
 /// concurrent appenders never interleave), under an exclusive lock, then sync.
 pub fn append_record(f: &mut std::fs::File, line: &str) -> std::io::Result<()> {
+    f.lock()?;
+    let r = write_record(f, line);
+    let _ = f.unlock();
+    r
+}
+
+/// Write one record and its newline in a single `write`, then sync (the caller
+/// holds the file's lock).
+pub fn write_record(f: &mut std::fs::File, line: &str) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(line.len() + 1);
     buf.extend_from_slice(line.as_bytes());
     buf.push(b'\n');
-    f.lock()?;
-    let r = f.write_all(&buf).and_then(|_| f.sync_data());
-    let _ = f.unlock();
-    r
+    f.write_all(&buf).and_then(|_| f.sync_data())
 }
 
 /// Parse `230`, `230s`, `4m`, `4min`, `1.5h`, `500ms` into seconds.

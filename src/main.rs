@@ -59,11 +59,34 @@ enum Format {
     Text,
 }
 
+/// `--lat`: degrees, or `auto:N` / `auto:S` for the latitude from the gyro.
+#[derive(Clone, Copy, Debug)]
+struct Latitude {
+    deg: f64,
+    auto: bool,
+}
+
+fn parse_latitude(s: &str) -> Result<Latitude, String> {
+    match s.trim() {
+        "auto:N" | "auto:n" => Ok(Latitude { deg: 1.0, auto: true }),
+        "auto:S" | "auto:s" => Ok(Latitude { deg: -1.0, auto: true }),
+        "auto" => Err("give the hemisphere: auto:N or auto:S".into()),
+        t => {
+            let deg: f64 = t.parse().map_err(|_| {
+                format!("`{t}` is not a latitude in degrees (e.g. 55.7, -33.9) or auto:N / auto:S")
+            })?;
+            solve::check_latitude_deg(deg).map_err(|e| e.to_string())?;
+            Ok(Latitude { deg, auto: false })
+        }
+    }
+}
+
 #[derive(Args, Clone)]
 struct MeasureArgs {
-    /// Site latitude, degrees (north positive), |lat| ≤ 80.
-    #[arg(long, allow_negative_numbers = true)]
-    lat: f64,
+    /// Site latitude, degrees (north positive), |lat| ≤ 80; or auto:N / auto:S to
+    /// measure it with the gyro (--scheme multi).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_latitude)]
+    lat: Latitude,
     #[command(flatten)]
     port: PortArgs,
     /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
@@ -245,6 +268,9 @@ enum Cmd {
         /// The unit's true latitude minus the one the host is given, degrees.
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         lat_error: f64,
+        /// Measure the latitude with the gyro (as `measure --lat auto:N|S`).
+        #[arg(long)]
+        lat_auto: bool,
         /// JSON on stdout.
         #[arg(long)]
         json: bool,
@@ -535,6 +561,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             threads,
             fault,
             lat_error,
+            lat_auto,
             json,
         } => {
             use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
@@ -585,6 +612,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 threads,
                 fault,
                 lat_error_deg: lat_error,
+                lat_auto,
             };
             let bar = std::io::stderr()
                 .is_terminal()
@@ -762,8 +790,23 @@ fn open_device(
 }
 
 fn measure(a: MeasureArgs) -> anyhow::Result<()> {
-    solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
     let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
+    if a.lat.auto {
+        if !matches!(scheme, Scheme::Multi(_)) {
+            return Err(usage(
+                "--lat auto needs a multi-position scheme (--scheme multi): two opposite positions do not give the horizontal Earth rate",
+            ));
+        }
+        let sc =
+            a.port.port.strip_prefix("sim").map(|r| Scenario::parse(r.trim_start_matches(':')));
+        if let Some(Ok(sc)) = sc {
+            if sc.lat.is_none() {
+                return Err(usage(
+                    "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
+                ));
+            }
+        }
+    }
     let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
     let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
     let sim_profile = a
@@ -776,7 +819,8 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
     apply_sets(&mut profile, &a.set)?;
     let cfg = MeasureConfig {
-        lat_deg: a.lat,
+        lat_deg: a.lat.deg,
+        lat_auto: a.lat.auto,
         scheme,
         preliminary_s,
         dwell_s,
@@ -787,7 +831,7 @@ fn measure(a: MeasureArgs) -> anyhow::Result<()> {
     };
     // Every output is opened before the unit is touched: a bad path costs nothing.
     let mut out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
-    let mut dev = open_device(&a.port, a.lat, "measure")?;
+    let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
     let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
     let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
     bar.finish();
@@ -864,7 +908,12 @@ fn survey_run(
             )));
         }
     }
+    let on_failure =
+        survey::OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(usage)?;
     let jpath = survey::journal_path(&plan, plan_path);
+    // Opened and locked before anything is measured: a bad journal costs nothing,
+    // and a second survey of it refuses at once.
+    let mut jfile = survey::open_journal(&jpath, plan_path).map_err(usage)?;
     let journal = survey::read_journal(&jpath, true).map_err(|e| anyhow!(CaptureFailure(e)))?;
     for (l, why) in &journal.bad_lines {
         eprintln!("warning: journal {} line {l}: {why}", jpath.display());
@@ -879,6 +928,7 @@ fn survey_run(
     }
     let interactive = !non_interactive && std::io::stdin().is_terminal();
     let mut measured_any = false;
+    let mut skipped = 0usize;
     for (si, st) in plan.station.iter().enumerate() {
         let todo: Vec<u32> =
             (1..=st.repeats).filter(|r| !done.contains(&(st.id.clone(), *r))).collect();
@@ -950,6 +1000,7 @@ fn survey_run(
             };
             let cfg = MeasureConfig {
                 lat_deg: position.lat_deg,
+                lat_auto: false,
                 scheme,
                 preliminary_s,
                 dwell_s,
@@ -967,23 +1018,80 @@ fn survey_run(
                 record: None,
                 force: false,
             };
-            let mut dev = open_device(&pa, position.lat_deg, "survey")?;
-            let m = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)
-                .run(&port, &mut gyrocompass::sequencer::NoProgress)
-                .map_err(|e| match e {
-                    e if e.is_quality() => {
-                        anyhow!(QualityFailure(format!("station {} repeat {r}: {e}", st.id)))
+            let mut attempts = 0;
+            let m = loop {
+                let mut dev = open_device(&pa, position.lat_deg, "survey")?;
+                let res = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg.clone())
+                    .run(&port, &mut gyrocompass::sequencer::NoProgress);
+                let e = match res {
+                    Ok(m) => break Some(m),
+                    Err(e @ MeasureError::Interrupted(_)) => {
+                        return Err(anyhow!(Interrupted(format!(
+                            "station {} repeat {r}: {e}; run the survey again to resume",
+                            st.id
+                        ))));
                     }
-                    e => anyhow!(DeviceFailure(format!("station {} repeat {r}: {e}", st.id))),
-                })?;
+                    Err(e) => e,
+                };
+                let msg = format!("station {} repeat {r}: {e}", st.id);
+                let (err, code) = if e.is_quality() {
+                    (anyhow!(QualityFailure(msg.clone())), EXIT_QUALITY)
+                } else {
+                    (anyhow!(DeviceFailure(msg.clone())), EXIT_DEVICE)
+                };
+                attempts += 1;
+                let failure = survey::Failure {
+                    schema: survey::FAILURE_SCHEMA.into(),
+                    id: format!("{}#{r}@{}", st.id, now_utc()),
+                    station: st.id.clone(),
+                    repeat: r,
+                    error: e.to_string(),
+                    exit_code: code,
+                    time_utc: now_utc(),
+                };
+                survey::append(&mut jfile, &jpath, &failure)
+                    .map_err(|e| anyhow!(OutputFailure(e)))?;
+                match on_failure {
+                    survey::OnFailure::Skip => {
+                        eprintln!("warning: {msg}; recorded as failed, going on");
+                        skipped += 1;
+                        break None;
+                    }
+                    survey::OnFailure::Retry(n) if attempts <= n => {
+                        eprintln!("warning: {msg}; measuring again ({attempts} of {n})");
+                    }
+                    _ => return Err(err),
+                }
+            };
+            let Some(m) = m else { continue };
             let e = survey::entry(st, r, position.clone(), grid, m);
-            survey::append(&jpath, &e).map_err(|e| anyhow!(CaptureFailure(e)))?;
+            if let Err(err) = survey::append(&mut jfile, &jpath, &e) {
+                // The measurement is not lost: it goes to stdout.
+                print_stdout(&serde_json::to_string(&e)?);
+                return Err(anyhow!(OutputFailure(format!(
+                    "{err}; the measurement of station {} repeat {r} is on stdout",
+                    st.id
+                ))));
+            }
             measured_any = true;
         }
     }
     let j = survey::read_journal(&jpath, false).map_err(|e| anyhow!(CaptureFailure(e)))?;
     print_stdout(&survey::report_text(&survey::stats(&j.entries), &units));
+    if skipped > 0 {
+        return Err(anyhow!(QualityFailure(format!(
+            "{skipped} measurement(s) failed and were skipped (on_failure = \"skip\"); each is recorded in {}",
+            jpath.display()
+        ))));
+    }
     Ok(())
+}
+
+/// Now, UTC, RFC 3339.
+fn now_utc() -> String {
+    time::OffsetDateTime::now_utc()
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_default()
 }
 
 /// End a command on a unit: a recorder closes its capture, a replayer checks that

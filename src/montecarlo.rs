@@ -88,6 +88,16 @@ pub struct ConfigResult {
     pub rms_deg: f64,
     /// 90th percentile of |error|, degrees.
     pub p90_abs_deg: f64,
+    /// With the latitude from the gyro: share of runs whose latitude is within its
+    /// own p = 0.9 bound, and the RMS latitude error, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latitude_coverage_p90: Option<f64>,
+    /// RMS of the gyro latitude's error, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latitude_rms_deg: Option<f64>,
+    /// Mean reported 1σ of the gyro latitude, degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub latitude_mean_sigma_deg: Option<f64>,
     /// Largest |error| of the runs that gave a result, degrees.
     pub max_abs_deg: f64,
     /// Largest |error| / reported p90 of the runs that gave a result.
@@ -128,9 +138,13 @@ pub struct Plan {
     pub fault: String,
     /// The unit's true latitude minus the latitude the host is given, degrees.
     pub lat_error_deg: f64,
+    /// Latitude from the gyro (`--lat auto`), the configuration's only for its sign.
+    pub lat_auto: bool,
 }
 
 struct Run {
+    /// Latitude from the gyro minus the truth, and its reported 1σ, degrees.
+    lat: Option<(f64, f64)>,
     err_deg: f64,
     sigma_deg: f64,
     p90_deg: f64,
@@ -182,6 +196,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
     }
     let mc = MeasureConfig {
         lat_deg: cfg.lat_deg,
+        lat_auto: plan.lat_auto,
         scheme: cfg.scheme,
         preliminary_s: 10.0,
         dwell_s: plan.dwell_s,
@@ -205,6 +220,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
                 (by, e.to_string())
             })?;
     Ok(Run {
+        lat: m.latitude_sigma_deg.map(|s| (m.latitude_deg - cfg.lat_deg - plan.lat_error_deg, s)),
         err_deg: wrap_rad_pi((m.azimuth.deg - az).to_radians()).to_degrees(),
         sigma_deg: m.azimuth.sigma_deg,
         p90_deg: m.azimuth.p90_deg.unwrap_or(f64::NAN),
@@ -263,6 +279,7 @@ fn summarise(
     let ok: Vec<&Run> = runs.iter().filter_map(|r| r.as_ref().ok()).collect();
     let n = ok.len();
     let nf = n.max(1) as f64;
+    let lats: Vec<(f64, f64)> = ok.iter().filter_map(|r| r.lat).collect();
     let mean = ok.iter().map(|r| r.err_deg).sum::<f64>() / nf;
     let rms = (ok.iter().map(|r| r.err_deg.powi(2)).sum::<f64>() / nf).sqrt();
     let sd =
@@ -287,6 +304,14 @@ fn summarise(
         bias_se_deg: sd / nf.sqrt(),
         rms_deg: rms,
         p90_abs_deg: p90_abs,
+        latitude_coverage_p90: (!lats.is_empty()).then(|| {
+            lats.iter().filter(|(e, s)| e.abs() <= crate::solve::P90_FACTOR * s).count() as f64
+                / lats.len() as f64
+        }),
+        latitude_rms_deg: (!lats.is_empty())
+            .then(|| (lats.iter().map(|l| l.0 * l.0).sum::<f64>() / lats.len() as f64).sqrt()),
+        latitude_mean_sigma_deg: (!lats.is_empty())
+            .then(|| lats.iter().map(|l| l.1).sum::<f64>() / lats.len() as f64),
         max_abs_deg: abs.last().copied().unwrap_or(f64::NAN),
         max_error_over_p90: ok.iter().map(|r| r.err_deg.abs() / r.p90_deg).fold(f64::NAN, f64::max),
         mean_sigma_deg: ok.iter().map(|r| r.sigma_deg).sum::<f64>() / nf,

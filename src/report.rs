@@ -103,6 +103,12 @@ pub struct Measurement {
     pub roll: AngleOut,
     /// Latitude used, degrees.
     pub latitude_deg: f64,
+    /// 1σ of the latitude, degrees, where it came from the gyro.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latitude_sigma_deg: Option<f64>,
+    /// `given` (the user's or the plan's) or `gyro` (`--lat auto:N|S`).
+    #[serde(default = "given")]
+    pub latitude_source: String,
     /// Scheme name.
     pub scheme: String,
     /// Azimuth formula.
@@ -127,4 +133,8 @@ pub struct Measurement {
     pub quality: QualityOut,
     /// Warnings a user must read.
     pub warnings: Vec<String>,
+}
+
+fn given() -> String {
+    "given".into()
 }

@@ -102,8 +102,6 @@ fn check_counter(
     let (first, last) = (samples[0], samples[samples.len() - 1]);
     let span_s = (last.time_us - first.time_us) as f64 * 1e-6;
     let q = info.pulse_rad();
-    let max_rate =
-        crate::earth::OMEGA_E_RAD_S + crate::units::deg_h_to_rad_s(MAX_CREDIBLE_BIAS_DEG_H);
     // A jump between two samples of more than a whole turn: a wrap or a corrupted
     // count (a bump turns the housing by degrees at most, and is motion's to judge).
     let max_step = (std::f64::consts::TAU / q).ceil();
@@ -131,6 +129,27 @@ fn check_counter(
             format!("the counter did not move in {span_s:.1} s (stuck at {})", first.gyro_pulses),
         );
     }
+    Ok(())
+}
+
+/// The rate of one undisturbed dwell must be one a working gyro can give.
+fn check_rate(label: &str, samples: &[Sample], info: &DeviceInfo) -> Result<(), MeasureError> {
+    let fail = |value: f64, max: f64, stat: &str, detail: String| {
+        Err(MeasureError::Rejected(vec![Check::new(
+            "gyro_counter",
+            Some(label.into()),
+            value,
+            (None, Some(max)),
+            stat,
+            detail,
+            "the gyro counter is stuck, saturated or faulty: check the unit (`gyrocompass status`, `reset`) before measuring again",
+        )]))
+    };
+    let (first, last) = (samples[0], samples[samples.len() - 1]);
+    let span_s = (last.time_us - first.time_us) as f64 * 1e-6;
+    let q = info.pulse_rad();
+    let max_rate =
+        crate::earth::OMEGA_E_RAD_S + crate::units::deg_h_to_rad_s(MAX_CREDIBLE_BIAS_DEG_H);
     if span_s > 0.0 {
         let rate = (last.gyro_pulses as f64 - first.gyro_pulses as f64) * q / span_s;
         if rate.abs() > max_rate {
@@ -169,8 +188,11 @@ fn accel_noise(samples: &[Sample], info: &DeviceInfo) -> Option<f64> {
 /// How to measure.
 #[derive(Debug, Clone)]
 pub struct MeasureConfig {
-    /// Site latitude, degrees.
+    /// Site latitude, degrees (with `lat_auto`: only its hemisphere counts).
     pub lat_deg: f64,
+    /// Estimate |latitude| from the gyro's horizontal Earth rate, in the hemisphere
+    /// of `lat_deg`'s sign (multi-position schemes).
+    pub lat_auto: bool,
     /// Scheme.
     pub scheme: Scheme,
     /// Each preliminary dwell, s of device time.
@@ -294,6 +316,8 @@ pub struct Sequencer<'a> {
     lock_at_s: Option<f64>,
     /// The unit's run in progress, if any.
     active_run: Option<u16>,
+    /// The latitude from the gyro and its 1σ, degrees (`lat_auto`).
+    lat_estimate: Option<(f64, f64)>,
 }
 
 impl<'a> Sequencer<'a> {
@@ -310,6 +334,7 @@ impl<'a> Sequencer<'a> {
             total_left_s: 0.0,
             lock_at_s: None,
             active_run: None,
+            lat_estimate: None,
         }
     }
 
@@ -471,6 +496,7 @@ impl<'a> Sequencer<'a> {
                     return Err(MeasureError::Motion { phase: label.into(), time_s, what });
                 }
             }
+            check_rate(label, &samples, &info)?;
             let q = info.pulse_rad();
             let t0 = samples[0].time_us as f64 * 1e-6;
             let gyro: Vec<(f64, f64)> = samples
@@ -547,7 +573,7 @@ impl<'a> Sequencer<'a> {
                 }
                 Ok(batch) if batch.is_empty() => {
                     polls_empty += 1;
-                    if polls_empty % 50 == 0 {
+                    if polls_empty.is_multiple_of(50) {
                         // Nothing for 4 s of device time: is the unit still this boot?
                         self.check_boot()?;
                     }
@@ -707,7 +733,7 @@ impl<'a> Sequencer<'a> {
             self.check_boot()?;
             progress.phase(Phase::Solve, "solve", self.position, 0.0);
             self.dev.link.transport().mark("solve");
-            let input = SolveInput {
+            let mut input = SolveInput {
                 preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
                 dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
                 lat_rad: self.cfg.lat_deg.to_radians(),
@@ -717,9 +743,21 @@ impl<'a> Sequencer<'a> {
             };
             let sol = {
                 let _s = tracing::info_span!("solve").entered();
+                if self.cfg.lat_auto {
+                    let (lat, sigma) = solve::latitude_from_gyro(&input, self.cfg.lat_deg >= 0.0)?;
+                    input.lat_rad = lat;
+                    input.profile.lat_sigma_arcsec = sigma.to_degrees() * 3600.0;
+                    self.lat_estimate = Some((lat.to_degrees(), sigma.to_degrees()));
+                }
                 solve::solve(&input)?
             };
-            let failed: Vec<Check> = sol.checks.iter().filter(|c| !c.passed).cloned().collect();
+            let failed: Vec<Check> = sol
+                .checks
+                .iter()
+                // The latitude came from this same rate: its check says nothing.
+                .filter(|c| !(c.passed || self.cfg.lat_auto && c.name == "latitude"))
+                .cloned()
+                .collect();
             if failed.is_empty() {
                 break (pre, fine, input, sol);
             }
@@ -738,8 +776,8 @@ impl<'a> Sequencer<'a> {
             return Err(MeasureError::Rejected(failed));
         };
         let a_priori = solve::a_priori_budget(
-            &self.cfg.profile,
-            self.cfg.lat_deg,
+            &input.profile,
+            input.lat_rad.to_degrees(),
             self.cfg.scheme,
             self.cfg.dwell_s,
             input.pulse_rad,
@@ -766,7 +804,7 @@ impl<'a> Sequencer<'a> {
         let is_sim = simulated.is_some() || info.model.ends_with("-SIM");
         let first_t = pre.first().map(|a| a.phase.start_s).unwrap_or(0.0);
         let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
-        Ok(build_measurement(
+        let mut m = build_measurement(
             &self.cfg,
             &sol,
             a_priori,
@@ -784,7 +822,13 @@ impl<'a> Sequencer<'a> {
             wall.elapsed().as_secs_f64(),
             (stats.retries - stats0.retries, stats.bad_frames - stats0.bad_frames),
             warnings,
-        ))
+        );
+        if let Some((lat, sigma)) = self.lat_estimate {
+            m.latitude_deg = lat;
+            m.latitude_sigma_deg = Some(sigma);
+            m.latitude_source = "gyro".into();
+        }
+        Ok(m)
     }
 }
 
@@ -819,6 +863,8 @@ fn build_measurement(
             p90_deg: None,
         },
         latitude_deg: cfg.lat_deg,
+        latitude_sigma_deg: None,
+        latitude_source: "given".into(),
         scheme: cfg.scheme.name(),
         method: format!("{:?}", cfg.solve.method).to_lowercase(),
         profile: cfg.profile.name.clone(),

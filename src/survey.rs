@@ -2,7 +2,7 @@
 //! statistics per station, grid bearings (`docs/survey.md`).
 
 use std::fs::OpenOptions;
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -13,6 +13,58 @@ use crate::units::{wrap_deg_360, AngleUnit};
 
 /// Schema tag of a journal line.
 pub const ENTRY_SCHEMA: &str = "gyrocompass/survey-entry/v1";
+/// Schema tag of a journal line that records a failed measurement.
+pub const FAILURE_SCHEMA: &str = "gyrocompass/survey-failure/v1";
+/// Largest journal line, bytes (a 16-position measurement is about 20 KB).
+pub const MAX_JOURNAL_LINE: usize = 1 << 20;
+/// Largest journal, bytes.
+pub const MAX_JOURNAL_BYTES: u64 = 1 << 30;
+
+/// What a survey does when a measurement fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnFailure {
+    /// Stop the survey (the failure is in the journal).
+    Stop,
+    /// Record the failure and go on to the next measurement.
+    Skip,
+    /// Measure again up to N times, then stop.
+    Retry(u32),
+}
+
+impl OnFailure {
+    /// Parse `stop`, `skip`, `retry:N`.
+    pub fn parse(s: &str) -> Result<OnFailure, String> {
+        match s {
+            "stop" => Ok(OnFailure::Stop),
+            "skip" => Ok(OnFailure::Skip),
+            _ => s
+                .strip_prefix("retry:")
+                .and_then(|n| n.parse::<u32>().ok())
+                .filter(|n| (1..=10).contains(n))
+                .map(OnFailure::Retry)
+                .ok_or_else(|| format!("on_failure `{s}`: stop, skip or retry:N (N = 1–10)")),
+        }
+    }
+}
+
+/// A failed measurement, as the journal records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// [`FAILURE_SCHEMA`].
+    pub schema: String,
+    /// Unique id of the attempt.
+    pub id: String,
+    /// Station id.
+    pub station: String,
+    /// Repeat number, from 1.
+    pub repeat: u32,
+    /// What failed.
+    pub error: String,
+    /// The exit code the failure would have had.
+    pub exit_code: u8,
+    /// When, UTC.
+    pub time_utc: String,
+}
 
 /// A survey plan (TOML).
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -47,6 +99,8 @@ pub struct Plan {
     /// Dwell repeats after motion (default 0).
     #[serde(default)]
     pub retry_on_motion: Option<u32>,
+    /// What a failed measurement does: `stop` (default), `skip`, `retry:N`.
+    pub on_failure: Option<String>,
     /// The stations, in order.
     pub station: Vec<Station>,
 }
@@ -107,6 +161,10 @@ pub struct Position {
 pub struct Entry {
     /// [`ENTRY_SCHEMA`].
     pub schema: String,
+    /// Unique id of this measurement: station, repeat and the run's start time.
+    /// Journals written before it existed have none; (station, repeat) stands in.
+    #[serde(default)]
+    pub id: String,
     /// Station id.
     pub station: String,
     /// Repeat number, from 1.
@@ -132,6 +190,9 @@ pub fn load_plan(path: &Path) -> Result<Plan, String> {
     let plan: Plan = toml::from_str(&text).map_err(|e| format!("plan {}: {e}", path.display()))?;
     if plan.station.is_empty() {
         return Err(format!("plan {}: no [[station]]", path.display()));
+    }
+    if let Some(f) = &plan.on_failure {
+        OnFailure::parse(f).map_err(|e| format!("plan {}: {e}", path.display()))?;
     }
     let mut ids = std::collections::HashSet::new();
     for s in &plan.station {
@@ -165,8 +226,10 @@ pub fn journal_path(plan: &Plan, plan_path: &Path) -> PathBuf {
 /// What a journal holds.
 #[derive(Debug, Default)]
 pub struct Journal {
-    /// The trusted entries.
+    /// The trusted entries, each once.
     pub entries: Vec<Entry>,
+    /// Failed measurements recorded.
+    pub failures: Vec<Failure>,
     /// Lines that are not entries: (line number, why); never trusted.
     pub bad_lines: Vec<(usize, String)>,
     /// A torn last line (a power cut mid-write), moved aside to this file.
@@ -176,56 +239,159 @@ pub struct Journal {
 /// Read a journal; a torn last line (no newline) is moved to `JOURNAL.torn` and cut
 /// off so that appending goes on cleanly. Nothing is deleted.
 pub fn read_journal(path: &Path, repair: bool) -> Result<Journal, String> {
+    use std::io::Read;
     let mut j = Journal::default();
-    let bytes = match std::fs::read(path) {
-        Ok(b) => b,
+    let f = match std::fs::File::open(path) {
+        Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(j),
         Err(e) => return Err(format!("cannot read journal {}: {e}", path.display())),
     };
+    match f.metadata() {
+        Ok(m) if m.is_file() => {}
+        _ => return Err(format!("journal {}: not a regular file", path.display())),
+    }
+    let mut bytes = vec![];
+    f.take(MAX_JOURNAL_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read journal {}: {e}", path.display()))?;
+    if bytes.len() as u64 > MAX_JOURNAL_BYTES {
+        return Err(format!("journal {}: larger than {MAX_JOURNAL_BYTES} bytes", path.display()));
+    }
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(i) => i + 1,
         None => 0,
     };
-    if complete < bytes.len() {
-        let torn = &bytes[complete..];
-        j.bad_lines.push((
-            bytes[..complete].iter().filter(|&&b| b == b'\n').count() + 1,
-            format!("torn line of {} bytes (a power cut mid-write): not trusted", torn.len()),
-        ));
-        if repair {
-            let aside = path.with_extension("torn");
-            let mut f =
-                OpenOptions::new().create(true).append(true).open(&aside).map_err(|e| {
-                    format!("cannot save the torn line to {}: {e}", aside.display())
-                })?;
-            f.write_all(torn)
-                .and_then(|_| f.write_all(b"\n"))
-                .and_then(|_| f.sync_all())
-                .map_err(|e| e.to_string())?;
-            let f = OpenOptions::new().write(true).open(path).map_err(|e| e.to_string())?;
-            f.set_len(complete as u64).and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
-            j.torn_saved_to = Some(aside);
+    let mut seen: std::collections::HashMap<String, usize> = Default::default();
+    let mut take = |j: &mut Journal, lineno: usize, line: &[u8]| -> Result<(), String> {
+        if line.len() > MAX_JOURNAL_LINE {
+            return Err(format!("line of {} bytes (at most {MAX_JOURNAL_LINE})", line.len()));
+        }
+        let text = std::str::from_utf8(line).map_err(|e| {
+            format!("not UTF-8 text at byte {} of the line: not trusted", e.valid_up_to())
+        })?;
+        let text = text.strip_suffix('\r').unwrap_or(text);
+        if text.trim().is_empty() {
+            return Ok(());
+        }
+        let v: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| format!("not trusted: {e}"))?;
+        match v.get("schema").and_then(|s| s.as_str()) {
+            Some(ENTRY_SCHEMA) => {
+                let e: Entry =
+                    serde_json::from_value(v).map_err(|e| format!("not trusted: {e}"))?;
+                let key = if e.id.is_empty() {
+                    format!("{}#{}", e.station, e.repeat)
+                } else {
+                    e.id.clone()
+                };
+                let pair = format!("{}#{}", e.station, e.repeat);
+                if let Some(first) = seen.get(&key).or_else(|| seen.get(&pair)) {
+                    return Err(format!(
+                        "a duplicate of line {first} (station {} repeat {}): counted once",
+                        e.station, e.repeat
+                    ));
+                }
+                seen.insert(key, lineno);
+                seen.insert(pair, lineno);
+                j.entries.push(e);
+                Ok(())
+            }
+            Some(FAILURE_SCHEMA) => {
+                let f: Failure =
+                    serde_json::from_value(v).map_err(|e| format!("not trusted: {e}"))?;
+                j.failures.push(f);
+                Ok(())
+            }
+            _ => Err("not a survey entry".into()),
+        }
+    };
+    for (i, line) in bytes[..complete].split(|&b| b == b'\n').enumerate() {
+        if let Err(why) = take(&mut j, i + 1, line) {
+            j.bad_lines.push((i + 1, why));
         }
     }
-    for (i, line) in bytes[..complete].lines().enumerate() {
-        let line = line.map_err(|e| e.to_string())?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        match serde_json::from_str::<Entry>(&line) {
-            Ok(e) if e.schema == ENTRY_SCHEMA => j.entries.push(e),
-            Ok(_) => j.bad_lines.push((i + 1, "not a survey entry".into())),
-            Err(e) => j.bad_lines.push((i + 1, format!("not trusted: {e}"))),
+    if complete < bytes.len() {
+        let torn = bytes[complete..].to_vec();
+        let lineno = bytes[..complete].iter().filter(|&&b| b == b'\n').count() + 1;
+        // A record whose newline alone was lost is whole: it is kept.
+        let before = j.entries.len() + j.failures.len();
+        let kept =
+            take(&mut j, lineno, &torn).is_ok() && j.entries.len() + j.failures.len() > before;
+        if kept {
+            j.bad_lines.push((lineno, "a complete record without its newline: kept".into()));
+            if repair {
+                let mut f =
+                    OpenOptions::new().append(true).open(path).map_err(|e| e.to_string())?;
+                f.write_all(b"\n").and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
+            }
+        } else {
+            j.bad_lines.push((
+                lineno,
+                format!("torn line of {} bytes (a power cut mid-write): not trusted", torn.len()),
+            ));
+            if repair {
+                let aside = path.with_extension("torn");
+                let mut f =
+                    OpenOptions::new().create(true).append(true).open(&aside).map_err(|e| {
+                        format!("cannot save the torn line to {}: {e}", aside.display())
+                    })?;
+                f.write_all(&torn)
+                    .and_then(|_| f.write_all(b"\n"))
+                    .and_then(|_| f.sync_all())
+                    .map_err(|e| e.to_string())?;
+                let f = OpenOptions::new().write(true).open(path).map_err(|e| e.to_string())?;
+                f.set_len(complete as u64).and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
+                j.torn_saved_to = Some(aside);
+            }
         }
     }
     Ok(j)
 }
 
-/// Append one entry and sync it to disk before returning.
-pub fn append(path: &Path, e: &Entry) -> Result<(), String> {
-    let line = serde_json::to_string(e).map_err(|e| e.to_string())?;
-    crate::cli_support::append_synced(path, &line)
-        .map_err(|err| format!("cannot append to journal {}: {err}", path.display()))
+/// Append one record (an entry or a failure) to the journal, held open and locked
+/// by this survey, in one write, synced to disk before returning.
+pub fn append<T: Serialize>(
+    journal: &mut std::fs::File,
+    path: &Path,
+    record: &T,
+) -> Result<String, String> {
+    let line = serde_json::to_string(record).map_err(|e| e.to_string())?;
+    crate::cli_support::write_record(journal, &line)
+        .map_err(|err| format!("cannot append to journal {}: {err}", path.display()))?;
+    Ok(line)
+}
+
+/// Open the journal for this survey: appended to, and locked for the survey's
+/// whole run so a second survey of the same journal refuses at once.
+pub fn open_journal(path: &Path, plan_path: &Path) -> Result<std::fs::File, String> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    if same(path, plan_path) {
+        return Err(format!(
+            "the journal {} is the plan itself: name another file",
+            path.display()
+        ));
+    }
+    if path.exists() && !path.is_file() {
+        return Err(format!("journal {}: not a regular file", path.display()));
+    }
+    let f = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| format!("journal {}: {e}", path.display()))?;
+    match f.try_lock() {
+        Ok(()) => Ok(f),
+        Err(std::fs::TryLockError::WouldBlock) => Err(format!(
+            "journal {} is in use by another survey: wait for it to finish",
+            path.display()
+        )),
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(format!("journal {}: cannot lock it: {e}", path.display()))
+        }
+    }
 }
 
 /// Statistics of one station.
@@ -417,6 +583,7 @@ pub fn entry(
     let gp = position.lon_deg.and_then(|lon| to_grid(grid, position.lat_deg, lon).ok());
     Entry {
         schema: ENTRY_SCHEMA.into(),
+        id: format!("{}#{repeat}@{}", station.id, m.started_utc),
         station: station.id.clone(),
         repeat,
         grid_azimuth_deg: gp.as_ref().map(|g| wrap_deg_360(m.azimuth.deg - g.convergence_deg)),

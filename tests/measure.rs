@@ -15,6 +15,7 @@ use gyrocompass::units::wrap_rad_pi;
 fn cfg(scheme: Scheme) -> MeasureConfig {
     MeasureConfig {
         lat_deg: 55.7,
+        lat_auto: false,
         scheme,
         preliminary_s: 10.0,
         dwell_s: 230.0,

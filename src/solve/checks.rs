@@ -26,7 +26,7 @@ pub const LATITUDE_SIGMAS: f64 = 4.0;
 /// (a model floor proportional to the tilt).
 pub const ACCEL_SCALE_REL: f64 = 5e-4;
 /// Relative floor of the horizontal-rate ratio's σ (gyro scale factor, model).
-pub const RATE_RATIO_FLOOR: f64 = 3e-3;
+pub const RATE_RATIO_FLOOR: f64 = 1e-3;
 /// The gyro noise may be this many times quieter than its profile before the
 /// counter is called stuck or the profile wrong.
 pub const NOISE_LOW_FACTOR: f64 = 0.25;
@@ -70,9 +70,8 @@ impl Check {
         detail: String,
         advice: &str,
     ) -> Check {
-        let passed = value.is_finite()
-            && min.map_or(true, |m| value >= m)
-            && max.map_or(true, |m| value <= m);
+        let passed =
+            value.is_finite() && min.is_none_or(|m| value >= m) && max.is_none_or(|m| value <= m);
         Check {
             name: name.into(),
             phase,

@@ -759,6 +759,54 @@ pub fn preliminary_heading(
     })
 }
 
+/// The site latitude from the gyro alone: the horizontal Earth rate it measured is
+/// Ω·cos φ, so |φ| = acos(|Ω_h|/Ω), with the hemisphere given (`north`). Iterated,
+/// since the vertical Earth rate's share through the tilts depends on φ. Returns
+/// (φ, 1σ of φ), rad. Needs positions that give both horizontal components, and
+/// fails near the equator (cos φ ≈ 1 leaves |φ| ill-determined) and the poles.
+pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64), SolveError> {
+    let mut lat = if north { 45f64.to_radians() } else { -45f64.to_radians() };
+    let mut sigma = f64::NAN;
+    for _ in 0..8 {
+        let mut inp = input.clone();
+        inp.lat_rad = lat;
+        let p = prepare(&inp)?;
+        let (up, _) = tilts(&p, &inp.profile)?;
+        let noise = noise_ratio(&p, &inp).map_or(1.0, |r| r.0);
+        let (r, sr) = checks::horizontal_rate(&p, &up, &inp.profile, inp.pulse_rad, noise)
+            .ok_or_else(|| {
+                SolveError::Degenerate(
+                    "the latitude from the gyro needs positions that give both horizontal Earth-rate components (--scheme multi)".into(),
+                )
+            })?;
+        let c = r * lat.cos();
+        if !(c.is_finite() && c > 0.0 && c < 1.0) {
+            return Err(SolveError::Degenerate(format!(
+                "the gyro's horizontal Earth rate is {c:.4} × Ω: no latitude fits it (the equator, or a fault)"
+            )));
+        }
+        let new = c.acos().copysign(if north { 1.0 } else { -1.0 });
+        // σ(φ) = σ(cos φ)/sin φ, σ(cos φ) = σ_r·cos φ.
+        sigma = sr * c / new.sin().abs();
+        let done = (new - lat).abs() < 1e-10;
+        lat = new;
+        if done {
+            break;
+        }
+    }
+    if lat.abs().to_degrees() > MAX_LATITUDE_DEG {
+        return Err(SolveError::Latitude(lat.to_degrees()));
+    }
+    if !(sigma.is_finite() && sigma < 2f64.to_radians()) {
+        return Err(SolveError::Degenerate(format!(
+            "the latitude from the gyro, {:.2}°, is uncertain by {:.1}°: too near the equator for this method; give --lat",
+            lat.to_degrees(),
+            sigma.to_degrees()
+        )));
+    }
+    Ok((lat, sigma))
+}
+
 /// Solve one measurement: azimuth, tilts and the a posteriori budget.
 pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
     let prep = prepare(input)?;

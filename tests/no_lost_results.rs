@@ -1,0 +1,354 @@
+//! A finished measurement is never lost: bad output paths are refused before any
+//! work, a result reaches stdout whatever happens to the files after it, appends
+//! never interleave, a signal leaves the unit idle and the capture whole, and the
+//! survey journal counts every measurement once.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use common::bin;
+
+const SHORT: [&str; 4] = ["--dwell", "20s", "--preliminary", "3s"];
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gc-lost-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn measure(args: &[&str]) -> Output {
+    Command::new(bin()).args(["measure", "--lat", "55.7"]).args(SHORT).args(args).output().unwrap()
+}
+
+/// The first JSON line on stdout (a result; after it, an exit-6 error object may follow).
+fn stdout_json(o: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&o.stdout);
+    serde_json::from_str(text.lines().next().unwrap_or(""))
+        .unwrap_or_else(|_| panic!("stdout: {text}"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn a_bad_output_path_is_refused_before_the_unit_is_touched() {
+    let d = tmp("paths");
+    let nodir = d.join("nodir/x.jsonl");
+    for (path, what) in
+        [(nodir.to_str().unwrap(), "No such file"), (d.to_str().unwrap(), "directory")]
+    {
+        let t = Instant::now();
+        let o = measure(&["--port", "sim", "--output", path]);
+        assert_eq!(o.status.code(), Some(2), "{path}: {}", stderr(&o));
+        assert!(stderr(&o).contains(what), "{}", stderr(&o));
+        assert!(stdout_json(&o)["error"].as_str().unwrap().contains("--output"));
+        assert!(t.elapsed() < Duration::from_secs(5));
+    }
+    let o = measure(&["--port", "sim", "--record", d.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn a_full_disk_after_the_result_keeps_it_on_stdout_with_exit_6() {
+    // --output on a full disk.
+    let o = measure(&["--port", "sim", "--output", "/dev/full"]);
+    assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
+    assert!(stdout_json(&o)["azimuth"]["deg"].is_number());
+    assert!(stderr(&o).contains("the result is on stdout"), "{}", stderr(&o));
+    // stdout itself on a full disk: not silent.
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let o = Command::new(bin())
+        .args(["measure", "--lat", "55.7", "--port", "sim"])
+        .args(SHORT)
+        .stdout(Stdio::from(full))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
+    assert!(stderr(&o).contains("standard output could not be written"), "{}", stderr(&o));
+    // The JSON log on a full disk: not silent either.
+    let o = measure(&["--port", "sim", "--log-json", "/dev/full"]);
+    assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
+    assert!(stdout_json(&o)["azimuth"]["deg"].is_number());
+    // A closed pipe stays quiet.
+    let mut child = Command::new(bin())
+        .args(["measure", "--lat", "55.7", "--port", "sim"])
+        .args(SHORT)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    assert!(!stderr(&o).contains("error"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_capture_that_fills_the_disk_does_not_cost_the_result() {
+    let d = tmp("ulimit");
+    let cap = d.join("big.capture");
+    let out = d.join("out.jsonl");
+    // 100 blocks of 512 bytes: the capture of a 20-s run is about 500 KB.
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 100; exec {} measure --lat 55.7 --port sim:seed=3 {} --record {} --output {}",
+        bin(),
+        SHORT.join(" "),
+        cap.display(),
+        out.display()
+    );
+    let o = Command::new("bash").args(["-c", &script]).output().unwrap();
+    assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
+    let v = stdout_json(&o);
+    assert!(v["azimuth"]["deg"].is_number());
+    assert!(v["warnings"].to_string().contains("capture could not be written"), "{v}");
+    let line = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(line.lines().count(), 1);
+    // What was written of the capture decodes, up to the tear.
+    let o = Command::new(bin()).arg("decode").arg(&cap).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn concurrent_appends_never_glue_lines() {
+    let d = tmp("concurrent");
+    let shared = d.join("shared.jsonl");
+    let workers: Vec<_> = (0..8)
+        .map(|w| {
+            let shared = shared.clone();
+            std::thread::spawn(move || {
+                for k in 0..20 {
+                    let seed = format!("sim:seed={}", w * 100 + k);
+                    let o = Command::new(bin())
+                        .args(["measure", "--lat", "55.7", "--port", &seed])
+                        .args(["--dwell", "2s", "--preliminary", "1s", "--output"])
+                        .arg(&shared)
+                        .output()
+                        .unwrap();
+                    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+                }
+            })
+        })
+        .collect();
+    for w in workers {
+        w.join().unwrap();
+    }
+    let text = std::fs::read_to_string(&shared).unwrap();
+    let mut scenarios: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).expect("every line parses");
+            v["device"]["scenario"].as_str().unwrap().to_string()
+        })
+        .collect();
+    assert_eq!(scenarios.len(), 160);
+    scenarios.sort();
+    scenarios.dedup();
+    assert_eq!(scenarios.len(), 160, "every result present once");
+}
+
+#[test]
+fn record_refuses_to_overwrite_without_force() {
+    let d = tmp("force");
+    let cap = d.join("a.capture");
+    let c = cap.to_str().unwrap();
+    assert!(measure(&["--port", "sim", "--record", c]).status.success());
+    let before = std::fs::read(&cap).unwrap();
+    let o = measure(&["--port", "sim:seed=9", "--record", c]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&cap).unwrap(), before, "the capture is untouched");
+    assert!(measure(&["--port", "sim:seed=9", "--record", c, "--force"]).status.success());
+}
+
+/// A standalone simulated unit on TCP at `speed`; returns the child and `tcp:ADDR`.
+fn standalone(speed: u32) -> (std::process::Child, String) {
+    let mut child = Command::new(bin())
+        .args(["sim", "--tcp", "127.0.0.1:0", "--scenario", &format!("speed={speed}")])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let addr = line.trim().trim_start_matches("tcp:").to_string();
+    (child, format!("tcp:{addr}"))
+}
+
+fn interrupt(pid: u32) {
+    assert!(Command::new("kill").args(["-INT", &pid.to_string()]).status().unwrap().success());
+}
+
+#[test]
+fn ctrl_c_stops_the_unit_returns_the_platform_and_closes_the_capture() {
+    let d = tmp("sigint");
+    let (mut unit, port) = standalone(50);
+    let cap = d.join("int.capture");
+    let child = Command::new(bin())
+        .args(["measure", "--lat", "55.7", "--port", &port, "--device-speed", "50", "--record"])
+        .arg(&cap)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // 3 s of wall time is 150 s of device time: inside "+".
+    std::thread::sleep(Duration::from_secs(3));
+    interrupt(child.id());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let v = stdout_json(&o);
+    assert_eq!(v["interrupted"], true, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("platform returned to position 0"), "{v}");
+    let st = Command::new(bin()).args(["status", "--json", "--port", &port]).output().unwrap();
+    let st: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(st["state"], "idle", "{st}");
+    assert_eq!(st["position"], 0, "{st}");
+    unit.kill().unwrap();
+    let _ = unit.wait();
+    let text = std::fs::read_to_string(&cap).unwrap();
+    assert!(text.trim_end().ends_with("# end: interrupted"), "{}", &text[text.len() - 200..]);
+    let o = Command::new(bin()).arg("decode").arg(&cap).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The replay reproduces the interruption, byte for byte.
+    let o = Command::new(bin()).arg("replay").arg(&cap).output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+}
+
+fn plan(dir: &Path, port: &str, extra: &str) -> PathBuf {
+    let p = dir.join("plan.toml");
+    std::fs::write(
+        &p,
+        format!(
+            r#"port = "{port}"
+dwell = "20s"
+preliminary = "3s"
+journal = "survey.jsonl"
+{extra}
+
+[[station]]
+id = "A1"
+lat = 55.7
+repeats = 2
+
+[[station]]
+id = "B2"
+lat = 60.0
+repeats = 1
+"#
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn survey(args: &[&str]) -> Output {
+    Command::new(bin()).arg("survey").args(args).arg("--non-interactive").output().unwrap()
+}
+
+fn report(journal: &Path) -> (Output, serde_json::Value) {
+    let o = Command::new(bin()).args(["survey", "report", "--json"]).arg(journal).output().unwrap();
+    let v = serde_json::from_slice(&o.stdout).unwrap_or(serde_json::Value::Null);
+    (o, v)
+}
+
+#[test]
+fn the_journal_counts_each_measurement_once_and_says_what_it_skipped() {
+    let d = tmp("journal");
+    let p = plan(&d, "sim", "");
+    let o = survey(&[p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = d.join("survey.jsonl");
+    let text = std::fs::read_to_string(&j).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3);
+    let (_, v) = report(&j);
+    assert_eq!(v["stations"][0]["n"], 2);
+    let se = v["stations"][0]["se_deg"].as_f64().unwrap();
+
+    // A duplicated line: reported, counted once.
+    let dup = format!("{text}{}\n", lines[0]);
+    std::fs::write(&j, &dup).unwrap();
+    let (o, v) = report(&j);
+    assert_eq!(v["stations"][0]["n"], 2, "{v}");
+    assert_eq!(v["stations"][0]["se_deg"].as_f64().unwrap(), se);
+    assert!(stderr(&o).contains("line 4: a duplicate of line 1"), "{}", stderr(&o));
+
+    // A byte that is not UTF-8: that line is reported by number, the rest is read.
+    let mut bad = text.clone().into_bytes();
+    bad.extend_from_slice(b"{\"x\": \"\xff\"}\n");
+    std::fs::write(&j, &bad).unwrap();
+    let (o, v) = report(&j);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(v["stations"][0]["n"], 2);
+    assert!(stderr(&o).contains("line 4: not UTF-8"), "{}", stderr(&o));
+
+    // A complete record that lost only its newline is kept; the survey resumes
+    // without measuring it again.
+    std::fs::write(&j, text.trim_end_matches('\n')).unwrap();
+    let o = survey(&[p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a complete record without its newline: kept"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("measuring"), "nothing measured again: {}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&j).unwrap(), text);
+}
+
+#[test]
+fn a_journal_that_is_the_plan_or_in_use_is_refused() {
+    let d = tmp("jplan");
+    let p = plan(&d, "sim", "");
+    let text = std::fs::read_to_string(&p).unwrap().replace("survey.jsonl", "plan.toml");
+    std::fs::write(&p, &text).unwrap();
+    let o = survey(&[p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is the plan itself"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&p).unwrap(), text, "the plan is untouched");
+
+    // Two surveys of one journal: the second refuses at once.
+    let d = tmp("jlock");
+    let p = plan(&d, "sim:speed=20", "");
+    let mut first = Command::new(bin())
+        .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+        .stderr(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let o = survey(&[p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("in use by another survey"), "{}", stderr(&o));
+    first.kill().unwrap();
+    let _ = first.wait();
+}
+
+#[test]
+fn a_failed_measurement_is_recorded_and_the_plan_says_what_happens_next() {
+    let d = tmp("onfail");
+    // Every measurement fails its counter check.
+    let p = plan(&d, "sim:counter_saturate_at=0", "on_failure = \"skip\"");
+    let o = survey(&[p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(stderr(&o).contains("3 measurement(s) failed and were skipped"), "{}", stderr(&o));
+    let text = std::fs::read_to_string(d.join("survey.jsonl")).unwrap();
+    let failures: Vec<serde_json::Value> =
+        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(failures.len(), 3);
+    assert!(failures.iter().all(|f| f["schema"] == "gyrocompass/survey-failure/v1"));
+    assert!(failures[0]["error"].as_str().unwrap().contains("gyro_counter"));
+
+    let d = tmp("onfail-stop");
+    let p = plan(&d, "sim:counter_saturate_at=0", "on_failure = \"retry:1\"");
+    let o = survey(&[p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    let text = std::fs::read_to_string(d.join("survey.jsonl")).unwrap();
+    assert_eq!(text.lines().count(), 2, "tried twice, then stopped: {text}");
+
+    let p = plan(&d, "sim", "on_failure = \"sometimes\"");
+    assert_eq!(survey(&[p.to_str().unwrap()]).status.code(), Some(2));
+}
