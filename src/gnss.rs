@@ -6,7 +6,7 @@
 //! [`FixPolicy::max_hdop`]. RMC sentences with status V (no fix) are counted as such;
 //! every other rejected sentence is counted by reason and reported.
 
-use std::io::BufRead;
+use std::io::Read;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -159,9 +159,15 @@ pub enum GnssError {
     },
 }
 
-/// Read lines until a fix meets the policy, the stream ends, or `timeout` passes.
+/// Longest NMEA line kept, bytes (the standard's is 82; some receivers send more).
+pub const MAX_LINE: usize = 1024;
+
+/// Read sentences until a fix meets the policy, the stream ends, or `timeout`
+/// passes. The deadline holds while bytes arrive (a receiver that never ends a
+/// line cannot hold the survey); lines end in CR, LF or CRLF; a sentence split by a
+/// read timeout is kept and completed; an overlong line is dropped, bounded.
 pub fn wait_for_fix(
-    r: &mut dyn BufRead,
+    r: &mut dyn Read,
     source: &str,
     policy: &FixPolicy,
     timeout: Duration,
@@ -169,38 +175,64 @@ pub fn wait_for_fix(
     let start = Instant::now();
     let mut lines = 0usize;
     let mut rejected: Vec<(String, usize)> = vec![];
-    let mut buf = String::new();
-    while start.elapsed() < timeout {
-        buf.clear();
-        match r.read_line(&mut buf) {
+    let mut reject = |why: String| match rejected.iter_mut().find(|(w, _)| *w == why) {
+        Some((_, n)) => *n += 1,
+        None => rejected.push((why, 1)),
+    };
+    let mut line: Vec<u8> = Vec::with_capacity(128);
+    let mut overlong = false;
+    let mut chunk = [0u8; 256];
+    'read: while start.elapsed() < timeout {
+        let n = match r.read(&mut chunk) {
             Ok(0) => break,
-            Ok(_) => {}
+            Ok(n) => n,
             Err(e)
                 if matches!(
                     e.kind(),
-                    std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
+                    std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::Interrupted
                 ) =>
             {
                 continue
             }
-            Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
-                rejected.push(("not text".into(), 1));
+            Err(e) => return Err(GnssError::Io { source_name: source.into(), msg: e.to_string() }),
+        };
+        for &b in &chunk[..n] {
+            if b != b'\n' && b != b'\r' {
+                if line.len() < MAX_LINE {
+                    line.push(b);
+                } else {
+                    overlong = true;
+                }
                 continue;
             }
-            Err(e) => return Err(GnssError::Io { source_name: source.into(), msg: e.to_string() }),
-        }
-        lines += 1;
-        match judge(&buf, policy, source) {
-            Some(Verdict::Fix(f)) => return Ok(f),
-            Some(Verdict::Rejected(why)) => {
-                tracing::debug!(%why, "GNSS sentence rejected");
-                match rejected.iter_mut().find(|(w, _)| *w == why) {
-                    Some((_, n)) => *n += 1,
-                    None => rejected.push((why, 1)),
+            if overlong {
+                reject(format!("line longer than {MAX_LINE} bytes"));
+                lines += 1;
+            } else if !line.is_empty() {
+                lines += 1;
+                match std::str::from_utf8(&line) {
+                    Err(_) => reject("not text".into()),
+                    Ok(text) => match judge(text, policy, source) {
+                        Some(Verdict::Fix(f)) => return Ok(f),
+                        Some(Verdict::Rejected(why)) => {
+                            tracing::debug!(%why, "GNSS sentence rejected");
+                            reject(why);
+                        }
+                        None => {}
+                    },
                 }
             }
-            None => {}
+            line.clear();
+            overlong = false;
+            if start.elapsed() >= timeout {
+                break 'read;
+            }
         }
+    }
+    if !line.is_empty() || overlong {
+        reject("an unfinished line at the end".into());
     }
     let rej: Vec<String> = rejected.iter().map(|(w, n)| format!("{n}× {w}")).collect();
     Err(GnssError::NoFix {
@@ -212,17 +244,17 @@ pub fn wait_for_fix(
 }
 
 /// Open a receiver: `file:PATH` (a log), or a serial port at `baud`.
-pub fn open(spec: &str, baud: u32) -> Result<Box<dyn BufRead>, GnssError> {
+pub fn open(spec: &str, baud: u32) -> Result<Box<dyn Read>, GnssError> {
     let err = |msg: String| GnssError::Io { source_name: spec.into(), msg };
     if let Some(path) = spec.strip_prefix("file:") {
         let f = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-        return Ok(Box::new(std::io::BufReader::new(f)));
+        return Ok(Box::new(f));
     }
     let port = serialport::new(spec, baud)
         .timeout(Duration::from_millis(200))
         .open()
         .map_err(|e| err(format!("cannot open: {e}")))?;
-    Ok(Box::new(std::io::BufReader::new(port)))
+    Ok(Box::new(port))
 }
 
 #[cfg(test)]
@@ -307,5 +339,68 @@ mod tests {
             wait_for_fix(&mut bad.as_bytes(), "log", &FixPolicy::default(), Duration::from_secs(1))
                 .unwrap_err();
         assert!(e.to_string().contains("1× GGA: no fix"), "{e}");
+    }
+
+    /// A reader that gives its bytes in the chunks given, with a read timeout (and
+    /// a pause of `pause`) between chunks, as a slow serial receiver does.
+    struct Slow {
+        chunks: Vec<Vec<u8>>,
+        pause: Duration,
+        endless: Option<u8>,
+    }
+
+    impl Read for Slow {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            if let Some(b) = self.endless {
+                buf.fill(b);
+                return Ok(buf.len());
+            }
+            if self.chunks.is_empty() {
+                return Ok(0);
+            }
+            std::thread::sleep(self.pause);
+            if self.chunks[0].is_empty() {
+                self.chunks.remove(0);
+                return Err(std::io::ErrorKind::TimedOut.into());
+            }
+            let c = self.chunks.remove(0);
+            buf[..c.len()].copy_from_slice(&c);
+            Ok(c.len())
+        }
+    }
+
+    #[test]
+    fn cr_only_crlf_and_split_sentences_give_a_fix() {
+        let good = with_checksum("GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+        let p = FixPolicy::default();
+        for end in ["\r", "\n", "\r\n"] {
+            let log = format!("{good}{end}");
+            let f = wait_for_fix(&mut log.as_bytes(), "t", &p, Duration::from_secs(1)).unwrap();
+            assert!((f.lat_deg - 48.1173).abs() < 1e-4, "{end:?}");
+        }
+        // Split in two by a read timeout of 300 ms: kept across it.
+        let (a, b) = good.split_at(20);
+        let mut r = Slow {
+            chunks: vec![a.as_bytes().to_vec(), vec![], format!("{b}\r\n").into_bytes()],
+            pause: Duration::from_millis(300),
+            endless: None,
+        };
+        assert!(wait_for_fix(&mut r, "t", &p, Duration::from_secs(5)).is_ok());
+    }
+
+    #[test]
+    fn endless_bytes_without_a_line_end_stop_at_the_deadline() {
+        let p = FixPolicy::default();
+        for b in [b'x', 0u8] {
+            let mut r = Slow { chunks: vec![], pause: Duration::ZERO, endless: Some(b) };
+            let t = Instant::now();
+            let e = wait_for_fix(&mut r, "t", &p, Duration::from_millis(300)).unwrap_err();
+            assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+            assert!(e.to_string().contains("unfinished line"), "{e}");
+        }
+        // Binary junk is one reason, counted, not one entry per line.
+        let junk = b"\xff\xfe\n\xff\n\xfe\xfe\n".to_vec();
+        let e = wait_for_fix(&mut junk.as_slice(), "t", &p, Duration::from_secs(1)).unwrap_err();
+        assert!(e.to_string().contains("3× not text"), "{e}");
     }
 }

@@ -5,7 +5,7 @@ use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{anyhow, Context};
+use anyhow::anyhow;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use gyrocompass::cli_support::*;
@@ -36,7 +36,7 @@ struct PortArgs {
     #[arg(long, env = "GYROCOMPASS_PORT")]
     port: String,
     /// Serial line rate, baud.
-    #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200)]
+    #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
     baud: u32,
     /// Unit address on the RS-485 bus.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=247))]
@@ -300,7 +300,7 @@ enum Cmd {
         #[arg(long, value_name = "PORT")]
         gnss: Option<String>,
         /// GNSS serial rate, baud.
-        #[arg(long, default_value_t = 4800)]
+        #[arg(long, default_value_t = 4800, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
         gnss_baud: u32,
         /// Longest wait for a GNSS fix, s.
         #[arg(long, default_value_t = 120.0)]
@@ -456,7 +456,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let mut sc = match config {
                 Some(path) => {
                     let text = std::fs::read_to_string(&path)
-                        .with_context(|| format!("cannot read {}", path.display()))?;
+                        .map_err(|e| usage(format!("cannot read {}: {e}", path.display())))?;
                     let mut sc: Scenario = toml::from_str(&text)
                         .map_err(|e| usage(format!("{}: {e}", path.display())))?;
                     if sc.speed == 0.0 {
@@ -483,6 +483,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 sc.set(k, v).map_err(usage)?;
             }
             sc.validate().map_err(usage)?;
+            if !(lat.is_finite() && lat.abs() <= 90.0) {
+                return Err(usage(format!("--lat {lat}: not a latitude (−90…90°)")));
+            }
             if sc.speed <= 0.0 {
                 return Err(usage(
                     "a standalone simulated unit runs on a real clock: give speed=1 (real time) or a factor such as speed=100",
@@ -600,6 +603,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             if let Err(e) = Scenario::parse(&fault) {
                 return Err(usage(format!("--fault: {e}")));
+            }
+            if threads.is_some_and(|t| !(1..=256).contains(&t)) {
+                return Err(usage("--threads: 1 to 256"));
             }
             let threads = threads.unwrap_or_else(|| {
                 std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1)
@@ -769,7 +775,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 /// Most measurements per configuration of `montecarlo`.
-const MAX_MONTECARLO_RUNS: usize = 10_000_000;
+const MAX_MONTECARLO_RUNS: usize = 1_000_000;
 
 fn open_device(
     p: &PortArgs,
@@ -892,6 +898,9 @@ fn survey_run(
     gnss_timeout: f64,
 ) -> anyhow::Result<()> {
     use gyrocompass::survey::{self, Position};
+    if !(gnss_timeout.is_finite() && (0.1..=86_400.0).contains(&gnss_timeout)) {
+        return Err(usage(format!("--gnss-timeout {gnss_timeout}: 0.1 s to 24 h")));
+    }
     let plan = survey::load_plan(plan_path).map_err(usage)?;
     let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(usage)?;
     let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(usage)?;

@@ -95,8 +95,8 @@ impl Profile {
 
     /// Set one parameter by its field name; the keys are the field names above.
     pub fn set(&mut self, key: &str, value: f64) -> Result<(), String> {
-        if !value.is_finite() || value < 0.0 {
-            return Err(format!("{key} = {value}: must be a finite number ≥ 0"));
+        if !value.is_finite() || !(0.0..=1e6).contains(&value) {
+            return Err(format!("{key} = {value}: must be a number from 0 to 1e6"));
         }
         let slot = match key {
             "drift_resid_deg_h" => &mut self.drift_resid_deg_h,

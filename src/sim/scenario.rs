@@ -93,6 +93,11 @@ impl Default for Scenario {
     }
 }
 
+/// Slowest real-time factor of a simulated unit's clock (speed 0 is the virtual clock).
+pub const MIN_SPEED: f64 = 0.01;
+/// Fastest real-time factor: beyond it a real-clock unit outruns the host's reads.
+pub const MAX_SPEED: f64 = 1000.0;
+
 /// The keys of a scenario string, with their meaning (for `--help` and errors).
 pub const KEYS: &[(&str, &str)] = &[
     ("azimuth", "true azimuth of the reference axis, deg (default 37.5)"),
@@ -145,11 +150,17 @@ impl Scenario {
     /// Parse `KEY=VALUE,…` (the part after `sim:`); an empty string gives the defaults.
     pub fn parse(spec: &str) -> Result<Scenario, String> {
         let mut s = Scenario::default();
+        let mut seen: Vec<&str> = vec![];
         for item in spec.split(',').map(str::trim).filter(|x| !x.is_empty()) {
             let (k, v) = item
                 .split_once('=')
                 .ok_or_else(|| format!("sim scenario item `{item}` is not KEY=VALUE"))?;
-            s.set(k.trim(), v.trim())?;
+            let k = k.trim();
+            if seen.contains(&k) {
+                return Err(format!("sim key `{k}` is given twice"));
+            }
+            seen.push(k);
+            s.set(k, v.trim())?;
         }
         s.validate()?;
         Ok(s)
@@ -204,8 +215,40 @@ impl Scenario {
         Ok(())
     }
 
-    /// Check ranges.
+    /// Check ranges: every number finite and in its range, whatever the source
+    /// (string, TOML, `--set`).
     pub fn validate(&self) -> Result<(), String> {
+        let opt = |x: Option<f64>| x.unwrap_or(0.0);
+        for (k, v, lo, hi) in [
+            ("azimuth", self.azimuth, -1e6, 1e6),
+            ("pitch", self.pitch, -10.0, 10.0),
+            ("roll", self.roll, -10.0, 10.0),
+            ("trend", self.trend, 0.0, 100.0),
+            ("walk", self.walk, 0.0, 10.0),
+            ("mag_oe", opt(self.mag_oe), 0.0, 10.0),
+            ("late_ms", self.late_ms, 0.0, 10_000.0),
+            ("bump_at", opt(self.bump_at), 0.0, 1e9),
+            ("bump_az", self.bump_az, -10.0, 10.0),
+            ("bump_tilt", self.bump_tilt, -10.0, 10.0),
+            ("power_cycle_at", opt(self.power_cycle_at), 0.0, 1e9),
+            ("counter_stuck_at", opt(self.counter_stuck_at), 0.0, 1e9),
+            ("counter_saturate_at", opt(self.counter_saturate_at), 0.0, 1e9),
+            ("ber", self.ber, 0.0, 1.0),
+            ("drop", self.drop, 0.0, 1.0),
+            ("insert", self.insert, 0.0, 1.0),
+            ("late", self.late, 0.0, 1.0),
+            ("lose", self.lose, 0.0, 1.0),
+        ] {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(format!("sim key `{k}`: {v} is outside {lo}…{hi}"));
+            }
+        }
+        if self.speed != 0.0 && !(MIN_SPEED..=MAX_SPEED).contains(&self.speed) {
+            return Err(format!(
+                "sim key `speed`: {} is not 0 (virtual clock) or a factor from {MIN_SPEED} to {MAX_SPEED}",
+                self.speed
+            ));
+        }
         if self.pitch.abs() > 10.0 || self.roll.abs() > 10.0 {
             return Err(format!(
                 "sim: pitch {}° / roll {}° beyond ±10° (the unit's tilt range)",
@@ -213,21 +256,15 @@ impl Scenario {
             ));
         }
         if let Some(l) = self.lat {
-            if !(-90.0..=90.0).contains(&l) {
+            if !(l.is_finite() && (-90.0..=90.0).contains(&l)) {
                 return Err(format!("sim key `lat`: {l}° is not a latitude"));
             }
         }
         Profile::by_name(&self.profile).map_err(|e| format!("sim key `profile`: {e}"))?;
-        if !(self.speed >= 0.0 && self.speed <= 1e6) {
-            return Err(format!(
-                "sim key `speed`: {} is not 0 (virtual) or a factor > 0",
-                self.speed
-            ));
-        }
         if !(1..=247).contains(&self.address) {
             return Err(format!("sim key `address`: {} is not 1–247", self.address));
         }
-        if self.baud < 1200 {
+        if !(1200..=4_000_000).contains(&self.baud) {
             return Err(format!("sim key `baud`: {} is too low", self.baud));
         }
         if let Some(p) = self.clutch_fail {

@@ -1,0 +1,9 @@
+//! Survey plans: parse and check.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(s) = std::str::from_utf8(data) {
+        let _ = gyrocompass::survey::parse_plan(s);
+    }
+});
