@@ -220,3 +220,23 @@ fn unit_commands_record_and_replay_to_the_same_output() {
         assert!(std::fs::read_to_string(&cap).unwrap().trim_end().ends_with("# end: ok"));
     }
 }
+
+#[test]
+fn a_measurement_that_fails_a_self_check_is_exit_4_with_what_to_do() {
+    for (port, needle) in [
+        ("sim:seed=3,bump_at=29.5,bump_az=0,bump_tilt=1", "check `tilt_consistency` failed"),
+        ("sim:seed=3,bump_at=265,bump_az=0,bump_tilt=0.2", "re-level"),
+        ("sim:seed=3,counter_stuck_at=100", "check `gyro_counter` failed in `minus`"),
+        ("sim:seed=3,counter_saturate_at=0", "sits at its limit"),
+        ("sim:seed=3,lat=20", "implies |φ| ≈ 19"),
+        ("sim:seed=3,bump_at=150", "the housing moved during `plus`"),
+    ] {
+        let (code, err) = code_and_err(&["measure", "--lat", "55.7", "--port", port]);
+        assert_eq!(code, 4, "{port}: {err}");
+        assert!(err.contains(needle), "{port}: `{needle}` not in {err}");
+    }
+    // The issue's own case: the host told 80°, the unit at 20°.
+    let (code, err) = code_and_err(&["measure", "--lat", "80", "--port", "sim:seed=3,lat=20"]);
+    assert_eq!(code, 4, "{err}");
+    assert!(err.contains("check `latitude` failed"), "{err}");
+}
