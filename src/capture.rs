@@ -234,6 +234,47 @@ pub fn hex(bytes: &[u8]) -> String {
     s
 }
 
+/// Decode every frame of a capture: one line (or JSON object) per frame or error.
+pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
+    use crate::capture::Dir;
+    use gyrocompass_protocol::{Decoder, Message, MsgType};
+    let mut dec = [Decoder::new(), Decoder::new()];
+    let mut out = vec![];
+    for r in &cap.records {
+        let (k, d) = match r.dir {
+            Dir::ToUnit => (0, ">"),
+            Dir::ToHost => (1, "<"),
+        };
+        for &b in &r.bytes {
+            let Some(res) = dec[k].push(b) else { continue };
+            let (kind, text, seq) = match res {
+                Err(e) => ("rejected", e.to_string(), None),
+                Ok(f) => {
+                    let name =
+                        MsgType::from_code(f.header.msg_type).map(|t| t.name()).unwrap_or("?");
+                    match Message::from_frame(&f) {
+                        Ok(m) => ("frame", format!("{name} {m:?}"), Some(f.header.seq)),
+                        Err(e) => ("bad_message", format!("{name}: {e}"), Some(f.header.seq)),
+                    }
+                }
+            };
+            if json {
+                out.push(
+                    serde_json::json!({
+                        "line": r.line, "t_s": r.t_s, "dir": d, "kind": kind, "seq": seq,
+                        "crc": if kind == "rejected" { "bad" } else { "ok" }, "text": text,
+                    })
+                    .to_string(),
+                );
+            } else {
+                let seq = seq.map(|s| format!("#{s:<3}")).unwrap_or_else(|| "    ".into());
+                out.push(format!("{:>12.6} {d} {seq} line {:<6} {kind:<11} {text}", r.t_s, r.line));
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 /// A grid of 6° zones.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Grid {
     /// UTM: WGS-84, k₀ = 0.9996, false easting 500 km, false northing 10 000 km south.

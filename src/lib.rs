@@ -4,8 +4,8 @@
 
 pub mod attitude;
 pub mod capture;
-pub mod cli_support;
 pub mod device;
+pub mod durable;
 pub mod earth;
 pub mod geodesy;
 pub mod gnss;

@@ -258,7 +258,7 @@ pub fn parse_plan(text: &str) -> Result<Plan, String> {
     }
     for (k, v) in [("dwell", &plan.dwell), ("preliminary", &plan.preliminary)] {
         if let Some(v) = v {
-            crate::cli_support::parse_duration_s(v).map_err(|e| format!("{k}: {e}"))?;
+            crate::units::parse_duration_s(v).map_err(|e| format!("{k}: {e}"))?;
         }
     }
     if plan.station.len() > 10_000 {
@@ -409,7 +409,7 @@ pub fn append<T: Serialize>(
     record: &T,
 ) -> Result<String, String> {
     let line = serde_json::to_string(record).map_err(|e| e.to_string())?;
-    crate::cli_support::write_record(journal, &line)
+    crate::durable::write_record(journal, &line)
         .map_err(|err| format!("cannot append to journal {}: {err}", path.display()))?;
     Ok(line)
 }

@@ -49,9 +49,7 @@ pub fn wrap_rad_pi(x: f64) -> f64 {
 }
 
 /// The units an azimuth can be shown in.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AngleUnit {
     /// Decimal degrees.
@@ -67,6 +65,26 @@ pub enum AngleUnit {
 }
 
 impl AngleUnit {
+    /// The names `parse` takes.
+    pub const NAMES: [&'static str; 5] = ["deg", "dms", "mil6400", "mil6000", "gon"];
+
+    /// Parse a unit's name.
+    pub fn parse(s: &str) -> Result<AngleUnit, String> {
+        Ok(match s.trim() {
+            "deg" => AngleUnit::Deg,
+            "dms" => AngleUnit::Dms,
+            "mil6400" => AngleUnit::Mil6400,
+            "mil6000" => AngleUnit::Mil6000,
+            "gon" => AngleUnit::Gon,
+            _ => {
+                return Err(format!(
+                    "unknown angle unit `{s}`; known: {}",
+                    AngleUnit::NAMES.join(", ")
+                ))
+            }
+        })
+    }
+
     /// Format an angle given in degrees.
     pub fn format(self, deg: f64) -> String {
         match self {
@@ -77,6 +95,31 @@ impl AngleUnit {
             AngleUnit::Gon => format!("{:.4} gon", deg / 360.0 * 400.0),
         }
     }
+}
+
+/// Parse `230`, `230s`, `4m`, `4min`, `1.5h`, `500ms` into seconds.
+pub fn parse_duration_s(s: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let (num, mul) = if let Some(n) = t.strip_suffix("ms") {
+        (n, 1e-3)
+    } else if let Some(n) = t.strip_suffix("min") {
+        (n, 60.0)
+    } else if let Some(n) = t.strip_suffix('s') {
+        (n, 1.0)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 60.0)
+    } else if let Some(n) = t.strip_suffix('h') {
+        (n, 3600.0)
+    } else {
+        (t, 1.0)
+    };
+    let x: f64 =
+        num.trim().parse().map_err(|_| format!("`{s}` is not a duration (e.g. 230s, 4m)"))?;
+    let v = x * mul;
+    if !v.is_finite() || v <= 0.0 || v > 86_400.0 {
+        return Err(format!("duration `{s}` must be between 0 and 24 h"));
+    }
+    Ok(v)
 }
 
 /// Degrees as `d° m′ s.s″`, rounded to 0.1″ with carries done right (never 60″).
@@ -91,6 +134,17 @@ pub fn format_dms(deg: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn durations() {
+        assert_eq!(parse_duration_s("230s").unwrap(), 230.0);
+        assert_eq!(parse_duration_s("4m").unwrap(), 240.0);
+        assert_eq!(parse_duration_s("500ms").unwrap(), 0.5);
+        assert_eq!(parse_duration_s("10").unwrap(), 10.0);
+        for bad in ["", "-3s", "abc", "nan", "1e9h", "0"] {
+            assert!(parse_duration_s(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn dms_carries() {

@@ -225,7 +225,7 @@ proptest! {
         let _ = toml::from_str::<gyrocompass::sim::Scenario>(&s).map(|sc| sc.validate());
         let _ = gyrocompass::survey::parse_plan(&s);
         let _ = gyrocompass::capture::Capture::parse(&s);
-        let _ = gyrocompass::cli_support::parse_duration_s(&s);
+        let _ = gyrocompass::units::parse_duration_s(&s);
         let _ = gyrocompass::scheme::Scheme::parse(&s);
         let _ = gyrocompass::survey::OnFailure::parse(&s);
         let p = gyrocompass::gnss::FixPolicy::default();

@@ -9,8 +9,8 @@ use gyrocompass::transport::Transport;
 fuzz_target!(|data: &[u8]| {
     let Ok(s) = std::str::from_utf8(data) else { return };
     let Ok(cap) = Capture::parse(s) else { return };
-    let _ = gyrocompass::cli_support::decode_capture(&cap, true);
-    let _ = gyrocompass::cli_support::decode_capture(&cap, false);
+    let _ = gyrocompass::capture::decode(&cap, true);
+    let _ = gyrocompass::capture::decode(&cap, false);
     let sends: Vec<Vec<u8>> = cap
         .records
         .iter()

@@ -5,10 +5,10 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(s) = std::str::from_utf8(data) else { return };
-    let _ = gyrocompass::cli_support::parse_duration_s(s);
+    let _ = gyrocompass::units::parse_duration_s(s);
     let _ = gyrocompass::scheme::Scheme::parse(s);
     let _ = gyrocompass::survey::OnFailure::parse(s);
     let mut p = gyrocompass::profile::Profile::named("dup4").unwrap();
-    let _ = gyrocompass::cli_support::apply_sets(&mut p, &[s.to_string()]);
+    let _ = p.apply_sets(&[s.to_string()]);
     let _ = gyrocompass::sim::Scenario::parse(s);
 });

@@ -76,7 +76,7 @@ impl Dwell {
 }
 
 /// How the azimuth is computed from the gyro estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Exact rotation through tilts and encoder angles (default).
@@ -87,7 +87,7 @@ pub enum Method {
 }
 
 /// Whether the zero drift's linear trend is an unknown of the gyro fit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TrendMode {
     /// Estimate it where the dwells' means determine it at no cost (symmetric and
@@ -97,6 +97,29 @@ pub enum TrendMode {
     Off,
     /// Estimate it from blocks inside each dwell, even with two positions.
     Samples,
+}
+
+impl Method {
+    /// Parse `exact` or `paper`.
+    pub fn parse(s: &str) -> Result<Method, String> {
+        match s {
+            "exact" => Ok(Method::Exact),
+            "paper" => Ok(Method::Paper),
+            _ => Err(format!("unknown method `{s}`; known: exact, paper")),
+        }
+    }
+}
+
+impl TrendMode {
+    /// Parse `auto`, `off` or `samples`.
+    pub fn parse(s: &str) -> Result<TrendMode, String> {
+        match s {
+            "auto" => Ok(TrendMode::Auto),
+            "off" => Ok(TrendMode::Off),
+            "samples" => Ok(TrendMode::Samples),
+            _ => Err(format!("unknown trend mode `{s}`; known: auto, off, samples")),
+        }
+    }
 }
 
 /// Options of the solver.

@@ -1,0 +1,167 @@
+//! What the subcommands share: the unit's port arguments and opening it, recording,
+//! the latitude and value parsers, the output format.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::anyhow;
+use clap::{Args, ValueEnum};
+
+use gyrocompass::solve::{self, Method, TrendMode};
+use gyrocompass::transport::{self, OpenOptions};
+use gyrocompass::units::AngleUnit;
+
+use crate::exit::*;
+use crate::output::print_stdout;
+
+#[derive(Args, Clone)]
+pub struct PortArgs {
+    /// The unit: a serial port (/dev/ttyUSB0), tcp:HOST:PORT, sim or sim:KEY=VALUE,…, replay:FILE.
+    #[arg(long, env = "GYROCOMPASS_PORT")]
+    pub port: String,
+    /// Serial line rate, baud.
+    #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
+    pub baud: u32,
+    /// Unit address on the RS-485 bus.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=247))]
+    pub address: u8,
+    /// Device time per wall time of the unit: 1 for hardware; for a standalone
+    /// simulated unit running faster than real time, its speed factor.
+    #[arg(long, default_value_t = 1.0, hide_short_help = true)]
+    pub device_speed: f64,
+    /// Record every byte on the wire to this capture file (`docs/capture.md`).
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Overwrite an existing --record file.
+    #[arg(long, requires = "record")]
+    pub force: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum Format {
+    Json,
+    Text,
+}
+
+/// `--lat`: degrees, or `auto:N` / `auto:S` for the latitude from the gyro.
+#[derive(Clone, Copy, Debug)]
+pub struct Latitude {
+    pub deg: f64,
+    pub auto: bool,
+}
+
+pub fn parse_latitude(s: &str) -> Result<Latitude, String> {
+    match s.trim() {
+        "auto:N" | "auto:n" => Ok(Latitude { deg: 1.0, auto: true }),
+        "auto:S" | "auto:s" => Ok(Latitude { deg: -1.0, auto: true }),
+        "auto" => Err("give the hemisphere: auto:N or auto:S".into()),
+        t => {
+            let deg: f64 = t.parse().map_err(|_| {
+                format!("`{t}` is not a latitude in degrees (e.g. 55.7, -33.9) or auto:N / auto:S")
+            })?;
+            solve::check_latitude_deg(deg).map_err(|e| e.to_string())?;
+            Ok(Latitude { deg, auto: false })
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum BudgetModel {
+    Paper,
+    Sensitivity,
+}
+
+/// `--method`.
+pub fn parse_method(s: &str) -> Result<Method, String> {
+    Method::parse(s)
+}
+
+/// `--trend`.
+pub fn parse_trend(s: &str) -> Result<TrendMode, String> {
+    TrendMode::parse(s)
+}
+
+/// `--units` (one of a comma-separated list).
+pub fn parse_unit(s: &str) -> Result<AngleUnit, String> {
+    AngleUnit::parse(s)
+}
+
+/// Most measurements per configuration of `montecarlo`.
+pub const MAX_MONTECARLO_RUNS: usize = 1_000_000;
+
+pub fn open_device(
+    p: &PortArgs,
+    lat_deg: f64,
+    command: &str,
+) -> anyhow::Result<gyrocompass::device::Device> {
+    if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
+        return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
+    }
+    let opts = OpenOptions { baud: p.baud, lat_deg, device_speed: p.device_speed };
+    let t = transport::open(&p.port, &opts).map_err(|e| match e {
+        transport::OpenError::Scenario(s) => usage(s),
+        other => anyhow!(DeviceFailure(other.to_string())),
+    })?;
+    let lat = (command == "measure").then_some(lat_deg);
+    let t = wrap_recorder(t, p.record.as_deref(), p.force, command, lat)?;
+    Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
+}
+
+/// Wrap a transport in a recorder when `--record` is given. The provenance holds
+/// the program, the command line (as JSON, for `gyrocompass replay`), the date and
+/// the latitude.
+pub fn wrap_recorder(
+    t: Box<dyn gyrocompass::transport::Transport>,
+    record: Option<&Path>,
+    force: bool,
+    command: &str,
+    lat_deg: Option<f64>,
+) -> anyhow::Result<Box<dyn gyrocompass::transport::Transport>> {
+    let Some(path) = record else { return Ok(t) };
+    if path.is_dir() {
+        return Err(usage(format!("--record {}: a directory, not a file", path.display())));
+    }
+    if path.exists() && !force {
+        return Err(usage(format!(
+            "--record {}: the file exists; give another name, or --force to overwrite it",
+            path.display()
+        )));
+    }
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let date = time::OffsetDateTime::now_utc()
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_default();
+    let mut prov = vec![
+        ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
+        ("command", command.to_string()),
+        ("argv", serde_json::to_string(&argv).unwrap_or_default()),
+        ("date", date),
+    ];
+    if let Some(l) = lat_deg {
+        prov.push(("latitude_deg", l.to_string()));
+    }
+    let r = gyrocompass::transport::record::Recorder::create(t, path, &prov)
+        .map_err(|e| usage(format!("--record {}: {e}", path.display())))?;
+    Ok(Box::new(r))
+}
+
+/// End a command on a unit: a recorder closes its capture, a replayer checks that
+/// nothing is left over (a mismatch found during the command wins).
+pub fn close(dev: &mut gyrocompass::device::Device, r: anyhow::Result<()>) -> anyhow::Result<()> {
+    let outcome = match &r {
+        Ok(()) => "ok".to_string(),
+        Err(e) => format!("error: {e:#}"),
+    };
+    let finished = dev.link.transport().finish(&outcome);
+    r?;
+    finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))
+}
+
+/// A unit's status on stdout, as JSON or for people.
+pub fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Result<()> {
+    if json {
+        print_stdout(&serde_json::to_string_pretty(st)?);
+    } else {
+        print_stdout(&crate::output::status_text(st));
+    }
+    Ok(())
+}

@@ -1,0 +1,124 @@
+//! `gyrocompass budget`: The a priori error budget of a scheme at a latitude.
+
+use clap::Args as ClapArgs;
+
+use gyrocompass::profile::Profile;
+use gyrocompass::scheme::Scheme;
+use gyrocompass::solve::{self, SolveOptions, TrendMode};
+use gyrocompass::units::parse_duration_s;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass budget`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Latitude, degrees.
+    #[arg(long, allow_negative_numbers = true)]
+    pub lat: f64,
+    /// Instrument profile.
+    #[arg(long, default_value = "dup4")]
+    pub profile: String,
+    /// Scheme.
+    #[arg(long, default_value = "classic")]
+    pub scheme: String,
+    /// The "+" dwell.
+    #[arg(long, default_value = "230s")]
+    pub dwell: String,
+    /// paper: eq. (10) as printed (magnetic added linearly); sensitivity: this solver's own response.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub model: BudgetModel,
+    /// Override a profile parameter (KEY=VALUE, repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Residual gyro drift after reversal, °/h (the profile's drift_resid_deg_h).
+    #[arg(long)]
+    pub gyro_drift: Option<f64>,
+    /// Magnetic sensitivity, °/h per Oe.
+    #[arg(long)]
+    pub mag_sens: Option<f64>,
+    /// Magnetic field, Oe.
+    #[arg(long)]
+    pub mag_field: Option<f64>,
+    /// Residual accelerometer bias, g.
+    #[arg(long)]
+    pub accel_bias: Option<f64>,
+    /// Platform angle error, arcsec.
+    #[arg(long)]
+    pub platform: Option<f64>,
+    /// Latitude uncertainty, arcsec (1σ).
+    #[arg(long)]
+    pub lat_sigma: Option<f64>,
+    /// Drift trend handling of the solver (sensitivity model).
+    #[arg(long, default_value = "auto", value_parser = parse_trend)]
+    pub trend: TrendMode,
+    /// Pulse weight for the quantisation term (sensitivity model), arcsec.
+    #[arg(long, default_value_t = 0.82)]
+    pub pulse: f64,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args {
+        lat,
+        profile,
+        scheme,
+        dwell,
+        model,
+        set,
+        gyro_drift,
+        mag_sens,
+        mag_field,
+        accel_bias,
+        platform,
+        lat_sigma,
+        trend,
+        pulse,
+        json,
+    } = a;
+    let mut prof = Profile::by_name(&profile).map_err(usage)?;
+    prof.apply_sets(&set).map_err(usage)?;
+    for (k, v) in [
+        ("drift_resid_deg_h", gyro_drift),
+        ("mag_sens_deg_h_per_oe", mag_sens),
+        ("mag_field_oe", mag_field),
+        ("accel_bias_g", accel_bias),
+        ("platform_sigma_arcsec", platform),
+        ("lat_sigma_arcsec", lat_sigma),
+    ] {
+        if let Some(v) = v {
+            prof.set(k, v).map_err(usage)?;
+        }
+    }
+    let scheme = Scheme::parse(&scheme).map_err(usage)?;
+    let dwell_s = parse_duration_s(&dwell).map_err(usage)?;
+    solve::check_latitude_deg(lat).map_err(|e| usage(e.to_string()))?;
+    let b = match model {
+        BudgetModel::Paper => solve::paper_budget(&prof, lat)?,
+        BudgetModel::Sensitivity => solve::a_priori_budget(
+            &prof,
+            lat,
+            scheme,
+            dwell_s,
+            gyrocompass::units::arcsec_to_rad(pulse),
+            &SolveOptions { trend, ..SolveOptions::default() },
+        )?,
+    };
+    if json {
+        let v = serde_json::json!({
+            "budget": b,
+            "latitude_deg": lat,
+            "profile": prof,
+            "scheme": scheme.name(),
+            "dwell_s": dwell_s,
+        });
+        print_stdout(&serde_json::to_string_pretty(&v)?);
+    } else {
+        print_stdout(&budget_table(&b, lat, &prof, &scheme.name(), dwell_s));
+    }
+    Ok(())
+}

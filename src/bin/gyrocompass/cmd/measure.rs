@@ -1,0 +1,162 @@
+//! `gyrocompass measure`: azimuth, pitch and roll, with the error budget.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use gyrocompass::profile::{Profile, PROFILE_NAMES};
+use gyrocompass::scheme::Scheme;
+use gyrocompass::sequencer::{MeasureConfig, MeasureError};
+use gyrocompass::sim::Scenario;
+use gyrocompass::solve::{Method, SolveOptions, TrendMode};
+use gyrocompass::units::{parse_duration_s, AngleUnit};
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+use crate::progress::ProgressBar;
+
+/// Arguments of `gyrocompass measure`.
+#[derive(ClapArgs, Clone)]
+pub struct Args {
+    /// Site latitude, degrees (north positive), |lat| ≤ 80; or auto:N / auto:S to
+    /// measure it with the gyro (--scheme multi).
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_latitude)]
+    pub lat: Latitude,
+    #[command(flatten)]
+    pub port: PortArgs,
+    /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
+    #[arg(long, default_value = "classic")]
+    pub scheme: String,
+    /// Each preliminary dwell (device time), e.g. 10s.
+    #[arg(long, default_value = "10s")]
+    pub preliminary: String,
+    /// The "+" dwell (device time), e.g. 230s or 4m; every scheme spends 2× this in total.
+    #[arg(long, default_value = "230s")]
+    pub dwell: String,
+    /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
+    #[arg(long)]
+    pub profile: Option<String>,
+    /// Override a profile parameter (KEY=VALUE, repeatable; keys in docs/error-budget.md).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Azimuth formula.
+    #[arg(long, default_value = "exact", value_parser = parse_method)]
+    pub method: Method,
+    /// Drift trend: auto (estimated where free), off, samples (from blocks inside each dwell).
+    #[arg(long, default_value = "auto", value_parser = parse_trend)]
+    pub trend: TrendMode,
+    /// Repeat a dwell disturbed by motion up to N times.
+    #[arg(long, default_value_t = 0)]
+    pub retry_on_motion: u32,
+    /// Output format on stdout.
+    #[arg(long, value_enum, default_value = "json")]
+    pub format: Format,
+    /// Units of the azimuth in text output.
+    #[arg(long, value_delimiter = ',', default_values = ["deg", "dms", "mil6000"], value_parser = parse_unit)]
+    pub units: Vec<AngleUnit>,
+    /// Append the JSON result line to this file (synced to disk before exit).
+    #[arg(long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Leave the platform where it ends instead of returning to position 0.
+    #[arg(long)]
+    pub no_return: bool,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
+    if a.lat.auto {
+        if !matches!(scheme, Scheme::Multi(_)) {
+            return Err(usage(
+                "--lat auto needs a multi-position scheme (--scheme multi): two opposite positions do not give the horizontal Earth rate",
+            ));
+        }
+        let sc =
+            a.port.port.strip_prefix("sim").map(|r| Scenario::parse(r.trim_start_matches(':')));
+        if let Some(Ok(sc)) = sc {
+            if sc.lat.is_none() {
+                return Err(usage(
+                    "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
+                ));
+            }
+        }
+    }
+    let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
+    let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
+    let sim_profile = a
+        .port
+        .port
+        .strip_prefix("sim")
+        .and_then(|rest| Scenario::parse(rest.trim_start_matches(':')).ok().map(|s| s.profile));
+    let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
+    let mut profile = Profile::by_name(&profile_name)
+        .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
+    profile.apply_sets(&a.set).map_err(usage)?;
+    let cfg = MeasureConfig {
+        lat_deg: a.lat.deg,
+        lat_auto: a.lat.auto,
+        scheme,
+        preliminary_s,
+        dwell_s,
+        profile,
+        solve: SolveOptions { method: a.method, trend: a.trend, ..SolveOptions::default() },
+        retry_on_motion: a.retry_on_motion,
+        return_home: !a.no_return,
+    };
+    // Every output is opened before the unit is touched: a bad path costs nothing.
+    let mut out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
+    let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
+    let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
+    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
+    bar.finish();
+    let outcome = match &result {
+        Ok(_) => "ok".to_string(),
+        Err(MeasureError::Interrupted(_)) => "interrupted".to_string(),
+        Err(e) => format!("error: {e}"),
+    };
+    let finished = dev.link.transport().finish(&outcome);
+    let capture_fault = dev.link.transport().fault();
+    if let Err(e) = &finished {
+        // A mismatch found during the run says more than "left over" at its end.
+        if capture_fault.is_none()
+            && !matches!(&result, Err(e) if e.is_replay_mismatch())
+            && !matches!(&result, Err(MeasureError::Interrupted(_)))
+        {
+            return Err(anyhow!(CaptureFailure(format!("capture: {e}"))));
+        }
+    }
+    let mut m = result.map_err(|e| match e {
+        e if e.is_replay_mismatch() => anyhow!(CaptureFailure(e.to_string())),
+        e @ MeasureError::Interrupted(_) => anyhow!(Interrupted(e.to_string())),
+        e if e.is_quality() => anyhow!(QualityFailure(e.to_string())),
+        MeasureError::Config(s) => usage(s),
+        other => anyhow!(DeviceFailure(other.to_string())),
+    })?;
+    if let Some(f) = &capture_fault {
+        m.warnings.push(f.clone());
+    }
+    // The result reaches stdout first, whatever happens to the files after it.
+    let line = serde_json::to_string(&m)?;
+    match a.format {
+        Format::Json => print_stdout(&line),
+        Format::Text => print_stdout(&measurement_text(&m, &a.units)),
+    }
+    if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
+        gyrocompass::durable::append_record(f, &line).map_err(|e| {
+            anyhow!(OutputFailure(format!(
+                "the result is on stdout, but it could not be appended to {}: {e}",
+                path.display()
+            )))
+        })?;
+    }
+    if let (Some(f), Some(path)) = (capture_fault, &a.port.record) {
+        return Err(anyhow!(OutputFailure(format!(
+            "the result is on stdout, but the capture {} is incomplete: {f}",
+            path.display()
+        ))));
+    }
+    Ok(())
+}

@@ -1,0 +1,14 @@
+//! One file per subcommand, each with its `Args` and `run`.
+
+pub mod budget;
+pub mod decode;
+pub mod info;
+pub mod measure;
+pub mod montecarlo;
+pub mod ports;
+pub mod replay;
+pub mod reset;
+pub mod rotate;
+pub mod sim;
+pub mod status;
+pub mod survey;

@@ -1,0 +1,162 @@
+//! `gyrocompass montecarlo`: The accuracy benchmark: many simulated measurements with random truth.
+
+use std::io::IsTerminal;
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use gyrocompass::profile::Profile;
+use gyrocompass::scheme::Scheme;
+use gyrocompass::sim::Scenario;
+use gyrocompass::solve::{self};
+use gyrocompass::units::parse_duration_s;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass montecarlo`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Profiles, comma-separated.
+    #[arg(long, default_value = "dup4")]
+    pub profile: String,
+    /// Latitudes, degrees, comma-separated.
+    #[arg(long, default_value = "55.7", allow_negative_numbers = true)]
+    pub lat: String,
+    /// Schemes, comma-separated.
+    #[arg(long, default_value = "classic")]
+    pub scheme: String,
+    /// Drift models (white, trend, walk), comma-separated.
+    #[arg(long, default_value = "white")]
+    pub drift: String,
+    /// Measurements per configuration.
+    #[arg(short = 'n', long, default_value_t = 500)]
+    pub n: usize,
+    /// Base seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The "+" dwell.
+    #[arg(long, default_value = "230s")]
+    pub dwell: String,
+    /// A small run: 50 measurements per configuration.
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Extra simulated-unit keys for every run (KEY=VALUE,…), e.g. a tilt step:
+    /// bump_at=28.5,bump_az=0,bump_tilt=0.2.
+    #[arg(long, default_value = "")]
+    pub fault: String,
+    /// The unit's true latitude minus the one the host is given, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub lat_error: f64,
+    /// Measure the latitude with the gyro (as `measure --lat auto:N|S`).
+    #[arg(long)]
+    pub lat_auto: bool,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args {
+        profile,
+        lat,
+        scheme,
+        drift,
+        n,
+        seed,
+        dwell,
+        quick,
+        threads,
+        fault,
+        lat_error,
+        lat_auto,
+        json,
+    } = a;
+    use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
+    let list = |s: &str| {
+        s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>()
+    };
+    let mut configs = vec![];
+    for p in list(&profile) {
+        Profile::by_name(&p).map_err(usage)?;
+        for l in list(&lat) {
+            let lat_deg: f64 =
+                l.parse().map_err(|_| usage(format!("--lat: `{l}` is not a number")))?;
+            solve::check_latitude_deg(lat_deg).map_err(|e| usage(e.to_string()))?;
+            for sc in list(&scheme) {
+                let scheme = Scheme::parse(&sc).map_err(usage)?;
+                for d in list(&drift) {
+                    let drift = Drift::parse(&d).map_err(usage)?;
+                    configs.push(Config { profile: p.clone(), lat_deg, scheme, drift });
+                }
+            }
+        }
+    }
+    if configs.is_empty() {
+        return Err(usage("no configuration to run"));
+    }
+    let n = if quick { 50 } else { n };
+    if !(2..=MAX_MONTECARLO_RUNS).contains(&n) {
+        return Err(usage(format!("-n must be 2 to {MAX_MONTECARLO_RUNS}")));
+    }
+    if !(lat_error.is_finite() && lat_error.abs() <= 90.0) {
+        return Err(usage(format!("--lat-error {lat_error}: at most ±90°")));
+    }
+    if let Err(e) = Scenario::parse(&fault) {
+        return Err(usage(format!("--fault: {e}")));
+    }
+    if threads.is_some_and(|t| !(1..=256).contains(&t)) {
+        return Err(usage("--threads: 1 to 256"));
+    }
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1));
+    let plan = Plan {
+        configs,
+        n,
+        seed,
+        dwell_s: parse_duration_s(&dwell).map_err(usage)?,
+        threads,
+        fault,
+        lat_error_deg: lat_error,
+        lat_auto,
+    };
+    let bar = std::io::stderr()
+        .is_terminal()
+        .then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));
+    let t0 = std::time::Instant::now();
+    let rs = mc::run(&plan, &|done, _| {
+        if let Some(b) = &bar {
+            b.set_position(done as u64);
+        }
+    })
+    .map_err(|e| anyhow!(e))?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let total = plan.configs.len() * n;
+    if json {
+        let v = serde_json::json!({
+            "configs": rs,
+            "n_per_config": n,
+            "seed": seed,
+            "dwell_s": plan.dwell_s,
+            "threads": threads,
+            "wall_s": wall,
+            "measurements_per_s": total as f64 / wall,
+        });
+        print_stdout(&serde_json::to_string_pretty(&v)?);
+    } else {
+        print_stdout(&mc::table(&rs));
+        print_stdout(&format!(
+            "{total} measurements in {wall:.1} s on {threads} threads: {:.1} measurements/s",
+            total as f64 / wall
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,28 @@
+//! `gyrocompass reset`: Restart the unit (clears faults).
+
+use clap::Args as ClapArgs;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass reset`.
+#[derive(ClapArgs)]
+pub struct Args {
+    #[command(flatten)]
+    pub port: PortArgs,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args { port } = a;
+    let mut dev = open_device(&port, 0.0, "reset")?;
+    let r = (|| -> anyhow::Result<()> {
+        dev.identify().map_err(device_err)?;
+        let st = dev.status().map_err(device_err)?;
+        dev.reset(st.boot_id).map_err(device_err)?;
+        print_stdout("reset sent; the unit restarts (about 2 s)");
+        Ok(())
+    })();
+    close(&mut dev, r)
+}

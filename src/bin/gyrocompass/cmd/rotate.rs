@@ -1,0 +1,32 @@
+//! `gyrocompass rotate`: Turn the platform to a position 0–15 and wait until it locks.
+
+use clap::Args as ClapArgs;
+
+use crate::args::*;
+use crate::exit::*;
+
+/// Arguments of `gyrocompass rotate`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Position 0–15.
+    #[arg(value_parser = clap::value_parser!(u8).range(0..=15))]
+    pub position: u8,
+    #[command(flatten)]
+    pub port: PortArgs,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args { position, port, json } = a;
+    let mut dev = open_device(&port, 0.0, "rotate")?;
+    let r = (|| -> anyhow::Result<()> {
+        dev.identify().map_err(device_err)?;
+        dev.wait_ready().map_err(device_err)?;
+        let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
+        print_status(&st, json)
+    })();
+    close(&mut dev, r)
+}

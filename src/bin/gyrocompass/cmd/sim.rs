@@ -1,0 +1,85 @@
+//! `gyrocompass sim`: Run the simulated unit standalone on a pseudo-terminal or a TCP port.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use gyrocompass::sim::Scenario;
+
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass sim`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Serve on a new pseudo-terminal (its path is printed on stdout).
+    #[arg(long, conflicts_with = "tcp")]
+    pub pty: bool,
+    /// Serve on TCP, e.g. 127.0.0.1:4001 (port 0: any free port; the address is printed).
+    #[arg(long)]
+    pub tcp: Option<String>,
+    /// Scenario as KEY=VALUE,… (the same keys as --port sim:…).
+    #[arg(long, default_value = "")]
+    pub scenario: String,
+    /// Scenario as a TOML file (keys as in the string form).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Set one scenario key (repeatable), e.g. --set azimuth=120.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Latitude when the scenario names none, degrees.
+    #[arg(long, default_value_t = 55.7, allow_negative_numbers = true)]
+    pub lat: f64,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args { pty, tcp, scenario, config, set, lat } = a;
+    let mut sc = match config {
+        Some(path) => {
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| usage(format!("cannot read {}: {e}", path.display())))?;
+            let mut sc: Scenario =
+                toml::from_str(&text).map_err(|e| usage(format!("{}: {e}", path.display())))?;
+            if sc.speed == 0.0 {
+                sc.speed = 1.0;
+            }
+            sc
+        }
+        None => {
+            let mut spec = scenario.clone();
+            if !spec.split(',').any(|kv| kv.trim_start().starts_with("speed=")) {
+                spec = if spec.is_empty() { "speed=1".into() } else { format!("{spec},speed=1") };
+            }
+            Scenario::parse(&spec).map_err(usage)?
+        }
+    };
+    for kv in &set {
+        let (k, v) =
+            kv.split_once('=').ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
+        sc.set(k, v).map_err(usage)?;
+    }
+    sc.validate().map_err(usage)?;
+    if !(lat.is_finite() && lat.abs() <= 90.0) {
+        return Err(usage(format!("--lat {lat}: not a latitude (−90…90°)")));
+    }
+    if sc.speed <= 0.0 {
+        return Err(usage(
+                "a standalone simulated unit runs on a real clock: give speed=1 (real time) or a factor such as speed=100",
+            ));
+    }
+    let ready = |where_: &str| {
+        print_stdout(where_);
+        let _ = std::io::stdout().flush();
+    };
+    let r = if pty {
+        gyrocompass::sim::server::serve_pty(&sc, lat, ready)
+    } else if let Some(addr) = tcp {
+        gyrocompass::sim::server::serve_tcp(&sc, lat, &addr, ready)
+    } else {
+        return Err(usage("give --pty or --tcp ADDR"));
+    };
+    r.map_err(|e| anyhow!(DeviceFailure(e)))
+}

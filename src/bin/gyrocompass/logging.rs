@@ -1,0 +1,64 @@
+//! Logging: compact human lines on stderr, optionally JSON lines to a file; a
+//! failed write to the file is remembered for the exit code.
+
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::Path;
+
+use crate::exit::usage;
+
+/// Logs on stderr (compact, human) and optionally as JSON lines to a file.
+pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()> {
+    use tracing_subscriber::fmt::format::FmtSpan;
+    use tracing_subscriber::prelude::*;
+    let level = match verbose {
+        0 => "warn",
+        1 => "info",
+        2 => "debug",
+        _ => "trace",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_env("GYROCOMPASS_LOG")
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let stderr =
+        tracing_subscriber::fmt::layer().with_writer(std::io::stderr).compact().with_target(false);
+    let json = match json_file {
+        Some(p) => {
+            let f = OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .map_err(|e| usage(format!("--log-json {}: {e}", p.display())))?;
+            Some(
+                tracing_subscriber::fmt::layer()
+                    .json()
+                    .with_span_events(FmtSpan::CLOSE)
+                    .with_writer(std::sync::Mutex::new(LogFile(f)))
+                    .with_filter(tracing_subscriber::EnvFilter::new("debug")),
+            )
+        }
+        None => None,
+    };
+    tracing_subscriber::registry().with(stderr.with_filter(filter)).with(json).init();
+    Ok(())
+}
+
+/// Whether a write to the `--log-json` file has failed.
+pub static LOG_WRITE_FAILED: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+/// The `--log-json` file: a failed write is remembered, so the command can say so
+/// at its end instead of losing the log in silence.
+struct LogFile(std::fs::File);
+
+impl Write for LogFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.write(buf).inspect_err(|_| {
+            LOG_WRITE_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
+        })
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush().inspect_err(|_| {
+            LOG_WRITE_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
+        })
+    }
+}

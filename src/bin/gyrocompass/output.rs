@@ -1,0 +1,109 @@
+//! Stdout and the text formats for people.
+
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::Path;
+
+use gyrocompass::profile::Profile;
+use gyrocompass::report::Measurement;
+use gyrocompass::solve::Budget;
+use gyrocompass::units::AngleUnit;
+
+use crate::exit::usage;
+
+/// Whether stdout failed with something other than a closed pipe.
+pub static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Print a line on stdout; quiet on a broken pipe (`gyrocompass … | head`); any
+/// other failure (a full disk) is remembered in [`STDOUT_FAILED`] for the exit code.
+pub fn print_stdout(s: &str) {
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = writeln!(out, "{s}").and_then(|_| out.flush()) {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            STDOUT_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+/// Open a file a command will append records to, before any work, so a bad path
+/// is a usage error and not a lost result: created if missing, never a directory.
+pub fn open_for_append(path: &Path, what: &str) -> anyhow::Result<std::fs::File> {
+    if path.is_dir() {
+        return Err(usage(format!("{what} {}: a directory, not a file", path.display())));
+    }
+    OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| usage(format!("{what} {}: {e}", path.display())))
+}
+
+/// The budget as a table for people.
+pub fn budget_table(b: &Budget, lat: f64, prof: &Profile, scheme: &str, dwell_s: f64) -> String {
+    let mut s = format!(
+        "a priori azimuth error budget ({}), profile {}, latitude {lat}°, scheme {scheme}, dwell {dwell_s} s\n",
+        b.model, prof.name
+    );
+    s.push_str(&format!("{:<20} {:>12} {:>10}\n", "term", "1σ arcmin", "1σ arcsec"));
+    for t in &b.terms {
+        s.push_str(&format!(
+            "{:<20} {:>12.3} {:>10.1}\n",
+            t.name,
+            t.sigma_deg * 60.0,
+            t.sigma_deg * 3600.0
+        ));
+    }
+    s.push_str(&format!(
+        "{:<20} {:>12.3} {:>10.1}\n",
+        "total (RSS, 1σ)",
+        b.sigma_deg * 60.0,
+        b.sigma_deg * 3600.0
+    ));
+    s.push_str(&format!(
+        "{:<20} {:>12.3} {:>10.1}",
+        "p = 0.9 (1.645σ)",
+        b.p90_deg * 60.0,
+        b.p90_deg * 3600.0
+    ));
+    s
+}
+
+/// A status for people.
+pub fn status_text(st: &gyrocompass::device::Status) -> String {
+    format!(
+        "state {}  position {}  encoder {:.4}°  gyro {:.2} °C  supply {:.2} V  faults [{}]  boot {:#06x}  uptime {:.1} s",
+        st.state,
+        st.position.map(|p| p.to_string()).unwrap_or_else(|| "-".into()),
+        st.encoder_deg,
+        st.gyro_temp_c,
+        st.supply_v,
+        st.faults.join(", "),
+        st.boot_id,
+        st.uptime_s
+    )
+}
+
+/// A measurement for people.
+pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
+    let az: Vec<String> = units.iter().map(|u| u.format(m.azimuth.deg)).collect();
+    let mut s = format!(
+        "azimuth   {}\n          ±{:.2}′ (1σ), ±{:.2}′ (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}°  scheme {}  profile {}  device {} {}{}\n",
+        az.join("   "),
+        m.azimuth.sigma_deg * 60.0,
+        m.azimuth.p90_deg.unwrap_or(f64::NAN) * 60.0,
+        m.pitch.deg,
+        m.pitch.sigma_deg * 3600.0,
+        m.roll.deg,
+        m.roll.sigma_deg * 3600.0,
+        m.latitude_deg,
+        m.scheme,
+        m.profile,
+        m.device.model,
+        m.device.serial,
+        if m.device.simulated { " (SIMULATED)" } else { "" },
+    );
+    for w in &m.warnings {
+        s.push_str(&format!("warning: {w}\n"));
+    }
+    s.trim_end().to_string()
+}

@@ -1,0 +1,34 @@
+//! Durable appends: one record and its newline in a single `write`, under an
+//! exclusive lock where the caller does not hold one, synced to disk before the
+//! call returns, so concurrent appenders never interleave and a crash leaves whole
+//! lines (`--output`, the survey journal).
+//!
+//! Owns the append discipline. It must not know what a record means.
+
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::Path;
+
+/// Append one record as a single `write` (the line and its newline together, so
+/// concurrent appenders never interleave), under an exclusive lock, then sync.
+pub fn append_record(f: &mut File, line: &str) -> std::io::Result<()> {
+    f.lock()?;
+    let r = write_record(f, line);
+    let _ = f.unlock();
+    r
+}
+
+/// Write one record and its newline in a single `write`, then sync (the caller
+/// holds the file's lock).
+pub fn write_record(f: &mut File, line: &str) -> std::io::Result<()> {
+    let mut buf = Vec::with_capacity(line.len() + 1);
+    buf.extend_from_slice(line.as_bytes());
+    buf.push(b'\n');
+    f.write_all(&buf).and_then(|_| f.sync_data())
+}
+
+/// Append one line to a file (created if missing), locked and synced.
+pub fn append_to(path: &Path, line: &str) -> std::io::Result<()> {
+    let mut f = OpenOptions::new().create(true).append(true).open(path)?;
+    append_record(&mut f, line)
+}
