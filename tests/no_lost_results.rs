@@ -300,6 +300,25 @@ fn the_journal_counts_each_measurement_once_and_says_what_it_skipped() {
 }
 
 #[test]
+fn a_plan_whose_simulated_unit_names_its_seed_runs() {
+    // Each station and repeat gets its own seed derived from the plan's.
+    let d = tmp("seeded");
+    let p = plan(&d, "sim:seed=5,azimuth=200", "");
+    let o = survey(&[p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(d.join("survey.jsonl")).unwrap();
+    let ports: Vec<String> = text
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["measurement"]["device"]["port"]
+                .to_string()
+        })
+        .collect();
+    assert_eq!(ports.len(), 3);
+    assert!(ports[0].contains("seed=5001") && ports[2].contains("seed=5011"), "{ports:?}");
+}
+
+#[test]
 fn a_journal_that_is_the_plan_or_in_use_is_refused() {
     let d = tmp("jplan");
     let p = plan(&d, "sim", "");

@@ -285,6 +285,25 @@ impl Scenario {
         Ok(())
     }
 
+    /// The `KEY=VALUE,…` string of this scenario: the keys that differ from the
+    /// defaults, in the order of [`KEYS`]; `Scenario::parse` of it gives it back.
+    pub fn spec(&self) -> String {
+        let v = serde_json::to_value(self).unwrap_or_default();
+        let d = serde_json::to_value(Scenario::default()).unwrap_or_default();
+        let mut items = vec![];
+        for (k, _) in KEYS {
+            let (x, y) = (&v[*k], &d[*k]);
+            if x != y && !x.is_null() {
+                let text = match x {
+                    serde_json::Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                };
+                items.push(format!("{k}={text}"));
+            }
+        }
+        items.join(",")
+    }
+
     /// The profile this scenario names.
     pub fn profile(&self) -> Profile {
         Profile::by_name(&self.profile).expect("validated")

@@ -93,29 +93,110 @@ pub(crate) fn timeout_is_empty(r: io::Result<usize>) -> io::Result<usize> {
 pub struct OpenOptions {
     /// Baud rate for serial ports.
     pub baud: u32,
-    /// Latitude the host was given, degrees (the simulated unit's default).
-    pub lat_deg: f64,
     /// Device time per wall time of the unit behind a serial or TCP port: 1 for
     /// hardware; a standalone simulated unit may run faster (its `speed`), and the
     /// host's quiet waits shrink by this factor.
     pub device_speed: f64,
 }
 
-/// Open a transport from its address string.
+/// Where the unit is (`--port`), parsed once: a serial port, a TCP device server,
+/// the in-process simulated unit with its scenario, or a capture to replay.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PortAddress {
+    /// A serial port path (`/dev/ttyUSB0`, `COM3`, or `serial:PATH`).
+    Serial(String),
+    /// `tcp:HOST:PORT`: an RS-485 device server.
+    Tcp(String),
+    /// `sim` or `sim:KEY=VALUE,…`: the simulated unit in process.
+    Sim(Box<crate::sim::Scenario>),
+    /// `replay:FILE`: a capture, replayed strictly.
+    Replay(std::path::PathBuf),
+}
+
+impl std::str::FromStr for PortAddress {
+    type Err = OpenError;
+
+    fn from_str(address: &str) -> Result<PortAddress, OpenError> {
+        let address = address.trim();
+        if address == "sim" || address.starts_with("sim:") {
+            let spec = address.strip_prefix("sim").unwrap_or("").trim_start_matches(':');
+            let sc = crate::sim::Scenario::parse(spec).map_err(OpenError::Scenario)?;
+            return Ok(PortAddress::Sim(Box::new(sc)));
+        }
+        if let Some(rest) = address.strip_prefix("tcp:") {
+            let ok = rest
+                .rsplit_once(':')
+                .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok());
+            if !ok {
+                return Err(OpenError::Address(format!(
+                    "`{address}`: give tcp:HOST:PORT, e.g. tcp:10.0.0.5:4001"
+                )));
+            }
+            return Ok(PortAddress::Tcp(rest.to_string()));
+        }
+        if let Some(path) = address.strip_prefix("replay:") {
+            return Ok(PortAddress::Replay(path.into()));
+        }
+        let path = address.strip_prefix("serial:").unwrap_or(address);
+        if path.is_empty() {
+            return Err(OpenError::Address(
+                "an empty port: give a serial port, tcp:HOST:PORT, sim or replay:FILE".into(),
+            ));
+        }
+        Ok(PortAddress::Serial(path.to_string()))
+    }
+}
+
+impl std::fmt::Display for PortAddress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PortAddress::Serial(p) => write!(f, "{p}"),
+            PortAddress::Tcp(a) => write!(f, "tcp:{a}"),
+            PortAddress::Sim(sc) => match sc.spec() {
+                s if s.is_empty() => write!(f, "sim"),
+                s => write!(f, "sim:{s}"),
+            },
+            PortAddress::Replay(p) => write!(f, "replay:{}", p.display()),
+        }
+    }
+}
+
+impl PortAddress {
+    /// The simulated unit's scenario, if this is one.
+    pub fn scenario(&self) -> Option<&crate::sim::Scenario> {
+        match self {
+            PortAddress::Sim(sc) => Some(sc),
+            _ => None,
+        }
+    }
+
+    /// A simulated unit whose scenario names no latitude is put at `lat_deg` (the
+    /// latitude the host was given); any other address is returned as it is.
+    pub fn at_latitude(mut self, lat_deg: f64) -> PortAddress {
+        if let PortAddress::Sim(sc) = &mut self {
+            if sc.lat.is_none() && lat_deg.is_finite() {
+                sc.lat = Some(lat_deg.clamp(-90.0, 90.0));
+            }
+        }
+        self
+    }
+
+    /// Open its transport.
+    pub fn open(&self, opts: &OpenOptions) -> Result<Box<dyn Transport>, OpenError> {
+        Ok(match self {
+            PortAddress::Sim(sc) => Box::new(sim::SimTransport::new(sc, sc.lat.unwrap_or(0.0))),
+            PortAddress::Tcp(a) => Box::new(tcp::TcpTransport::connect(a, opts.device_speed)?),
+            PortAddress::Replay(p) => Box::new(replay::ReplayTransport::open(p)?),
+            PortAddress::Serial(p) => {
+                Box::new(serial::SerialTransport::open(p, opts.baud, opts.device_speed)?)
+            }
+        })
+    }
+}
+
+/// Open a transport from its address string (`PortAddress` parsed and opened).
 pub fn open(address: &str, opts: &OpenOptions) -> Result<Box<dyn Transport>, OpenError> {
-    if address == "sim" || address.starts_with("sim:") {
-        let spec = address.strip_prefix("sim").unwrap_or("").trim_start_matches(':');
-        let sc = crate::sim::Scenario::parse(spec).map_err(OpenError::Scenario)?;
-        return Ok(Box::new(sim::SimTransport::new(&sc, opts.lat_deg)));
-    }
-    if let Some(rest) = address.strip_prefix("tcp:") {
-        return Ok(Box::new(tcp::TcpTransport::connect(rest, opts.device_speed)?));
-    }
-    if let Some(path) = address.strip_prefix("replay:") {
-        return Ok(Box::new(replay::ReplayTransport::open(std::path::Path::new(path))?));
-    }
-    let path = address.strip_prefix("serial:").unwrap_or(address);
-    Ok(Box::new(serial::SerialTransport::open(path, opts.baud, opts.device_speed)?))
+    address.parse::<PortAddress>()?.open(opts)
 }
 
 /// Why a transport could not be opened.
@@ -124,6 +205,9 @@ pub enum OpenError {
     /// The simulated unit's scenario is invalid.
     #[error("{0}")]
     Scenario(String),
+    /// The address does not parse.
+    #[error("{0}")]
+    Address(String),
     /// The serial port could not be opened.
     #[error("cannot open serial port `{path}`: {source}. Check the path (`gyrocompass ports` lists them) and your permission to use it (the `dialout` group)")]
     Serial {
@@ -143,4 +227,34 @@ pub enum OpenError {
     /// The capture could not be read.
     #[error("{0}")]
     Replay(#[from] replay::ReplayError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn port_addresses_parse_once_and_print_back() {
+        for (s, shown) in [
+            ("/dev/ttyUSB0", "/dev/ttyUSB0"),
+            ("serial:COM3", "COM3"),
+            ("tcp:10.0.0.5:4001", "tcp:10.0.0.5:4001"),
+            ("sim", "sim"),
+            ("sim:seed=7,azimuth=123.4", "sim:azimuth=123.4,seed=7"),
+            ("replay:run.capture", "replay:run.capture"),
+        ] {
+            let a: PortAddress = s.parse().unwrap();
+            assert_eq!(a.to_string(), shown);
+            assert_eq!(shown.parse::<PortAddress>().unwrap(), a, "{s}");
+        }
+        for bad in
+            ["", "tcp:host", "tcp::4001", "tcp:host:99999", "sim:azimth=3", "sim:seed=1,seed=2"]
+        {
+            assert!(bad.parse::<PortAddress>().is_err(), "{bad}");
+        }
+        let a: PortAddress = "sim:seed=3".parse().unwrap();
+        assert_eq!(a.clone().at_latitude(55.7).scenario().unwrap().lat, Some(55.7));
+        let b: PortAddress = "sim:lat=20".parse().unwrap();
+        assert_eq!(b.at_latitude(55.7).scenario().unwrap().lat, Some(20.0));
+    }
 }

@@ -7,7 +7,7 @@ use anyhow::anyhow;
 use clap::{Args, ValueEnum};
 
 use gyrocompass::solve::{self, Method, TrendMode};
-use gyrocompass::transport::{self, OpenOptions};
+use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
 use gyrocompass::units::AngleUnit;
 
 use crate::exit::*;
@@ -16,8 +16,8 @@ use crate::output::print_stdout;
 #[derive(Args, Clone)]
 pub struct PortArgs {
     /// The unit: a serial port (/dev/ttyUSB0), tcp:HOST:PORT, sim or sim:KEY=VALUE,…, replay:FILE.
-    #[arg(long, env = "GYROCOMPASS_PORT")]
-    pub port: String,
+    #[arg(long, env = "GYROCOMPASS_PORT", value_parser = parse_port)]
+    pub port: PortAddress,
     /// Serial line rate, baud.
     #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
     pub baud: u32,
@@ -70,6 +70,11 @@ pub enum BudgetModel {
     Sensitivity,
 }
 
+/// `--port`.
+pub fn parse_port(s: &str) -> Result<PortAddress, OpenError> {
+    s.parse()
+}
+
 /// `--method`.
 pub fn parse_method(s: &str) -> Result<Method, String> {
     Method::parse(s)
@@ -96,9 +101,9 @@ pub fn open_device(
     if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
         return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
     }
-    let opts = OpenOptions { baud: p.baud, lat_deg, device_speed: p.device_speed };
-    let t = transport::open(&p.port, &opts).map_err(|e| match e {
-        transport::OpenError::Scenario(s) => usage(s),
+    let opts = OpenOptions { baud: p.baud, device_speed: p.device_speed };
+    let t = p.port.clone().at_latitude(lat_deg).open(&opts).map_err(|e| match e {
+        OpenError::Scenario(s) | OpenError::Address(s) => usage(s),
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
     let lat = (command == "measure").then_some(lat_deg);

@@ -9,7 +9,6 @@ use clap::Args as ClapArgs;
 use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
-use gyrocompass::sim::Scenario;
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
 use gyrocompass::units::{parse_duration_s, AngleUnit};
 
@@ -74,9 +73,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 "--lat auto needs a multi-position scheme (--scheme multi): two opposite positions do not give the horizontal Earth rate",
             ));
         }
-        let sc =
-            a.port.port.strip_prefix("sim").map(|r| Scenario::parse(r.trim_start_matches(':')));
-        if let Some(Ok(sc)) = sc {
+        if let Some(sc) = a.port.port.scenario() {
             if sc.lat.is_none() {
                 return Err(usage(
                     "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
@@ -86,11 +83,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
     let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
-    let sim_profile = a
-        .port
-        .port
-        .strip_prefix("sim")
-        .and_then(|rest| Scenario::parse(rest.trim_start_matches(':')).ok().map(|s| s.profile));
+    let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
     let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
     let mut profile = Profile::by_name(&profile_name)
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
@@ -110,7 +103,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
     let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
     let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
-    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg).run(&a.port.port, &mut bar);
+    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)
+        .run(&a.port.port.to_string(), &mut bar);
     bar.finish();
     let outcome = match &result {
         Ok(_) => "ok".to_string(),

@@ -10,8 +10,8 @@ use clap::{Args as ClapArgs, Subcommand};
 use gyrocompass::profile::Profile;
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
-use gyrocompass::sim::Scenario;
 use gyrocompass::solve::{self, SolveOptions};
+use gyrocompass::transport::PortAddress;
 use gyrocompass::units::{parse_duration_s, AngleUnit};
 
 use crate::args::*;
@@ -111,6 +111,8 @@ fn survey_run(
         return Err(usage(format!("--gnss-timeout {gnss_timeout}: 0.1 s to 24 h")));
     }
     let plan = survey::load_plan(plan_path).map_err(usage)?;
+    let base_port: PortAddress =
+        plan.port.parse().map_err(|e| usage(format!("plan `port`: {e}")))?;
     let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(usage)?;
     let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(usage)?;
     let preliminary_s =
@@ -205,16 +207,13 @@ fn survey_run(
             }
             // A simulated unit gets its own seed per station and repeat, as a real
             // setup gets its own noise.
-            let port = if plan.port == "sim" || plan.port.starts_with("sim:") {
-                let sc = Scenario::parse(
-                    plan.port.strip_prefix("sim").unwrap_or("").trim_start_matches(':'),
-                )
-                .map_err(usage)?;
-                let seed = sc.seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64);
-                let sep = if plan.port == "sim" { ":" } else { "," };
-                format!("{}{sep}seed={seed}", plan.port)
-            } else {
-                plan.port.clone()
+            let port = match &base_port {
+                PortAddress::Sim(sc) => {
+                    let mut sc = sc.clone();
+                    sc.seed = sc.seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64);
+                    PortAddress::Sim(sc)
+                }
+                other => other.clone(),
             };
             let cfg = MeasureConfig {
                 lat_deg: position.lat_deg,
@@ -240,7 +239,7 @@ fn survey_run(
             let m = loop {
                 let mut dev = open_device(&pa, position.lat_deg, "survey")?;
                 let res = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg.clone())
-                    .run(&port, &mut gyrocompass::sequencer::NoProgress);
+                    .run(&port.to_string(), &mut gyrocompass::sequencer::NoProgress);
                 let e = match res {
                     Ok(m) => break Some(m),
                     Err(e @ MeasureError::Interrupted(_)) => {
