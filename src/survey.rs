@@ -7,6 +7,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+pub mod run;
+
+pub use run::{Hooks, Outcome, RunError, RunOptions};
+
 use crate::geodesy::{to_grid, Grid, GridPoint};
 use crate::report::Measurement;
 use crate::units::{wrap_deg_360, AngleUnit};

@@ -7,12 +7,9 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::{Args as ClapArgs, Subcommand};
 
-use gyrocompass::profile::Profile;
-use gyrocompass::scheme::Scheme;
-use gyrocompass::sequencer::{MeasureConfig, MeasureError};
-use gyrocompass::solve::{self, SolveOptions};
+use gyrocompass::survey::{self, RunError, RunOptions};
 use gyrocompass::transport::PortAddress;
-use gyrocompass::units::{parse_duration_s, AngleUnit};
+use gyrocompass::units::AngleUnit;
 
 use crate::args::*;
 use crate::exit::*;
@@ -99,6 +96,49 @@ fn report(
     Ok(())
 }
 
+/// The command line's side of a survey: the unit opened with its port arguments,
+/// the crew prompted on the terminal, progress on stderr.
+struct Cli;
+
+impl survey::Hooks for Cli {
+    fn open(
+        &mut self,
+        port: &PortAddress,
+        lat_deg: f64,
+        baud: u32,
+    ) -> Result<gyrocompass::device::Device, RunError> {
+        let pa = PortArgs {
+            port: port.clone(),
+            baud,
+            address: 1,
+            device_speed: 1.0,
+            record: None,
+            force: false,
+        };
+        open_device(&pa, lat_deg, "survey").map_err(|e| match exit_code(&e) {
+            EXIT_USAGE => RunError::Usage(format!("{e:#}")),
+            _ => RunError::Device(format!("{e:#}")),
+        })
+    }
+
+    fn before_station(&mut self, st: &survey::Station) -> Result<(), RunError> {
+        eprint!(
+            "set up at station {} ({}), then press Enter: ",
+            st.id,
+            st.note.clone().unwrap_or_default()
+        );
+        let mut line = String::new();
+        std::io::stdin()
+            .read_line(&mut line)
+            .map_err(|e| RunError::Device(format!("stdin: {e}")))?;
+        Ok(())
+    }
+
+    fn say(&mut self, msg: &str) {
+        eprintln!("{msg}");
+    }
+}
+
 fn survey_run(
     plan_path: &std::path::Path,
     non_interactive: bool,
@@ -106,207 +146,35 @@ fn survey_run(
     gnss_baud: u32,
     gnss_timeout: f64,
 ) -> anyhow::Result<()> {
-    use gyrocompass::survey::{self, Position};
-    if !(gnss_timeout.is_finite() && (0.1..=86_400.0).contains(&gnss_timeout)) {
-        return Err(usage(format!("--gnss-timeout {gnss_timeout}: 0.1 s to 24 h")));
-    }
+    let opts = RunOptions {
+        gnss: gnss.map(String::from),
+        gnss_baud,
+        gnss_timeout_s: gnss_timeout,
+        interactive: !non_interactive && std::io::stdin().is_terminal(),
+    };
+    let out = survey::run::run(plan_path, &opts, &mut Cli).map_err(|e| match e {
+        RunError::Usage(m) => usage(m),
+        RunError::Device(m) => anyhow!(DeviceFailure(m)),
+        RunError::Quality(m) => anyhow!(QualityFailure(m)),
+        RunError::Journal(m) => anyhow!(CaptureFailure(m)),
+        RunError::Interrupted(m) => anyhow!(Interrupted(m)),
+        RunError::Output { msg, line } => {
+            // The record is not lost: it goes to stdout.
+            if let Some(l) = line {
+                print_stdout(&l);
+            }
+            anyhow!(OutputFailure(format!("{msg}; the record is on stdout")))
+        }
+    })?;
     let plan = survey::load_plan(plan_path).map_err(usage)?;
-    let base_port: PortAddress =
-        plan.port.parse().map_err(|e| usage(format!("plan `port`: {e}")))?;
-    let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(usage)?;
-    let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(usage)?;
-    let preliminary_s =
-        parse_duration_s(plan.preliminary.as_deref().unwrap_or("10s")).map_err(usage)?;
-    let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(usage)?;
-    let grid = plan.grid.unwrap_or(gyrocompass::geodesy::Grid::Utm);
-    let units = plan.units.clone().unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
-    for s in &plan.station {
-        if s.lat.is_none() && gnss.is_none() {
-            return Err(usage(format!(
-                "station `{}` has no lat and no --gnss receiver is given",
-                s.id
-            )));
-        }
-    }
-    let on_failure =
-        survey::OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(usage)?;
-    let jpath = survey::journal_path(&plan, plan_path);
-    // Opened and locked before anything is measured: a bad journal costs nothing,
-    // and a second survey of it refuses at once.
-    let mut jfile = survey::open_journal(&jpath, plan_path).map_err(usage)?;
-    let journal = survey::read_journal(&jpath, true).map_err(|e| anyhow!(CaptureFailure(e)))?;
-    for (l, why) in &journal.bad_lines {
-        eprintln!("warning: journal {} line {l}: {why}", jpath.display());
-    }
-    if let Some(p) = &journal.torn_saved_to {
-        eprintln!("warning: the torn line was moved to {}", p.display());
-    }
-    let done: std::collections::HashSet<(String, u32)> =
-        journal.entries.iter().map(|e| (e.station.clone(), e.repeat)).collect();
-    if !done.is_empty() {
-        eprintln!("resuming: {} measurements already in {}", done.len(), jpath.display());
-    }
-    let interactive = !non_interactive && std::io::stdin().is_terminal();
-    let mut measured_any = false;
-    let mut skipped = 0usize;
-    for (si, st) in plan.station.iter().enumerate() {
-        let todo: Vec<u32> =
-            (1..=st.repeats).filter(|r| !done.contains(&(st.id.clone(), *r))).collect();
-        if todo.is_empty() {
-            continue;
-        }
-        if interactive && measured_any {
-            eprint!(
-                "set up at station {} ({}), then press Enter: ",
-                st.id,
-                st.note.clone().unwrap_or_default()
-            );
-            let mut line = String::new();
-            std::io::stdin().read_line(&mut line)?;
-        }
-        let position = match gnss {
-            Some(g) => {
-                let mut r = gyrocompass::gnss::open(g, gnss_baud)
-                    .map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
-                let f = gyrocompass::gnss::wait_for_fix(
-                    &mut r,
-                    g,
-                    &gyrocompass::gnss::FixPolicy::default(),
-                    std::time::Duration::from_secs_f64(gnss_timeout.max(0.1)),
-                )
-                .map_err(|e| anyhow!(DeviceFailure(e.to_string())))?;
-                solve::check_latitude_deg(f.lat_deg)
-                    .map_err(|e| anyhow!(QualityFailure(e.to_string())))?;
-                Position {
-                    lat_deg: f.lat_deg,
-                    lat_sigma_arcsec: Some(f.lat_sigma_arcsec),
-                    lon_deg: Some(f.lon_deg),
-                    height_m: f.height_m,
-                    source: format!(
-                        "gnss {} ({}, {} satellites, HDOP {:?}): {}",
-                        g,
-                        f.quality,
-                        f.satellites.unwrap_or(0),
-                        f.hdop,
-                        f.source
-                    ),
-                }
-            }
-            None => Position {
-                lat_deg: st.lat.expect("checked"),
-                lat_sigma_arcsec: st.lat_sigma_arcsec,
-                lon_deg: st.lon,
-                height_m: st.height,
-                source: "plan".into(),
-            },
-        };
-        for r in todo {
-            let mut prof = profile.clone();
-            if let Some(s) = position.lat_sigma_arcsec {
-                prof.set("lat_sigma_arcsec", s).map_err(usage)?;
-            }
-            // A simulated unit gets its own seed per station and repeat, as a real
-            // setup gets its own noise.
-            let port = match &base_port {
-                PortAddress::Sim(sc) => {
-                    let mut sc = sc.clone();
-                    sc.seed = sc.seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64);
-                    PortAddress::Sim(sc)
-                }
-                other => other.clone(),
-            };
-            let cfg = MeasureConfig {
-                lat_deg: position.lat_deg,
-                lat_auto: false,
-                scheme,
-                preliminary_s,
-                dwell_s,
-                profile: prof,
-                solve: SolveOptions::default(),
-                retry_on_motion: plan.retry_on_motion.unwrap_or(0),
-                return_home: true,
-            };
-            eprintln!("station {} repeat {r} of {}: measuring", st.id, st.repeats);
-            let pa = PortArgs {
-                port: port.clone(),
-                baud: plan.baud.unwrap_or(115_200),
-                address: 1,
-                device_speed: 1.0,
-                record: None,
-                force: false,
-            };
-            let mut attempts = 0;
-            let m = loop {
-                let mut dev = open_device(&pa, position.lat_deg, "survey")?;
-                let res = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg.clone())
-                    .run(&port.to_string(), &mut gyrocompass::sequencer::NoProgress);
-                let e = match res {
-                    Ok(m) => break Some(m),
-                    Err(e @ MeasureError::Interrupted(_)) => {
-                        return Err(anyhow!(Interrupted(format!(
-                            "station {} repeat {r}: {e}; run the survey again to resume",
-                            st.id
-                        ))));
-                    }
-                    Err(e) => e,
-                };
-                let msg = format!("station {} repeat {r}: {e}", st.id);
-                let (err, code) = if e.is_quality() {
-                    (anyhow!(QualityFailure(msg.clone())), EXIT_QUALITY)
-                } else {
-                    (anyhow!(DeviceFailure(msg.clone())), EXIT_DEVICE)
-                };
-                attempts += 1;
-                let failure = survey::Failure {
-                    schema: survey::FAILURE_SCHEMA.into(),
-                    id: format!("{}#{r}@{}", st.id, now_utc()),
-                    station: st.id.clone(),
-                    repeat: r,
-                    error: e.to_string(),
-                    exit_code: code,
-                    time_utc: now_utc(),
-                };
-                survey::append(&mut jfile, &jpath, &failure)
-                    .map_err(|e| anyhow!(OutputFailure(e)))?;
-                match on_failure {
-                    survey::OnFailure::Skip => {
-                        eprintln!("warning: {msg}; recorded as failed, going on");
-                        skipped += 1;
-                        break None;
-                    }
-                    survey::OnFailure::Retry(n) if attempts <= n => {
-                        eprintln!("warning: {msg}; measuring again ({attempts} of {n})");
-                    }
-                    _ => return Err(err),
-                }
-            };
-            let Some(m) = m else { continue };
-            let e = survey::entry(st, r, position.clone(), grid, m);
-            if let Err(err) = survey::append(&mut jfile, &jpath, &e) {
-                // The measurement is not lost: it goes to stdout.
-                print_stdout(&serde_json::to_string(&e)?);
-                return Err(anyhow!(OutputFailure(format!(
-                    "{err}; the measurement of station {} repeat {r} is on stdout",
-                    st.id
-                ))));
-            }
-            measured_any = true;
-        }
-    }
-    let j = survey::read_journal(&jpath, false).map_err(|e| anyhow!(CaptureFailure(e)))?;
-    print_stdout(&survey::report_text(&survey::stats(&j.entries), &units));
-    if skipped > 0 {
+    let units = plan.units.unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
+    print_stdout(&survey::report_text(&survey::stats(&out.journal.entries), &units));
+    if out.skipped > 0 {
         return Err(anyhow!(QualityFailure(format!(
-            "{skipped} measurement(s) failed and were skipped (on_failure = \"skip\"); each is recorded in {}",
-            jpath.display()
+            "{} measurement(s) failed and were skipped (on_failure = \"skip\"); each is recorded in {}",
+            out.skipped,
+            out.journal_path.display()
         ))));
     }
     Ok(())
-}
-
-/// Now, UTC, RFC 3339.
-fn now_utc() -> String {
-    time::OffsetDateTime::now_utc()
-        .format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_default()
 }

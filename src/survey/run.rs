@@ -1,0 +1,302 @@
+//! Running a survey: stations × repeats through the sequencer, exactly as
+//! `measure` runs one measurement, with the journal, resumption, the GNSS fix and
+//! the plan's `on_failure`.
+//!
+//! Owns the loop and its decisions. It must not open ports or talk to the crew
+//! itself: the caller's [`Hooks`] do (the command line opens the unit with its
+//! recorder and prompts on the terminal; a test can do neither).
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use super::{
+    append, entry, journal_path, load_plan, open_journal, read_journal, Failure, Journal,
+    OnFailure, Plan, Position, Station, FAILURE_SCHEMA,
+};
+use crate::device::Device;
+use crate::profile::Profile;
+use crate::scheme::Scheme;
+use crate::sequencer::{MeasureConfig, MeasureError, NoProgress, Sequencer};
+use crate::solve::SolveOptions;
+use crate::transport::PortAddress;
+use crate::units::parse_duration_s;
+
+/// How to run a survey, beyond its plan.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// A GNSS receiver for each station's position (`--gnss`).
+    pub gnss: Option<String>,
+    /// Its serial rate, baud.
+    pub gnss_baud: u32,
+    /// Longest wait for its fix, s.
+    pub gnss_timeout_s: f64,
+    /// Wait for the crew before each station after the first.
+    pub interactive: bool,
+}
+
+/// What the caller provides.
+pub trait Hooks {
+    /// Open the unit at `port` for a measurement at `lat_deg`.
+    fn open(&mut self, port: &PortAddress, lat_deg: f64, baud: u32) -> Result<Device, RunError>;
+    /// The crew sets up at `station` (interactive surveys).
+    fn before_station(&mut self, station: &Station) -> Result<(), RunError>;
+    /// Tell the crew something (progress, warnings).
+    fn say(&mut self, msg: &str);
+}
+
+/// Why a survey stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunError {
+    /// The plan or the options are wrong; nothing was measured.
+    #[error("{0}")]
+    Usage(String),
+    /// The unit, the link or the GNSS receiver failed.
+    #[error("{0}")]
+    Device(String),
+    /// A measurement failed its self-checks.
+    #[error("{0}")]
+    Quality(String),
+    /// The journal cannot be read.
+    #[error("{0}")]
+    Journal(String),
+    /// A record could not be written; `line` is the record, for stdout.
+    #[error("{msg}")]
+    Output {
+        /// What failed.
+        msg: String,
+        /// The record that could not be written, as JSON, if any.
+        line: Option<String>,
+    },
+    /// Ctrl-C, SIGTERM or SIGHUP.
+    #[error("{0}")]
+    Interrupted(String),
+}
+
+/// How a survey ended.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The journal as it stands at the end.
+    pub journal: Journal,
+    /// Its path.
+    pub journal_path: PathBuf,
+    /// Measurements that failed and were skipped (`on_failure = "skip"`).
+    pub skipped: usize,
+}
+
+/// The plan's settings, parsed once.
+struct Setup {
+    plan: Plan,
+    port: PortAddress,
+    scheme: Scheme,
+    dwell_s: f64,
+    preliminary_s: f64,
+    profile: Profile,
+    grid: crate::geodesy::Grid,
+    on_failure: OnFailure,
+}
+
+fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
+    let u = RunError::Usage;
+    if !(opts.gnss_timeout_s.is_finite() && (0.1..=86_400.0).contains(&opts.gnss_timeout_s)) {
+        return Err(u(format!("--gnss-timeout {}: 0.1 s to 24 h", opts.gnss_timeout_s)));
+    }
+    let plan = load_plan(plan_path).map_err(u)?;
+    let port: PortAddress = plan.port.parse().map_err(|e| u(format!("plan `port`: {e}")))?;
+    let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(u)?;
+    let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(u)?;
+    let preliminary_s =
+        parse_duration_s(plan.preliminary.as_deref().unwrap_or("10s")).map_err(u)?;
+    let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
+    let on_failure = OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(u)?;
+    if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
+        return Err(u(format!("station `{}` has no lat and no --gnss receiver is given", s.id)));
+    }
+    let grid = plan.grid.unwrap_or(crate::geodesy::Grid::Utm);
+    Ok(Setup { plan, port, scheme, dwell_s, preliminary_s, profile, grid, on_failure })
+}
+
+/// Where the station is: from the GNSS receiver, or from the plan.
+fn position(st: &Station, opts: &RunOptions) -> Result<Position, RunError> {
+    let Some(g) = &opts.gnss else {
+        return Ok(Position {
+            lat_deg: st.lat.expect("setup checked that every station has a latitude"),
+            lat_sigma_arcsec: st.lat_sigma_arcsec,
+            lon_deg: st.lon,
+            height_m: st.height,
+            source: "plan".into(),
+        });
+    };
+    let dev = |e: crate::gnss::GnssError| RunError::Device(e.to_string());
+    let mut r = crate::gnss::open(g, opts.gnss_baud).map_err(dev)?;
+    let f = crate::gnss::wait_for_fix(
+        &mut r,
+        g,
+        &crate::gnss::FixPolicy::default(),
+        std::time::Duration::from_secs_f64(opts.gnss_timeout_s),
+    )
+    .map_err(dev)?;
+    crate::solve::check_latitude_deg(f.lat_deg).map_err(|e| RunError::Quality(e.to_string()))?;
+    Ok(Position {
+        lat_deg: f.lat_deg,
+        lat_sigma_arcsec: Some(f.lat_sigma_arcsec),
+        lon_deg: Some(f.lon_deg),
+        height_m: f.height_m,
+        source: format!(
+            "gnss {} ({}, {} satellites, HDOP {:?}): {}",
+            g,
+            f.quality,
+            f.satellites.unwrap_or(0),
+            f.hdop,
+            f.source
+        ),
+    })
+}
+
+fn now_utc() -> String {
+    time::OffsetDateTime::now_utc()
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_default()
+}
+
+/// The journal, opened, locked and held for the survey's run.
+struct Open {
+    file: std::fs::File,
+    path: PathBuf,
+}
+
+impl Open {
+    fn write<T: serde::Serialize>(&mut self, record: &T) -> Result<(), RunError> {
+        append(&mut self.file, &self.path, record)
+            .map(|_| ())
+            .map_err(|msg| RunError::Output { msg, line: serde_json::to_string(record).ok() })
+    }
+}
+
+/// One station's repeat: measured (with the plan's `on_failure`), and journalled.
+/// `Ok(false)`: it failed and was skipped.
+fn measure_one(
+    s: &Setup,
+    j: &mut Open,
+    hooks: &mut dyn Hooks,
+    (si, st, r): (usize, &Station, u32),
+    position: &Position,
+) -> Result<bool, RunError> {
+    let mut profile = s.profile.clone();
+    if let Some(sigma) = position.lat_sigma_arcsec {
+        profile.set("lat_sigma_arcsec", sigma).map_err(RunError::Usage)?;
+    }
+    // A simulated unit gets its own seed per station and repeat, as a real setup
+    // gets its own noise.
+    let port = match &s.port {
+        PortAddress::Sim(sc) => {
+            let mut sc = sc.clone();
+            sc.seed = sc.seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64);
+            PortAddress::Sim(sc)
+        }
+        other => other.clone(),
+    };
+    let cfg = MeasureConfig {
+        lat_deg: position.lat_deg,
+        lat_auto: false,
+        scheme: s.scheme,
+        preliminary_s: s.preliminary_s,
+        dwell_s: s.dwell_s,
+        profile,
+        solve: SolveOptions::default(),
+        retry_on_motion: s.plan.retry_on_motion.unwrap_or(0),
+        return_home: true,
+    };
+    hooks.say(&format!("station {} repeat {r} of {}: measuring", st.id, st.repeats));
+    let mut attempts = 0;
+    loop {
+        let mut dev = hooks.open(&port, position.lat_deg, s.plan.baud.unwrap_or(115_200))?;
+        let e = match Sequencer::new(&mut dev, cfg.clone()).run(&port.to_string(), &mut NoProgress)
+        {
+            Ok(m) => {
+                j.write(&entry(st, r, position.clone(), s.grid, m))?;
+                return Ok(true);
+            }
+            Err(e @ MeasureError::Interrupted(_)) => {
+                return Err(RunError::Interrupted(format!(
+                    "station {} repeat {r}: {e}; run the survey again to resume",
+                    st.id
+                )));
+            }
+            Err(e) => e,
+        };
+        let msg = format!("station {} repeat {r}: {e}", st.id);
+        let (err, code) = if e.is_quality() {
+            (RunError::Quality(msg.clone()), 4)
+        } else {
+            (RunError::Device(msg.clone()), 3)
+        };
+        attempts += 1;
+        j.write(&Failure {
+            schema: FAILURE_SCHEMA.into(),
+            id: format!("{}#{r}@{}", st.id, now_utc()),
+            station: st.id.clone(),
+            repeat: r,
+            error: e.to_string(),
+            exit_code: code,
+            time_utc: now_utc(),
+        })?;
+        match s.on_failure {
+            OnFailure::Skip => {
+                hooks.say(&format!("warning: {msg}; recorded as failed, going on"));
+                return Ok(false);
+            }
+            OnFailure::Retry(n) if attempts <= n => {
+                hooks.say(&format!("warning: {msg}; measuring again ({attempts} of {n})"));
+            }
+            _ => return Err(err),
+        }
+    }
+}
+
+/// Run the survey of the plan at `plan_path`: every (station, repeat) not yet in
+/// its journal, in order.
+pub fn run(
+    plan_path: &Path,
+    opts: &RunOptions,
+    hooks: &mut dyn Hooks,
+) -> Result<Outcome, RunError> {
+    let s = setup(plan_path, opts)?;
+    let path = journal_path(&s.plan, plan_path);
+    // Opened and locked before anything is measured: a bad journal costs nothing,
+    // and a second survey of it refuses at once.
+    let file = open_journal(&path, plan_path).map_err(RunError::Usage)?;
+    let mut j = Open { file, path: path.clone() };
+    let journal = read_journal(&path, true).map_err(RunError::Journal)?;
+    for (l, why) in &journal.bad_lines {
+        hooks.say(&format!("warning: journal {} line {l}: {why}", path.display()));
+    }
+    if let Some(p) = &journal.torn_saved_to {
+        hooks.say(&format!("warning: the torn line was moved to {}", p.display()));
+    }
+    let done: HashSet<(String, u32)> =
+        journal.entries.iter().map(|e| (e.station.clone(), e.repeat)).collect();
+    if !done.is_empty() {
+        hooks.say(&format!("resuming: {} measurements already in {}", done.len(), path.display()));
+    }
+    let (mut measured_any, mut skipped) = (false, 0);
+    for (si, st) in s.plan.station.iter().enumerate() {
+        let todo: Vec<u32> =
+            (1..=st.repeats).filter(|r| !done.contains(&(st.id.clone(), *r))).collect();
+        if todo.is_empty() {
+            continue;
+        }
+        if opts.interactive && measured_any {
+            hooks.before_station(st)?;
+        }
+        let pos = position(st, opts)?;
+        for r in todo {
+            if measure_one(&s, &mut j, hooks, (si, st, r), &pos)? {
+                measured_any = true;
+            } else {
+                skipped += 1;
+            }
+        }
+    }
+    let journal = read_journal(&path, false).map_err(RunError::Journal)?;
+    Ok(Outcome { journal, journal_path: path, skipped })
+}
