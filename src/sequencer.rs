@@ -168,6 +168,57 @@ fn check_rate(label: &str, samples: &[Sample], info: &DeviceInfo) -> Result<(), 
     Ok(())
 }
 
+/// Where a dwell's window goes: after the platform's lock, this long.
+#[derive(Clone, Copy)]
+struct Window {
+    lock_at_s: Option<f64>,
+    dwell_us: u64,
+}
+
+/// Take one batch of samples into a dwell: every sample's index must be the one
+/// asked and its time must go forward; the window is placed on the first sample;
+/// samples before it are dropped. True once the window is complete.
+fn take_batch(
+    batch: Vec<Sample>,
+    from: &mut u32,
+    out: &mut Vec<Sample>,
+    window: &mut Option<(u64, u64)>,
+    w: Window,
+    bad: &dyn Fn(String) -> MeasureError,
+) -> Result<bool, MeasureError> {
+    for s in batch {
+        if s.index != *from {
+            return Err(bad(format!("sample index {} where {from} was asked", s.index)));
+        }
+        if let Some(prev) = out.last() {
+            if s.time_us <= prev.time_us {
+                return Err(bad(format!(
+                    "device time went backwards at sample {} (the unit restarted?)",
+                    s.index
+                )));
+            }
+        }
+        *from = from.wrapping_add(1);
+        // Dwells start on a whole second of device time at least SETTLE_S after the
+        // platform locked: the clutch's vibration has died down, and the windows do
+        // not depend on how long the link took (retries shift requests, never windows).
+        let (start_us, end_us) = *window.get_or_insert_with(|| {
+            let t0 = s.time_us as f64 * 1e-6;
+            let t = w.lock_at_s.filter(|l| *l <= t0).unwrap_or(t0) + SETTLE_S;
+            let start = (t.ceil().max(t0) * 1e6) as u64;
+            (start, start + w.dwell_us)
+        });
+        if s.time_us < start_us {
+            continue;
+        }
+        out.push(s);
+        if s.time_us >= end_us {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
 /// White noise density of the accelerometers in a dwell, g₀/√Hz (the larger axis),
 /// from successive differences so a slow drift does not count.
 fn accel_noise(samples: &[Sample], info: &DeviceInfo) -> Option<f64> {
@@ -582,40 +633,9 @@ impl<'a> Sequencer<'a> {
                 Ok(batch) => {
                     polls_empty = 0;
                     let short = batch.len() < gyrocompass_protocol::MAX_SAMPLES_PER_REPLY;
-                    for s in batch {
-                        if s.index != from {
-                            return Err(bad(format!(
-                                "sample index {} where {from} was asked",
-                                s.index
-                            )));
-                        }
-                        if let Some(prev) = out.last() {
-                            if s.time_us <= prev.time_us {
-                                return Err(bad(format!(
-                                    "device time went backwards at sample {} (the unit restarted?)",
-                                    s.index
-                                )));
-                            }
-                        }
-                        from = from.wrapping_add(1);
-                        // Dwells start on a whole second of device time at least
-                        // SETTLE_S after the platform locked: the clutch's vibration
-                        // has died down, and the windows do not depend on how long the
-                        // link took (retries shift requests, never windows).
-                        let lock = self.lock_at_s;
-                        let (start_us, end_us) = *window.get_or_insert_with(|| {
-                            let t0 = s.time_us as f64 * 1e-6;
-                            let t = lock.filter(|l| *l <= t0).unwrap_or(t0) + SETTLE_S;
-                            let start = (t.ceil().max(t0) * 1e6) as u64;
-                            (start, start + dwell_us)
-                        });
-                        if s.time_us < start_us {
-                            continue;
-                        }
-                        out.push(s);
-                        if s.time_us >= end_us {
-                            break 'read;
-                        }
+                    let w = Window { lock_at_s: self.lock_at_s, dwell_us };
+                    if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
+                        break 'read;
                     }
                     if let (Some(first), Some(last)) = (out.first(), out.last()) {
                         let done = (last.time_us - first.time_us) as f64 * 1e-6;
@@ -691,6 +711,64 @@ impl<'a> Sequencer<'a> {
         Ok((pre, fine))
     }
 
+    /// Every dwell, solved and checked. The whole set of dwells is measured again
+    /// (preliminaries included) when the accelerometers say the tilt changed between
+    /// dwells and retries are allowed.
+    #[allow(clippy::type_complexity)]
+    fn measure_checked(
+        &mut self,
+        progress: &mut dyn Progress,
+    ) -> Result<(Vec<Acquired>, Vec<Acquired>, SolveInput, Solution), MeasureError> {
+        let mut attempt = 0;
+        loop {
+            let (pre, fine) = self.dwells(progress)?;
+            self.check_boot()?;
+            progress.phase(Phase::Solve, "solve", self.position, 0.0);
+            self.dev.link.transport().mark("solve");
+            let mut input = SolveInput {
+                preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
+                dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
+                lat_rad: self.cfg.lat_deg.to_radians(),
+                pulse_rad: self.info().pulse_rad(),
+                profile: self.cfg.profile.clone(),
+                options: self.cfg.solve.clone(),
+            };
+            let sol = {
+                let _s = tracing::info_span!("solve").entered();
+                if self.cfg.lat_auto {
+                    let (lat, sigma) = solve::latitude_from_gyro(&input, self.cfg.lat_deg >= 0.0)?;
+                    input.lat_rad = lat;
+                    input.profile.lat_sigma_arcsec = sigma.to_degrees() * 3600.0;
+                    self.lat_estimate = Some((lat.to_degrees(), sigma.to_degrees()));
+                }
+                solve::solve(&input)?
+            };
+            let failed: Vec<Check> = sol
+                .checks
+                .iter()
+                // The latitude came from this same rate: its check says nothing.
+                .filter(|c| !(c.passed || self.cfg.lat_auto && c.name == "latitude"))
+                .cloned()
+                .collect();
+            if failed.is_empty() {
+                return Ok((pre, fine, input, sol));
+            }
+            let tilt_only = failed.iter().all(|c| c.name == "tilt_consistency");
+            if tilt_only && attempt < self.cfg.retry_on_motion {
+                attempt += 1;
+                let msg = format!(
+                    "{}; every dwell measured again ({attempt} of {})",
+                    failed[0].detail, self.cfg.retry_on_motion
+                );
+                tracing::warn!("{msg}");
+                self.warnings.push(msg);
+                self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
+                continue;
+            }
+            return Err(MeasureError::Rejected(failed));
+        }
+    }
+
     /// Run the whole method. Interrupted, it leaves the unit idle at position 0.
     pub fn run(
         &mut self,
@@ -725,56 +803,7 @@ impl<'a> Sequencer<'a> {
         let stats0 = self.dev.link.stats;
         self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
 
-        // The whole set of dwells is measured again (preliminaries included) when the
-        // accelerometers say the tilt changed between dwells and retries are allowed.
-        let mut attempt = 0;
-        let (pre, fine, input, sol) = loop {
-            let (pre, fine) = self.dwells(progress)?;
-            self.check_boot()?;
-            progress.phase(Phase::Solve, "solve", self.position, 0.0);
-            self.dev.link.transport().mark("solve");
-            let mut input = SolveInput {
-                preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
-                dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
-                lat_rad: self.cfg.lat_deg.to_radians(),
-                pulse_rad: self.info().pulse_rad(),
-                profile: self.cfg.profile.clone(),
-                options: self.cfg.solve.clone(),
-            };
-            let sol = {
-                let _s = tracing::info_span!("solve").entered();
-                if self.cfg.lat_auto {
-                    let (lat, sigma) = solve::latitude_from_gyro(&input, self.cfg.lat_deg >= 0.0)?;
-                    input.lat_rad = lat;
-                    input.profile.lat_sigma_arcsec = sigma.to_degrees() * 3600.0;
-                    self.lat_estimate = Some((lat.to_degrees(), sigma.to_degrees()));
-                }
-                solve::solve(&input)?
-            };
-            let failed: Vec<Check> = sol
-                .checks
-                .iter()
-                // The latitude came from this same rate: its check says nothing.
-                .filter(|c| !(c.passed || self.cfg.lat_auto && c.name == "latitude"))
-                .cloned()
-                .collect();
-            if failed.is_empty() {
-                break (pre, fine, input, sol);
-            }
-            let tilt_only = failed.iter().all(|c| c.name == "tilt_consistency");
-            if tilt_only && attempt < self.cfg.retry_on_motion {
-                attempt += 1;
-                let msg = format!(
-                    "{}; every dwell measured again ({attempt} of {})",
-                    failed[0].detail, self.cfg.retry_on_motion
-                );
-                tracing::warn!("{msg}");
-                self.warnings.push(msg);
-                self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
-                continue;
-            }
-            return Err(MeasureError::Rejected(failed));
-        };
+        let (pre, fine, input, sol) = self.measure_checked(progress)?;
         let a_priori = solve::a_priori_budget(
             &input.profile,
             input.lat_rad.to_degrees(),

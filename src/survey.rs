@@ -368,41 +368,57 @@ pub fn read_journal(path: &Path, repair: bool) -> Result<Journal, String> {
         }
     }
     if complete < bytes.len() {
-        let torn = bytes[complete..].to_vec();
         let lineno = bytes[..complete].iter().filter(|&&b| b == b'\n').count() + 1;
-        // A record whose newline alone was lost is whole: it is kept.
-        let before = j.entries.len() + j.failures.len();
-        let kept =
-            take(&mut j, lineno, &torn).is_ok() && j.entries.len() + j.failures.len() > before;
-        if kept {
-            j.bad_lines.push((lineno, "a complete record without its newline: kept".into()));
-            if repair {
-                let mut f =
-                    OpenOptions::new().append(true).open(path).map_err(|e| e.to_string())?;
-                f.write_all(b"\n").and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
-            }
-        } else {
-            j.bad_lines.push((
-                lineno,
-                format!("torn line of {} bytes (a power cut mid-write): not trusted", torn.len()),
-            ));
-            if repair {
-                let aside = path.with_extension("torn");
-                let mut f =
-                    OpenOptions::new().create(true).append(true).open(&aside).map_err(|e| {
-                        format!("cannot save the torn line to {}: {e}", aside.display())
-                    })?;
-                f.write_all(&torn)
-                    .and_then(|_| f.write_all(b"\n"))
-                    .and_then(|_| f.sync_all())
-                    .map_err(|e| e.to_string())?;
-                let f = OpenOptions::new().write(true).open(path).map_err(|e| e.to_string())?;
-                f.set_len(complete as u64).and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
-                j.torn_saved_to = Some(aside);
-            }
-        }
+        torn_tail(&mut j, path, &bytes[complete..], lineno, complete, repair, &mut take)?;
     }
     Ok(j)
+}
+
+/// Judges one journal line (line number, bytes) into the journal.
+type LineReader<'a> = dyn FnMut(&mut Journal, usize, &[u8]) -> Result<(), String> + 'a;
+
+/// The last line of a journal, without its newline: kept if it is a whole record
+/// (its newline written back in `repair`), else reported and (in `repair`) moved to
+/// `JOURNAL.torn` and cut off.
+fn torn_tail(
+    j: &mut Journal,
+    path: &Path,
+    torn: &[u8],
+    lineno: usize,
+    complete: usize,
+    repair: bool,
+    take: &mut LineReader<'_>,
+) -> Result<(), String> {
+    // A record whose newline alone was lost is whole: it is kept.
+    let before = j.entries.len() + j.failures.len();
+    let kept = take(j, lineno, torn).is_ok() && j.entries.len() + j.failures.len() > before;
+    if kept {
+        j.bad_lines.push((lineno, "a complete record without its newline: kept".into()));
+        if repair {
+            let mut f = OpenOptions::new().append(true).open(path).map_err(|e| e.to_string())?;
+            f.write_all(b"\n").and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
+        }
+    } else {
+        j.bad_lines.push((
+            lineno,
+            format!("torn line of {} bytes (a power cut mid-write): not trusted", torn.len()),
+        ));
+        if repair {
+            let aside = path.with_extension("torn");
+            let mut f =
+                OpenOptions::new().create(true).append(true).open(&aside).map_err(|e| {
+                    format!("cannot save the torn line to {}: {e}", aside.display())
+                })?;
+            f.write_all(torn)
+                .and_then(|_| f.write_all(b"\n"))
+                .and_then(|_| f.sync_all())
+                .map_err(|e| e.to_string())?;
+            let f = OpenOptions::new().write(true).open(path).map_err(|e| e.to_string())?;
+            f.set_len(complete as u64).and_then(|_| f.sync_all()).map_err(|e| e.to_string())?;
+            j.torn_saved_to = Some(aside);
+        }
+    }
+    Ok(())
 }
 
 /// Append one record (an entry or a failure) to the journal, held open and locked

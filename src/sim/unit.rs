@@ -296,29 +296,7 @@ impl SimUnit {
         let t0 = self.t_us;
         let t1 = t0 + dt_us;
         let dt = dt_us as f64 * 1e-6;
-        // Events.
-        if let Some(tb) = self.sc.bump_at {
-            if !self.bumped && (t1 as f64) * 1e-6 >= tb {
-                self.bumped = true;
-                // The gyro sees the bump's rotation along its SA: body rotation
-                // vector (Δroll, −Δpitch, −Δheading) for small steps.
-                let (daz, dt_) = (self.sc.bump_az.to_radians(), self.sc.bump_tilt.to_radians());
-                let r_b = Vector3::new(-dt_, -dt_, -daz);
-                self.theta_rad += r_b.dot(&sa_in_body(self.platform_rad));
-                self.att.heading_rad += self.sc.bump_az.to_radians();
-                self.att.pitch_rad += self.sc.bump_tilt.to_radians();
-                self.att.roll_rad -= self.sc.bump_tilt.to_radians();
-                self.c_bn = self.att.body_to_enu();
-                self.up_b = self.att.up_in_body();
-            }
-        }
-        if let Some(tp) = self.sc.power_cycle_at {
-            if !self.power_cycled && (t1 as f64) * 1e-6 >= tp {
-                self.power_cycled = true;
-                self.off_until_us = t1 + POWER_OFF_US;
-                self.boot(t1 + POWER_OFF_US, Faults::UNEXPECTED_RESET);
-            }
-        }
+        self.events(t1);
         if self.is_off() {
             self.t_us = t1;
             return;
@@ -360,6 +338,39 @@ impl SimUnit {
             + self.accel_turn[1]
             + sig * gauss(&mut self.rng);
         self.t_us = t1;
+        self.motion_update(t1, alpha_mid);
+        self.store(t1, tt, a, b);
+    }
+
+    /// The scenario's events due by `t1`: a bump, a power cycle.
+    fn events(&mut self, t1: u64) {
+        // Events.
+        if let Some(tb) = self.sc.bump_at {
+            if !self.bumped && (t1 as f64) * 1e-6 >= tb {
+                self.bumped = true;
+                // The gyro sees the bump's rotation along its SA: body rotation
+                // vector (Δroll, −Δpitch, −Δheading) for small steps.
+                let (daz, dt_) = (self.sc.bump_az.to_radians(), self.sc.bump_tilt.to_radians());
+                let r_b = Vector3::new(-dt_, -dt_, -daz);
+                self.theta_rad += r_b.dot(&sa_in_body(self.platform_rad));
+                self.att.heading_rad += self.sc.bump_az.to_radians();
+                self.att.pitch_rad += self.sc.bump_tilt.to_radians();
+                self.att.roll_rad -= self.sc.bump_tilt.to_radians();
+                self.c_bn = self.att.body_to_enu();
+                self.up_b = self.att.up_in_body();
+            }
+        }
+        if let Some(tp) = self.sc.power_cycle_at {
+            if !self.power_cycled && (t1 as f64) * 1e-6 >= tp {
+                self.power_cycled = true;
+                self.off_until_us = t1 + POWER_OFF_US;
+                self.boot(t1 + POWER_OFF_US, Faults::UNEXPECTED_RESET);
+            }
+        }
+    }
+
+    /// The platform's turn and the clutch's lock, as of `t1`.
+    fn motion_update(&mut self, t1: u64, alpha_mid: f64) {
         // Motion state.
         if let Some(m) = self.motion.clone() {
             if t1 >= m.move_end_us {
@@ -386,7 +397,10 @@ impl SimUnit {
             self.state = DeviceState::Idle;
             self.position = Some(0);
         }
-        // Store a sample while a run is active.
+    }
+
+    /// Store a sample while a run is active.
+    fn store(&mut self, t1: u64, tt: f64, a: f64, b: f64) {
         if self.run.is_some() {
             let temp =
                 21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());

@@ -556,38 +556,25 @@ fn heading_from_h(
     }
 }
 
-/// The gyro estimate and the azimuth.
-fn core(
-    p: &Prepared,
-    input: &SolveInput,
-    x_ref: Option<f64>,
-    rough: Option<f64>,
-) -> Result<Core, SolveError> {
-    let (up, mut warnings) = tilts(p, &input.profile)?;
-    let lat = p.lat;
-    let (so, co) = (OMEGA_E_RAD_S * lat.sin(), OMEGA_E_RAD_S * lat.cos());
-    let a0 = p.alpha[0];
-    let s_plus = sa_in_body(a0);
-    let w_plus = accel_b_in_body(a0);
-    let two_d = (0..p.n_fine).any(|i| (p.alpha[i] - a0).sin().abs() > 10f64.to_radians().sin());
+/// What one gyro fit needs of the measurement.
+struct Fitter<'a> {
+    p: &'a Prepared,
+    two_d: bool,
+    s_plus: Vector3<f64>,
+    w_plus: Vector3<f64>,
+    nwhite: f64,
+    q2: f64,
+    ncol_h: usize,
+}
 
-    let whole: Vec<Row> = (0..p.n_fine)
-        .map(|i| {
-            let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
-            let dy: f64 = inc.iter().map(|r| r.dy).sum();
-            (i, inc[0].t_a, inc[inc.len() - 1].t_b, dy)
-        })
-        .collect();
-    let blocks: Vec<Row> = p.incr.iter().map(|r| (r.dwell, r.t_a, r.t_b, r.dy)).collect();
-    let prior_a = deg_h_to_rad_s(input.profile.trend_deg_h_per_h) / 3600.0;
-    let ncol_h = if two_d { 2 } else { 1 };
-    let cross_rate = |x: f64| co * x + so * up.dot(&w_plus);
-    let nwhite = arw_rad_rts(&input.profile);
-    let q2 = input.pulse_rad.powi(2) / 12.0;
+/// A fit's parameters, gain, and the white and quantisation covariances of its rows.
+type Fit = (DVector<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
 
-    // One generalised least-squares fit over `rows`, the trend an unknown if asked,
-    // with an optional prior N(0, prior²) on it as one more observation.
-    let fit = |rows: &[Row], with_trend: bool, prior: Option<f64>, h_w: f64| {
+impl Fitter<'_> {
+    /// One generalised least-squares fit over `rows`, the trend an unknown if asked,
+    /// with an optional prior N(0, prior²) on it as one more observation.
+    fn fit(&self, rows: &[Row], with_trend: bool, prior: Option<f64>, h_w: f64) -> Option<Fit> {
+        let Fitter { p, two_d, s_plus, w_plus, nwhite, q2, ncol_h } = *self;
         let n = rows.len();
         let (sw, st) = rows.iter().fold((0.0, 0.0), |(sw, st), r| {
             let dt = r.2 - r.1;
@@ -640,6 +627,41 @@ fn core(
             let gain = gain.columns(0, n).into_owned();
             (pp, gain, c_white, c_quant)
         })
+    }
+}
+
+/// The gyro estimate and the azimuth.
+fn core(
+    p: &Prepared,
+    input: &SolveInput,
+    x_ref: Option<f64>,
+    rough: Option<f64>,
+) -> Result<Core, SolveError> {
+    let (up, mut warnings) = tilts(p, &input.profile)?;
+    let lat = p.lat;
+    let (so, co) = (OMEGA_E_RAD_S * lat.sin(), OMEGA_E_RAD_S * lat.cos());
+    let a0 = p.alpha[0];
+    let s_plus = sa_in_body(a0);
+    let w_plus = accel_b_in_body(a0);
+    let two_d = (0..p.n_fine).any(|i| (p.alpha[i] - a0).sin().abs() > 10f64.to_radians().sin());
+
+    let whole: Vec<Row> = (0..p.n_fine)
+        .map(|i| {
+            let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
+            let dy: f64 = inc.iter().map(|r| r.dy).sum();
+            (i, inc[0].t_a, inc[inc.len() - 1].t_b, dy)
+        })
+        .collect();
+    let blocks: Vec<Row> = p.incr.iter().map(|r| (r.dwell, r.t_a, r.t_b, r.dy)).collect();
+    let prior_a = deg_h_to_rad_s(input.profile.trend_deg_h_per_h) / 3600.0;
+    let ncol_h = if two_d { 2 } else { 1 };
+    let cross_rate = |x: f64| co * x + so * up.dot(&w_plus);
+    let nwhite = arw_rad_rts(&input.profile);
+    let q2 = input.pulse_rad.powi(2) / 12.0;
+
+    let fitter = Fitter { p, two_d, s_plus, w_plus, nwhite, q2, ncol_h };
+    let fit = |rows: &[Row], with_trend: bool, prior: Option<f64>, h_w: f64| {
+        fitter.fit(rows, with_trend, prior, h_w)
     };
     // Which fit: the scheme's own means where they determine a trend at no cost
     // (symmetric, palindromic); otherwise, in Auto, blocks inside the dwells with the
