@@ -11,12 +11,14 @@ pub mod geodesy;
 pub mod gnss;
 pub mod interrupt;
 pub mod link;
+#[cfg(feature = "sim")]
 pub mod montecarlo;
 pub mod profile;
 pub mod quality;
 pub mod report;
 pub mod scheme;
 pub mod sequencer;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod solve;
 pub mod survey;

@@ -187,14 +187,8 @@ fn measure_one(
     }
     // A simulated unit gets its own seed per station and repeat, as a real setup
     // gets its own noise.
-    let port = match &s.port {
-        PortAddress::Sim(sc) => {
-            let mut sc = sc.clone();
-            sc.seed = sc.seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64);
-            PortAddress::Sim(sc)
-        }
-        other => other.clone(),
-    };
+    let port =
+        s.port.reseeded(|seed| seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64));
     let cfg = MeasureConfig {
         lat_deg: position.lat_deg,
         lat_auto: false,

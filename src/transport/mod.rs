@@ -11,6 +11,7 @@
 pub mod record;
 pub mod replay;
 pub mod serial;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod tcp;
 
@@ -108,6 +109,7 @@ pub enum PortAddress {
     /// `tcp:HOST:PORT`: an RS-485 device server.
     Tcp(String),
     /// `sim` or `sim:KEY=VALUE,…`: the simulated unit in process.
+    #[cfg(feature = "sim")]
     Sim(Box<crate::sim::Scenario>),
     /// `replay:FILE`: a capture, replayed strictly.
     Replay(std::path::PathBuf),
@@ -118,6 +120,13 @@ impl std::str::FromStr for PortAddress {
 
     fn from_str(address: &str) -> Result<PortAddress, OpenError> {
         let address = address.trim();
+        #[cfg(not(feature = "sim"))]
+        if address == "sim" || address.starts_with("sim:") {
+            return Err(OpenError::Address(
+                "this build has no simulated unit (built without the `sim` feature)".into(),
+            ));
+        }
+        #[cfg(feature = "sim")]
         if address == "sim" || address.starts_with("sim:") {
             let spec = address.strip_prefix("sim").unwrap_or("").trim_start_matches(':');
             let sc = crate::sim::Scenario::parse(spec).map_err(OpenError::Scenario)?;
@@ -152,6 +161,7 @@ impl std::fmt::Display for PortAddress {
         match self {
             PortAddress::Serial(p) => write!(f, "{p}"),
             PortAddress::Tcp(a) => write!(f, "tcp:{a}"),
+            #[cfg(feature = "sim")]
             PortAddress::Sim(sc) => match sc.spec() {
                 s if s.is_empty() => write!(f, "sim"),
                 s => write!(f, "sim:{s}"),
@@ -163,6 +173,7 @@ impl std::fmt::Display for PortAddress {
 
 impl PortAddress {
     /// The simulated unit's scenario, if this is one.
+    #[cfg(feature = "sim")]
     pub fn scenario(&self) -> Option<&crate::sim::Scenario> {
         match self {
             PortAddress::Sim(sc) => Some(sc),
@@ -172,18 +183,44 @@ impl PortAddress {
 
     /// A simulated unit whose scenario names no latitude is put at `lat_deg` (the
     /// latitude the host was given); any other address is returned as it is.
-    pub fn at_latitude(mut self, lat_deg: f64) -> PortAddress {
-        if let PortAddress::Sim(sc) = &mut self {
-            if sc.lat.is_none() && lat_deg.is_finite() {
-                sc.lat = Some(lat_deg.clamp(-90.0, 90.0));
+    pub fn at_latitude(self, lat_deg: f64) -> PortAddress {
+        match self {
+            #[cfg(feature = "sim")]
+            PortAddress::Sim(mut sc) => {
+                if sc.lat.is_none() && lat_deg.is_finite() {
+                    sc.lat = Some(lat_deg.clamp(-90.0, 90.0));
+                }
+                PortAddress::Sim(sc)
+            }
+            other => {
+                let _ = lat_deg;
+                other
             }
         }
-        self
+    }
+
+    /// A simulated unit with its seed replaced by `seed(old)` (each survey station
+    /// and repeat gets its own noise, as a real setup does); any other address is
+    /// returned as it is.
+    pub fn reseeded(&self, seed: impl Fn(u64) -> u64) -> PortAddress {
+        match self {
+            #[cfg(feature = "sim")]
+            PortAddress::Sim(sc) => {
+                let mut sc = sc.clone();
+                sc.seed = seed(sc.seed);
+                PortAddress::Sim(sc)
+            }
+            other => {
+                let _ = &seed;
+                other.clone()
+            }
+        }
     }
 
     /// Open its transport.
     pub fn open(&self, opts: &OpenOptions) -> Result<Box<dyn Transport>, OpenError> {
         Ok(match self {
+            #[cfg(feature = "sim")]
             PortAddress::Sim(sc) => Box::new(sim::SimTransport::new(sc, sc.lat.unwrap_or(0.0))),
             PortAddress::Tcp(a) => Box::new(tcp::TcpTransport::connect(a, opts.device_speed)?),
             PortAddress::Replay(p) => Box::new(replay::ReplayTransport::open(p)?),
@@ -229,7 +266,7 @@ pub enum OpenError {
     Replay(#[from] replay::ReplayError),
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "sim"))]
 mod tests {
     use super::*;
 

@@ -90,9 +90,6 @@ pub fn parse_unit(s: &str) -> Result<AngleUnit, String> {
     AngleUnit::parse(s)
 }
 
-/// Most measurements per configuration of `montecarlo`.
-pub const MAX_MONTECARLO_RUNS: usize = 1_000_000;
-
 pub fn open_device(
     p: &PortArgs,
     lat_deg: f64,

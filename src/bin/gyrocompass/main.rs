@@ -38,6 +38,7 @@ pub enum Cmd {
     /// The a priori error budget of a scheme at a latitude.
     Budget(cmd::budget::Args),
     /// Run the simulated unit standalone on a pseudo-terminal or a TCP port.
+    #[cfg(feature = "sim")]
     Sim(cmd::sim::Args),
     /// Identify the unit.
     Info(cmd::info::Args),
@@ -48,6 +49,7 @@ pub enum Cmd {
     /// Restart the unit (clears faults).
     Reset(cmd::reset::Args),
     /// The accuracy benchmark: many simulated measurements with random truth.
+    #[cfg(feature = "sim")]
     Montecarlo(cmd::montecarlo::Args),
     /// Re-run a recorded command against its capture, strictly.
     Replay(cmd::replay::Args),
@@ -64,11 +66,13 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
     match cmd {
         Cmd::Measure(a) => cmd::measure::run(a),
         Cmd::Budget(a) => cmd::budget::run(a),
+        #[cfg(feature = "sim")]
         Cmd::Sim(a) => cmd::sim::run(a),
         Cmd::Info(a) => cmd::info::run(a),
         Cmd::Status(a) => cmd::status::run(a),
         Cmd::Rotate(a) => cmd::rotate::run(a),
         Cmd::Reset(a) => cmd::reset::run(a),
+        #[cfg(feature = "sim")]
         Cmd::Montecarlo(a) => cmd::montecarlo::run(a),
         Cmd::Replay(a) => cmd::replay::run(a),
         Cmd::Decode(a) => cmd::decode::run(a),

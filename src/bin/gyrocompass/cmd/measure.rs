@@ -67,23 +67,23 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
-    if a.lat.auto {
-        if !matches!(scheme, Scheme::Multi(_)) {
-            return Err(usage(
-                "--lat auto needs a multi-position scheme (--scheme multi): two opposite positions do not give the horizontal Earth rate",
-            ));
-        }
-        if let Some(sc) = a.port.port.scenario() {
-            if sc.lat.is_none() {
-                return Err(usage(
-                    "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
-                ));
-            }
-        }
+    if a.lat.auto && !matches!(scheme, Scheme::Multi(_)) {
+        return Err(usage(
+            "--lat auto needs a multi-position scheme (--scheme multi): two opposite positions do not give the horizontal Earth rate",
+        ));
+    }
+    #[cfg(feature = "sim")]
+    if a.lat.auto && a.port.port.scenario().is_some_and(|sc| sc.lat.is_none()) {
+        return Err(usage(
+            "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
+        ));
     }
     let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
     let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
+    #[cfg(feature = "sim")]
     let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
+    #[cfg(not(feature = "sim"))]
+    let sim_profile: Option<String> = None;
     let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
     let mut profile = Profile::by_name(&profile_name)
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;

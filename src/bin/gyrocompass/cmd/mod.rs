@@ -4,11 +4,13 @@ pub mod budget;
 pub mod decode;
 pub mod info;
 pub mod measure;
+#[cfg(feature = "sim")]
 pub mod montecarlo;
 pub mod ports;
 pub mod replay;
 pub mod reset;
 pub mod rotate;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod status;
 pub mod survey;

@@ -11,9 +11,11 @@ use gyrocompass::sim::Scenario;
 use gyrocompass::solve::{self};
 use gyrocompass::units::parse_duration_s;
 
-use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
+
+/// Most measurements per configuration.
+const MAX_MONTECARLO_RUNS: usize = 1_000_000;
 
 /// Arguments of `gyrocompass montecarlo`.
 #[derive(ClapArgs)]

@@ -42,15 +42,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
         anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
     })?;
+    let none = || Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())));
     match cli.cmd {
-        Cmd::Replay(_)
-        | Cmd::Decode(_)
-        | Cmd::Sim(_)
-        | Cmd::Montecarlo(_)
-        | Cmd::Ports(_)
-        | Cmd::Budget(_) => {
-            Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())))
-        }
+        Cmd::Replay(_) | Cmd::Decode(_) | Cmd::Ports(_) | Cmd::Budget(_) => none(),
+        #[cfg(feature = "sim")]
+        Cmd::Sim(_) | Cmd::Montecarlo(_) => none(),
         cmd => crate::dispatch(cmd),
     }
 }
