@@ -130,10 +130,36 @@ pub enum DeviceError {
     Implausible(String),
 }
 
+/// One sample, scaled: the unit's own index and time, the gyro's cumulative
+/// angle, the accelerometers in g₀.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reading {
+    /// The unit's sample index.
+    pub index: u32,
+    /// Device uptime at the end of the sample period, µs.
+    pub time_us: u64,
+    /// The gyro's cumulative counter as the unit gave it, pulses (for the
+    /// counter's own checks: its limits, its steps).
+    pub gyro_count: i64,
+    /// The gyro's cumulative angle, rad.
+    pub gyro_rad: f64,
+    /// Accelerometer A, g₀.
+    pub accel_a_g: f64,
+    /// Accelerometer B, g₀.
+    pub accel_b_g: f64,
+}
+
+impl Reading {
+    /// Device time, s.
+    pub fn time_s(&self) -> f64 {
+        self.time_us as f64 * 1e-6
+    }
+}
+
 /// A unit on a link.
 pub struct Device {
     /// The link.
-    pub link: Link,
+    link: Link,
     /// Its identity, after [`Device::identify`].
     pub info: Option<DeviceInfo>,
 }
@@ -335,13 +361,13 @@ impl Device {
         }
     }
 
-    /// READ_SAMPLES from `from`: the samples held (maybe none yet). If `from` was
-    /// overwritten, returns `Err(oldest)` so the caller can skip ahead: the
-    /// cumulative counters lose no angle.
-    pub fn read_samples(&mut self, from: u32) -> Result<Result<Vec<Sample>, u32>, DeviceError> {
+    /// READ_SAMPLES from `from`: the samples held (maybe none yet), scaled. If
+    /// `from` was overwritten, returns `Err(oldest)` so the caller can skip ahead:
+    /// the cumulative counters lose no angle.
+    pub fn read_samples(&mut self, from: u32) -> Result<Result<Vec<Reading>, u32>, DeviceError> {
         let m = Message::ReadSamples { from_index: from, max_count: MAX_SAMPLES_PER_REPLY as u8 };
         match self.link.request(&m)? {
-            Message::Samples(b) => Ok(Ok(b.as_slice().to_vec())),
+            Message::Samples(b) => Ok(Ok(b.as_slice().iter().map(|s| self.scale(s)).collect())),
             Message::Nak { reason: NakReason::Overwritten, detail, .. } => Ok(Err(detail)),
             Message::Nak { reason, detail, .. } => Err(nak_err("READ_SAMPLES", reason, detail)),
             r => Err(unexpected("READ_SAMPLES", &r)),
@@ -367,5 +393,78 @@ impl Device {
     /// Accelerometer counts → g₀.
     pub fn accel_g(&self, counts: i32) -> f64 {
         counts as f64 * self.info().accel_lsb_g
+    }
+
+    fn scale(&self, s: &Sample) -> Reading {
+        let (q, lsb) =
+            self.info.as_ref().map_or((f64::NAN, f64::NAN), |i| (i.pulse_rad(), i.accel_lsb_g));
+        Reading {
+            index: s.index,
+            time_us: s.time_us,
+            gyro_count: s.gyro_pulses,
+            gyro_rad: s.gyro_pulses as f64 * q,
+            accel_a_g: s.accel_a as f64 * lsb,
+            accel_b_g: s.accel_b as f64 * lsb,
+        }
+    }
+
+    /// Most samples one READ_SAMPLES returns.
+    pub fn batch_max(&self) -> usize {
+        MAX_SAMPLES_PER_REPLY
+    }
+
+    /// A phase boundary in the capture, if one is recorded.
+    pub fn mark(&mut self, note: &str) {
+        self.link.transport().mark(note)
+    }
+
+    /// Let `d` of device time pass with the line quiet.
+    pub fn idle(&mut self, d: Duration) {
+        self.link.idle(d)
+    }
+
+    /// The link's counters (retries, bad frames).
+    pub fn link_stats(&self) -> crate::link::LinkStats {
+        self.link.stats
+    }
+
+    /// A replayed capture's recorded command was interrupted here.
+    pub fn interrupt_due(&mut self) -> bool {
+        self.link.transport().interrupt_due()
+    }
+
+    /// Whether this unit is simulated, and its scenario where the host knows it:
+    /// `Some(scenario)` for the in-process unit (or its replay), `Some("")` for a
+    /// standalone simulated unit (known by its model), `None` for hardware.
+    pub fn simulated(&mut self) -> Option<String> {
+        let sc = self.link.transport().simulated();
+        let by_model = self.info.as_ref().is_some_and(|i| i.model.ends_with("-SIM"));
+        sc.or_else(|| by_model.then(String::new))
+    }
+
+    /// The command is done: a recorder closes its capture, a replayer checks that
+    /// nothing is left over.
+    pub fn finish(&mut self, outcome: &str) -> std::io::Result<()> {
+        self.link.transport().finish(outcome)
+    }
+
+    /// The transport's first failure that did not stop the link (a recorder that
+    /// could not write).
+    pub fn transport_fault(&mut self) -> Option<String> {
+        self.link.transport().fault()
+    }
+}
+
+impl Status {
+    /// A fault that forbids measuring (anything but an unexpected reset or an
+    /// overrun, which a new run clears).
+    pub fn serious_fault(&self) -> bool {
+        self.state == "fault"
+            || self.fault_bits & !(Faults::UNEXPECTED_RESET | Faults::OVERRUN) != 0
+    }
+
+    /// The unit restarted unexpectedly before this status.
+    pub fn restarted_unexpectedly(&self) -> bool {
+        self.fault_bits & Faults::UNEXPECTED_RESET != 0
     }
 }

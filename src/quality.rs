@@ -6,9 +6,7 @@
 //! the block-to-block differences) with a floor, so a quiet unit and a noisy one are
 //! judged each by its own standard.
 
-use gyrocompass_protocol::Sample;
-
-use crate::device::DeviceInfo;
+use crate::device::{DeviceInfo, Reading};
 
 /// Motion found in a dwell.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,12 +54,12 @@ fn outlier(d: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
 }
 
 /// Look for motion in a dwell's samples (blocks of about 1 s).
-pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
+pub fn detect_motion(samples: &[Reading], info: &DeviceInfo) -> Option<Motion> {
     // Blocks of 1 s of device time; only complete blocks count, and only steps
     // between neighbouring complete blocks (samples lost to a slow host leave gaps).
     let per_block = ((1.0 / info.sample_period_s).round() as usize).max(1);
     let t0 = samples.first()?.time_us;
-    let mut blocks: Vec<(u64, Vec<&Sample>)> = vec![];
+    let mut blocks: Vec<(u64, Vec<&Reading>)> = vec![];
     for s in samples {
         let k = (s.time_us - t0) / 1_000_000;
         match blocks.last_mut() {
@@ -73,8 +71,8 @@ pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
     if blocks.len() < 4 {
         return None;
     }
-    let mean = |c: &[&Sample], f: fn(&Sample) -> i32| {
-        c.iter().map(|s| f(s) as f64).sum::<f64>() / c.len() as f64 * info.accel_lsb_g
+    let mean = |c: &[&Reading], f: fn(&Reading) -> f64| {
+        c.iter().map(|s| f(s)).sum::<f64>() / c.len() as f64
     };
     // Runs of neighbouring blocks; a step is looked for within each run.
     let mut a = vec![];
@@ -85,9 +83,9 @@ pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
         if w[1].0 != w[0].0 + 1 {
             continue;
         }
-        a.push(mean(&w[1].1, |s| s.accel_a) - mean(&w[0].1, |s| s.accel_a));
-        b.push(mean(&w[1].1, |s| s.accel_b) - mean(&w[0].1, |s| s.accel_b));
-        let end = |v: &Vec<&Sample>| v[v.len() - 1].gyro_pulses as f64;
+        a.push(mean(&w[1].1, |s| s.accel_a_g) - mean(&w[0].1, |s| s.accel_a_g));
+        b.push(mean(&w[1].1, |s| s.accel_b_g) - mean(&w[0].1, |s| s.accel_b_g));
+        let end = |v: &Vec<&Reading>| v[v.len() - 1].gyro_rad;
         g.push(end(&w[1].1) - end(&w[0].1));
         at.push(w[1].1[0].time_us as f64 * 1e-6);
     }
@@ -105,13 +103,13 @@ pub fn detect_motion(samples: &[Sample], info: &DeviceInfo) -> Option<Motion> {
         });
     }
     // Increments, not their differences: an outlier increment is a rotation.
-    if let Some((i, x, thr)) = outlier(&g, GYRO_FLOOR_PULSES) {
+    if let Some((i, x, thr)) = outlier(&g, GYRO_FLOOR_PULSES * info.pulse_rad()) {
         return Some(Motion {
             time_s: t(i),
             what: format!(
                 "the gyro turned {:+.1}″ in one second beyond its rate (threshold {:.1}″)",
-                x * info.pulse_arcsec,
-                thr * info.pulse_arcsec
+                x.to_degrees() * 3600.0,
+                thr.to_degrees() * 3600.0
             ),
         });
     }

@@ -9,9 +9,7 @@
 
 use std::time::{Duration, Instant};
 
-use gyrocompass_protocol::{Faults, Sample};
-
-use crate::device::{Device, DeviceError, DeviceInfo};
+use crate::device::{Device, DeviceError, DeviceInfo, Reading};
 use crate::link::LinkError;
 use crate::profile::Profile;
 use crate::quality::{detect_motion, Motion};
@@ -75,7 +73,7 @@ fn check_unit_config(info: &DeviceInfo) -> Result<(), MeasureError> {
 /// and give a rate a working gyro can give.
 fn check_counter(
     label: &str,
-    samples: &[Sample],
+    samples: &[Reading],
     info: &DeviceInfo,
     profile: &Profile,
 ) -> Result<(), MeasureError> {
@@ -91,12 +89,12 @@ fn check_counter(
         )]))
     };
     let limit = i64::MAX - 1;
-    if let Some(s) = samples.iter().find(|s| s.gyro_pulses >= limit || s.gyro_pulses <= -limit) {
+    if let Some(s) = samples.iter().find(|s| s.gyro_count >= limit || s.gyro_count <= -limit) {
         return fail(
-            s.gyro_pulses as f64,
+            s.gyro_count as f64,
             limit as f64,
             "gyro counter, pulses",
-            format!("the counter sits at its limit ({}) at sample {}", s.gyro_pulses, s.index),
+            format!("the counter sits at its limit ({}) at sample {}", s.gyro_count, s.index),
         );
     }
     let (first, last) = (samples[0], samples[samples.len() - 1]);
@@ -106,7 +104,7 @@ fn check_counter(
     // count (a bump turns the housing by degrees at most, and is motion's to judge).
     let max_step = (std::f64::consts::TAU / q).ceil();
     for w in samples.windows(2) {
-        let step = w[1].gyro_pulses as f64 - w[0].gyro_pulses as f64;
+        let step = w[1].gyro_count as f64 - w[0].gyro_count as f64;
         if step.abs() > max_step {
             return fail(
                 step.abs(),
@@ -120,20 +118,20 @@ fn check_counter(
     // have moved it by several pulses (a short dwell near east-west may not move).
     let noise_pulses = profile.arw_deg_rth().to_radians() / 60.0 * span_s.sqrt() / q;
     if noise_pulses >= STUCK_NOISE_PULSES
-        && samples.iter().all(|s| s.gyro_pulses == first.gyro_pulses)
+        && samples.iter().all(|s| s.gyro_count == first.gyro_count)
     {
         return fail(
             0.0,
             0.0,
             "gyro counter change over the dwell, pulses",
-            format!("the counter did not move in {span_s:.1} s (stuck at {})", first.gyro_pulses),
+            format!("the counter did not move in {span_s:.1} s (stuck at {})", first.gyro_count),
         );
     }
     Ok(())
 }
 
 /// The rate of one undisturbed dwell must be one a working gyro can give.
-fn check_rate(label: &str, samples: &[Sample], info: &DeviceInfo) -> Result<(), MeasureError> {
+fn check_rate(label: &str, samples: &[Reading], info: &DeviceInfo) -> Result<(), MeasureError> {
     let fail = |value: f64, max: f64, stat: &str, detail: String| {
         Err(MeasureError::Rejected(vec![Check::new(
             "gyro_counter",
@@ -151,7 +149,7 @@ fn check_rate(label: &str, samples: &[Sample], info: &DeviceInfo) -> Result<(), 
     let max_rate =
         crate::earth::OMEGA_E_RAD_S + crate::units::deg_h_to_rad_s(MAX_CREDIBLE_BIAS_DEG_H);
     if span_s > 0.0 {
-        let rate = (last.gyro_pulses as f64 - first.gyro_pulses as f64) * q / span_s;
+        let rate = (last.gyro_count as f64 - first.gyro_count as f64) * q / span_s;
         if rate.abs() > max_rate {
             return fail(
                 rad_s_to_deg_h(rate.abs()),
@@ -179,9 +177,9 @@ struct Window {
 /// asked and its time must go forward; the window is placed on the first sample;
 /// samples before it are dropped. True once the window is complete.
 fn take_batch(
-    batch: Vec<Sample>,
+    batch: Vec<Reading>,
     from: &mut u32,
-    out: &mut Vec<Sample>,
+    out: &mut Vec<Reading>,
     window: &mut Option<(u64, u64)>,
     w: Window,
     bad: &dyn Fn(String) -> MeasureError,
@@ -221,18 +219,16 @@ fn take_batch(
 
 /// White noise density of the accelerometers in a dwell, g₀/√Hz (the larger axis),
 /// from successive differences so a slow drift does not count.
-fn accel_noise(samples: &[Sample], info: &DeviceInfo) -> Option<f64> {
+fn accel_noise(samples: &[Reading], info: &DeviceInfo) -> Option<f64> {
     if samples.len() < 10 {
         return None;
     }
-    let sd = |f: fn(&Sample) -> i32| {
+    let sd = |f: fn(&Reading) -> f64| {
         let n = (samples.len() - 1) as f64;
-        let v =
-            samples.windows(2).map(|w| (f(&w[1]) as f64 - f(&w[0]) as f64).powi(2)).sum::<f64>()
-                / (2.0 * n);
-        v.sqrt() * info.accel_lsb_g
+        let v = samples.windows(2).map(|w| (f(&w[1]) - f(&w[0])).powi(2)).sum::<f64>() / (2.0 * n);
+        v.sqrt()
     };
-    let d = sd(|s| s.accel_a).max(sd(|s| s.accel_b)) * info.sample_period_s.sqrt();
+    let d = sd(|s| s.accel_a_g).max(sd(|s| s.accel_b_g)) * info.sample_period_s.sqrt();
     d.is_finite().then_some(d)
 }
 
@@ -391,8 +387,8 @@ impl<'a> Sequencer<'a> {
 
     /// Stop here if a stop was requested (a signal, or a replayed interruption).
     fn poll_interrupt(&mut self) -> Result<(), MeasureError> {
-        if crate::interrupt::requested() || self.dev.link.transport().interrupt_due() {
-            self.dev.link.transport().mark("interrupted");
+        if crate::interrupt::requested() || self.dev.interrupt_due() {
+            self.dev.mark("interrupted");
             return Err(MeasureError::Interrupted(String::new()));
         }
         Ok(())
@@ -439,8 +435,7 @@ impl<'a> Sequencer<'a> {
             self.warnings.push(format!("stopped run {run} left active by an earlier session"));
             st = self.dev.status()?;
         }
-        let serious = st.fault_bits & !(Faults::UNEXPECTED_RESET | Faults::OVERRUN);
-        if st.state == "fault" || serious != 0 {
+        if st.serious_fault() {
             return Err(DeviceError::Faulted(format!(
                 "{} (state {}); clear them with `gyrocompass reset` after checking the unit",
                 st.faults.join(", "),
@@ -448,7 +443,7 @@ impl<'a> Sequencer<'a> {
             ))
             .into());
         }
-        if st.fault_bits & Faults::UNEXPECTED_RESET != 0 {
+        if st.restarted_unexpectedly() {
             self.warnings.push("the unit restarted unexpectedly before this measurement".into());
         }
         self.boot_id = st.boot_id;
@@ -468,7 +463,7 @@ impl<'a> Sequencer<'a> {
     /// A link failure may be a unit that restarted: wait for it and say so.
     fn explain(&mut self, e: DeviceError) -> MeasureError {
         if let DeviceError::Link(LinkError::NoReply { .. }) = e {
-            self.dev.link.idle(Duration::from_secs(3));
+            self.dev.idle(Duration::from_secs(3));
             if let Ok(st) = self.dev.status() {
                 if st.boot_id != self.boot_id {
                     return DeviceError::Restarted { old: self.boot_id, new: st.boot_id }.into();
@@ -515,10 +510,7 @@ impl<'a> Sequencer<'a> {
                 let st = self.dev.status()?;
                 st.encoder_deg
             };
-            self.dev
-                .link
-                .transport()
-                .mark(&format!("{label} position {position} dwell {dwell_s} s"));
+            self.dev.mark(&format!("{label} position {position} dwell {dwell_s} s"));
             let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
             let _s = span.enter();
             progress.phase(
@@ -548,18 +540,12 @@ impl<'a> Sequencer<'a> {
                 }
             }
             check_rate(label, &samples, &info)?;
-            let q = info.pulse_rad();
-            let t0 = samples[0].time_us as f64 * 1e-6;
-            let gyro: Vec<(f64, f64)> = samples
-                .iter()
-                .map(|s| (s.time_us as f64 * 1e-6, s.gyro_pulses as f64 * q))
-                .collect();
-            let mean = |f: &dyn Fn(&Sample) -> i32| {
-                samples.iter().skip(1).map(|s| f(s) as f64).sum::<f64>()
-                    / (samples.len() - 1) as f64
-                    * info.accel_lsb_g
+            let t0 = samples[0].time_s();
+            let gyro: Vec<(f64, f64)> = samples.iter().map(|s| (s.time_s(), s.gyro_rad)).collect();
+            let mean = |f: &dyn Fn(&Reading) -> f64| {
+                samples.iter().skip(1).map(f).sum::<f64>() / (samples.len() - 1) as f64
             };
-            let (aa, ab) = (mean(&|s| s.accel_a), mean(&|s| s.accel_b));
+            let (aa, ab) = (mean(&|s| s.accel_a_g), mean(&|s| s.accel_b_g));
             let dwell = Dwell {
                 label: label.into(),
                 position,
@@ -592,7 +578,7 @@ impl<'a> Sequencer<'a> {
         label: &str,
         dwell_s: f64,
         progress: &mut dyn Progress,
-    ) -> Result<(Vec<Sample>, Option<Motion>), MeasureError> {
+    ) -> Result<(Vec<Reading>, Option<Motion>), MeasureError> {
         let period = self.info().sample_period_s;
         let ring = self.info().ring_capacity;
         let nominal = (dwell_s / period).round() as usize + 1;
@@ -600,7 +586,7 @@ impl<'a> Sequencer<'a> {
         let run = self.run_id;
         let first = self.dev.start_run(run).map_err(|e| self.explain(e))?;
         self.active_run = Some(run);
-        let mut out: Vec<Sample> = Vec::with_capacity(nominal);
+        let mut out: Vec<Reading> = Vec::with_capacity(nominal);
         let mut from = first;
         let mut polls_empty = 0u32;
         let mut lost = 0u64;
@@ -628,11 +614,11 @@ impl<'a> Sequencer<'a> {
                         // Nothing for 4 s of device time: is the unit still this boot?
                         self.check_boot()?;
                     }
-                    self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
+                    self.dev.idle(Duration::from_secs_f64(period * 8.0));
                 }
                 Ok(batch) => {
                     polls_empty = 0;
-                    let short = batch.len() < gyrocompass_protocol::MAX_SAMPLES_PER_REPLY;
+                    let short = batch.len() < self.dev.batch_max();
                     let w = Window { lock_at_s: self.lock_at_s, dwell_us };
                     if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
                         break 'read;
@@ -652,7 +638,7 @@ impl<'a> Sequencer<'a> {
                         }
                     }
                     if short {
-                        self.dev.link.idle(Duration::from_secs_f64(period * 8.0));
+                        self.dev.idle(Duration::from_secs_f64(period * 8.0));
                     }
                 }
             }
@@ -724,7 +710,7 @@ impl<'a> Sequencer<'a> {
             let (pre, fine) = self.dwells(progress)?;
             self.check_boot()?;
             progress.phase(Phase::Solve, "solve", self.position, 0.0);
-            self.dev.link.transport().mark("solve");
+            self.dev.mark("solve");
             let mut input = SolveInput {
                 preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
                 dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
@@ -798,9 +784,9 @@ impl<'a> Sequencer<'a> {
             )));
         }
         progress.phase(Phase::Identify, "identify", 0, 0.0);
-        self.dev.link.transport().mark("identify");
+        self.dev.mark("identify");
         self.identify()?;
-        let stats0 = self.dev.link.stats;
+        let stats0 = self.dev.link_stats();
         self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
 
         let (pre, fine, input, sol) = self.measure_checked(progress)?;
@@ -820,17 +806,18 @@ impl<'a> Sequencer<'a> {
         if self.cfg.return_home && self.position != 0 {
             let _s = tracing::info_span!("return").entered();
             progress.phase(Phase::Return, "return", 0, 0.0);
-            self.dev.link.transport().mark("return");
+            self.dev.mark("return");
             if let Err(e) = self.dev.rotate_and_wait(0).map(|_| ()) {
                 self.warnings.push(format!("could not return to position 0: {e}"));
             }
         }
-        let stats = self.dev.link.stats;
+        let stats = self.dev.link_stats();
         let info = self.info().clone();
         let mut warnings = std::mem::take(&mut self.warnings);
         warnings.extend(sol.warnings.iter().cloned());
-        let simulated = self.dev.link.transport().simulated();
-        let is_sim = simulated.is_some() || info.model.ends_with("-SIM");
+        let simulated = self.dev.simulated();
+        let is_sim = simulated.is_some();
+        let simulated = simulated.filter(|s| !s.is_empty());
         let first_t = pre.first().map(|a| a.phase.start_s).unwrap_or(0.0);
         let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
         let mut m = build_measurement(

@@ -153,7 +153,7 @@ pub fn close(dev: &mut gyrocompass::device::Device, r: anyhow::Result<()>) -> an
         Ok(()) => "ok".to_string(),
         Err(e) => format!("error: {e:#}"),
     };
-    let finished = dev.link.transport().finish(&outcome);
+    let finished = dev.finish(&outcome);
     r?;
     finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))
 }

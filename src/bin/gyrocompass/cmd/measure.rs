@@ -111,8 +111,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Err(MeasureError::Interrupted(_)) => "interrupted".to_string(),
         Err(e) => format!("error: {e}"),
     };
-    let finished = dev.link.transport().finish(&outcome);
-    let capture_fault = dev.link.transport().fault();
+    let finished = dev.finish(&outcome);
+    let capture_fault = dev.transport_fault();
     if let Err(e) = &finished {
         // A mismatch found during the run says more than "left over" at its end.
         if capture_fault.is_none()
