@@ -138,3 +138,89 @@ pub struct Measurement {
 fn given() -> String {
     "given".into()
 }
+
+/// What one run of the method produced, for [`Measurement::from_run`].
+pub struct RunFacts<'a> {
+    /// The solver's answer.
+    pub solution: &'a crate::solve::Solution,
+    /// The latitude used, degrees.
+    pub latitude_deg: f64,
+    /// Its 1σ where it came from the gyro, degrees.
+    pub latitude_sigma_deg: Option<f64>,
+    /// Scheme name.
+    pub scheme: String,
+    /// `exact` or `paper`.
+    pub method: String,
+    /// Profile name.
+    pub profile: String,
+    /// The a priori budget of the same scheme and latitude.
+    pub budget_a_priori: crate::solve::Budget,
+    /// Every dwell.
+    pub phases: Vec<PhaseOut>,
+    /// The unit.
+    pub device: DeviceOut,
+    /// Host time at the start, RFC 3339.
+    pub started_utc: String,
+    /// Device time from the first to the last dwell sample, s.
+    pub duration_s: f64,
+    /// Host time of the whole command, s.
+    pub wall_s: f64,
+    /// Link retries during the run.
+    pub link_retries: u64,
+    /// Bad frames during the run.
+    pub link_bad_frames: u64,
+    /// Everything a user must read.
+    pub warnings: Vec<String>,
+}
+
+impl Measurement {
+    /// The result of one run, in the output's units.
+    pub fn from_run(r: RunFacts<'_>) -> Measurement {
+        use crate::units::{rad_s_to_deg_h, wrap_deg_360};
+        let sol = r.solution;
+        Measurement {
+            schema: MEASUREMENT_SCHEMA.into(),
+            azimuth: AngleOut {
+                deg: wrap_deg_360(sol.heading_rad.to_degrees()),
+                sigma_deg: sol.budget.sigma_deg,
+                p90_deg: Some(sol.budget.p90_deg),
+            },
+            pitch: AngleOut {
+                deg: sol.pitch_rad.to_degrees(),
+                sigma_deg: sol.pitch_sigma_rad.to_degrees(),
+                p90_deg: None,
+            },
+            roll: AngleOut {
+                deg: sol.roll_rad.to_degrees(),
+                sigma_deg: sol.roll_sigma_rad.to_degrees(),
+                p90_deg: None,
+            },
+            latitude_deg: r.latitude_deg,
+            latitude_sigma_deg: r.latitude_sigma_deg,
+            latitude_source: if r.latitude_sigma_deg.is_some() { "gyro" } else { "given" }.into(),
+            scheme: r.scheme,
+            method: r.method,
+            profile: r.profile,
+            budget: sol.budget.clone(),
+            budget_a_priori: r.budget_a_priori,
+            phases: r.phases,
+            device: r.device,
+            started_utc: r.started_utc,
+            duration_s: r.duration_s,
+            wall_s: r.wall_s,
+            quality: QualityOut {
+                noise_ratio: sol.noise_ratio.map(|x| x.0),
+                noise_dof: sol.noise_ratio.map(|x| x.1),
+                horizontal_rate_ratio: sol.horizontal_rate_ratio,
+                horizontal_rate_sigma: sol.horizontal_rate_sigma,
+                checks: sol.checks.clone(),
+                drift_deg_h: rad_s_to_deg_h(sol.drift_rad_s),
+                trend_deg_h_per_h: sol.trend_rad_s2.map(|t| rad_s_to_deg_h(t) * 3600.0),
+                rough_azimuth_deg: sol.rough_heading_rad.map(|x| wrap_deg_360(x.to_degrees())),
+                link_retries: r.link_retries,
+                link_bad_frames: r.link_bad_frames,
+            },
+            warnings: r.warnings,
+        }
+    }
+}

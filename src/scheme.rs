@@ -52,19 +52,45 @@ impl Scheme {
             Scheme::Multi(n) => format!("multi:{n}"),
         }
     }
+}
 
-    /// Whether the positions give both horizontal Earth-rate components (else only
-    /// the one along the "+" SA, and the magnitude constraint resolves the other).
-    pub fn is_two_dimensional(&self) -> bool {
-        matches!(self, Scheme::Multi(_))
+/// What a dwell is in the method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DwellKind {
+    /// A rough dwell before the turn to east–west (positions 0 and 4).
+    Preliminary,
+    /// "+", near east–west.
+    Plus,
+    /// "−", the reversal of "+".
+    Minus,
+    /// The second "+" of the symmetric scheme.
+    Plus2,
+    /// A multi-position dwell on the way out, at this position.
+    Out(u8),
+    /// A multi-position dwell on the way back, at this position.
+    Back(u8),
+}
+
+impl std::fmt::Display for DwellKind {
+    /// The phase name of the result: `preliminary`, `plus`, `minus`, `plus2`,
+    /// `p03a` / `p03b` (multi, position 3, out / back).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            DwellKind::Preliminary => write!(f, "preliminary"),
+            DwellKind::Plus => write!(f, "plus"),
+            DwellKind::Minus => write!(f, "minus"),
+            DwellKind::Plus2 => write!(f, "plus2"),
+            DwellKind::Out(p) => write!(f, "p{p:02}a"),
+            DwellKind::Back(p) => write!(f, "p{p:02}b"),
+        }
     }
 }
 
 /// One planned dwell.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannedDwell {
-    /// Phase name: `plus`, `minus`, `plus2` (symmetric), `p03` (multi, position 3) …
-    pub label: String,
+    /// What it is.
+    pub kind: DwellKind,
     /// Platform position 0–15.
     pub position: u8,
     /// Dwell, s of device time.
@@ -76,23 +102,22 @@ pub struct PlannedDwell {
 /// total time 2·`dwell_s`).
 pub fn plan(scheme: Scheme, plus_position: u8, dwell_s: f64) -> Vec<PlannedDwell> {
     let minus = (plus_position + POSITIONS / 2) % POSITIONS;
-    let d =
-        |label: &str, position, dwell_s| PlannedDwell { label: label.into(), position, dwell_s };
+    let d = |kind, position, dwell_s| PlannedDwell { kind, position, dwell_s };
+    use DwellKind::*;
     match scheme {
-        Scheme::Classic => vec![d("plus", plus_position, dwell_s), d("minus", minus, dwell_s)],
+        Scheme::Classic => vec![d(Plus, plus_position, dwell_s), d(Minus, minus, dwell_s)],
         Scheme::Symmetric => vec![
-            d("plus", plus_position, dwell_s / 2.0),
-            d("minus", minus, dwell_s),
-            d("plus2", plus_position, dwell_s / 2.0),
+            d(Plus, plus_position, dwell_s / 2.0),
+            d(Minus, minus, dwell_s),
+            d(Plus2, plus_position, dwell_s / 2.0),
         ],
         Scheme::Multi(n) => {
             let stride = POSITIONS / n;
             let each = 2.0 * dwell_s / (2.0 * n as f64);
             let forward: Vec<u8> =
                 (0..n).map(|k| (plus_position + k * stride) % POSITIONS).collect();
-            let mut out: Vec<PlannedDwell> =
-                forward.iter().map(|&p| d(&format!("p{p:02}a"), p, each)).collect();
-            out.extend(forward.iter().rev().map(|&p| d(&format!("p{p:02}b"), p, each)));
+            let mut out: Vec<PlannedDwell> = forward.iter().map(|&p| d(Out(p), p, each)).collect();
+            out.extend(forward.iter().rev().map(|&p| d(Back(p), p, each)));
             out
         }
     }

@@ -13,8 +13,8 @@ use crate::device::{Device, DeviceError, DeviceInfo, Reading};
 use crate::link::LinkError;
 use crate::profile::Profile;
 use crate::quality::{detect_motion, Motion};
-use crate::report::{AngleOut, DeviceOut, Measurement, PhaseOut, QualityOut, MEASUREMENT_SCHEMA};
-use crate::scheme::{plan, position_deg, Scheme, STEP_DEG};
+use crate::report::{DeviceOut, Measurement, PhaseOut, RunFacts};
+use crate::scheme::{plan, position_deg, DwellKind, Scheme, STEP_DEG};
 use crate::solve::checks::Check;
 use crate::solve::{self, Dwell, Solution, SolveError, SolveInput, SolveOptions};
 use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
@@ -496,11 +496,13 @@ impl<'a> Sequencer<'a> {
 
     fn acquire(
         &mut self,
-        label: &str,
+        kind: DwellKind,
         position: u8,
         dwell_s: f64,
         progress: &mut dyn Progress,
     ) -> Result<Acquired, MeasureError> {
+        let label_owned = kind.to_string();
+        let label = label_owned.as_str();
         let mut repeats = 0;
         loop {
             self.poll_interrupt()?;
@@ -514,7 +516,7 @@ impl<'a> Sequencer<'a> {
             let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
             let _s = span.enter();
             progress.phase(
-                if label == "preliminary" { Phase::Preliminary } else { Phase::Dwell },
+                if kind == DwellKind::Preliminary { Phase::Preliminary } else { Phase::Dwell },
                 label,
                 position,
                 dwell_s,
@@ -669,7 +671,7 @@ impl<'a> Sequencer<'a> {
         // turn to east-west and the sign of the fine solution are unambiguous.
         let mut pre = vec![];
         for p in solve::PRELIMINARY_POSITIONS {
-            pre.push(self.acquire("preliminary", p, self.cfg.preliminary_s, progress)?);
+            pre.push(self.acquire(DwellKind::Preliminary, p, self.cfg.preliminary_s, progress)?);
         }
         let pre_dwells: Vec<Dwell> = pre.iter().map(|a| a.dwell.clone()).collect();
         let rough = solve::preliminary_heading(
@@ -692,7 +694,7 @@ impl<'a> Sequencer<'a> {
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
         let mut fine = vec![];
         for d in plan(self.cfg.scheme, plus, self.cfg.dwell_s) {
-            fine.push(self.acquire(&d.label, d.position, d.dwell_s, progress)?);
+            fine.push(self.acquire(d.kind, d.position, d.dwell_s, progress)?);
         }
         Ok((pre, fine))
     }
@@ -820,12 +822,16 @@ impl<'a> Sequencer<'a> {
         let simulated = simulated.filter(|s| !s.is_empty());
         let first_t = pre.first().map(|a| a.phase.start_s).unwrap_or(0.0);
         let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
-        let mut m = build_measurement(
-            &self.cfg,
-            &sol,
-            a_priori,
-            pre.into_iter().chain(fine).map(|a| a.phase).collect(),
-            DeviceOut {
+        Ok(Measurement::from_run(RunFacts {
+            solution: &sol,
+            latitude_deg: self.lat_estimate.map_or(self.cfg.lat_deg, |l| l.0),
+            latitude_sigma_deg: self.lat_estimate.map(|l| l.1),
+            scheme: self.cfg.scheme.name(),
+            method: format!("{:?}", self.cfg.solve.method).to_lowercase(),
+            profile: self.cfg.profile.name.clone(),
+            budget_a_priori: a_priori,
+            phases: pre.into_iter().chain(fine).map(|a| a.phase).collect(),
+            device: DeviceOut {
                 model: info.model,
                 serial: info.serial,
                 firmware: info.firmware,
@@ -834,76 +840,12 @@ impl<'a> Sequencer<'a> {
                 port: port.to_string(),
             },
             started_utc,
-            last - first_t,
-            wall.elapsed().as_secs_f64(),
-            (stats.retries - stats0.retries, stats.bad_frames - stats0.bad_frames),
+            duration_s: last - first_t,
+            wall_s: wall.elapsed().as_secs_f64(),
+            link_retries: stats.retries - stats0.retries,
+            link_bad_frames: stats.bad_frames - stats0.bad_frames,
             warnings,
-        );
-        if let Some((lat, sigma)) = self.lat_estimate {
-            m.latitude_deg = lat;
-            m.latitude_sigma_deg = Some(sigma);
-            m.latitude_source = "gyro".into();
-        }
-        Ok(m)
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn build_measurement(
-    cfg: &MeasureConfig,
-    sol: &Solution,
-    budget_a_priori: crate::solve::Budget,
-    phases: Vec<PhaseOut>,
-    device: DeviceOut,
-    started_utc: String,
-    duration_s: f64,
-    wall_s: f64,
-    link: (u64, u64),
-    warnings: Vec<String>,
-) -> Measurement {
-    Measurement {
-        schema: MEASUREMENT_SCHEMA.into(),
-        azimuth: AngleOut {
-            deg: wrap_deg_360(sol.heading_rad.to_degrees()),
-            sigma_deg: sol.budget.sigma_deg,
-            p90_deg: Some(sol.budget.p90_deg),
-        },
-        pitch: AngleOut {
-            deg: sol.pitch_rad.to_degrees(),
-            sigma_deg: sol.pitch_sigma_rad.to_degrees(),
-            p90_deg: None,
-        },
-        roll: AngleOut {
-            deg: sol.roll_rad.to_degrees(),
-            sigma_deg: sol.roll_sigma_rad.to_degrees(),
-            p90_deg: None,
-        },
-        latitude_deg: cfg.lat_deg,
-        latitude_sigma_deg: None,
-        latitude_source: "given".into(),
-        scheme: cfg.scheme.name(),
-        method: format!("{:?}", cfg.solve.method).to_lowercase(),
-        profile: cfg.profile.name.clone(),
-        budget: sol.budget.clone(),
-        budget_a_priori,
-        phases,
-        device,
-        started_utc,
-        duration_s,
-        wall_s,
-        quality: QualityOut {
-            noise_ratio: sol.noise_ratio.map(|r| r.0),
-            noise_dof: sol.noise_ratio.map(|r| r.1),
-            horizontal_rate_ratio: sol.horizontal_rate_ratio,
-            horizontal_rate_sigma: sol.horizontal_rate_sigma,
-            checks: sol.checks.clone(),
-            drift_deg_h: rad_s_to_deg_h(sol.drift_rad_s),
-            trend_deg_h_per_h: sol.trend_rad_s2.map(|t| rad_s_to_deg_h(t) * 3600.0),
-            rough_azimuth_deg: sol.rough_heading_rad.map(|r| wrap_deg_360(r.to_degrees())),
-            link_retries: link.0,
-            link_bad_frames: link.1,
-        },
-        warnings,
+        }))
     }
 }
 

@@ -94,7 +94,7 @@ pub fn synthesize(
         .collect();
     let fine: Vec<Dwell> = plan
         .iter()
-        .map(|d| dwell(&d.label, d.position, d.dwell_s, &mut t, &mut theta, &mut at))
+        .map(|d| dwell(&d.kind.to_string(), d.position, d.dwell_s, &mut t, &mut theta, &mut at))
         .collect();
     (pre, fine)
 }
