@@ -22,6 +22,8 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+#[macro_use]
+mod catalogue;
 pub mod frame;
 pub mod message;
 

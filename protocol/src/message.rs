@@ -7,56 +7,99 @@
 
 use core::fmt;
 
+use crate::catalogue::{Custom, Field, Rd, Wr};
 use crate::frame::{encode_frame, EncodeError, Header, RawFrame, MAX_PAYLOAD, PROTOCOL_VERSION};
 
-/// Message type codes. Requests have bit 7 clear; a reply's code is its request's
-/// with bit 7 set; [`MsgType::Nak`] answers any request that was not carried out.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[repr(u8)]
-#[allow(missing_docs)]
-pub enum MsgType {
-    Identify = 0x01,
-    Status = 0x02,
-    Rotate = 0x03,
-    StartRun = 0x04,
-    StopRun = 0x05,
-    ReadSamples = 0x06,
-    Reset = 0x07,
-    SelfTest = 0x08,
-    IdentifyReply = 0x81,
-    StatusReply = 0x82,
-    RotateAck = 0x83,
-    StartRunAck = 0x84,
-    StopRunAck = 0x85,
-    Samples = 0x86,
-    ResetAck = 0x87,
-    SelfTestReply = 0x88,
-    Nak = 0xFF,
+// The catalogue: every message, its type code, its name, its fields and their
+// layout (in order, little-endian), declared once; `catalogue!` generates
+// `MsgType`, `Message`, lengths, encoding and decoding from it. Requests have
+// bit 7 clear; a reply's code is its request's with bit 7 set; NAK answers any
+// request that was not carried out. A new message is one entry with its fields.
+catalogue! {
+    /// Ask who the unit is. Allowed in every state.
+    Identify = 0x01, "IDENTIFY";
+    /// Ask for the unit's state. Allowed in every state.
+    Status = 0x02, "STATUS";
+    /// Turn the platform to an absolute position 0–15. Completion shows in STATUS.
+    Rotate = 0x03, "ROTATE" { position: u8 };
+    /// Start storing samples under run id `run_id` (1–65535).
+    StartRun = 0x04, "START_RUN" { run_id: u16 };
+    /// Stop the active run `run_id`.
+    StopRun = 0x05, "STOP_RUN" { run_id: u16 };
+    /// Read up to `max_count` (1–8) samples starting at index `from_index`.
+    ReadSamples = 0x06, "READ_SAMPLES" { from_index: u32, max_count: u8 };
+    /// Restart the unit, if `boot_id` names its present boot.
+    Reset = 0x07, "RESET" { boot_id: u16 };
+    /// Run the built-in test (about 0.5 s of device time).
+    SelfTest = 0x08, "SELF_TEST";
+    /// Who the unit is, and the scale factors of its raw fields.
+    IdentifyReply = 0x81, "IDENTIFY_REPLY" {
+        protocol_version: u8,
+        /// ASCII, NUL-padded.
+        model: [u8; 12],
+        serial: u32,
+        /// major, minor, patch.
+        firmware: [u8; 3],
+        /// Angle of one gyro pulse, 1e-9 arcsec.
+        pulse_weight_narcsec: u32,
+        /// Accelerometer LSB, 1e-9 g (g = local gravity as calibrated).
+        accel_lsb_ng: u32,
+        /// Encoder counts per platform revolution.
+        encoder_counts_per_rev: u32,
+        /// Sample period, µs.
+        sample_period_us: u32,
+        /// Ring buffer capacity, samples.
+        ring_capacity: u32,
+        /// Platform working positions (16).
+        positions: u8,
+    };
+    /// The unit's state.
+    StatusReply = 0x82, "STATUS_REPLY" {
+        state: DeviceState,
+        /// Locked position 0–15, or 0xFF while turning or unknown.
+        position: u8,
+        /// Target of the last ROTATE (0–15).
+        target: u8,
+        /// Active run id, or 0 if none.
+        run_id: u16,
+        /// Encoder reading, counts from the platform zero, 0 … counts_per_rev−1.
+        encoder_counts: u32,
+        gyro_temp_cdeg: i16,
+        board_temp_cdeg: i16,
+        supply_mv: u16,
+        faults: Faults,
+        /// Changes at every boot; a host that sees it change knows the unit restarted.
+        boot_id: u16,
+        /// Oldest sample index still in the ring buffer.
+        oldest_index: u32,
+        /// Index the next sample will get.
+        next_index: u32,
+        uptime_us: u64,
+    };
+    /// The turn was accepted.
+    RotateAck = 0x83, "ROTATE_ACK" {
+        target: u8,
+        /// Expected time to lock, ms of device time from the request's execution.
+        eta_ms: u16,
+        /// Device uptime at which the platform will be locked, µs (the same in a
+        /// cached reply: the host can place its dwells on the unit's own timeline).
+        lock_at_us: u64,
+    };
+    /// The run started.
+    StartRunAck = 0x84, "START_RUN_ACK" { run_id: u16, first_index: u32 };
+    /// The run stopped.
+    StopRunAck = 0x85, "STOP_RUN_ACK" { run_id: u16, first_index: u32, end_index: u32 };
+    /// Samples from the ring buffer.
+    Samples = 0x86, "SAMPLES" (SampleBatch);
+    /// The reset will happen.
+    ResetAck = 0x87, "RESET_ACK" { boot_id: u16 };
+    /// The built-in test's result.
+    SelfTestReply = 0x88, "SELF_TEST_REPLY" { failed: Faults, duration_ms: u16 };
+    /// A request that was not carried out, and why.
+    Nak = 0xFF, "NAK" { request_type: u8, reason: NakReason, detail: u32 };
 }
 
 impl MsgType {
-    /// Every message type, in catalogue order.
-    pub const ALL: [MsgType; 17] = [
-        MsgType::Identify,
-        MsgType::Status,
-        MsgType::Rotate,
-        MsgType::StartRun,
-        MsgType::StopRun,
-        MsgType::ReadSamples,
-        MsgType::Reset,
-        MsgType::SelfTest,
-        MsgType::IdentifyReply,
-        MsgType::StatusReply,
-        MsgType::RotateAck,
-        MsgType::StartRunAck,
-        MsgType::StopRunAck,
-        MsgType::Samples,
-        MsgType::ResetAck,
-        MsgType::SelfTestReply,
-        MsgType::Nak,
-    ];
-
     /// The type for a code, if the catalogue has one.
     pub fn from_code(code: u8) -> Option<MsgType> {
         MsgType::ALL.iter().copied().find(|t| *t as u8 == code)
@@ -66,28 +109,71 @@ impl MsgType {
     pub fn is_request(self) -> bool {
         (self as u8) & 0x80 == 0
     }
+}
 
-    /// The catalogue name, as in `docs/protocol.md`.
-    pub fn name(self) -> &'static str {
-        match self {
-            MsgType::Identify => "IDENTIFY",
-            MsgType::Status => "STATUS",
-            MsgType::Rotate => "ROTATE",
-            MsgType::StartRun => "START_RUN",
-            MsgType::StopRun => "STOP_RUN",
-            MsgType::ReadSamples => "READ_SAMPLES",
-            MsgType::Reset => "RESET",
-            MsgType::SelfTest => "SELF_TEST",
-            MsgType::IdentifyReply => "IDENTIFY_REPLY",
-            MsgType::StatusReply => "STATUS_REPLY",
-            MsgType::RotateAck => "ROTATE_ACK",
-            MsgType::StartRunAck => "START_RUN_ACK",
-            MsgType::StopRunAck => "STOP_RUN_ACK",
-            MsgType::Samples => "SAMPLES",
-            MsgType::ResetAck => "RESET_ACK",
-            MsgType::SelfTestReply => "SELF_TEST_REPLY",
-            MsgType::Nak => "NAK",
+impl Field for DeviceState {
+    const LEN: usize = 1;
+    fn put(&self, w: &mut Wr<'_>) {
+        w.put(&[*self as u8])
+    }
+    fn get(r: &mut Rd<'_>) -> Option<Self> {
+        DeviceState::from_code(u8::get(r)?)
+    }
+}
+
+impl Field for NakReason {
+    const LEN: usize = 1;
+    fn put(&self, w: &mut Wr<'_>) {
+        w.put(&[*self as u8])
+    }
+    fn get(r: &mut Rd<'_>) -> Option<Self> {
+        NakReason::from_code(u8::get(r)?)
+    }
+}
+
+impl Field for Faults {
+    const LEN: usize = 2;
+    fn put(&self, w: &mut Wr<'_>) {
+        self.0.put(w)
+    }
+    fn get(r: &mut Rd<'_>) -> Option<Self> {
+        Some(Faults(u16::get(r)?))
+    }
+}
+
+impl Custom for SampleBatch {
+    fn len(payload: &[u8]) -> usize {
+        1 + payload.first().copied().unwrap_or(0) as usize * SAMPLE_RECORD_LEN
+    }
+    fn put(&self, w: &mut Wr<'_>) {
+        w.put(&[self.len]);
+        for s in self.as_slice() {
+            s.index.put(w);
+            s.time_us.put(w);
+            s.gyro_pulses.put(w);
+            s.accel_a.put(w);
+            s.accel_b.put(w);
+            s.temp_cdeg.put(w);
         }
+    }
+    fn get(r: &mut Rd<'_>) -> Result<Self, &'static str> {
+        let n = u8::get(r).unwrap_or(0) as usize;
+        if n > MAX_SAMPLES_PER_REPLY {
+            return Err("count");
+        }
+        let mut batch = SampleBatch { len: n as u8, ..SampleBatch::default() };
+        let z = |x: Option<i64>| x.unwrap_or(0);
+        for s in batch.items.iter_mut().take(n) {
+            *s = Sample {
+                index: u32::get(r).unwrap_or(0),
+                time_us: u64::get(r).unwrap_or(0),
+                gyro_pulses: z(i64::get(r)),
+                accel_a: i32::get(r).unwrap_or(0),
+                accel_b: i32::get(r).unwrap_or(0),
+                temp_cdeg: i16::get(r).unwrap_or(0),
+            };
+        }
+        Ok(batch)
     }
 }
 
@@ -298,114 +384,6 @@ impl fmt::Debug for SampleBatch {
     }
 }
 
-/// Every message of the catalogue, with its fields.
-///
-/// `Samples` makes the enum ~250 bytes: boxing it would need an allocator, which
-/// this `no_std` crate does without; a message is built, sent and dropped.
-#[derive(Debug, Clone, PartialEq, Eq)]
-#[allow(missing_docs, clippy::large_enum_variant)]
-pub enum Message {
-    /// Ask who the unit is. Allowed in every state.
-    Identify,
-    /// Ask for the unit's state. Allowed in every state.
-    Status,
-    /// Turn the platform to an absolute position 0–15. Completion shows in STATUS.
-    Rotate {
-        position: u8,
-    },
-    /// Start storing samples under run id `run_id` (1–65535).
-    StartRun {
-        run_id: u16,
-    },
-    /// Stop the active run `run_id`.
-    StopRun {
-        run_id: u16,
-    },
-    /// Read up to `max_count` (1–8) samples starting at index `from_index`.
-    ReadSamples {
-        from_index: u32,
-        max_count: u8,
-    },
-    /// Restart the unit, if `boot_id` names its present boot.
-    Reset {
-        boot_id: u16,
-    },
-    /// Run the built-in test (about 0.5 s of device time).
-    SelfTest,
-    IdentifyReply {
-        protocol_version: u8,
-        /// ASCII, NUL-padded.
-        model: [u8; 12],
-        serial: u32,
-        /// major, minor, patch.
-        firmware: [u8; 3],
-        /// Angle of one gyro pulse, 1e-9 arcsec.
-        pulse_weight_narcsec: u32,
-        /// Accelerometer LSB, 1e-9 g (g = local gravity as calibrated).
-        accel_lsb_ng: u32,
-        /// Encoder counts per platform revolution.
-        encoder_counts_per_rev: u32,
-        /// Sample period, µs.
-        sample_period_us: u32,
-        /// Ring buffer capacity, samples.
-        ring_capacity: u32,
-        /// Platform working positions (16).
-        positions: u8,
-    },
-    StatusReply {
-        state: DeviceState,
-        /// Locked position 0–15, or 0xFF while turning or unknown.
-        position: u8,
-        /// Target of the last ROTATE (0–15).
-        target: u8,
-        /// Active run id, or 0 if none.
-        run_id: u16,
-        /// Encoder reading, counts from the platform zero, 0 … counts_per_rev−1.
-        encoder_counts: u32,
-        gyro_temp_cdeg: i16,
-        board_temp_cdeg: i16,
-        supply_mv: u16,
-        faults: Faults,
-        /// Changes at every boot; a host that sees it change knows the unit restarted.
-        boot_id: u16,
-        /// Oldest sample index still in the ring buffer.
-        oldest_index: u32,
-        /// Index the next sample will get.
-        next_index: u32,
-        uptime_us: u64,
-    },
-    RotateAck {
-        target: u8,
-        /// Expected time to lock, ms of device time from the request's execution.
-        eta_ms: u16,
-        /// Device uptime at which the platform will be locked, µs (the same in a
-        /// cached reply: the host can place its dwells on the unit's own timeline).
-        lock_at_us: u64,
-    },
-    StartRunAck {
-        run_id: u16,
-        first_index: u32,
-    },
-    StopRunAck {
-        run_id: u16,
-        first_index: u32,
-        end_index: u32,
-    },
-    Samples(SampleBatch),
-    ResetAck {
-        boot_id: u16,
-    },
-    SelfTestReply {
-        failed: Faults,
-        duration_ms: u16,
-    },
-    Nak {
-        request_type: u8,
-        reason: NakReason,
-        detail: u32,
-    },
-}
-
 /// Why a verified frame's payload is not a valid message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -445,282 +423,7 @@ impl fmt::Display for MessageError {
 #[cfg(feature = "std")]
 impl std::error::Error for MessageError {}
 
-/// Little-endian reader over a payload whose length was already checked.
-struct Rd<'a>(&'a [u8]);
-
-impl Rd<'_> {
-    fn take<const N: usize>(&mut self) -> [u8; N] {
-        let mut a = [0u8; N];
-        // Lengths are checked before any read; an empty remainder yields zeros, never a panic.
-        let n = N.min(self.0.len());
-        a[..n].copy_from_slice(&self.0[..n]);
-        self.0 = &self.0[n..];
-        a
-    }
-    fn u8(&mut self) -> u8 {
-        self.take::<1>()[0]
-    }
-    fn u16(&mut self) -> u16 {
-        u16::from_le_bytes(self.take())
-    }
-    fn i16(&mut self) -> i16 {
-        i16::from_le_bytes(self.take())
-    }
-    fn u32(&mut self) -> u32 {
-        u32::from_le_bytes(self.take())
-    }
-    fn i32(&mut self) -> i32 {
-        i32::from_le_bytes(self.take())
-    }
-    fn u64(&mut self) -> u64 {
-        u64::from_le_bytes(self.take())
-    }
-    fn i64(&mut self) -> i64 {
-        i64::from_le_bytes(self.take())
-    }
-}
-
-/// Little-endian writer into a fixed payload buffer.
-struct Wr<'a> {
-    buf: &'a mut [u8; MAX_PAYLOAD],
-    len: usize,
-}
-
-impl Wr<'_> {
-    fn put(&mut self, bytes: &[u8]) {
-        self.buf[self.len..self.len + bytes.len()].copy_from_slice(bytes);
-        self.len += bytes.len();
-    }
-}
-
-const IDENTIFY_REPLY_LEN: usize = 41;
-const STATUS_REPLY_LEN: usize = 35;
-
 impl Message {
-    /// The message's type code.
-    pub fn msg_type(&self) -> MsgType {
-        match self {
-            Message::Identify => MsgType::Identify,
-            Message::Status => MsgType::Status,
-            Message::Rotate { .. } => MsgType::Rotate,
-            Message::StartRun { .. } => MsgType::StartRun,
-            Message::StopRun { .. } => MsgType::StopRun,
-            Message::ReadSamples { .. } => MsgType::ReadSamples,
-            Message::Reset { .. } => MsgType::Reset,
-            Message::SelfTest => MsgType::SelfTest,
-            Message::IdentifyReply { .. } => MsgType::IdentifyReply,
-            Message::StatusReply { .. } => MsgType::StatusReply,
-            Message::RotateAck { .. } => MsgType::RotateAck,
-            Message::StartRunAck { .. } => MsgType::StartRunAck,
-            Message::StopRunAck { .. } => MsgType::StopRunAck,
-            Message::Samples(_) => MsgType::Samples,
-            Message::ResetAck { .. } => MsgType::ResetAck,
-            Message::SelfTestReply { .. } => MsgType::SelfTestReply,
-            Message::Nak { .. } => MsgType::Nak,
-        }
-    }
-
-    /// Write the payload into `buf`; returns its length (always ≤ [`MAX_PAYLOAD`]).
-    pub fn encode_payload(&self, buf: &mut [u8; MAX_PAYLOAD]) -> usize {
-        let mut w = Wr { buf, len: 0 };
-        match self {
-            Message::Identify | Message::Status | Message::SelfTest => {}
-            Message::Rotate { position } => w.put(&[*position]),
-            Message::StartRun { run_id } | Message::StopRun { run_id } => {
-                w.put(&run_id.to_le_bytes())
-            }
-            Message::ReadSamples { from_index, max_count } => {
-                w.put(&from_index.to_le_bytes());
-                w.put(&[*max_count]);
-            }
-            Message::Reset { boot_id } | Message::ResetAck { boot_id } => {
-                w.put(&boot_id.to_le_bytes())
-            }
-            Message::IdentifyReply {
-                protocol_version,
-                model,
-                serial,
-                firmware,
-                pulse_weight_narcsec,
-                accel_lsb_ng,
-                encoder_counts_per_rev,
-                sample_period_us,
-                ring_capacity,
-                positions,
-            } => {
-                w.put(&[*protocol_version]);
-                w.put(model);
-                w.put(&serial.to_le_bytes());
-                w.put(firmware);
-                w.put(&pulse_weight_narcsec.to_le_bytes());
-                w.put(&accel_lsb_ng.to_le_bytes());
-                w.put(&encoder_counts_per_rev.to_le_bytes());
-                w.put(&sample_period_us.to_le_bytes());
-                w.put(&ring_capacity.to_le_bytes());
-                w.put(&[*positions]);
-            }
-            Message::StatusReply {
-                state,
-                position,
-                target,
-                run_id,
-                encoder_counts,
-                gyro_temp_cdeg,
-                board_temp_cdeg,
-                supply_mv,
-                faults,
-                boot_id,
-                oldest_index,
-                next_index,
-                uptime_us,
-            } => {
-                w.put(&[*state as u8, *position, *target]);
-                w.put(&run_id.to_le_bytes());
-                w.put(&encoder_counts.to_le_bytes());
-                w.put(&gyro_temp_cdeg.to_le_bytes());
-                w.put(&board_temp_cdeg.to_le_bytes());
-                w.put(&supply_mv.to_le_bytes());
-                w.put(&faults.0.to_le_bytes());
-                w.put(&boot_id.to_le_bytes());
-                w.put(&oldest_index.to_le_bytes());
-                w.put(&next_index.to_le_bytes());
-                w.put(&uptime_us.to_le_bytes());
-            }
-            Message::RotateAck { target, eta_ms, lock_at_us } => {
-                w.put(&[*target]);
-                w.put(&eta_ms.to_le_bytes());
-                w.put(&lock_at_us.to_le_bytes());
-            }
-            Message::StartRunAck { run_id, first_index } => {
-                w.put(&run_id.to_le_bytes());
-                w.put(&first_index.to_le_bytes());
-            }
-            Message::StopRunAck { run_id, first_index, end_index } => {
-                w.put(&run_id.to_le_bytes());
-                w.put(&first_index.to_le_bytes());
-                w.put(&end_index.to_le_bytes());
-            }
-            Message::Samples(batch) => {
-                w.put(&[batch.len]);
-                for s in batch.as_slice() {
-                    w.put(&s.index.to_le_bytes());
-                    w.put(&s.time_us.to_le_bytes());
-                    w.put(&s.gyro_pulses.to_le_bytes());
-                    w.put(&s.accel_a.to_le_bytes());
-                    w.put(&s.accel_b.to_le_bytes());
-                    w.put(&s.temp_cdeg.to_le_bytes());
-                }
-            }
-            Message::SelfTestReply { failed, duration_ms } => {
-                w.put(&failed.0.to_le_bytes());
-                w.put(&duration_ms.to_le_bytes());
-            }
-            Message::Nak { request_type, reason, detail } => {
-                w.put(&[*request_type, *reason as u8]);
-                w.put(&detail.to_le_bytes());
-            }
-        }
-        w.len
-    }
-
-    /// Decode a payload of the given type code.
-    pub fn decode(msg_type: u8, payload: &[u8]) -> Result<Message, MessageError> {
-        let t = MsgType::from_code(msg_type).ok_or(MessageError::UnknownType(msg_type))?;
-        let want = match t {
-            MsgType::Identify | MsgType::Status | MsgType::SelfTest => 0,
-            MsgType::Rotate => 1,
-            MsgType::StartRun | MsgType::StopRun | MsgType::Reset | MsgType::ResetAck => 2,
-            MsgType::ReadSamples => 5,
-            MsgType::IdentifyReply => IDENTIFY_REPLY_LEN,
-            MsgType::StatusReply => STATUS_REPLY_LEN,
-            MsgType::RotateAck => 11,
-            MsgType::StartRunAck => 6,
-            MsgType::StopRunAck => 10,
-            MsgType::Samples => {
-                let n = payload.first().copied().unwrap_or(0) as usize;
-                1 + n * SAMPLE_RECORD_LEN
-            }
-            MsgType::SelfTestReply => 4,
-            MsgType::Nak => 6,
-        };
-        if payload.len() != want {
-            return Err(MessageError::Length { msg_type, got: payload.len() });
-        }
-        let field = |field| MessageError::Field { msg_type, field };
-        let mut r = Rd(payload);
-        Ok(match t {
-            MsgType::Identify => Message::Identify,
-            MsgType::Status => Message::Status,
-            MsgType::SelfTest => Message::SelfTest,
-            MsgType::Rotate => Message::Rotate { position: r.u8() },
-            MsgType::StartRun => Message::StartRun { run_id: r.u16() },
-            MsgType::StopRun => Message::StopRun { run_id: r.u16() },
-            MsgType::Reset => Message::Reset { boot_id: r.u16() },
-            MsgType::ResetAck => Message::ResetAck { boot_id: r.u16() },
-            MsgType::ReadSamples => Message::ReadSamples { from_index: r.u32(), max_count: r.u8() },
-            MsgType::IdentifyReply => Message::IdentifyReply {
-                protocol_version: r.u8(),
-                model: r.take(),
-                serial: r.u32(),
-                firmware: r.take(),
-                pulse_weight_narcsec: r.u32(),
-                accel_lsb_ng: r.u32(),
-                encoder_counts_per_rev: r.u32(),
-                sample_period_us: r.u32(),
-                ring_capacity: r.u32(),
-                positions: r.u8(),
-            },
-            MsgType::StatusReply => Message::StatusReply {
-                state: DeviceState::from_code(r.u8()).ok_or(field("state"))?,
-                position: r.u8(),
-                target: r.u8(),
-                run_id: r.u16(),
-                encoder_counts: r.u32(),
-                gyro_temp_cdeg: r.i16(),
-                board_temp_cdeg: r.i16(),
-                supply_mv: r.u16(),
-                faults: Faults(r.u16()),
-                boot_id: r.u16(),
-                oldest_index: r.u32(),
-                next_index: r.u32(),
-                uptime_us: r.u64(),
-            },
-            MsgType::RotateAck => {
-                Message::RotateAck { target: r.u8(), eta_ms: r.u16(), lock_at_us: r.u64() }
-            }
-            MsgType::StartRunAck => Message::StartRunAck { run_id: r.u16(), first_index: r.u32() },
-            MsgType::StopRunAck => {
-                Message::StopRunAck { run_id: r.u16(), first_index: r.u32(), end_index: r.u32() }
-            }
-            MsgType::Samples => {
-                let n = r.u8() as usize;
-                if n > MAX_SAMPLES_PER_REPLY {
-                    return Err(field("count"));
-                }
-                let mut batch = SampleBatch { len: n as u8, ..SampleBatch::default() };
-                for s in batch.items.iter_mut().take(n) {
-                    *s = Sample {
-                        index: r.u32(),
-                        time_us: r.u64(),
-                        gyro_pulses: r.i64(),
-                        accel_a: r.i32(),
-                        accel_b: r.i32(),
-                        temp_cdeg: r.i16(),
-                    };
-                }
-                Message::Samples(batch)
-            }
-            MsgType::SelfTestReply => {
-                Message::SelfTestReply { failed: Faults(r.u16()), duration_ms: r.u16() }
-            }
-            MsgType::Nak => Message::Nak {
-                request_type: r.u8(),
-                reason: NakReason::from_code(r.u8()).ok_or(field("reason"))?,
-                detail: r.u32(),
-            },
-        })
-    }
-
     /// Decode a verified frame's payload.
     pub fn from_frame(frame: &RawFrame) -> Result<Message, MessageError> {
         Message::decode(frame.header.msg_type, frame.payload())
