@@ -390,6 +390,15 @@ impl Device {
         }
     }
 
+    /// PING: the unit answers with the token and its uptime, µs (a link check that
+    /// changes nothing on the unit).
+    pub fn ping(&mut self, token: u32) -> Result<u64, DeviceError> {
+        match self.req(&Message::Ping { token })? {
+            Message::Pong { token: t, uptime_us } if t == token => Ok(uptime_us),
+            r => Err(unexpected("PING", &r)),
+        }
+    }
+
     /// Accelerometer counts → g₀.
     pub fn accel_g(&self, counts: i32) -> f64 {
         counts as f64 * self.info().accel_lsb_g

@@ -225,3 +225,25 @@ fn line_faults_damage_drop_insert_and_are_seeded() {
     assert!((150..250).contains(&lost), "lost {lost}");
     assert!((120..220).contains(&late), "late {late}");
 }
+
+#[test]
+fn ping_echoes_its_token_with_the_uptime_in_every_state() {
+    let (mut u, mut h) = unit("clutch_fail=3");
+    let pong = |u: &mut SimUnit, h: &mut Host, token| match h.req(u, &Message::Ping { token }) {
+        Message::Pong { token: t, uptime_us } => {
+            assert_eq!(t, token);
+            uptime_us
+        }
+        m => panic!("{m:?}"),
+    };
+    let t0 = pong(&mut u, &mut h, 7);
+    u.advance_to(3_100_000);
+    let t1 = pong(&mut u, &mut h, 8);
+    assert_eq!(t1 - t0, 1_000_000, "the unit's own clock");
+    // Rotating, then faulted (the clutch fails at 3): PING still answers.
+    h.req(&mut u, &Message::Rotate { position: 3 });
+    pong(&mut u, &mut h, 9);
+    u.advance_to(20_000_000);
+    assert_eq!(status(&mut u, &mut h).0, DeviceState::Fault);
+    pong(&mut u, &mut h, u32::MAX);
+}

@@ -32,6 +32,9 @@ catalogue! {
     Reset = 0x07, "RESET" { boot_id: u16 };
     /// Run the built-in test (about 0.5 s of device time).
     SelfTest = 0x08, "SELF_TEST";
+    /// Echo `token` with the unit's uptime: a link check that touches nothing, and
+    /// the unit's clock against the host's. Allowed in every state.
+    Ping = 0x09, "PING" { token: u32 };
     /// Who the unit is, and the scale factors of its raw fields.
     IdentifyReply = 0x81, "IDENTIFY_REPLY" {
         protocol_version: u8,
@@ -95,6 +98,8 @@ catalogue! {
     ResetAck = 0x87, "RESET_ACK" { boot_id: u16 };
     /// The built-in test's result.
     SelfTestReply = 0x88, "SELF_TEST_REPLY" { failed: Faults, duration_ms: u16 };
+    /// PING's answer: its token, and the device uptime when it was executed.
+    Pong = 0x89, "PONG" { token: u32, uptime_us: u64 };
     /// A request that was not carried out, and why.
     Nak = 0xFF, "NAK" { request_type: u8, reason: NakReason, detail: u32 };
 }

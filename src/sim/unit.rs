@@ -665,6 +665,9 @@ impl SimUnit {
                 DeviceState::Fault => Self::nak(t, NakReason::Faulted, self.faults as u32),
                 s => wrong(s),
             },
+            Message::Ping { token } => {
+                Message::Pong { token, uptime_us: self.t_us - self.boot_start_us.min(self.t_us) }
+            }
             _ => Self::nak(t, NakReason::UnknownType, 0),
         }
     }

@@ -61,6 +61,7 @@ pub fn examples() -> Vec<(&'static str, u8, Message)> {
         ("READ_SAMPLES", 6, Message::ReadSamples { from_index: 1000, max_count: 8 }),
         ("RESET", 7, Message::Reset { boot_id: 0x2A01 }),
         ("SELF_TEST", 8, Message::SelfTest),
+        ("PING", 9, Message::Ping { token: 0xC0FFEE }),
         (
             "IDENTIFY_REPLY",
             1,
@@ -106,6 +107,7 @@ pub fn examples() -> Vec<(&'static str, u8, Message)> {
         ("SAMPLES", 6, Message::Samples(SampleBatch::from_slice(&[s0, s1]).unwrap())),
         ("RESET_ACK", 7, Message::ResetAck { boot_id: 0x2A01 }),
         ("SELF_TEST_REPLY", 8, Message::SelfTestReply { failed: Faults(0), duration_ms: 500 }),
+        ("PONG", 9, Message::Pong { token: 0xC0FFEE, uptime_us: 12_500_000 }),
         ("NAK", 3, Message::Nak { request_type: 0x03, reason: NakReason::WrongState, detail: 3 }),
     ]
 }
