@@ -1,0 +1,60 @@
+//! The gyro noise the data show, against what the profile and the pulse weight give.
+
+use super::*;
+
+/// White gyro noise seen in the data relative to the profile: block rates inside
+/// each fine dwell, their scatter about the dwell's mean against its expectation
+/// under the profile (white noise + quantisation). Returns (√ratio of the white
+/// part, degrees of freedom).
+pub(super) fn noise_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64)> {
+    let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
+    let ratio = ((obs - e_quant) / e_white).max(0.0);
+    Some((ratio.sqrt(), dof))
+}
+
+/// The whole gyro noise seen (white and quantisation) over what the profile and the
+/// pulse weight lead one to expect, √ of the variance ratio, and its dof.
+/// Also the share of quantisation in the expectation.
+pub(super) fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64)> {
+    let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
+    Some(((obs / (e_white + e_quant)).sqrt(), dof, e_quant / (e_white + e_quant)))
+}
+
+/// Σ(r_b − r̄)² of the block rates of the fine dwells, its expectations under white
+/// noise and quantisation, and the degrees of freedom.
+pub(super) fn noise_sums(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64, f64)> {
+    let nw = arw_rad_rts(&input.profile);
+    let q2 = input.pulse_rad.powi(2) / 12.0;
+    let (mut obs, mut e_white, mut e_quant, mut dof) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..p.n_fine {
+        let blocks: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
+        let k = blocks.len();
+        if k < 3 {
+            continue;
+        }
+        let rates: Vec<f64> = blocks.iter().map(|b| b.dy / (b.t_b - b.t_a)).collect();
+        let mean_w: f64 = blocks.iter().map(|b| b.dy).sum::<f64>()
+            / blocks.iter().map(|b| b.t_b - b.t_a).sum::<f64>();
+        obs += rates.iter().map(|r| (r - mean_w).powi(2)).sum::<f64>();
+        // Expectations of Σ(r_b − r̄)² under white noise and under quantisation of
+        // the block boundaries, with r̄ the dwell's mean rate: tr(M C_r M ᵀ).
+        let dts: Vec<f64> = blocks.iter().map(|b| b.t_b - b.t_a).collect();
+        let tot: f64 = dts.iter().sum();
+        for (j, dt) in dts.iter().enumerate() {
+            // White: Var(r_j − r̄) = N²/dt − N²/T.
+            e_white += nw * nw * (1.0 / dt - 1.0 / tot);
+            // Quantisation: r_j − r̄ = (e_{j+1} − e_j)/dt − (e_K − e_0)/T.
+            let mut coef = vec![0.0; k + 1];
+            coef[j + 1] += 1.0 / dt;
+            coef[j] -= 1.0 / dt;
+            coef[k] -= 1.0 / tot;
+            coef[0] += 1.0 / tot;
+            e_quant += q2 * coef.iter().map(|c| c * c).sum::<f64>();
+        }
+        dof += (k - 1) as f64;
+    }
+    if dof < 2.0 || e_white <= 0.0 {
+        return None;
+    }
+    Some((obs, e_white, e_quant, dof))
+}

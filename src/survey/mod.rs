@@ -1,0 +1,190 @@
+//! Scripted field surveys: a plan of stations, a crash-safe journal, resumption,
+//! statistics per station, grid bearings (`docs/survey.md`).
+
+use serde::{Deserialize, Serialize};
+
+mod journal;
+mod plan;
+pub mod run;
+mod stats;
+
+pub use journal::*;
+pub use plan::*;
+pub use run::{Hooks, Outcome, RunError, RunOptions};
+pub use stats::*;
+
+use crate::geodesy::{Grid, GridPoint};
+use crate::report::Measurement;
+use crate::units::AngleUnit;
+
+/// Schema tag of a journal line.
+pub const ENTRY_SCHEMA: &str = "gyrocompass/survey-entry/v1";
+/// Schema tag of a journal line that records a failed measurement.
+pub const FAILURE_SCHEMA: &str = "gyrocompass/survey-failure/v1";
+/// Largest journal line, bytes (a 16-position measurement is about 20 KB).
+pub const MAX_JOURNAL_LINE: usize = 1 << 20;
+/// Largest journal, bytes.
+pub const MAX_JOURNAL_BYTES: u64 = 1 << 30;
+
+/// What a survey does when a measurement fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnFailure {
+    /// Stop the survey (the failure is in the journal).
+    Stop,
+    /// Record the failure and go on to the next measurement.
+    Skip,
+    /// Measure again up to N times, then stop.
+    Retry(u32),
+}
+
+impl OnFailure {
+    /// Parse `stop`, `skip`, `retry:N`.
+    pub fn parse(s: &str) -> Result<OnFailure, String> {
+        match s {
+            "stop" => Ok(OnFailure::Stop),
+            "skip" => Ok(OnFailure::Skip),
+            _ => s
+                .strip_prefix("retry:")
+                .and_then(|n| n.parse::<u32>().ok())
+                .filter(|n| (1..=10).contains(n))
+                .map(OnFailure::Retry)
+                .ok_or_else(|| format!("on_failure `{s}`: stop, skip or retry:N (N = 1–10)")),
+        }
+    }
+}
+
+/// A failed measurement, as the journal records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// [`FAILURE_SCHEMA`].
+    pub schema: String,
+    /// Unique id of the attempt.
+    pub id: String,
+    /// Station id.
+    pub station: String,
+    /// Repeat number, from 1.
+    pub repeat: u32,
+    /// What failed.
+    pub error: String,
+    /// The exit code the failure would have had.
+    pub exit_code: u8,
+    /// When, UTC.
+    pub time_utc: String,
+}
+
+/// A survey plan (TOML).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    /// The unit's port (as `--port`).
+    pub port: String,
+    /// Scheme (default classic).
+    #[serde(default)]
+    pub scheme: Option<String>,
+    /// "+" dwell (default 230s).
+    #[serde(default)]
+    pub dwell: Option<String>,
+    /// Each preliminary dwell (default 10s).
+    #[serde(default)]
+    pub preliminary: Option<String>,
+    /// Instrument profile (default dup4).
+    #[serde(default)]
+    pub profile: Option<String>,
+    /// Journal path, relative to the plan (default: the plan's name with `.jsonl`).
+    #[serde(default)]
+    pub journal: Option<String>,
+    /// Grid for bearings (default utm).
+    #[serde(default)]
+    pub grid: Option<Grid>,
+    /// Units of the report (default deg, dms).
+    #[serde(default)]
+    pub units: Option<Vec<AngleUnit>>,
+    /// Serial rate (default 115200).
+    #[serde(default)]
+    pub baud: Option<u32>,
+    /// Dwell repeats after motion (default 0).
+    #[serde(default)]
+    pub retry_on_motion: Option<u32>,
+    /// What a failed measurement does: `stop` (default), `skip`, `retry:N`.
+    pub on_failure: Option<String>,
+    /// The stations, in order.
+    pub station: Vec<Station>,
+}
+
+/// One station of a plan.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Station {
+    /// Station id.
+    pub id: String,
+    /// Latitude, degrees (or from `--gnss`).
+    #[serde(default)]
+    pub lat: Option<f64>,
+    /// Latitude 1σ, arcsec (default: the profile's).
+    #[serde(default)]
+    pub lat_sigma_arcsec: Option<f64>,
+    /// Longitude, degrees (for the grid bearing).
+    #[serde(default)]
+    pub lon: Option<f64>,
+    /// Height, m.
+    #[serde(default)]
+    pub height: Option<f64>,
+    /// Measurements at this station (default 1).
+    #[serde(default = "one")]
+    pub repeats: u32,
+    /// Target the reference axis points at.
+    #[serde(default)]
+    pub target: Option<String>,
+    /// Known true azimuth of the target, degrees (a baseline: gives the instrument constant).
+    #[serde(default)]
+    pub known_azimuth: Option<f64>,
+    /// A note.
+    #[serde(default)]
+    pub note: Option<String>,
+}
+
+fn one() -> u32 {
+    1
+}
+
+/// Where a measurement was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Position {
+    /// Latitude, degrees.
+    pub lat_deg: f64,
+    /// Latitude 1σ, arcsec.
+    pub lat_sigma_arcsec: Option<f64>,
+    /// Longitude, degrees.
+    pub lon_deg: Option<f64>,
+    /// Height, m.
+    pub height_m: Option<f64>,
+    /// `plan`, or the GNSS receiver and its sentence.
+    pub source: String,
+}
+
+/// One journal line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Entry {
+    /// [`ENTRY_SCHEMA`].
+    pub schema: String,
+    /// Unique id of this measurement: station, repeat and the run's start time.
+    /// Journals written before it existed have none; (station, repeat) stands in.
+    #[serde(default)]
+    pub id: String,
+    /// Station id.
+    pub station: String,
+    /// Repeat number, from 1.
+    pub repeat: u32,
+    /// Where.
+    pub position: Position,
+    /// Target.
+    pub target: Option<String>,
+    /// Known azimuth of the target, degrees.
+    pub known_azimuth_deg: Option<f64>,
+    /// Grid position and convergence, if the longitude is known.
+    pub grid: Option<GridPoint>,
+    /// Grid azimuth = true azimuth − convergence, degrees.
+    pub grid_azimuth_deg: Option<f64>,
+    /// The measurement.
+    pub measurement: Measurement,
+}

@@ -1,0 +1,98 @@
+//! Survey plans: reading one (bounded) and checking every value.
+
+use std::path::{Path, PathBuf};
+
+use super::*;
+
+/// Largest plan file, bytes.
+pub const MAX_PLAN_BYTES: u64 = 1 << 20;
+
+/// Read a plan (at most [`MAX_PLAN_BYTES`]).
+pub fn load_plan(path: &Path) -> Result<Plan, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path)
+        .map_err(|e| format!("cannot read plan {}: {e}", path.display()))?;
+    if !f.metadata().map(|m| m.is_file()).unwrap_or(false) {
+        return Err(format!("plan {}: not a regular file", path.display()));
+    }
+    let mut text = String::new();
+    f.take(MAX_PLAN_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(|e| format!("cannot read plan {}: {e}", path.display()))?;
+    if text.len() as u64 > MAX_PLAN_BYTES {
+        return Err(format!("plan {}: larger than {MAX_PLAN_BYTES} bytes", path.display()));
+    }
+    parse_plan(&text).map_err(|e| format!("plan {}: {e}", path.display()))
+}
+
+/// Parse and check a plan's text: every value in its range.
+pub fn parse_plan(text: &str) -> Result<Plan, String> {
+    let plan: Plan = toml::from_str(text).map_err(|e| e.to_string())?;
+
+    if plan.station.is_empty() {
+        return Err("no [[station]]".into());
+    }
+    if let Some(f) = &plan.on_failure {
+        OnFailure::parse(f)?;
+    }
+    let mut ids = std::collections::HashSet::new();
+    for s in &plan.station {
+        if !ids.insert(&s.id) {
+            return Err(format!("station `{}` appears twice", s.id));
+        }
+        if s.repeats == 0 || s.repeats > 100 {
+            return Err(format!("station `{}`: repeats {} is not 1–100", s.id, s.repeats));
+        }
+        if let Some(l) = s.lat {
+            crate::solve::check_latitude_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
+        }
+        if let Some(l) = s.lon {
+            if !(l.is_finite() && l.abs() <= 180.0) {
+                return Err(format!("station `{}`: longitude {l} is not −180…180", s.id));
+            }
+        }
+        for (k, v, lo, hi) in [
+            ("lat_sigma_arcsec", s.lat_sigma_arcsec, 0.0, 1e6),
+            ("height", s.height, -12_000.0, 10_000.0),
+            ("known_azimuth", s.known_azimuth, -360.0, 720.0),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                    return Err(format!("station `{}`: {k} = {v} is outside {lo}…{hi}", s.id));
+                }
+            }
+        }
+        if s.id.is_empty() || s.id.len() > 100 || s.id.chars().any(char::is_control) {
+            return Err(format!(
+                "station id `{}`: 1–100 printable characters",
+                s.id.escape_debug()
+            ));
+        }
+    }
+    if let Some(b) = plan.baud {
+        if !(300..=4_000_000).contains(&b) {
+            return Err(format!("baud {b} is outside 300…4000000"));
+        }
+    }
+    if plan.retry_on_motion.is_some_and(|r| r > 10) {
+        return Err("retry_on_motion: at most 10".into());
+    }
+    for (k, v) in [("dwell", &plan.dwell), ("preliminary", &plan.preliminary)] {
+        if let Some(v) = v {
+            crate::units::parse_duration_s(v).map_err(|e| format!("{k}: {e}"))?;
+        }
+    }
+    if plan.station.len() > 10_000 {
+        return Err(format!("{} stations: at most 10000", plan.station.len()));
+    }
+    Ok(plan)
+}
+
+/// The journal path of a plan.
+pub fn journal_path(plan: &Plan, plan_path: &Path) -> PathBuf {
+    let base = plan_path.parent().unwrap_or(Path::new("."));
+    match &plan.journal {
+        Some(j) => base.join(j),
+        None => plan_path.with_extension("jsonl"),
+    }
+}

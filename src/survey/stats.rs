@@ -1,0 +1,209 @@
+//! Station statistics, outliers, grid bearings and the reports.
+
+use serde::Serialize;
+
+use super::*;
+use crate::geodesy::{to_grid, Grid, GridPoint};
+use crate::report::Measurement;
+use crate::units::{wrap_deg_360, AngleUnit};
+
+/// Statistics of one station.
+#[derive(Debug, Clone, Serialize)]
+pub struct StationStats {
+    /// Station id.
+    pub station: String,
+    /// Measurements.
+    pub n: usize,
+    /// Repeats flagged as outliers (left out of the mean).
+    pub outliers: Vec<u32>,
+    /// Circular mean of the true azimuths (outliers left out), degrees.
+    pub mean_azimuth_deg: f64,
+    /// Sample standard deviation about the mean, degrees (n ≥ 2).
+    pub sd_deg: Option<f64>,
+    /// Standard error of the mean, degrees: sd/√n, or the mean reported σ/√n for one value.
+    pub se_deg: f64,
+    /// Mean reported 1σ of the measurements, degrees.
+    pub mean_reported_sigma_deg: f64,
+    /// Grid position and convergence.
+    pub grid: Option<GridPoint>,
+    /// Mean grid azimuth, degrees.
+    pub mean_grid_azimuth_deg: Option<f64>,
+    /// Target.
+    pub target: Option<String>,
+    /// Known azimuth of the target, degrees.
+    pub known_azimuth_deg: Option<f64>,
+    /// Instrument constant: known − measured mean, degrees, and its standard error.
+    pub instrument_constant_deg: Option<f64>,
+}
+
+/// Outlier rule: a repeat is flagged if it differs from the circular median of the
+/// station's other repeats by more than 3 times its own reported 1σ combined with
+/// their scatter (only with 3 or more repeats).
+pub const OUTLIER_SIGMAS: f64 = 3.0;
+
+fn circ_mean(a: &[f64]) -> f64 {
+    let (s, c) =
+        a.iter().fold((0.0, 0.0), |(s, c), x| (s + x.to_radians().sin(), c + x.to_radians().cos()));
+    wrap_deg_360(s.atan2(c).to_degrees())
+}
+
+fn d(a: f64, b: f64) -> f64 {
+    (a - b + 540.0).rem_euclid(360.0) - 180.0
+}
+
+/// Statistics of every station in the journal, in journal order.
+pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
+    let mut order: Vec<String> = vec![];
+    for e in entries {
+        if !order.contains(&e.station) {
+            order.push(e.station.clone());
+        }
+    }
+    order
+        .iter()
+        .map(|id| {
+            let es: Vec<&Entry> = entries.iter().filter(|e| &e.station == id).collect();
+            let az: Vec<f64> = es.iter().map(|e| e.measurement.azimuth.deg).collect();
+            let sig: Vec<f64> = es.iter().map(|e| e.measurement.azimuth.sigma_deg).collect();
+            let mut outliers = vec![];
+            if es.len() >= 3 {
+                for i in 0..es.len() {
+                    let others: Vec<f64> =
+                        az.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, a)| *a).collect();
+                    let m = circ_mean(&others);
+                    let mut dev: Vec<f64> = others.iter().map(|a| d(*a, m)).collect();
+                    dev.sort_by(f64::total_cmp);
+                    let med = wrap_deg_360(m + dev[dev.len() / 2]);
+                    let spread = (dev.iter().map(|x| x * x).sum::<f64>()
+                        / (dev.len() as f64 - 1.0).max(1.0))
+                    .sqrt();
+                    if d(az[i], med).abs()
+                        > OUTLIER_SIGMAS * (sig[i].powi(2) + spread.powi(2)).sqrt()
+                    {
+                        outliers.push(es[i].repeat);
+                    }
+                }
+            }
+            let kept: Vec<usize> =
+                (0..es.len()).filter(|i| !outliers.contains(&es[*i].repeat)).collect();
+            let ka: Vec<f64> = kept.iter().map(|&i| az[i]).collect();
+            let mean = circ_mean(&ka);
+            let n = ka.len();
+            let sd = (n >= 2).then(|| {
+                (ka.iter().map(|a| d(*a, mean).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt()
+            });
+            let mean_sig = kept.iter().map(|&i| sig[i]).sum::<f64>() / n.max(1) as f64;
+            let se = sd.unwrap_or(mean_sig) / (n.max(1) as f64).sqrt();
+            let first = es[0];
+            let grid = first.grid.clone();
+            let known = first.known_azimuth_deg;
+            StationStats {
+                station: id.clone(),
+                n: es.len(),
+                outliers,
+                mean_azimuth_deg: mean,
+                sd_deg: sd,
+                se_deg: se,
+                mean_reported_sigma_deg: mean_sig,
+                mean_grid_azimuth_deg: grid
+                    .as_ref()
+                    .map(|g| wrap_deg_360(mean - g.convergence_deg)),
+                grid,
+                target: first.target.clone(),
+                known_azimuth_deg: known,
+                instrument_constant_deg: known.map(|k| d(k, mean)),
+            }
+        })
+        .collect()
+}
+
+/// The statistics as a table for people.
+pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
+    let mut s = String::new();
+    for x in st {
+        let f = |deg: f64| units.iter().map(|u| u.format(deg)).collect::<Vec<_>>().join("  ");
+        s.push_str(&format!(
+            "station {}  n = {}{}\n  true azimuth  {}\n  σ (scatter) {}  s.e. {:.2}′  mean reported σ {:.2}′\n",
+            x.station,
+            x.n,
+            if x.outliers.is_empty() { String::new() } else { format!("  outliers: repeats {:?}", x.outliers) },
+            f(x.mean_azimuth_deg),
+            x.sd_deg.map(|v| format!("{:.2}′", v * 60.0)).unwrap_or_else(|| "–".into()),
+            x.se_deg * 60.0,
+            x.mean_reported_sigma_deg * 60.0,
+        ));
+        if let (Some(g), Some(ga)) = (&x.grid, x.mean_grid_azimuth_deg) {
+            s.push_str(&format!(
+                "  grid azimuth  {}  ({:?} zone {}, convergence {:+.6}°, E {:.3} m, N {:.3} m)\n",
+                f(ga),
+                g.grid,
+                g.zone,
+                g.convergence_deg,
+                g.easting_m,
+                g.northing_m
+            ));
+        }
+        if let (Some(k), Some(c)) = (x.known_azimuth_deg, x.instrument_constant_deg) {
+            s.push_str(&format!(
+                "  baseline {} known {:.4}°: instrument constant {:+.2}′ ± {:.2}′ (s.e.)\n",
+                x.target.clone().unwrap_or_default(),
+                k,
+                c * 60.0,
+                x.se_deg * 60.0
+            ));
+        }
+    }
+    s.trim_end().to_string()
+}
+
+/// The statistics as CSV.
+pub fn report_csv(st: &[StationStats]) -> String {
+    let mut s = String::from(
+        "station,n,outliers,mean_azimuth_deg,sd_deg,se_deg,mean_reported_sigma_deg,grid,zone,convergence_deg,easting_m,northing_m,mean_grid_azimuth_deg,known_azimuth_deg,instrument_constant_deg\n",
+    );
+    let o = |v: Option<f64>| v.map(|x| format!("{x:.9}")).unwrap_or_default();
+    for x in st {
+        s.push_str(&format!(
+            "{},{},{},{:.9},{},{:.9},{:.9},{},{},{},{},{},{},{},{}\n",
+            x.station,
+            x.n,
+            x.outliers.iter().map(|r| r.to_string()).collect::<Vec<_>>().join(" "),
+            x.mean_azimuth_deg,
+            o(x.sd_deg),
+            x.se_deg,
+            x.mean_reported_sigma_deg,
+            x.grid.as_ref().map(|g| format!("{:?}", g.grid).to_lowercase()).unwrap_or_default(),
+            x.grid.as_ref().map(|g| g.zone.to_string()).unwrap_or_default(),
+            o(x.grid.as_ref().map(|g| g.convergence_deg)),
+            o(x.grid.as_ref().map(|g| g.easting_m)),
+            o(x.grid.as_ref().map(|g| g.northing_m)),
+            o(x.mean_grid_azimuth_deg),
+            o(x.known_azimuth_deg),
+            o(x.instrument_constant_deg),
+        ));
+    }
+    s
+}
+
+/// Build an entry from a measurement made at a station.
+pub fn entry(
+    station: &Station,
+    repeat: u32,
+    position: Position,
+    grid: Grid,
+    m: Measurement,
+) -> Entry {
+    let gp = position.lon_deg.and_then(|lon| to_grid(grid, position.lat_deg, lon).ok());
+    Entry {
+        schema: ENTRY_SCHEMA.into(),
+        id: format!("{}#{repeat}@{}", station.id, m.started_utc),
+        station: station.id.clone(),
+        repeat,
+        grid_azimuth_deg: gp.as_ref().map(|g| wrap_deg_360(m.azimuth.deg - g.convergence_deg)),
+        grid: gp,
+        position,
+        target: station.target.clone(),
+        known_azimuth_deg: station.known_azimuth,
+        measurement: m,
+    }
+}
