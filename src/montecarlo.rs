@@ -266,8 +266,8 @@ fn summarise(
         SolveOptions { trend: crate::solve::TrendMode::Off, ..SolveOptions::default() };
     let b = a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &white_only)
         .map_err(|e| e.to_string())?;
-    let white = b.term("gyro_noise").unwrap_or(f64::NAN);
-    let quant = b.term("pulse_quantisation").unwrap_or(0.0);
+    let white = b.term(crate::solve::Term::GyroNoise).unwrap_or(f64::NAN);
+    let quant = b.term(crate::solve::Term::PulseQuantisation).unwrap_or(0.0);
     let limit = (white * white + quant * quant).sqrt();
     let failures: Vec<&Fail> = runs.iter().filter_map(|r| r.as_ref().err()).collect();
     let mut rejected_by = std::collections::BTreeMap::new();

@@ -121,7 +121,7 @@ fn line_faults_give_the_same_azimuth_or_a_clear_error() {
         // a dwell's count may differ by one pulse (the budget's quantisation term),
         // never by more.
         let d = (m.azimuth.deg - clean.azimuth.deg).abs();
-        let q = clean.budget.term("pulse_quantisation").unwrap();
+        let q = clean.budget.term(gyrocompass::solve::Term::PulseQuantisation).unwrap();
         assert!(d <= 4.0 * q, "{faults}: azimuth moved {d}° (quantisation term {q}°)");
         assert!(
             m.quality.link_retries > 0 || m.quality.link_bad_frames > 0,
@@ -260,7 +260,7 @@ fn the_paper_method_carries_its_own_model_error() {
     c.lat_deg = 64.1;
     c.solve.method = gyrocompass::solve::Method::Paper;
     let m = run("seed=3,pitch=3,roll=3", c).unwrap();
-    let model = m.budget.term("paper_model").unwrap();
+    let model = m.budget.term(gyrocompass::solve::Term::PaperModel).unwrap();
     assert!(model > 0.05, "{model}");
     assert!(err_deg(&m, 37.5).abs() < m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
 }

@@ -16,11 +16,64 @@ use crate::units::{arcsec_to_rad, deg_h_to_rad_s, wrap_rad_pi};
 /// p = 0.9 two-sided quantile of the normal distribution: P(|X| ≤ 1.6449σ) = 0.9.
 pub const P90_FACTOR: f64 = 1.644_853_626_951_472_2;
 
+/// The sources of azimuth error a budget names (`docs/error-budget.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Term {
+    /// Gyro white rate noise (angle random walk).
+    GyroNoise,
+    /// The counter's whole pulses.
+    PulseQuantisation,
+    /// Bias random walk.
+    BiasWalk,
+    /// Linear drift trend.
+    DriftTrend,
+    /// Magnetic sensitivity × field.
+    Magnetic,
+    /// Gyro scale factor.
+    ScaleFactor,
+    /// Platform and encoder angles.
+    Platform,
+    /// Accelerometer biases and noise.
+    Accelerometer,
+    /// Latitude uncertainty.
+    Latitude,
+    /// The paper method's own approximation error.
+    PaperModel,
+    /// The paper's eq. (10) drift term (residual drift and magnetic, added linearly).
+    Drift,
+}
+
+impl Term {
+    /// The name in the JSON output and the tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Term::GyroNoise => "gyro_noise",
+            Term::PulseQuantisation => "pulse_quantisation",
+            Term::BiasWalk => "bias_walk",
+            Term::DriftTrend => "drift_trend",
+            Term::Magnetic => "magnetic",
+            Term::ScaleFactor => "scale_factor",
+            Term::Platform => "platform",
+            Term::Accelerometer => "accelerometer",
+            Term::Latitude => "latitude",
+            Term::PaperModel => "paper_model",
+            Term::Drift => "drift",
+        }
+    }
+}
+
+impl std::fmt::Display for Term {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
 /// One named term of the budget.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BudgetTerm {
-    /// Term name.
-    pub name: String,
+    /// Which source.
+    pub name: Term,
     /// 1σ contribution to the azimuth, degrees.
     pub sigma_deg: f64,
 }
@@ -59,14 +112,14 @@ impl Budget {
         }
     }
 
-    /// A term's σ by name, degrees.
-    pub fn term(&self, name: &str) -> Option<f64> {
+    /// A term's σ, degrees.
+    pub fn term(&self, name: Term) -> Option<f64> {
         self.terms.iter().find(|t| t.name == name).map(|t| t.sigma_deg)
     }
 }
 
-fn term(name: &str, sigma_rad: f64) -> BudgetTerm {
-    BudgetTerm { name: name.into(), sigma_deg: sigma_rad.to_degrees() }
+fn term(name: Term, sigma_rad: f64) -> BudgetTerm {
+    BudgetTerm { name, sigma_deg: sigma_rad.to_degrees() }
 }
 
 /// ∫_0^x∫_0^y min(t, s) ds dt.
@@ -154,8 +207,8 @@ pub(super) fn sensitivity_budget(
         None => 1.0,
     };
     let mut terms = vec![
-        term("gyro_noise", quad(&g, &nominal.c_white) * scale),
-        term("pulse_quantisation", quad(&g, &nominal.c_quant)),
+        term(Term::GyroNoise, quad(&g, &nominal.c_white) * scale),
+        term(Term::PulseQuantisation, quad(&g, &nominal.c_quant)),
     ];
     // Bias random walk.
     let k = deg_h_to_rad_s(prof.walk_deg_h_rth) / 60.0;
@@ -166,12 +219,12 @@ pub(super) fn sensitivity_budget(
             cw[(i, j)] = k * k * (f_min(b1, b2) - f_min(a1, b2) - f_min(b1, a2) + f_min(a1, a2));
         }
     }
-    terms.push(term("bias_walk", quad(&g, &cw)));
+    terms.push(term(Term::BiasWalk, quad(&g, &cw)));
     // Linear trend at its 1σ size; zero where the scheme or the fit cancels it.
     let a = deg_h_to_rad_s(prof.trend_deg_h_per_h) / 3600.0;
     let bt =
         DVector::from_iterator(n, rows.iter().map(|r| a * (r.2 - r.1) * (0.5 * (r.1 + r.2) - t0)));
-    terms.push(term("drift_trend", g.dot(&bt).abs()));
+    terms.push(term(Term::DriftTrend, g.dot(&bt).abs()));
     // Magnetic field: east and north components independent, each mag_field_oe (1σ).
     let att = Attitude {
         heading_rad: nominal.heading,
@@ -188,10 +241,10 @@ pub(super) fn sensitivity_budget(
         );
         mag2 += g.dot(&b).powi(2);
     }
-    terms.push(term("magnetic", mag2.sqrt()));
+    terms.push(term(Term::Magnetic, mag2.sqrt()));
     let kappa = prof.scale_factor_ppm * 1e-6;
     let bs = DVector::from_iterator(n, rows.iter().map(|r| kappa * r.3));
-    terms.push(term("scale_factor", g.dot(&bs).abs()));
+    terms.push(term(Term::ScaleFactor, g.dot(&bs).abs()));
 
     // Platform angles, accelerometers, latitude: re-solve with each perturbed.
     let sp = arcsec_to_rad(prof.platform_sigma_arcsec);
@@ -203,10 +256,10 @@ pub(super) fn sensitivity_budget(
         acc2 += delta(p, input, nominal, rough_h, |q| q.accel_a[i] += sa)?.powi(2);
         acc2 += delta(p, input, nominal, rough_h, |q| q.accel_b[i] += sa)?.powi(2);
     }
-    terms.push(term("platform", plat2.sqrt()));
-    terms.push(term("accelerometer", acc2.sqrt()));
+    terms.push(term(Term::Platform, plat2.sqrt()));
+    terms.push(term(Term::Accelerometer, acc2.sqrt()));
     let sl = arcsec_to_rad(prof.lat_sigma_arcsec);
-    terms.push(term("latitude", delta(p, input, nominal, rough_h, |q| q.lat += sl)?.abs()));
+    terms.push(term(Term::Latitude, delta(p, input, nominal, rough_h, |q| q.lat += sl)?.abs()));
     Ok(Budget::from_terms(
         if noise_ratio.is_some() { "a_posteriori" } else { "a_priori" },
         "sensitivity",
@@ -296,10 +349,10 @@ pub fn paper_budget(profile: &Profile, lat_deg: f64) -> Result<Budget, SolveErro
         "a_priori",
         "paper-eq10",
         vec![
-            term("drift", drift),
-            term("latitude", latitude),
-            term("accelerometer", accel),
-            term("platform", platform),
+            term(Term::Drift, drift),
+            term(Term::Latitude, latitude),
+            term(Term::Accelerometer, accel),
+            term(Term::Platform, platform),
         ],
     ))
 }

@@ -26,7 +26,7 @@ mod prepare;
 mod synth;
 mod tilts;
 
-pub use budget::{a_priori_budget, paper_budget, Budget, BudgetTerm, P90_FACTOR};
+pub use budget::{a_priori_budget, paper_budget, Budget, BudgetTerm, Term, P90_FACTOR};
 pub use heading::preliminary_heading;
 pub use synth::{synthesize, SynthOptions, PRELIMINARY_POSITIONS};
 
@@ -333,7 +333,7 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
         let e = core(&prep, &exact, rough.map(|r| r.1), rough.map(|r| r.0))?;
         let d = wrap_rad_pi(nominal.heading - e.heading).abs();
         let mut terms = budget.terms.clone();
-        terms.push(BudgetTerm { name: "paper_model".into(), sigma_deg: d.to_degrees() });
+        terms.push(BudgetTerm { name: Term::PaperModel, sigma_deg: d.to_degrees() });
         budget = Budget::from_terms(&budget.kind, &budget.model, terms);
     }
     let (pitch_sigma_rad, roll_sigma_rad) = budget::tilt_sigmas(&prep, input, &nominal)?;

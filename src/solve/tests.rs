@@ -116,9 +116,9 @@ fn paper_worked_example() {
     let b = paper_budget(&dup4, 70.0).unwrap();
     let arcmin = |x: f64| x * 60.0;
     assert!((arcmin(b.sigma_deg) - 8.9).abs() <= 0.1, "total {}′", arcmin(b.sigma_deg));
-    assert!((arcmin(b.term("drift").unwrap()) - 8.8).abs() <= 0.05);
-    assert!((arcmin(b.term("accelerometer").unwrap()) - 0.94).abs() <= 0.01);
-    assert!((b.term("platform").unwrap() * 3600.0 - 30.0).abs() < 1e-9);
+    assert!((arcmin(b.term(crate::solve::Term::Drift).unwrap()) - 8.8).abs() <= 0.05);
+    assert!((arcmin(b.term(crate::solve::Term::Accelerometer).unwrap()) - 0.94).abs() <= 0.01);
+    assert!((b.term(crate::solve::Term::Platform).unwrap() * 3600.0 - 30.0).abs() < 1e-9);
     let m = paper_budget(&Profile::named("dup4m").unwrap(), 70.0).unwrap();
     assert!((arcmin(m.sigma_deg) - 2.9).abs() <= 0.1, "dup4m {}′", arcmin(m.sigma_deg));
     let p = paper_budget(&Profile::named("precision").unwrap(), 70.0).unwrap();
@@ -137,14 +137,14 @@ fn a_priori_noise_term_is_the_statistical_limit() {
         [(Scheme::Classic, 1.0), (Scheme::Symmetric, 1.0), (Scheme::Multi(16), 2f64.sqrt())]
     {
         let b = a_priori_budget(&prof, lat, scheme, 230.0, 0.0, &SolveOptions::default()).unwrap();
-        let g = b.term("gyro_noise").unwrap().to_radians();
+        let g = b.term(crate::solve::Term::GyroNoise).unwrap().to_radians();
         assert!(
             (g / (limit * factor) - 1.0).abs() < 0.02,
             "{scheme:?}: {g:e} vs {:e}",
             limit * factor
         );
         // The trend cancels in the symmetric and palindromic schemes only.
-        let t = b.term("drift_trend").unwrap();
+        let t = b.term(crate::solve::Term::DriftTrend).unwrap();
         if scheme == Scheme::Classic {
             assert!(t > 0.01, "classic trend term {t}");
         } else {
