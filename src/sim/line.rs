@@ -80,3 +80,49 @@ impl LineFaults {
 pub fn line_time_us(bytes: usize, baud: u32) -> u64 {
     (bytes as u64 * 10 * 1_000_000).div_ceil(baud as u64)
 }
+
+/// The unit's replies in flight: each due at the device time it would finish on
+/// the wire (request handled, reply serialised, any late delay of the line), in
+/// order. The in-process transport and the standalone server both schedule with it.
+#[derive(Debug, Default)]
+pub struct ReplyQueue {
+    q: std::collections::VecDeque<(u64, Vec<u8>)>,
+}
+
+impl ReplyQueue {
+    /// Hand the unit's `replies` to a request received at `now_us` through the line,
+    /// which may lose, damage or delay each.
+    pub fn schedule(
+        &mut self,
+        now_us: u64,
+        replies: Vec<Vec<u8>>,
+        line: &mut LineFaults,
+        baud: u32,
+    ) {
+        for reply in replies {
+            if let Fate::Deliver(extra, b) = line.reply(&reply) {
+                let at = now_us + super::unit::PROCESSING_US + line_time_us(b.len(), baud) + extra;
+                let pos = self.q.iter().position(|(t, _)| *t > at).unwrap_or(self.q.len());
+                self.q.insert(pos, (at, b));
+            }
+        }
+    }
+
+    /// When the next reply is due, device µs.
+    pub fn next_due(&self) -> Option<u64> {
+        self.q.front().map(|(t, _)| *t)
+    }
+
+    /// The next reply if it is due by `now_us`.
+    pub fn pop_due(&mut self, now_us: u64) -> Option<Vec<u8>> {
+        match self.q.front() {
+            Some((t, _)) if *t <= now_us => self.q.pop_front().map(|(_, b)| b),
+            _ => None,
+        }
+    }
+
+    /// The next reply, due or not.
+    pub fn pop(&mut self) -> Option<Vec<u8>> {
+        self.q.pop_front().map(|(_, b)| b)
+    }
+}

@@ -2,13 +2,12 @@
 //! or a TCP port, on a real-time clock (or a speed factor), so the host's serial and
 //! TCP code is exercised exactly as with hardware.
 
-use std::collections::VecDeque;
+use crate::sim::line::ReplyQueue;
 use std::io::{self, Read, Write};
 use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
-use super::line::{line_time_us, Fate, LineFaults};
-use super::unit::PROCESSING_US;
+use super::line::LineFaults;
 use super::{Scenario, SimUnit};
 
 /// Serve one byte stream until it closes (TCP) or forever (pty).
@@ -20,7 +19,7 @@ fn serve_stream<S: Read + Write>(
     baud: u32,
     io: &mut S,
 ) -> io::Result<()> {
-    let mut queue: VecDeque<(u64, Vec<u8>)> = VecDeque::new();
+    let mut queue = ReplyQueue::default();
     let mut buf = [0u8; 1024];
     loop {
         let n = match io.read(&mut buf) {
@@ -42,35 +41,30 @@ fn serve_stream<S: Read + Write>(
         unit.advance_to(now);
         if n > 0 {
             let damaged = line.damage(&buf[..n]);
-            for reply in unit.receive(&damaged) {
-                if let Fate::Deliver(extra, b) = line.reply(&reply) {
-                    let at = now + PROCESSING_US + line_time_us(b.len(), baud) + extra;
-                    let pos = queue.iter().position(|(t, _)| *t > at).unwrap_or(queue.len());
-                    queue.insert(pos, (at, b));
-                }
-            }
+            queue.schedule(now, unit.receive(&damaged), line, baud);
         }
         // Reply on time. A blocking read's timeout is rounded to the kernel's tick
         // (4 ms here), far coarser than a reply's few ms of device time, so a reply
         // due within 5 ms of wall time is waited for here rather than in read().
-        while let Some((t, _)) = queue.front() {
+        while let Some(t) = queue.next_due() {
             let now = (start.elapsed().as_secs_f64() * speed * 1e6) as u64;
-            if *t > now {
-                let wait_s = (*t - now) as f64 * 1e-6 / speed;
+            if t > now {
+                let wait_s = (t - now) as f64 * 1e-6 / speed;
                 if wait_s > 0.005 {
                     break;
                 }
                 std::thread::sleep(Duration::from_secs_f64(wait_s));
                 unit.advance_to((start.elapsed().as_secs_f64() * speed * 1e6) as u64);
             }
-            let (_, b) = queue.pop_front().expect("front");
+            let b = queue.pop().expect("a reply is due");
             io.write_all(&b)?;
             io.flush()?;
         }
     }
 }
 
-fn check_speed(sc: &Scenario) -> Result<f64, String> {
+/// A standalone unit needs a real clock (speed > 0); the message says how.
+pub fn check_speed(sc: &Scenario) -> Result<f64, String> {
     if sc.speed > 0.0 {
         Ok(sc.speed)
     } else {

@@ -9,8 +9,8 @@ use std::io;
 use std::time::{Duration, Instant};
 
 use super::Transport;
-use crate::sim::line::{line_time_us, Fate, LineFaults};
-use crate::sim::unit::PROCESSING_US;
+use crate::sim::line::ReplyQueue;
+use crate::sim::line::{line_time_us, LineFaults};
 use crate::sim::{Scenario, SimUnit};
 
 enum Clock {
@@ -24,7 +24,7 @@ pub struct SimTransport {
     line: LineFaults,
     clock: Clock,
     now_us: u64,
-    queue: VecDeque<(u64, Vec<u8>)>,
+    queue: ReplyQueue,
     pending: VecDeque<u8>,
     baud: u32,
     spec: String,
@@ -45,7 +45,7 @@ impl SimTransport {
             line: LineFaults::new(sc),
             clock,
             now_us: 0,
-            queue: VecDeque::new(),
+            queue: ReplyQueue::default(),
             pending: VecDeque::new(),
             baud: sc.baud,
             spec,
@@ -65,11 +65,7 @@ impl SimTransport {
     }
 
     fn deliver_due(&mut self, now: u64, buf: &mut [u8]) -> usize {
-        while let Some((t, _)) = self.queue.front() {
-            if *t > now {
-                break;
-            }
-            let (_, b) = self.queue.pop_front().expect("front");
+        while let Some(b) = self.queue.pop_due(now) {
             self.pending.extend(b);
         }
         let n = buf.len().min(self.pending.len());
@@ -88,13 +84,8 @@ impl Transport for SimTransport {
         let now = self.now();
         self.unit.advance_to(now);
         let damaged = self.line.damage(bytes);
-        for reply in self.unit.receive(&damaged) {
-            if let Fate::Deliver(extra, b) = self.line.reply(&reply) {
-                let at = now + PROCESSING_US + line_time_us(b.len(), self.baud) + extra;
-                let pos = self.queue.iter().position(|(t, _)| *t > at).unwrap_or(self.queue.len());
-                self.queue.insert(pos, (at, b));
-            }
-        }
+        let replies = self.unit.receive(&damaged);
+        self.queue.schedule(now, replies, &mut self.line, self.baud);
         Ok(())
     }
 
@@ -105,9 +96,9 @@ impl Transport for SimTransport {
         match self.clock {
             Clock::Virtual => {
                 let deadline = self.now_us + timeout.as_micros() as u64;
-                match self.queue.front() {
-                    Some((t, _)) if *t <= deadline => {
-                        self.now_us = self.now_us.max(*t);
+                match self.queue.next_due() {
+                    Some(t) if t <= deadline => {
+                        self.now_us = self.now_us.max(t);
                     }
                     _ => self.now_us = deadline,
                 }

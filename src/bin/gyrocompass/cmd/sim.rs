@@ -65,11 +65,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(lat.is_finite() && lat.abs() <= 90.0) {
         return Err(usage(format!("--lat {lat}: not a latitude (−90…90°)")));
     }
-    if sc.speed <= 0.0 {
-        return Err(usage(
-                "a standalone simulated unit runs on a real clock: give speed=1 (real time) or a factor such as speed=100",
-            ));
-    }
+    gyrocompass::sim::server::check_speed(&sc).map_err(usage)?;
     let ready = |where_: &str| {
         print_stdout(where_);
         let _ = std::io::stdout().flush();
