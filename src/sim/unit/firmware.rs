@@ -1,0 +1,235 @@
+//! The simulated unit's firmware: frames in, the protocol's rules, replies out.
+
+use super::*;
+
+impl SimUnit {
+    /// Feed bytes received from the line at the present device time; returns the
+    /// reply frames to send, in order.
+    pub fn receive(&mut self, bytes: &[u8]) -> Vec<Vec<u8>> {
+        let mut out = vec![];
+        if self.is_off() {
+            return out;
+        }
+        for &b in bytes {
+            match self.decoder.push(b) {
+                None => {}
+                Some(Err(_)) => self.stats.rejected += 1,
+                Some(Ok(frame)) => {
+                    if frame.header.address != self.sc.address {
+                        self.stats.other_address += 1;
+                        continue;
+                    }
+                    let key = (frame.header.msg_type, frame.header.seq, frame.payload().to_vec());
+                    if let Some((t, s, p, reply)) = &self.cache {
+                        if (*t, *s, p.as_slice()) == (key.0, key.1, key.2.as_slice()) {
+                            self.stats.cached += 1;
+                            out.push(reply.clone());
+                            continue;
+                        }
+                    }
+                    self.stats.executed += 1;
+                    let reply = self.execute(frame.header.msg_type, frame.payload());
+                    let mut buf = [0u8; MAX_WIRE];
+                    let n = encode_message(self.sc.address, frame.header.seq, &reply, &mut buf)
+                        .expect("replies fit a frame");
+                    let bytes = buf[..n].to_vec();
+                    self.cache = Some((key.0, key.1, key.2, bytes.clone()));
+                    out.push(bytes);
+                    if self.pending_reset {
+                        self.pending_reset = false;
+                        let t = self.t_us + 100_000;
+                        self.off_until_us = t;
+                        self.boot(t, 0);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn nak(req: MsgType, reason: NakReason, detail: u32) -> Message {
+        Message::Nak { request_type: req as u8, reason, detail }
+    }
+
+    fn execute(&mut self, msg_type: u8, payload: &[u8]) -> Message {
+        let t = match MsgType::from_code(msg_type) {
+            Some(t) if t.is_request() => t,
+            _ => {
+                return Message::Nak {
+                    request_type: msg_type,
+                    reason: NakReason::UnknownType,
+                    detail: 0,
+                }
+            }
+        };
+        let msg = match Message::decode(msg_type, payload) {
+            Ok(m) => m,
+            Err(_) => return Self::nak(t, NakReason::BadLength, payload.len() as u32),
+        };
+        let wrong = |s: DeviceState| Self::nak(t, NakReason::WrongState, s as u32);
+        match msg {
+            Message::Identify => {
+                let mut model = [0u8; 12];
+                model[..9].copy_from_slice(b"9A184-SIM");
+                Message::IdentifyReply {
+                    protocol_version: gyrocompass_protocol::PROTOCOL_VERSION,
+                    model,
+                    serial: self.k.serial,
+                    firmware: [1, 0, 0],
+                    pulse_weight_narcsec: PULSE_WEIGHT_NARCSEC,
+                    accel_lsb_ng: ACCEL_LSB_NG,
+                    encoder_counts_per_rev: ENCODER_COUNTS,
+                    sample_period_us: SAMPLE_PERIOD_US as u32,
+                    ring_capacity: RING_CAPACITY as u32,
+                    positions: POSITIONS,
+                }
+            }
+            Message::Status => Message::StatusReply {
+                state: self.state,
+                position: self.position.unwrap_or(0xFF),
+                target: self.target,
+                run_id: self.run.map(|r| r.0).unwrap_or(0),
+                encoder_counts: self.encoder_counts(),
+                gyro_temp_cdeg: 2150,
+                board_temp_cdeg: 3020,
+                supply_mv: 27_000,
+                faults: Faults(self.faults),
+                boot_id: self.boot_id,
+                oldest_index: self.ring.front().map(|s| s.index).unwrap_or(self.next_index),
+                next_index: self.next_index,
+                uptime_us: self.t_us - self.boot_start_us.min(self.t_us),
+            },
+            Message::Rotate { position } => {
+                if position >= POSITIONS {
+                    return Self::nak(t, NakReason::OutOfRange, position as u32);
+                }
+                match self.state {
+                    DeviceState::Fault => {
+                        return Self::nak(t, NakReason::Faulted, self.faults as u32)
+                    }
+                    DeviceState::Rotating if self.target == position => {
+                        let lock = self.motion.as_ref().map(|m| m.lock_end_us).unwrap_or(self.t_us);
+                        return Message::RotateAck {
+                            target: position,
+                            eta_ms: ((lock - self.t_us) / 1000) as u16,
+                            lock_at_us: lock - self.boot_start_us,
+                        };
+                    }
+                    DeviceState::Idle => {}
+                    s => return wrong(s),
+                }
+                if self.position == Some(position) {
+                    return Message::RotateAck {
+                        target: position,
+                        eta_ms: 0,
+                        lock_at_us: self.t_us - self.boot_start_us,
+                    };
+                }
+                let from = self.position.unwrap_or(0);
+                let steps = steps_between(from, position) as u64;
+                let to_rad = (position as f64 * STEP_DEG).to_radians()
+                    + self.k.index_err_rad[position as usize];
+                // The shorter way; a reversal (8 steps) turns clockwise.
+                let fwd = (position as i16 - from as i16).rem_euclid(POSITIONS as i16) as u8;
+                let mut to_unwrapped = to_rad;
+                let tau = std::f64::consts::TAU;
+                while to_unwrapped < self.platform_rad - 1e-9 && fwd <= POSITIONS / 2 {
+                    to_unwrapped += tau;
+                }
+                while to_unwrapped > self.platform_rad + 1e-9 && fwd > POSITIONS / 2 {
+                    to_unwrapped -= tau;
+                }
+                let start = self.t_us;
+                let move_end = start + steps * STEP_US;
+                self.motion = Some(Motion {
+                    from_rad: self.platform_rad,
+                    to_rad: to_unwrapped,
+                    start_us: start,
+                    move_end_us: move_end,
+                    lock_end_us: move_end + LOCK_US,
+                    target: position,
+                });
+                self.state = DeviceState::Rotating;
+                self.position = None;
+                self.target = position;
+                Message::RotateAck {
+                    target: position,
+                    eta_ms: ((move_end + LOCK_US - start) / 1000) as u16,
+                    lock_at_us: move_end + LOCK_US - self.boot_start_us,
+                }
+            }
+            Message::StartRun { run_id } => {
+                if run_id == 0 {
+                    return Self::nak(t, NakReason::OutOfRange, 0);
+                }
+                if let Some((id, first)) = self.run {
+                    if id == run_id {
+                        return Message::StartRunAck { run_id, first_index: first };
+                    }
+                    return wrong(self.state);
+                }
+                match self.state {
+                    DeviceState::Idle => {}
+                    DeviceState::Fault => {
+                        return Self::nak(t, NakReason::Faulted, self.faults as u32)
+                    }
+                    s => return wrong(s),
+                }
+                self.run = Some((run_id, self.next_index));
+                self.state = DeviceState::Accumulating;
+                Message::StartRunAck { run_id, first_index: self.next_index }
+            }
+            Message::StopRun { run_id } => match self.run {
+                Some((id, first)) if id == run_id => {
+                    self.run = None;
+                    self.last_run = Some((id, first, self.next_index));
+                    if self.state == DeviceState::Accumulating {
+                        self.state = DeviceState::Idle;
+                    }
+                    Message::StopRunAck { run_id, first_index: first, end_index: self.next_index }
+                }
+                Some((id, _)) => Self::nak(t, NakReason::Mismatch, id as u32),
+                None => match self.last_run {
+                    Some((id, first, end)) if id == run_id => {
+                        Message::StopRunAck { run_id, first_index: first, end_index: end }
+                    }
+                    _ => Self::nak(t, NakReason::Mismatch, 0),
+                },
+            },
+            Message::ReadSamples { from_index, max_count } => {
+                if max_count == 0 || max_count as usize > MAX_SAMPLES_PER_REPLY {
+                    return Self::nak(t, NakReason::OutOfRange, max_count as u32);
+                }
+                let oldest = self.ring.front().map(|s| s.index).unwrap_or(self.next_index);
+                if from_index < oldest {
+                    return Self::nak(t, NakReason::Overwritten, oldest);
+                }
+                let start = (from_index - oldest) as usize;
+                let v: Vec<Sample> =
+                    self.ring.iter().skip(start).take(max_count as usize).copied().collect();
+                if let Some(last) = v.last() {
+                    self.served_to = self.served_to.max(last.index + 1);
+                }
+                Message::Samples(SampleBatch::from_slice(&v).expect("at most 8"))
+            }
+            Message::Reset { boot_id } => {
+                if boot_id != self.boot_id {
+                    return Self::nak(t, NakReason::Mismatch, self.boot_id as u32);
+                }
+                self.pending_reset = true;
+                Message::ResetAck { boot_id }
+            }
+            Message::SelfTest => match self.state {
+                DeviceState::Idle => {
+                    Message::SelfTestReply { failed: Faults(self.faults), duration_ms: 500 }
+                }
+                DeviceState::Fault => Self::nak(t, NakReason::Faulted, self.faults as u32),
+                s => wrong(s),
+            },
+            Message::Ping { token } => {
+                Message::Pong { token, uptime_us: self.t_us - self.boot_start_us.min(self.t_us) }
+            }
+            _ => Self::nak(t, NakReason::UnknownType, 0),
+        }
+    }
+}

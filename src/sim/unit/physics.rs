@@ -1,0 +1,168 @@
+//! The simulated unit's physics: Earth rate, gyro, accelerometers, platform turns,
+//! encoder and events, advanced one sample period at a time.
+
+use super::*;
+
+impl SimUnit {
+    /// Run the physics up to device time `t_us` (in whole sample periods).
+    pub fn advance_to(&mut self, t_us: u64) {
+        while self.t_us + SAMPLE_PERIOD_US <= t_us {
+            self.step();
+        }
+    }
+
+    fn sa_enu(&self, platform_rad: f64) -> Vector3<f64> {
+        self.c_bn * sa_in_body(platform_rad)
+    }
+
+    fn step(&mut self) {
+        let dt_us = SAMPLE_PERIOD_US;
+        let t0 = self.t_us;
+        let t1 = t0 + dt_us;
+        let dt = dt_us as f64 * 1e-6;
+        self.events(t1);
+        if self.is_off() {
+            self.t_us = t1;
+            return;
+        }
+        // Platform motion: the angle at the middle of the step.
+        let mid_us = t0 + dt_us / 2;
+        let alpha_mid = match &self.motion {
+            Some(m) if mid_us < m.move_end_us => {
+                let f = (mid_us.saturating_sub(m.start_us)) as f64
+                    / (m.move_end_us - m.start_us).max(1) as f64;
+                m.from_rad + (m.to_rad - m.from_rad) * f.clamp(0.0, 1.0)
+            }
+            Some(m) => m.to_rad,
+            None => self.platform_rad,
+        };
+        // Gyro: Earth rate + magnetic term (both along the SA, with the scale
+        // error), zero drift + trend + walk, white rate noise; integrated exactly
+        // and read as whole pulses, so no angle is lost to rounding.
+        let s = self.sa_enu(alpha_mid);
+        let tt = t1 as f64 * 1e-6;
+        let along =
+            (1.0 + self.k.scale_err) * (self.omega_enu.dot(&s) + self.k.mag_rate_enu.dot(&s));
+        let bias = self.k.drift0_rad_s + self.k.trend_rad_s2 * tt + self.walk_bias;
+        let noise = self.k.arw_rad_rts * dt.sqrt() * gauss(&mut self.rng);
+        self.theta_rad += (along + bias) * dt + noise;
+        if self.k.walk_rad_s_rts > 0.0 {
+            self.walk_bias += self.k.walk_rad_s_rts * dt.sqrt() * gauss(&mut self.rng);
+        }
+        // Accelerometers: mean specific force over the step, biases, white noise.
+        let sa_b = sa_in_body(alpha_mid);
+        let sb_b = accel_b_in_body(alpha_mid);
+        let sig = self.k.accel_noise_g_rthz / dt.sqrt();
+        let a = self.g_local * self.up_b.dot(&sa_b)
+            + self.k.accel_bias0_g[0]
+            + self.accel_turn[0]
+            + sig * gauss(&mut self.rng);
+        let b = self.g_local * self.up_b.dot(&sb_b)
+            + self.k.accel_bias0_g[1]
+            + self.accel_turn[1]
+            + sig * gauss(&mut self.rng);
+        self.t_us = t1;
+        self.motion_update(t1, alpha_mid);
+        self.store(t1, tt, a, b);
+    }
+
+    /// The scenario's events due by `t1`: a bump, a power cycle.
+    fn events(&mut self, t1: u64) {
+        // Events.
+        if let Some(tb) = self.sc.bump_at {
+            if !self.bumped && (t1 as f64) * 1e-6 >= tb {
+                self.bumped = true;
+                // The gyro sees the bump's rotation along its SA: body rotation
+                // vector (Δroll, −Δpitch, −Δheading) for small steps.
+                let (daz, dt_) = (self.sc.bump_az.to_radians(), self.sc.bump_tilt.to_radians());
+                let r_b = Vector3::new(-dt_, -dt_, -daz);
+                self.theta_rad += r_b.dot(&sa_in_body(self.platform_rad));
+                self.att.heading_rad += self.sc.bump_az.to_radians();
+                self.att.pitch_rad += self.sc.bump_tilt.to_radians();
+                self.att.roll_rad -= self.sc.bump_tilt.to_radians();
+                self.c_bn = self.att.body_to_enu();
+                self.up_b = self.att.up_in_body();
+            }
+        }
+        if let Some(tp) = self.sc.power_cycle_at {
+            if !self.power_cycled && (t1 as f64) * 1e-6 >= tp {
+                self.power_cycled = true;
+                self.off_until_us = t1 + POWER_OFF_US;
+                self.boot(t1 + POWER_OFF_US, Faults::UNEXPECTED_RESET);
+            }
+        }
+    }
+
+    /// The platform's turn and the clutch's lock, as of `t1`.
+    fn motion_update(&mut self, t1: u64, alpha_mid: f64) {
+        // Motion state.
+        if let Some(m) = self.motion.clone() {
+            if t1 >= m.move_end_us {
+                self.platform_rad = m.to_rad;
+            } else {
+                self.platform_rad = alpha_mid;
+            }
+            if t1 >= m.lock_end_us {
+                self.motion = None;
+                if self.sc.clutch_fail == Some(m.target) {
+                    self.state = DeviceState::Fault;
+                    self.faults |= Faults::CLUTCH;
+                    self.position = None;
+                    // An unlocked platform settles off the position.
+                    self.platform_rad += 0.3f64.to_radians();
+                } else {
+                    self.state = DeviceState::Idle;
+                    self.position = Some(m.target);
+                    self.accel_turn = self.draw_turn_bias();
+                }
+            }
+        }
+        if self.state == DeviceState::Booting && t1 >= self.boot_start_us + BOOT_US {
+            self.state = DeviceState::Idle;
+            self.position = Some(0);
+        }
+    }
+
+    /// Store a sample while a run is active.
+    fn store(&mut self, t1: u64, tt: f64, a: f64, b: f64) {
+        if self.run.is_some() {
+            let temp =
+                21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());
+            let mut gyro_pulses = (self.theta_rad / self.k.q_rad).floor() as i64;
+            if self.sc.counter_stuck_at.is_some_and(|t| tt >= t) {
+                gyro_pulses = *self.stuck_pulses.get_or_insert(gyro_pulses);
+            }
+            if self.sc.counter_saturate_at.is_some_and(|t| tt >= t) {
+                gyro_pulses = i64::MAX;
+            }
+            let sample = Sample {
+                index: self.next_index,
+                time_us: t1 - self.boot_start_us,
+                gyro_pulses,
+                accel_a: (a * 1e9 / ACCEL_LSB_NG as f64).round() as i32,
+                accel_b: (b * 1e9 / ACCEL_LSB_NG as f64).round() as i32,
+                temp_cdeg: (temp * 100.0).round() as i16,
+            };
+            if self.ring.len() == RING_CAPACITY {
+                let dropped = self.ring.pop_front().expect("full");
+                if dropped.index >= self.served_to {
+                    self.faults |= Faults::OVERRUN;
+                }
+            }
+            self.ring.push_back(sample);
+            self.next_index = self.next_index.wrapping_add(1);
+        }
+    }
+
+    pub(super) fn encoder_counts(&mut self) -> u32 {
+        let err = match self.position {
+            Some(p) => self.k.encoder_err_rad[p as usize],
+            None => 0.0,
+        };
+        let noise = 0.3 * gauss(&mut self.aux);
+        let turn = std::f64::consts::TAU;
+        let a = (self.platform_rad + err).rem_euclid(turn);
+        let c = (a / turn * ENCODER_COUNTS as f64 + noise).round() as i64;
+        c.rem_euclid(ENCODER_COUNTS as i64) as u32
+    }
+}
