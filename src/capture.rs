@@ -222,6 +222,29 @@ impl Capture {
     }
 }
 
+/// The provenance lines of a new capture: the program and its version, the
+/// command and its arguments as JSON (what `replay` re-runs), the host's UTC date,
+/// and the site latitude where the command has one.
+pub fn provenance(
+    command: &str,
+    argv: &[String],
+    lat_deg: Option<f64>,
+) -> Vec<(&'static str, String)> {
+    let date = time::OffsetDateTime::now_utc()
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_default();
+    let mut prov = vec![
+        ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
+        ("command", command.to_string()),
+        ("argv", serde_json::to_string(argv).unwrap_or_default()),
+        ("date", date),
+    ];
+    if let Some(l) = lat_deg {
+        prov.push(("latitude_deg", l.to_string()));
+    }
+    prov
+}
+
 /// Bytes as the capture writes them: two lowercase hex digits, space-separated.
 pub fn hex(bytes: &[u8]) -> String {
     let mut s = String::with_capacity(bytes.len() * 3);

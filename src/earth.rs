@@ -28,6 +28,11 @@ pub fn earth_rate_enu(lat_rad: f64) -> [f64; 3] {
     [0.0, OMEGA_E_RAD_S * lat_rad.cos(), OMEGA_E_RAD_S * lat_rad.sin()]
 }
 
+/// Earth rate split at latitude `lat_rad`: (vertical Ω·sin φ, horizontal Ω·cos φ), rad/s.
+pub fn earth_rate_split(lat_rad: f64) -> (f64, f64) {
+    (OMEGA_E_RAD_S * lat_rad.sin(), OMEGA_E_RAD_S * lat_rad.cos())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

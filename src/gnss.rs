@@ -244,7 +244,7 @@ pub fn wait_for_fix(
 }
 
 /// Open a receiver: `file:PATH` (a log), or a serial port at `baud`.
-pub fn open(spec: &str, baud: u32) -> Result<Box<dyn Read>, GnssError> {
+pub fn open_receiver(spec: &str, baud: u32) -> Result<Box<dyn Read>, GnssError> {
     let err = |msg: String| GnssError::Io { source_name: spec.into(), msg };
     if let Some(path) = spec.strip_prefix("file:") {
         let f = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;

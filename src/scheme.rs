@@ -29,7 +29,7 @@ impl Scheme {
         match s {
             "classic" => Ok(Scheme::Classic),
             "symmetric" => Ok(Scheme::Symmetric),
-            "multi" => Ok(Scheme::Multi(16)),
+            "multi" => Ok(Scheme::Multi(POSITIONS)),
             _ => {
                 if let Some(n) = s.strip_prefix("multi:") {
                     let n: u8 = n.parse().map_err(|_| format!("bad position count in `{s}`"))?;
@@ -48,7 +48,7 @@ impl Scheme {
         match self {
             Scheme::Classic => "classic".into(),
             Scheme::Symmetric => "symmetric".into(),
-            Scheme::Multi(16) => "multi".into(),
+            Scheme::Multi(POSITIONS) => "multi".into(),
             Scheme::Multi(n) => format!("multi:{n}"),
         }
     }

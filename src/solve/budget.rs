@@ -197,7 +197,7 @@ pub(super) fn sensitivity_budget(
     let g = heading_gradient(p, input, nominal, rough_h);
     let rows = &nominal.rows;
     let n = rows.len();
-    let t0 = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+    let t0 = rows.iter().map(|r| r.t_a).fold(f64::INFINITY, f64::min);
 
     // Gyro white noise, pooled with what the data show.
     let scale = match noise_ratio {
@@ -215,15 +215,18 @@ pub(super) fn sensitivity_budget(
     let mut cw = DMatrix::zeros(n, n);
     for i in 0..n {
         for j in 0..n {
-            let (a1, b1, a2, b2) = (rows[i].1 - t0, rows[i].2 - t0, rows[j].1 - t0, rows[j].2 - t0);
+            let (a1, b1, a2, b2) =
+                (rows[i].t_a - t0, rows[i].t_b - t0, rows[j].t_a - t0, rows[j].t_b - t0);
             cw[(i, j)] = k * k * (f_min(b1, b2) - f_min(a1, b2) - f_min(b1, a2) + f_min(a1, a2));
         }
     }
     terms.push(term(Term::BiasWalk, quad(&g, &cw)));
     // Linear trend at its 1σ size; zero where the scheme or the fit cancels it.
     let a = deg_h_to_rad_s(prof.trend_deg_h_per_h) / 3600.0;
-    let bt =
-        DVector::from_iterator(n, rows.iter().map(|r| a * (r.2 - r.1) * (0.5 * (r.1 + r.2) - t0)));
+    let bt = DVector::from_iterator(
+        n,
+        rows.iter().map(|r| a * (r.t_b - r.t_a) * (0.5 * (r.t_a + r.t_b) - t0)),
+    );
     terms.push(term(Term::DriftTrend, g.dot(&bt).abs()));
     // Magnetic field: east and north components independent, each mag_field_oe (1σ).
     let att = Attitude {
@@ -237,13 +240,13 @@ pub(super) fn sensitivity_budget(
     for axis in 0..2 {
         let b = DVector::from_iterator(
             n,
-            rows.iter().map(|r| sh * (cbn * sa_in_body(p.alpha[r.0]))[axis] * (r.2 - r.1)),
+            rows.iter().map(|r| sh * (cbn * sa_in_body(p.alpha[r.dwell]))[axis] * (r.t_b - r.t_a)),
         );
         mag2 += g.dot(&b).powi(2);
     }
     terms.push(term(Term::Magnetic, mag2.sqrt()));
     let kappa = prof.scale_factor_ppm * 1e-6;
-    let bs = DVector::from_iterator(n, rows.iter().map(|r| kappa * r.3));
+    let bs = DVector::from_iterator(n, rows.iter().map(|r| kappa * r.dy));
     terms.push(term(Term::ScaleFactor, g.dot(&bs).abs()));
 
     // Platform angles, accelerometers, latitude: re-solve with each perturbed.

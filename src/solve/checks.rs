@@ -13,7 +13,6 @@ use serde::{Deserialize, Serialize};
 
 use super::{arw_rad_rts, tilt_fit, Prepared};
 use crate::attitude::sa_in_body;
-use crate::earth::OMEGA_E_RAD_S;
 use crate::profile::Profile;
 use crate::units::{arcsec_to_rad, deg_h_to_rad_s};
 
@@ -196,7 +195,7 @@ pub(super) fn horizontal_rate(
     let nrm = x.transpose() * &x;
     let cov = nrm.clone().try_inverse()?;
     let sol = cov.clone() * x.transpose() * y;
-    let (so, co) = (OMEGA_E_RAD_S * p.lat.sin(), OMEGA_E_RAD_S * p.lat.cos());
+    let (so, co) = crate::earth::earth_rate_split(p.lat);
     let ratio = |h0: f64, h1: f64| {
         let nf = (h0 - so * up.x) / co;
         let nl = (h1 - so * up.y) / co;

@@ -4,7 +4,6 @@ use nalgebra::{DMatrix, DVector, Vector3};
 
 use super::*;
 use crate::attitude::{accel_b_in_body, sa_in_body};
-use crate::earth::OMEGA_E_RAD_S;
 use crate::profile::Profile;
 use crate::units::{deg_h_to_rad_s, wrap_rad_pi};
 
@@ -56,8 +55,8 @@ pub(super) fn arw_rad_rts(profile: &Profile) -> f64 {
     profile.arw_deg_rth().to_radians() / 60.0
 }
 
-/// Rows of the gyro fit: (dwell, t_a, t_b, angle increment), whole dwells or blocks.
-pub(super) type Row = (usize, f64, f64, f64);
+/// A row of the gyro fit: an angle increment over a whole dwell or a block of one.
+pub(super) type Row = Incr;
 
 /// What one gyro fit needs of the measurement.
 pub(super) struct Fitter<'a> {
@@ -80,16 +79,16 @@ impl Fitter<'_> {
         let Fitter { p, two_d, s_plus, w_plus, nwhite, q2, ncol_h } = *self;
         let n = rows.len();
         let (sw, st) = rows.iter().fold((0.0, 0.0), |(sw, st), r| {
-            let dt = r.2 - r.1;
-            (sw + dt, st + dt * 0.5 * (r.1 + r.2))
+            let dt = r.t_b - r.t_a;
+            (sw + dt, st + dt * 0.5 * (r.t_a + r.t_b))
         });
         let t_ref = st / sw;
         let mut c_white = DMatrix::zeros(n, n);
         let mut c_quant = DMatrix::zeros(n, n);
         for k in 0..n {
-            c_white[(k, k)] = nwhite * nwhite * (rows[k].2 - rows[k].1);
+            c_white[(k, k)] = nwhite * nwhite * (rows[k].t_b - rows[k].t_a);
             c_quant[(k, k)] = 2.0 * q2;
-            if k + 1 < n && rows[k + 1].0 == rows[k].0 {
+            if k + 1 < n && rows[k + 1].dwell == rows[k].dwell {
                 c_quant[(k, k + 1)] = -q2;
                 c_quant[(k + 1, k)] = -q2;
             }
@@ -104,9 +103,9 @@ impl Fitter<'_> {
         let mut x = DMatrix::zeros(m, cols);
         let mut y = DVector::zeros(m);
         for (k, r) in rows.iter().enumerate() {
-            let dt = r.2 - r.1;
-            let s = sa_in_body(p.alpha[r.0]);
-            let mut yk = r.3;
+            let dt = r.t_b - r.t_a;
+            let s = sa_in_body(p.alpha[r.dwell]);
+            let mut yk = r.dy;
             if two_d {
                 x[(k, 0)] = dt * s.x;
                 x[(k, 1)] = dt * s.y;
@@ -117,7 +116,7 @@ impl Fitter<'_> {
             }
             x[(k, ncol_h)] = dt;
             if with_trend {
-                x[(k, ncol_h + 1)] = dt * (0.5 * (r.1 + r.2) - t_ref);
+                x[(k, ncol_h + 1)] = dt * (0.5 * (r.t_a + r.t_b) - t_ref);
             }
             y[k] = yk;
         }
@@ -142,7 +141,7 @@ pub(super) fn core(
 ) -> Result<Core, SolveError> {
     let (up, mut warnings) = tilts(p, &input.profile)?;
     let lat = p.lat;
-    let (so, co) = (OMEGA_E_RAD_S * lat.sin(), OMEGA_E_RAD_S * lat.cos());
+    let (so, co) = crate::earth::earth_rate_split(lat);
     let a0 = p.alpha[0];
     let s_plus = sa_in_body(a0);
     let w_plus = accel_b_in_body(a0);
@@ -152,10 +151,10 @@ pub(super) fn core(
         .map(|i| {
             let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
             let dy: f64 = inc.iter().map(|r| r.dy).sum();
-            (i, inc[0].t_a, inc[inc.len() - 1].t_b, dy)
+            Incr { dwell: i, t_a: inc[0].t_a, t_b: inc[inc.len() - 1].t_b, dy }
         })
         .collect();
-    let blocks: Vec<Row> = p.incr.iter().map(|r| (r.dwell, r.t_a, r.t_b, r.dy)).collect();
+    let blocks: Vec<Row> = p.incr.clone();
     let prior_a = deg_h_to_rad_s(input.profile.trend_deg_h_per_h) / 3600.0;
     let ncol_h = if two_d { 2 } else { 1 };
     let cross_rate = |x: f64| co * x + so * up.dot(&w_plus);

@@ -22,7 +22,7 @@ pub(super) fn heading_from_h(
     rough: Option<f64>,
     warnings: &mut Vec<String>,
 ) -> Result<(f64, Option<f64>), SolveError> {
-    let (so, co) = (OMEGA_E_RAD_S * lat.sin(), OMEGA_E_RAD_S * lat.cos());
+    let (so, co) = crate::earth::earth_rate_split(lat);
     if two_d {
         let nf = (h[0] - so * up.x) / co;
         let nl = (h[1] - so * up.y) / co;
@@ -111,7 +111,7 @@ pub(super) fn rough(p: &Prepared, up: &Vector3<f64>) -> Option<(f64, f64)> {
         svd.solve(&y, 1e-12).ok()
     };
     let sol = solve(true).or_else(|| solve(false))?;
-    let (so, co) = (OMEGA_E_RAD_S * p.lat.sin(), OMEGA_E_RAD_S * p.lat.cos());
+    let (so, co) = crate::earth::earth_rate_split(p.lat);
     let nf = (sol[0] - so * up.x) / co;
     let nl = (sol[1] - so * up.y) / co;
     let heading = heading_from_north_in_body(nf, nl, up);

@@ -127,7 +127,7 @@ fn position(st: &Station, opts: &RunOptions) -> Result<Position, RunError> {
         });
     };
     let dev = |e: crate::gnss::GnssError| RunError::Device(e.to_string());
-    let mut r = crate::gnss::open(g, opts.gnss_baud).map_err(dev)?;
+    let mut r = crate::gnss::open_receiver(g, opts.gnss_baud).map_err(dev)?;
     let f = crate::gnss::wait_for_fix(
         &mut r,
         g,

@@ -129,18 +129,7 @@ pub fn wrap_recorder(
         )));
     }
     let argv: Vec<String> = std::env::args().skip(1).collect();
-    let date = time::OffsetDateTime::now_utc()
-        .format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_default();
-    let mut prov = vec![
-        ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
-        ("command", command.to_string()),
-        ("argv", serde_json::to_string(&argv).unwrap_or_default()),
-        ("date", date),
-    ];
-    if let Some(l) = lat_deg {
-        prov.push(("latitude_deg", l.to_string()));
-    }
+    let prov = gyrocompass::capture::provenance(command, &argv, lat_deg);
     let r = gyrocompass::transport::record::Recorder::create(t, path, &prov)
         .map_err(|e| usage(format!("--record {}: {e}", path.display())))?;
     Ok(Box::new(r))

@@ -1,0 +1,224 @@
+//! Acquiring one dwell: turning to it, reading its samples on the device clock,
+//! watching them for motion while they come, and checking its counter.
+
+use super::*;
+
+/// Where a dwell's window goes: after the platform's lock, this long.
+#[derive(Clone, Copy)]
+pub(super) struct Window {
+    lock_at_s: Option<f64>,
+    dwell_us: u64,
+}
+
+/// Take one batch of samples into a dwell: every sample's index must be the one
+/// asked and its time must go forward; the window is placed on the first sample;
+/// samples before it are dropped. True once the window is complete.
+pub(super) fn take_batch(
+    batch: Vec<Reading>,
+    from: &mut u32,
+    out: &mut Vec<Reading>,
+    window: &mut Option<(u64, u64)>,
+    w: Window,
+    bad: &dyn Fn(String) -> MeasureError,
+) -> Result<bool, MeasureError> {
+    for s in batch {
+        if s.index != *from {
+            return Err(bad(format!("sample index {} where {from} was asked", s.index)));
+        }
+        if let Some(prev) = out.last() {
+            if s.time_us <= prev.time_us {
+                return Err(bad(format!(
+                    "device time went backwards at sample {} (the unit restarted?)",
+                    s.index
+                )));
+            }
+        }
+        *from = from.wrapping_add(1);
+        // Dwells start on a whole second of device time at least SETTLE_S after the
+        // platform locked: the clutch's vibration has died down, and the windows do
+        // not depend on how long the link took (retries shift requests, never windows).
+        let (start_us, end_us) = *window.get_or_insert_with(|| {
+            let t0 = s.time_us as f64 * 1e-6;
+            let t = w.lock_at_s.filter(|l| *l <= t0).unwrap_or(t0) + SETTLE_S;
+            let start = (t.ceil().max(t0) * 1e6) as u64;
+            (start, start + w.dwell_us)
+        });
+        if s.time_us < start_us {
+            continue;
+        }
+        out.push(s);
+        if s.time_us >= end_us {
+            return Ok(true);
+        }
+    }
+    Ok(false)
+}
+
+impl Sequencer<'_> {
+    pub(super) fn acquire(
+        &mut self,
+        kind: DwellKind,
+        position: u8,
+        dwell_s: f64,
+        progress: &mut dyn Progress,
+    ) -> Result<Acquired, MeasureError> {
+        let label_owned = kind.to_string();
+        let label = label_owned.as_str();
+        let mut repeats = 0;
+        loop {
+            self.poll_interrupt()?;
+            let encoder_deg = if self.position != position || repeats > 0 {
+                self.turn(position, progress)?
+            } else {
+                let st = self.dev.status()?;
+                st.encoder_deg
+            };
+            self.dev.mark(&format!("{label} position {position} dwell {dwell_s} s"));
+            let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
+            let _s = span.enter();
+            progress.phase(
+                if kind == DwellKind::Preliminary { Phase::Preliminary } else { Phase::Dwell },
+                label,
+                position,
+                dwell_s,
+            );
+            let (samples, early) = self.samples(label, dwell_s, progress)?;
+            let info = self.info().clone();
+            // A counter at its limit or jumping is a fault of the unit, not motion.
+            check_counter(label, &samples, &info, &self.cfg.profile)?;
+            match early.or_else(|| detect_motion(&samples, &info)) {
+                None => {}
+                Some(Motion { time_s, what }) => {
+                    if repeats < self.cfg.retry_on_motion {
+                        repeats += 1;
+                        let msg = format!(
+                            "motion in `{label}` at device time {time_s:.1} s ({what}); dwell repeated ({repeats} of {})",
+                            self.cfg.retry_on_motion
+                        );
+                        tracing::warn!("{msg}");
+                        self.warnings.push(msg);
+                        continue;
+                    }
+                    return Err(MeasureError::Motion { phase: label.into(), time_s, what });
+                }
+            }
+            check_rate(label, &samples, &info)?;
+            let t0 = samples[0].time_s();
+            let gyro: Vec<(f64, f64)> = samples.iter().map(|s| (s.time_s(), s.gyro_rad)).collect();
+            let mean = |f: &dyn Fn(&Reading) -> f64| {
+                samples.iter().skip(1).map(f).sum::<f64>() / (samples.len() - 1) as f64
+            };
+            let (aa, ab) = (mean(&|s| s.accel_a_g), mean(&|s| s.accel_b_g));
+            let dwell = Dwell {
+                label: label.into(),
+                position,
+                platform_rad: encoder_deg.to_radians(),
+                gyro,
+                accel_a_g: aa,
+                accel_b_g: ab,
+                accel_noise_g_rthz: accel_noise(&samples, &info),
+            };
+            let phase = PhaseOut {
+                name: label.into(),
+                position,
+                encoder_deg: wrap_deg_360(encoder_deg),
+                start_s: t0,
+                duration_s: dwell.duration_s(),
+                samples: samples.len(),
+                rate_deg_h: rad_s_to_deg_h(dwell.mean_rate_rad_s()),
+                accel_a_g: aa,
+                accel_b_g: ab,
+                repeats,
+            };
+            return Ok(Acquired { dwell, phase });
+        }
+    }
+
+    /// Start a run and read its samples until they span `dwell_s` of device time,
+    /// or until motion is seen in them (the motion is returned with what was read).
+    pub(super) fn samples(
+        &mut self,
+        label: &str,
+        dwell_s: f64,
+        progress: &mut dyn Progress,
+    ) -> Result<(Vec<Reading>, Option<Motion>), MeasureError> {
+        let period = self.info().sample_period_s;
+        let ring = self.info().ring_capacity;
+        let nominal = (dwell_s / period).round() as usize + 1;
+        self.run_id = self.run_id.wrapping_add(1).max(1);
+        let run = self.run_id;
+        let first = self.dev.start_run(run).map_err(|e| self.explain(e))?;
+        self.active_run = Some(run);
+        let mut out: Vec<Reading> = Vec::with_capacity(nominal);
+        let mut from = first;
+        let mut polls_empty = 0u32;
+        let mut lost = 0u64;
+        // (start, end) of the dwell, µs of device uptime.
+        let mut window: Option<(u64, u64)> = None;
+        let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
+        let dwell_us = (dwell_s * 1e6).round() as u64;
+        let info = self.info().clone();
+        let mut next_check_us = 0u64;
+        let mut motion = None;
+        'read: loop {
+            self.poll_interrupt()?;
+            let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
+            match got {
+                Err(oldest) => {
+                    // The host fell a whole ring behind. Jump well inside what the
+                    // unit holds, or the next request would find it overwritten again.
+                    let to = oldest.wrapping_add(ring / 4);
+                    lost += to.wrapping_sub(from) as u64;
+                    from = to;
+                }
+                Ok(batch) if batch.is_empty() => {
+                    polls_empty += 1;
+                    if polls_empty.is_multiple_of(50) {
+                        // Nothing for 4 s of device time: is the unit still this boot?
+                        self.check_boot()?;
+                    }
+                    self.dev.idle(Duration::from_secs_f64(period * 8.0));
+                }
+                Ok(batch) => {
+                    polls_empty = 0;
+                    let short = batch.len() < self.dev.batch_max();
+                    let w = Window { lock_at_s: self.lock_at_s, dwell_us };
+                    if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
+                        break 'read;
+                    }
+                    if let (Some(first), Some(last)) = (out.first(), out.last()) {
+                        let done = (last.time_us - first.time_us) as f64 * 1e-6;
+                        progress.dwell(done, self.total_left_s - done);
+                        // Look for motion every second of device time once there
+                        // are enough blocks to judge by: a disturbed dwell is
+                        // abandoned at once, not at its end.
+                        if done >= EARLY_MOTION_MIN_S && last.time_us >= next_check_us {
+                            next_check_us = last.time_us + 1_000_000;
+                            if let Some(m) = detect_motion(&out, &info) {
+                                motion = Some(m);
+                                break 'read;
+                            }
+                        }
+                    }
+                    if short {
+                        self.dev.idle(Duration::from_secs_f64(period * 8.0));
+                    }
+                }
+            }
+        }
+        self.dev.stop_run(run).map_err(|e| self.explain(e))?;
+        self.active_run = None;
+        self.total_left_s -= dwell_s;
+        if lost > 0 {
+            let msg = format!(
+                "`{label}`: {lost} samples were overwritten in the unit before they were read (host too slow); the cumulative counter keeps their angle, only time resolution is lost"
+            );
+            tracing::warn!("{msg}");
+            self.warnings.push(msg);
+        }
+        if out.len() < 2 {
+            return Err(bad("fewer than two samples".into()));
+        }
+        Ok((out, motion))
+    }
+}
