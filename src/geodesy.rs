@@ -49,14 +49,19 @@ pub fn zone_of(lon_deg: f64) -> u32 {
 }
 
 /// Project a point into a grid, with its zone chosen from its longitude.
-pub fn to_grid(grid: Grid, lat_deg: f64, lon_deg: f64) -> Result<GridPoint, String> {
+pub fn to_grid(
+    grid: Grid,
+    lat_deg: f64,
+    lon_deg: f64,
+) -> Result<GridPoint, crate::error::InputError> {
     if !(lat_deg.is_finite() && lon_deg.is_finite())
         || lat_deg.abs() > 84.0
         || lon_deg.abs() > 180.0
     {
         return Err(format!(
             "({lat_deg}, {lon_deg}) is outside the grid's latitudes (±84°) or not a position"
-        ));
+        )
+        .into());
     }
     let utm_zone = zone_of(lon_deg);
     let cm = utm_zone as f64 * 6.0 - 183.0;

@@ -7,6 +7,7 @@ pub mod capture;
 pub mod device;
 pub mod durable;
 pub mod earth;
+pub mod error;
 pub mod geodesy;
 pub mod gnss;
 pub mod interrupt;

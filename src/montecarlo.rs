@@ -32,12 +32,12 @@ pub enum Drift {
 
 impl Drift {
     /// Parse `white`, `trend`, `walk`.
-    pub fn parse(s: &str) -> Result<Drift, String> {
+    pub fn parse(s: &str) -> Result<Drift, crate::error::InputError> {
         match s {
             "white" => Ok(Drift::White),
             "trend" => Ok(Drift::Trend),
             "walk" => Ok(Drift::Walk),
-            _ => Err(format!("unknown drift model `{s}`; known: white, trend, walk")),
+            _ => Err(format!("unknown drift model `{s}`; known: white, trend, walk").into()),
         }
     }
 }
@@ -174,7 +174,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
     let pitch: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
     let roll: f64 = rng.gen_range(-TILT_RANGE_DEG..TILT_RANGE_DEG);
     let unit_seed: u64 = rng.gen();
-    let profile = Profile::by_name(&cfg.profile).map_err(|e| (None, e))?;
+    let profile = Profile::by_name(&cfg.profile).map_err(|e| (None, e.0))?;
     let mut sc = Scenario {
         azimuth: az,
         pitch,
@@ -187,7 +187,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
     sc.lat = Some(cfg.lat_deg + plan.lat_error_deg);
     for item in plan.fault.split(',').map(str::trim).filter(|x| !x.is_empty()) {
         let (k, v) = item.split_once('=').ok_or_else(|| (None, format!("fault `{item}`")))?;
-        sc.set(k.trim(), v.trim()).map_err(|e| (None, e))?;
+        sc.set(k.trim(), v.trim()).map_err(|e| (None, e.0))?;
     }
     match cfg.drift {
         Drift::White => {}
@@ -229,7 +229,10 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
 }
 
 /// Run the plan on `plan.threads` threads; `tick` is called after every measurement.
-pub fn run(plan: &Plan, tick: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<ConfigResult>, String> {
+pub fn run(
+    plan: &Plan,
+    tick: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<ConfigResult>, crate::error::InputError> {
     let total = plan.configs.len() * plan.n;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
@@ -257,7 +260,7 @@ fn summarise(
     c: &Config,
     plan: &Plan,
     runs: Vec<Result<Run, Fail>>,
-) -> Result<ConfigResult, String> {
+) -> Result<ConfigResult, crate::error::InputError> {
     let profile = Profile::by_name(&c.profile)?;
     let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
     // The limit belongs to the scheme, not to an estimator: the white noise and the

@@ -95,7 +95,7 @@ impl Profile {
 
     /// Set one parameter by its field name; the keys are the field names above.
     /// Apply `KEY=VALUE` overrides (`--set`).
-    pub fn apply_sets(&mut self, sets: &[String]) -> Result<(), String> {
+    pub fn apply_sets(&mut self, sets: &[String]) -> Result<(), crate::error::InputError> {
         for kv in sets {
             let (k, v) = kv.split_once('=').ok_or_else(|| format!("--set {kv}: not KEY=VALUE"))?;
             let x: f64 =
@@ -106,9 +106,9 @@ impl Profile {
     }
 
     /// Set one parameter by name.
-    pub fn set(&mut self, key: &str, value: f64) -> Result<(), String> {
+    pub fn set(&mut self, key: &str, value: f64) -> Result<(), crate::error::InputError> {
         if !value.is_finite() || !(0.0..=1e6).contains(&value) {
-            return Err(format!("{key} = {value}: must be a number from 0 to 1e6"));
+            return Err(format!("{key} = {value}: must be a number from 0 to 1e6").into());
         }
         let slot = match key {
             "drift_resid_deg_h" => &mut self.drift_resid_deg_h,
@@ -123,7 +123,7 @@ impl Profile {
             "walk_deg_h_rth" => &mut self.walk_deg_h_rth,
             "lat_sigma_arcsec" => &mut self.lat_sigma_arcsec,
             "scale_factor_ppm" => &mut self.scale_factor_ppm,
-            _ => return Err(format!("unknown profile parameter `{key}`")),
+            _ => return Err(format!("unknown profile parameter `{key}`").into()),
         };
         if key == "drift_ref_dwell_s" && value == 0.0 {
             return Err("drift_ref_dwell_s must be > 0".into());
@@ -133,9 +133,10 @@ impl Profile {
     }
 
     /// Resolve a profile by name with a clear error listing the names known.
-    pub fn by_name(name: &str) -> Result<Profile, String> {
-        Profile::named(name)
-            .ok_or_else(|| format!("unknown profile `{name}`; known: {}", PROFILE_NAMES.join(", ")))
+    pub fn by_name(name: &str) -> Result<Profile, crate::error::InputError> {
+        Profile::named(name).ok_or_else(|| {
+            format!("unknown profile `{name}`; known: {}", PROFILE_NAMES.join(", ")).into()
+        })
     }
 }
 

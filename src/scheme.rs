@@ -25,7 +25,7 @@ pub enum Scheme {
 
 impl Scheme {
     /// Parse `classic`, `symmetric`, `multi` or `multi:N` (N even, 4–16, dividing 16).
-    pub fn parse(s: &str) -> Result<Scheme, String> {
+    pub fn parse(s: &str) -> Result<Scheme, crate::error::InputError> {
         match s {
             "classic" => Ok(Scheme::Classic),
             "symmetric" => Ok(Scheme::Symmetric),
@@ -36,9 +36,10 @@ impl Scheme {
                     if [4u8, 8, 16].contains(&n) {
                         return Ok(Scheme::Multi(n));
                     }
-                    return Err(format!("`{s}`: multi takes 4, 8 or 16 positions"));
+                    return Err(format!("`{s}`: multi takes 4, 8 or 16 positions").into());
                 }
-                Err(format!("unknown scheme `{s}`; known: classic, symmetric, multi, multi:N"))
+                Err(format!("unknown scheme `{s}`; known: classic, symmetric, multi, multi:N")
+                    .into())
             }
         }
     }

@@ -69,7 +69,7 @@ impl AngleUnit {
     pub const NAMES: [&'static str; 5] = ["deg", "dms", "mil6400", "mil6000", "gon"];
 
     /// Parse a unit's name.
-    pub fn parse(s: &str) -> Result<AngleUnit, String> {
+    pub fn parse(s: &str) -> Result<AngleUnit, crate::error::InputError> {
         Ok(match s.trim() {
             "deg" => AngleUnit::Deg,
             "dms" => AngleUnit::Dms,
@@ -80,7 +80,8 @@ impl AngleUnit {
                 return Err(format!(
                     "unknown angle unit `{s}`; known: {}",
                     AngleUnit::NAMES.join(", ")
-                ))
+                )
+                .into())
             }
         })
     }
@@ -98,7 +99,7 @@ impl AngleUnit {
 }
 
 /// Parse `230`, `230s`, `4m`, `4min`, `1.5h`, `500ms` into seconds.
-pub fn parse_duration_s(s: &str) -> Result<f64, String> {
+pub fn parse_duration_s(s: &str) -> Result<f64, crate::error::InputError> {
     let t = s.trim();
     let (num, mul) = if let Some(n) = t.strip_suffix("ms") {
         (n, 1e-3)
@@ -117,7 +118,7 @@ pub fn parse_duration_s(s: &str) -> Result<f64, String> {
         num.trim().parse().map_err(|_| format!("`{s}` is not a duration (e.g. 230s, 4m)"))?;
     let v = x * mul;
     if !v.is_finite() || v <= 0.0 || v > 86_400.0 {
-        return Err(format!("duration `{s}` must be between 0 and 24 h"));
+        return Err(format!("duration `{s}` must be between 0 and 24 h").into());
     }
     Ok(v)
 }

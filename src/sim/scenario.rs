@@ -130,25 +130,25 @@ pub const KEYS: &[(&str, &str)] = &[
     ),
 ];
 
-fn num(key: &str, v: &str) -> Result<f64, String> {
+fn num(key: &str, v: &str) -> Result<f64, crate::error::InputError> {
     let x: f64 = v.trim().parse().map_err(|_| format!("sim key `{key}`: `{v}` is not a number"))?;
     if !x.is_finite() {
-        return Err(format!("sim key `{key}`: `{v}` is not a finite number"));
+        return Err(format!("sim key `{key}`: `{v}` is not a finite number").into());
     }
     Ok(x)
 }
 
-fn prob(key: &str, v: &str) -> Result<f64, String> {
+fn prob(key: &str, v: &str) -> Result<f64, crate::error::InputError> {
     let x = num(key, v)?;
     if !(0.0..=1.0).contains(&x) {
-        return Err(format!("sim key `{key}`: {x} is not a probability in [0, 1]"));
+        return Err(format!("sim key `{key}`: {x} is not a probability in [0, 1]").into());
     }
     Ok(x)
 }
 
 impl Scenario {
     /// Parse `KEY=VALUE,…` (the part after `sim:`); an empty string gives the defaults.
-    pub fn parse(spec: &str) -> Result<Scenario, String> {
+    pub fn parse(spec: &str) -> Result<Scenario, crate::error::InputError> {
         let mut s = Scenario::default();
         let mut seen: Vec<&str> = vec![];
         for item in spec.split(',').map(str::trim).filter(|x| !x.is_empty()) {
@@ -157,7 +157,7 @@ impl Scenario {
                 .ok_or_else(|| format!("sim scenario item `{item}` is not KEY=VALUE"))?;
             let k = k.trim();
             if seen.contains(&k) {
-                return Err(format!("sim key `{k}` is given twice"));
+                return Err(format!("sim key `{k}` is given twice").into());
             }
             seen.push(k);
             s.set(k, v.trim())?;
@@ -167,7 +167,7 @@ impl Scenario {
     }
 
     /// Set one key.
-    pub fn set(&mut self, k: &str, v: &str) -> Result<(), String> {
+    pub fn set(&mut self, k: &str, v: &str) -> Result<(), crate::error::InputError> {
         match k {
             "azimuth" => self.azimuth = num(k, v)?,
             "pitch" => self.pitch = num(k, v)?,
@@ -209,7 +209,7 @@ impl Scenario {
             "counter_saturate_at" => self.counter_saturate_at = Some(num(k, v)?),
             _ => {
                 let known: Vec<&str> = KEYS.iter().map(|(k, _)| *k).collect();
-                return Err(format!("unknown sim key `{k}`; known: {}", known.join(", ")));
+                return Err(format!("unknown sim key `{k}`; known: {}", known.join(", ")).into());
             }
         }
         Ok(())
@@ -217,7 +217,7 @@ impl Scenario {
 
     /// Check ranges: every number finite and in its range, whatever the source
     /// (string, TOML, `--set`).
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::error::InputError> {
         let opt = |x: Option<f64>| x.unwrap_or(0.0);
         for (k, v, lo, hi) in [
             ("azimuth", self.azimuth, -1e6, 1e6),
@@ -240,46 +240,47 @@ impl Scenario {
             ("lose", self.lose, 0.0, 1.0),
         ] {
             if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(format!("sim key `{k}`: {v} is outside {lo}…{hi}"));
+                return Err(format!("sim key `{k}`: {v} is outside {lo}…{hi}").into());
             }
         }
         if self.speed != 0.0 && !(MIN_SPEED..=MAX_SPEED).contains(&self.speed) {
             return Err(format!(
                 "sim key `speed`: {} is not 0 (virtual clock) or a factor from {MIN_SPEED} to {MAX_SPEED}",
                 self.speed
-            ));
+            ).into());
         }
         if self.pitch.abs() > 10.0 || self.roll.abs() > 10.0 {
             return Err(format!(
                 "sim: pitch {}° / roll {}° beyond ±10° (the unit's tilt range)",
                 self.pitch, self.roll
-            ));
+            )
+            .into());
         }
         if let Some(l) = self.lat {
             if !(l.is_finite() && (-90.0..=90.0).contains(&l)) {
-                return Err(format!("sim key `lat`: {l}° is not a latitude"));
+                return Err(format!("sim key `lat`: {l}° is not a latitude").into());
             }
         }
         Profile::by_name(&self.profile).map_err(|e| format!("sim key `profile`: {e}"))?;
         if !(1..=247).contains(&self.address) {
-            return Err(format!("sim key `address`: {} is not 1–247", self.address));
+            return Err(format!("sim key `address`: {} is not 1–247", self.address).into());
         }
         if !(1200..=4_000_000).contains(&self.baud) {
-            return Err(format!("sim key `baud`: {} is too low", self.baud));
+            return Err(format!("sim key `baud`: {} is too low", self.baud).into());
         }
         if let Some(p) = self.clutch_fail {
             if p > 15 {
-                return Err(format!("sim key `clutch_fail`: {p} is not a position 0–15"));
+                return Err(format!("sim key `clutch_fail`: {p} is not a position 0–15").into());
             }
         }
         for (k, v) in [("trend", self.trend), ("walk", self.walk), ("late_ms", self.late_ms)] {
             if v < 0.0 {
-                return Err(format!("sim key `{k}`: {v} must be ≥ 0"));
+                return Err(format!("sim key `{k}`: {v} must be ≥ 0").into());
             }
         }
         if let Some(m) = self.mag_oe {
             if m < 0.0 {
-                return Err(format!("sim key `mag_oe`: {m} must be ≥ 0"));
+                return Err(format!("sim key `mag_oe`: {m} must be ≥ 0").into());
             }
         }
         Ok(())
@@ -341,6 +342,7 @@ mod tests {
             assert!(Scenario::parse(bad).is_err(), "{bad}");
         }
         let e = Scenario::parse("azimth=3").unwrap_err();
+        let e = e.as_str();
         assert!(e.contains("unknown sim key `azimth`") && e.contains("azimuth"), "{e}");
     }
 }

@@ -64,7 +64,7 @@ fn serve_stream<S: Read + Write>(
 }
 
 /// A standalone unit needs a real clock (speed > 0); the message says how.
-pub fn check_speed(sc: &Scenario) -> Result<f64, String> {
+pub fn check_speed(sc: &Scenario) -> Result<f64, crate::error::InputError> {
     if sc.speed > 0.0 {
         Ok(sc.speed)
     } else {
@@ -73,7 +73,11 @@ pub fn check_speed(sc: &Scenario) -> Result<f64, String> {
 }
 
 /// Open a pseudo-terminal, call `ready` with the device path for `--port`, serve forever.
-pub fn serve_pty(sc: &Scenario, host_lat_deg: f64, ready: impl FnOnce(&str)) -> Result<(), String> {
+pub fn serve_pty(
+    sc: &Scenario,
+    host_lat_deg: f64,
+    ready: impl FnOnce(&str),
+) -> Result<(), crate::error::InputError> {
     let speed = check_speed(sc)?;
     let (mut master, slave) =
         serialport::TTYPort::pair().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
@@ -91,7 +95,7 @@ pub fn serve_pty(sc: &Scenario, host_lat_deg: f64, ready: impl FnOnce(&str)) -> 
         match serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut master) {
             Ok(()) => {}
             Err(e) if e.raw_os_error() == Some(5) => std::thread::sleep(Duration::from_millis(5)),
-            Err(e) => return Err(format!("pseudo-terminal: {e}")),
+            Err(e) => return Err(format!("pseudo-terminal: {e}").into()),
         }
     }
 }
@@ -103,7 +107,7 @@ pub fn serve_tcp(
     host_lat_deg: f64,
     addr: &str,
     ready: impl FnOnce(&str),
-) -> Result<(), String> {
+) -> Result<(), crate::error::InputError> {
     let speed = check_speed(sc)?;
     let listener = TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
     let bound = listener.local_addr().map_err(|e| e.to_string())?.to_string();

@@ -110,23 +110,23 @@ pub enum TrendMode {
 
 impl Method {
     /// Parse `exact` or `paper`.
-    pub fn parse(s: &str) -> Result<Method, String> {
+    pub fn parse(s: &str) -> Result<Method, crate::error::InputError> {
         match s {
             "exact" => Ok(Method::Exact),
             "paper" => Ok(Method::Paper),
-            _ => Err(format!("unknown method `{s}`; known: exact, paper")),
+            _ => Err(format!("unknown method `{s}`; known: exact, paper").into()),
         }
     }
 }
 
 impl TrendMode {
     /// Parse `auto`, `off` or `samples`.
-    pub fn parse(s: &str) -> Result<TrendMode, String> {
+    pub fn parse(s: &str) -> Result<TrendMode, crate::error::InputError> {
         match s {
             "auto" => Ok(TrendMode::Auto),
             "off" => Ok(TrendMode::Off),
             "samples" => Ok(TrendMode::Samples),
-            _ => Err(format!("unknown trend mode `{s}`; known: auto, off, samples")),
+            _ => Err(format!("unknown trend mode `{s}`; known: auto, off, samples").into()),
         }
     }
 }

@@ -24,24 +24,26 @@ pub struct Journal {
 
 /// Read a journal; a torn last line (no newline) is moved to `JOURNAL.torn` and cut
 /// off so that appending goes on cleanly. Nothing is deleted.
-pub fn read_journal(path: &Path, repair: bool) -> Result<Journal, String> {
+pub fn read_journal(path: &Path, repair: bool) -> Result<Journal, crate::error::InputError> {
     use std::io::Read;
     let mut j = Journal::default();
     let f = match std::fs::File::open(path) {
         Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(j),
-        Err(e) => return Err(format!("cannot read journal {}: {e}", path.display())),
+        Err(e) => return Err(format!("cannot read journal {}: {e}", path.display()).into()),
     };
     match f.metadata() {
         Ok(m) if m.is_file() => {}
-        _ => return Err(format!("journal {}: not a regular file", path.display())),
+        _ => return Err(format!("journal {}: not a regular file", path.display()).into()),
     }
     let mut bytes = vec![];
     f.take(MAX_JOURNAL_BYTES + 1)
         .read_to_end(&mut bytes)
         .map_err(|e| format!("cannot read journal {}: {e}", path.display()))?;
     if bytes.len() as u64 > MAX_JOURNAL_BYTES {
-        return Err(format!("journal {}: larger than {MAX_JOURNAL_BYTES} bytes", path.display()));
+        return Err(
+            format!("journal {}: larger than {MAX_JOURNAL_BYTES} bytes", path.display()).into()
+        );
     }
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(i) => i + 1,
@@ -117,7 +119,7 @@ fn torn_tail(
     complete: usize,
     repair: bool,
     take: &mut LineReader<'_>,
-) -> Result<(), String> {
+) -> Result<(), crate::error::InputError> {
     // A record whose newline alone was lost is whole: it is kept.
     let before = j.entries.len() + j.failures.len();
     let kept = take(j, lineno, torn).is_ok() && j.entries.len() + j.failures.len() > before;
@@ -156,7 +158,7 @@ pub fn append<T: Serialize>(
     journal: &mut std::fs::File,
     path: &Path,
     record: &T,
-) -> Result<String, String> {
+) -> Result<String, crate::error::InputError> {
     let line = serde_json::to_string(record).map_err(|e| e.to_string())?;
     crate::durable::write_record(journal, &line)
         .map_err(|err| format!("cannot append to journal {}: {err}", path.display()))?;
@@ -165,7 +167,10 @@ pub fn append<T: Serialize>(
 
 /// Open the journal for this survey: appended to, and locked for the survey's
 /// whole run so a second survey of the same journal refuses at once.
-pub fn open_journal(path: &Path, plan_path: &Path) -> Result<std::fs::File, String> {
+pub fn open_journal(
+    path: &Path,
+    plan_path: &Path,
+) -> Result<std::fs::File, crate::error::InputError> {
     let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,
@@ -174,10 +179,11 @@ pub fn open_journal(path: &Path, plan_path: &Path) -> Result<std::fs::File, Stri
         return Err(format!(
             "the journal {} is the plan itself: name another file",
             path.display()
-        ));
+        )
+        .into());
     }
     if path.exists() && !path.is_file() {
-        return Err(format!("journal {}: not a regular file", path.display()));
+        return Err(format!("journal {}: not a regular file", path.display()).into());
     }
     let f = OpenOptions::new()
         .create(true)
@@ -189,9 +195,10 @@ pub fn open_journal(path: &Path, plan_path: &Path) -> Result<std::fs::File, Stri
         Err(std::fs::TryLockError::WouldBlock) => Err(format!(
             "journal {} is in use by another survey: wait for it to finish",
             path.display()
-        )),
+        )
+        .into()),
         Err(std::fs::TryLockError::Error(e)) => {
-            Err(format!("journal {}: cannot lock it: {e}", path.display()))
+            Err(format!("journal {}: cannot lock it: {e}", path.display()).into())
         }
     }
 }

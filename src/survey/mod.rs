@@ -39,7 +39,7 @@ pub enum OnFailure {
 
 impl OnFailure {
     /// Parse `stop`, `skip`, `retry:N`.
-    pub fn parse(s: &str) -> Result<OnFailure, String> {
+    pub fn parse(s: &str) -> Result<OnFailure, crate::error::InputError> {
         match s {
             "stop" => Ok(OnFailure::Stop),
             "skip" => Ok(OnFailure::Skip),
@@ -48,7 +48,9 @@ impl OnFailure {
                 .and_then(|n| n.parse::<u32>().ok())
                 .filter(|n| (1..=10).contains(n))
                 .map(OnFailure::Retry)
-                .ok_or_else(|| format!("on_failure `{s}`: stop, skip or retry:N (N = 1–10)")),
+                .ok_or_else(|| {
+                    format!("on_failure `{s}`: stop, skip or retry:N (N = 1–10)").into()
+                }),
         }
     }
 }

@@ -8,25 +8,25 @@ use super::*;
 pub const MAX_PLAN_BYTES: u64 = 1 << 20;
 
 /// Read a plan (at most [`MAX_PLAN_BYTES`]).
-pub fn load_plan(path: &Path) -> Result<Plan, String> {
+pub fn load_plan(path: &Path) -> Result<Plan, crate::error::InputError> {
     use std::io::Read;
     let f = std::fs::File::open(path)
         .map_err(|e| format!("cannot read plan {}: {e}", path.display()))?;
     if !f.metadata().map(|m| m.is_file()).unwrap_or(false) {
-        return Err(format!("plan {}: not a regular file", path.display()));
+        return Err(format!("plan {}: not a regular file", path.display()).into());
     }
     let mut text = String::new();
     f.take(MAX_PLAN_BYTES + 1)
         .read_to_string(&mut text)
         .map_err(|e| format!("cannot read plan {}: {e}", path.display()))?;
     if text.len() as u64 > MAX_PLAN_BYTES {
-        return Err(format!("plan {}: larger than {MAX_PLAN_BYTES} bytes", path.display()));
+        return Err(format!("plan {}: larger than {MAX_PLAN_BYTES} bytes", path.display()).into());
     }
-    parse_plan(&text).map_err(|e| format!("plan {}: {e}", path.display()))
+    parse_plan(&text).map_err(|e| format!("plan {}: {e}", path.display()).into())
 }
 
 /// Parse and check a plan's text: every value in its range.
-pub fn parse_plan(text: &str) -> Result<Plan, String> {
+pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
     let plan: Plan = toml::from_str(text).map_err(|e| e.to_string())?;
 
     if plan.station.is_empty() {
@@ -38,17 +38,17 @@ pub fn parse_plan(text: &str) -> Result<Plan, String> {
     let mut ids = std::collections::HashSet::new();
     for s in &plan.station {
         if !ids.insert(&s.id) {
-            return Err(format!("station `{}` appears twice", s.id));
+            return Err(format!("station `{}` appears twice", s.id).into());
         }
         if s.repeats == 0 || s.repeats > 100 {
-            return Err(format!("station `{}`: repeats {} is not 1–100", s.id, s.repeats));
+            return Err(format!("station `{}`: repeats {} is not 1–100", s.id, s.repeats).into());
         }
         if let Some(l) = s.lat {
             crate::solve::check_latitude_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
         }
         if let Some(l) = s.lon {
             if !(l.is_finite() && l.abs() <= 180.0) {
-                return Err(format!("station `{}`: longitude {l} is not −180…180", s.id));
+                return Err(format!("station `{}`: longitude {l} is not −180…180", s.id).into());
             }
         }
         for (k, v, lo, hi) in [
@@ -58,7 +58,9 @@ pub fn parse_plan(text: &str) -> Result<Plan, String> {
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                    return Err(format!("station `{}`: {k} = {v} is outside {lo}…{hi}", s.id));
+                    return Err(
+                        format!("station `{}`: {k} = {v} is outside {lo}…{hi}", s.id).into()
+                    );
                 }
             }
         }
@@ -66,12 +68,13 @@ pub fn parse_plan(text: &str) -> Result<Plan, String> {
             return Err(format!(
                 "station id `{}`: 1–100 printable characters",
                 s.id.escape_debug()
-            ));
+            )
+            .into());
         }
     }
     if let Some(b) = plan.baud {
         if !(300..=4_000_000).contains(&b) {
-            return Err(format!("baud {b} is outside 300…4000000"));
+            return Err(format!("baud {b} is outside 300…4000000").into());
         }
     }
     if plan.retry_on_motion.is_some_and(|r| r > 10) {
@@ -83,7 +86,7 @@ pub fn parse_plan(text: &str) -> Result<Plan, String> {
         }
     }
     if plan.station.len() > 10_000 {
-        return Err(format!("{} stations: at most 10000", plan.station.len()));
+        return Err(format!("{} stations: at most 10000", plan.station.len()).into());
     }
     Ok(plan)
 }

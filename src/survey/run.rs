@@ -96,7 +96,9 @@ struct Setup {
 }
 
 fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
-    let u = RunError::Usage;
+    fn u(e: impl Into<String>) -> RunError {
+        RunError::Usage(e.into())
+    }
     if !(opts.gnss_timeout_s.is_finite() && (0.1..=86_400.0).contains(&opts.gnss_timeout_s)) {
         return Err(u(format!("--gnss-timeout {}: 0.1 s to 24 h", opts.gnss_timeout_s)));
     }
@@ -166,9 +168,10 @@ struct Open {
 
 impl Open {
     fn write<T: serde::Serialize>(&mut self, record: &T) -> Result<(), RunError> {
-        append(&mut self.file, &self.path, record)
-            .map(|_| ())
-            .map_err(|msg| RunError::Output { msg, line: serde_json::to_string(record).ok() })
+        append(&mut self.file, &self.path, record).map(|_| ()).map_err(|msg| RunError::Output {
+            msg: msg.0,
+            line: serde_json::to_string(record).ok(),
+        })
     }
 }
 
@@ -183,7 +186,7 @@ fn measure_one(
 ) -> Result<bool, RunError> {
     let mut profile = s.profile.clone();
     if let Some(sigma) = position.lat_sigma_arcsec {
-        profile.set("lat_sigma_arcsec", sigma).map_err(RunError::Usage)?;
+        profile.set("lat_sigma_arcsec", sigma).map_err(|e| RunError::Usage(e.into()))?;
     }
     // A simulated unit gets its own seed per station and repeat, as a real setup
     // gets its own noise.
@@ -258,9 +261,9 @@ pub fn run(
     let path = journal_path(&s.plan, plan_path);
     // Opened and locked before anything is measured: a bad journal costs nothing,
     // and a second survey of it refuses at once.
-    let file = open_journal(&path, plan_path).map_err(RunError::Usage)?;
+    let file = open_journal(&path, plan_path).map_err(|e| RunError::Usage(e.into()))?;
     let mut j = Open { file, path: path.clone() };
-    let journal = read_journal(&path, true).map_err(RunError::Journal)?;
+    let journal = read_journal(&path, true).map_err(|e| RunError::Journal(e.into()))?;
     for (l, why) in &journal.bad_lines {
         hooks.say(&format!("warning: journal {} line {l}: {why}", path.display()));
     }
@@ -291,6 +294,6 @@ pub fn run(
             }
         }
     }
-    let journal = read_journal(&path, false).map_err(RunError::Journal)?;
+    let journal = read_journal(&path, false).map_err(|e| RunError::Journal(e.into()))?;
     Ok(Outcome { journal, journal_path: path, skipped })
 }

@@ -129,7 +129,7 @@ impl std::str::FromStr for PortAddress {
         #[cfg(feature = "sim")]
         if address == "sim" || address.starts_with("sim:") {
             let spec = address.strip_prefix("sim").unwrap_or("").trim_start_matches(':');
-            let sc = crate::sim::Scenario::parse(spec).map_err(OpenError::Scenario)?;
+            let sc = crate::sim::Scenario::parse(spec).map_err(|e| OpenError::Scenario(e.0))?;
             return Ok(PortAddress::Sim(Box::new(sc)));
         }
         if let Some(rest) = address.strip_prefix("tcp:") {

@@ -76,17 +76,17 @@ pub fn parse_port(s: &str) -> Result<PortAddress, OpenError> {
 }
 
 /// `--method`.
-pub fn parse_method(s: &str) -> Result<Method, String> {
+pub fn parse_method(s: &str) -> Result<Method, gyrocompass::error::InputError> {
     Method::parse(s)
 }
 
 /// `--trend`.
-pub fn parse_trend(s: &str) -> Result<TrendMode, String> {
+pub fn parse_trend(s: &str) -> Result<TrendMode, gyrocompass::error::InputError> {
     TrendMode::parse(s)
 }
 
 /// `--units` (one of a comma-separated list).
-pub fn parse_unit(s: &str) -> Result<AngleUnit, String> {
+pub fn parse_unit(s: &str) -> Result<AngleUnit, gyrocompass::error::InputError> {
     AngleUnit::parse(s)
 }
 

@@ -45,8 +45,8 @@ pub struct OutputFailure(pub String);
 pub struct Interrupted(pub String);
 
 /// Wrap a message as a usage error.
-pub fn usage(s: impl Into<String>) -> anyhow::Error {
-    anyhow::Error::new(UsageError(s.into()))
+pub fn usage(s: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::Error::new(UsageError(s.to_string()))
 }
 
 /// Wrap a device error.

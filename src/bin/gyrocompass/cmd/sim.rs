@@ -77,5 +77,5 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         return Err(usage("give --pty or --tcp ADDR"));
     };
-    r.map_err(|e| anyhow!(DeviceFailure(e)))
+    r.map_err(|e| anyhow!(DeviceFailure(e.to_string())))
 }

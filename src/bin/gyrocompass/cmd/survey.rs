@@ -78,7 +78,8 @@ fn report(
     units: &[AngleUnit],
 ) -> anyhow::Result<()> {
     use gyrocompass::survey;
-    let j = survey::read_journal(journal, false).map_err(|e| anyhow!(CaptureFailure(e)))?;
+    let j =
+        survey::read_journal(journal, false).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
     for (l, why) in &j.bad_lines {
         eprintln!("warning: journal line {l}: {why}");
     }
