@@ -59,17 +59,7 @@ pub(super) fn check_counter(
     info: &DeviceInfo,
     profile: &Profile,
 ) -> Result<(), MeasureError> {
-    let fail = |value: f64, max: f64, stat: &str, detail: String| {
-        Err(MeasureError::Rejected(vec![Check::new(
-            "gyro_counter",
-            Some(label.into()),
-            value,
-            (None, Some(max)),
-            stat,
-            detail,
-            "the gyro counter is stuck, saturated or faulty: check the unit (`gyrocompass status`, `reset`) before measuring again",
-        )]))
-    };
+    let fail = |value, max, stat, detail| counter_failed(label, value, max, stat, detail);
     let limit = i64::MAX - 1;
     if let Some(s) = samples.iter().find(|s| s.gyro_count >= limit || s.gyro_count <= -limit) {
         return fail(
@@ -112,23 +102,32 @@ pub(super) fn check_counter(
     Ok(())
 }
 
+/// A failed `gyro_counter` check of the dwell `label`.
+fn counter_failed(
+    label: &str,
+    value: f64,
+    max: f64,
+    stat: &str,
+    detail: String,
+) -> Result<(), MeasureError> {
+    Err(MeasureError::Rejected(vec![Check::new(
+        "gyro_counter",
+        Some(label.into()),
+        value,
+        (None, Some(max)),
+        stat,
+        detail,
+        "the gyro counter is stuck, saturated or faulty: check the unit (`gyrocompass status`, `reset`) before measuring again",
+    )]))
+}
+
 /// The rate of one undisturbed dwell must be one a working gyro can give.
 pub(super) fn check_rate(
     label: &str,
     samples: &[Reading],
     info: &DeviceInfo,
 ) -> Result<(), MeasureError> {
-    let fail = |value: f64, max: f64, stat: &str, detail: String| {
-        Err(MeasureError::Rejected(vec![Check::new(
-            "gyro_counter",
-            Some(label.into()),
-            value,
-            (None, Some(max)),
-            stat,
-            detail,
-            "the gyro counter is stuck, saturated or faulty: check the unit (`gyrocompass status`, `reset`) before measuring again",
-        )]))
-    };
+    let fail = |value, max, stat, detail| counter_failed(label, value, max, stat, detail);
     let (first, last) = (samples[0], samples[samples.len() - 1]);
     let span_s = (last.time_us - first.time_us) as f64 * 1e-6;
     let q = info.pulse_rad();
