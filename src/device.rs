@@ -374,12 +374,41 @@ impl Device {
         }
     }
 
-    /// RESET the present boot.
-    pub fn reset(&mut self, boot_id: u16) -> Result<(), DeviceError> {
-        match self.req(&Message::Reset { boot_id })? {
-            Message::ResetAck { .. } => Ok(()),
-            r => Err(unexpected("RESET", &r)),
+    /// RESET the present boot `boot_id` and wait until the unit is back; returns the
+    /// new boot id. A RESET_ACK lost on the line is no failure: the retried RESET
+    /// meets a unit that has already restarted (its retry cache gone with it), which
+    /// answers NAK MISMATCH with its new boot id, and the restart is confirmed by
+    /// STATUS.
+    pub fn reset(&mut self, boot_id: u16) -> Result<u16, DeviceError> {
+        match self.req(&Message::Reset { boot_id }) {
+            Ok(Message::ResetAck { .. }) => {}
+            Ok(r) => return Err(unexpected("RESET", &r)),
+            Err(DeviceError::Nak { reason: "MISMATCH", detail, .. })
+                if detail != boot_id as u32 =>
+            {
+                tracing::info!(new_boot = detail, "RESET_ACK lost; the unit restarted anyway");
+            }
+            Err(e) => return Err(e),
         }
+        // The unit restarts: it may be silent for a moment, then boots.
+        self.link.idle(Duration::from_millis(500));
+        let mut tries = 0;
+        let st = loop {
+            match self.wait_ready() {
+                Ok(st) => break st,
+                Err(DeviceError::Link(LinkError::NoReply { .. })) if tries < 10 => {
+                    tries += 1;
+                    self.link.idle(Duration::from_millis(500));
+                }
+                Err(e) => return Err(e),
+            }
+        };
+        if st.boot_id == boot_id {
+            return Err(DeviceError::Faulted(
+                "RESET was acknowledged but the unit did not restart (same boot id)".into(),
+            ));
+        }
+        Ok(st.boot_id)
     }
 
     /// SELF_TEST; returns the names of failed items (empty = passed).

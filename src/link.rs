@@ -147,6 +147,7 @@ impl Link {
                 self.stats.retries += 1;
                 tracing::debug!(command, attempt, "retry");
             }
+            self.t.turnaround();
             self.t.send(&frame[..n]).map_err(|source| io_err(command, source))?;
             let mut buf = [0u8; 512];
             // The deadline is on the transport's own clock (wall time on a real

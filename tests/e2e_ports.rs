@@ -99,3 +99,57 @@ fn measure_over_tcp_on_loopback() {
     let srv = serve(&["--tcp", "127.0.0.1:0", "--scenario", "speed=200,azimuth=77,seed=5"]);
     check(&measure_json(&format!("tcp:{}", srv.1)), 77.0);
 }
+
+/// The least wall time between the end of a reply and the next request in a
+/// capture of a real line, s.
+fn least_turnaround_s(capture: &str) -> (f64, usize) {
+    let cap = gyrocompass::capture::Capture::parse(capture).unwrap();
+    let mut least = f64::INFINITY;
+    let mut n = 0;
+    for w in cap.records.windows(2) {
+        use gyrocompass::capture::Dir;
+        if w[0].dir == Dir::ToHost && w[1].dir == Dir::ToUnit {
+            least = least.min(w[1].t_s - w[0].t_s);
+            n += 1;
+        }
+    }
+    (least, n)
+}
+
+#[test]
+fn the_host_keeps_the_bus_turnaround_at_every_speed_factor() {
+    // docs/protocol.md §1: at least 1 ms of wall time after a reply's closing
+    // delimiter before the next request, whatever the unit's clock speed.
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    for speed in [10, 100] {
+        for pty in [false, true] {
+            let srv = if pty {
+                serve(&["--pty", "--scenario", &format!("speed={speed}")])
+            } else {
+                serve(&["--tcp", "127.0.0.1:0", "--scenario", &format!("speed={speed}")])
+            };
+            let port = if pty { srv.1.clone() } else { format!("tcp:{}", srv.1) };
+            let cap = std::env::temp_dir()
+                .join(format!("gc-turnaround-{}-{speed}-{pty}.capture", std::process::id()));
+            let _ = std::fs::remove_file(&cap);
+            let out = Command::new(bin())
+                .args(["measure", "--lat", "55.7", "--port", &port])
+                .args([
+                    "--device-speed",
+                    &speed.to_string(),
+                    "--dwell",
+                    "2s",
+                    "--preliminary",
+                    "1s",
+                ])
+                .arg("--record")
+                .arg(&cap)
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let (least, n) = least_turnaround_s(&std::fs::read_to_string(&cap).unwrap());
+            assert!(n > 20, "{n} exchanges");
+            assert!(least >= 0.001, "speed {speed}, pty {pty}: a request {least} s after a reply");
+        }
+    }
+}

@@ -247,3 +247,57 @@ fn ping_echoes_its_token_with_the_uptime_in_every_state() {
     assert_eq!(status(&mut u, &mut h).0, DeviceState::Fault);
     pong(&mut u, &mut h, u32::MAX);
 }
+
+/// The in-process unit with every RESET_ACK lost on its way to the host.
+struct LoseResetAck(
+    gyrocompass::transport::sim::SimTransport,
+    std::sync::Arc<std::sync::atomic::AtomicUsize>,
+);
+
+impl gyrocompass::transport::Transport for LoseResetAck {
+    fn send(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.0.send(bytes)
+    }
+    fn recv(&mut self, buf: &mut [u8], timeout: std::time::Duration) -> std::io::Result<usize> {
+        let n = self.0.recv(buf, timeout)?;
+        // Drop a frame carrying RESET_ACK (type 0x87 in its COBS-encoded header).
+        let frame: Vec<u8> = buf[..n].to_vec();
+        let mut d = Decoder::new();
+        let is_ack = frame
+            .iter()
+            .filter_map(|&b| d.push(b))
+            .filter_map(|r| r.ok())
+            .any(|f| f.header.msg_type == MsgType::ResetAck as u8);
+        if is_ack {
+            self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            return Ok(0);
+        }
+        Ok(n)
+    }
+    fn idle(&mut self, d: std::time::Duration) {
+        self.0.idle(d)
+    }
+    fn clock(&self) -> std::time::Duration {
+        self.0.clock()
+    }
+    fn describe(&self) -> String {
+        "sim, RESET_ACK lost".into()
+    }
+}
+
+#[test]
+fn a_lost_reset_ack_ends_in_success_with_the_unit_ready() {
+    use gyrocompass::device::Device;
+    use gyrocompass::link::Link;
+    let sc = Scenario::parse("seed=2").unwrap();
+    let lost = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let t = LoseResetAck(gyrocompass::transport::sim::SimTransport::new(&sc, 55.7), lost.clone());
+    let mut dev = Device::new(Link::new(Box::new(t), 1));
+    dev.identify().unwrap();
+    let st = dev.wait_ready().unwrap();
+    let new = dev.reset(st.boot_id).expect("the reset happened; only its ACK was lost");
+    assert_ne!(new, st.boot_id);
+    let after = dev.status().unwrap();
+    assert_eq!((after.state.as_str(), after.boot_id), ("idle", new));
+    assert!(lost.load(std::sync::atomic::Ordering::Relaxed) >= 1, "a RESET_ACK was lost");
+}

@@ -52,18 +52,46 @@ pub trait Transport: Send {
     fn interrupt_due(&self) -> bool {
         false
     }
+    /// Before a request: a real line waits until [`HOST_TURNAROUND`] of wall time
+    /// has passed since the last byte of the unit's reply (the bus is half duplex;
+    /// `docs/protocol.md` §1). Wall time whatever the unit's clock speed.
+    fn turnaround(&mut self) {}
 }
+
+/// Least wall time between the end of a reply and the next request, with a margin
+/// over the protocol's 1 ms for the host's own timestamping.
+pub const HOST_TURNAROUND: Duration = Duration::from_micros(1050);
 
 /// What serial and TCP lines share: the wall clock since opening, quiet waits
 /// scaled by the unit's device speed, and a read timeout that is no error.
 pub(crate) struct WallClock {
     opened: std::time::Instant,
     device_speed: f64,
+    last_rx: Option<std::time::Instant>,
 }
 
 impl WallClock {
     pub(crate) fn new(device_speed: f64) -> WallClock {
-        WallClock { opened: std::time::Instant::now(), device_speed: device_speed.max(1e-3) }
+        WallClock {
+            opened: std::time::Instant::now(),
+            device_speed: device_speed.max(1e-3),
+            last_rx: None,
+        }
+    }
+    /// Bytes arrived now.
+    pub(crate) fn note_rx(&mut self, n: usize) {
+        if n > 0 {
+            self.last_rx = Some(std::time::Instant::now());
+        }
+    }
+    /// Wait out the rest of [`HOST_TURNAROUND`] since the last bytes arrived.
+    pub(crate) fn turnaround(&self) {
+        if let Some(t) = self.last_rx {
+            let since = t.elapsed();
+            if since < HOST_TURNAROUND {
+                std::thread::sleep(HOST_TURNAROUND - since);
+            }
+        }
     }
     pub(crate) fn idle(&self, d: Duration) {
         std::thread::sleep(d.div_f64(self.device_speed));

@@ -119,6 +119,10 @@ impl Transport for Recorder {
         self.inner.idle(d)
     }
 
+    fn turnaround(&mut self) {
+        self.inner.turnaround()
+    }
+
     fn clock(&self) -> Duration {
         self.inner.clock()
     }

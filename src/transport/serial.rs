@@ -44,11 +44,17 @@ impl Transport for SerialTransport {
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         self.port.set_timeout(timeout.max(Duration::from_millis(1)))?;
-        super::timeout_is_empty(self.port.read(buf))
+        let n = super::timeout_is_empty(self.port.read(buf))?;
+        self.wall.note_rx(n);
+        Ok(n)
     }
 
     fn idle(&mut self, d: Duration) {
         self.wall.idle(d)
+    }
+
+    fn turnaround(&mut self) {
+        self.wall.turnaround()
     }
 
     fn clock(&self) -> Duration {

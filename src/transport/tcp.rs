@@ -45,12 +45,20 @@ impl Transport for TcpTransport {
                 io::ErrorKind::UnexpectedEof,
                 "the device server closed the connection: check that it is running and serving this unit",
             )),
-            r => super::timeout_is_empty(r),
+            r => {
+                let n = super::timeout_is_empty(r)?;
+                self.wall.note_rx(n);
+                Ok(n)
+            }
         }
     }
 
     fn idle(&mut self, d: Duration) {
         self.wall.idle(d)
+    }
+
+    fn turnaround(&mut self) {
+        self.wall.turnaround()
     }
 
     fn clock(&self) -> Duration {

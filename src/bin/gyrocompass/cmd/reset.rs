@@ -20,8 +20,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let r = (|| -> anyhow::Result<()> {
         dev.identify().map_err(device_err)?;
         let st = dev.status().map_err(device_err)?;
-        dev.reset(st.boot_id).map_err(device_err)?;
-        print_stdout("reset sent; the unit restarts (about 2 s)");
+        let new = dev.reset(st.boot_id).map_err(device_err)?;
+        print_stdout(&format!(
+            "the unit restarted (boot {:#06x} → {new:#06x}) and is ready",
+            st.boot_id
+        ));
         Ok(())
     })();
     close(&mut dev, r)
