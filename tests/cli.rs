@@ -240,3 +240,12 @@ fn a_measurement_that_fails_a_self_check_is_exit_4_with_what_to_do() {
     assert_eq!(code, 4, "{err}");
     assert!(err.contains("check `latitude` failed"), "{err}");
 }
+
+#[test]
+fn self_test_runs_the_units_built_in_test() {
+    let o = run(&["self-test", "--port", "sim", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["passed"], true);
+    assert_eq!(v["failed"].as_array().unwrap().len(), 0);
+}

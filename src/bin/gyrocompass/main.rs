@@ -48,6 +48,8 @@ pub enum Cmd {
     Rotate(cmd::rotate::Args),
     /// Restart the unit (clears faults).
     Reset(cmd::reset::Args),
+    /// Run the unit's built-in test.
+    SelfTest(cmd::self_test::Args),
     /// The accuracy benchmark: many simulated measurements with random truth.
     #[cfg(feature = "sim")]
     Montecarlo(cmd::montecarlo::Args),
@@ -72,6 +74,7 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
         Cmd::Status(a) => cmd::status::run(a),
         Cmd::Rotate(a) => cmd::rotate::run(a),
         Cmd::Reset(a) => cmd::reset::run(a),
+        Cmd::SelfTest(a) => cmd::self_test::run(a),
         #[cfg(feature = "sim")]
         Cmd::Montecarlo(a) => cmd::montecarlo::run(a),
         Cmd::Replay(a) => cmd::replay::run(a),

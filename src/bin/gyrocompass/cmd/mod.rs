@@ -10,6 +10,7 @@ pub mod ports;
 pub mod replay;
 pub mod reset;
 pub mod rotate;
+pub mod self_test;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod status;

@@ -1,0 +1,47 @@
+//! `gyrocompass self-test`: run the unit's built-in test (SELF_TEST) and say what
+//! failed.
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass self-test`.
+#[derive(ClapArgs)]
+pub struct Args {
+    #[command(flatten)]
+    pub port: PortArgs,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run it: exit 0 when every item passed, 3 when one failed.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args { port, json } = a;
+    let mut dev = open_device(&port, 0.0, "self-test")?;
+    let r = (|| -> anyhow::Result<()> {
+        dev.identify().map_err(device_err)?;
+        dev.wait_ready().map_err(device_err)?;
+        let failed = dev.self_test().map_err(device_err)?;
+        if json {
+            let v = serde_json::json!({"passed": failed.is_empty(), "failed": failed});
+            print_stdout(&v.to_string());
+        } else if failed.is_empty() {
+            print_stdout("self-test passed");
+        } else {
+            print_stdout(&format!("self-test failed: {}", failed.join(", ")));
+        }
+        if failed.is_empty() {
+            Ok(())
+        } else {
+            Err(anyhow!(DeviceFailure(format!(
+                "the unit's self-test failed: {}; check the unit before measuring",
+                failed.join(", ")
+            ))))
+        }
+    })();
+    close(&mut dev, r)
+}
