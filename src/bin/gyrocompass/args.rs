@@ -70,6 +70,35 @@ pub enum BudgetModel {
     Sensitivity,
 }
 
+/// A duration flag (`230s`, `4m`, `1.5h`, `500ms`) as seconds.
+pub fn parse_seconds(s: &str) -> Result<f64, gyrocompass::error::InputError> {
+    gyrocompass::units::parse_duration_s(s)
+}
+
+/// A profile override `--set KEY=VALUE` (VALUE a number; KEY checked when applied).
+pub fn parse_profile_set(kv: &str) -> Result<(String, f64), String> {
+    let (k, v) = kv.split_once('=').ok_or_else(|| format!("`{kv}` is not KEY=VALUE"))?;
+    let x: f64 = v.trim().parse().map_err(|_| format!("`{v}` is not a number"))?;
+    Ok((k.trim().to_string(), x))
+}
+
+/// A scenario key `--set KEY=VALUE` for the simulated unit.
+pub fn parse_key_value(kv: &str) -> Result<(String, String), String> {
+    let (k, v) = kv.split_once('=').ok_or_else(|| format!("`{kv}` is not KEY=VALUE"))?;
+    Ok((k.trim().to_string(), v.trim().to_string()))
+}
+
+/// Apply profile overrides parsed by [`parse_profile_set`].
+pub fn apply_profile_sets(
+    p: &mut gyrocompass::profile::Profile,
+    sets: &[(String, f64)],
+) -> anyhow::Result<()> {
+    for (k, v) in sets {
+        p.set(k, *v).map_err(usage)?;
+    }
+    Ok(())
+}
+
 /// `--port`.
 pub fn parse_port(s: &str) -> Result<PortAddress, OpenError> {
     s.parse()

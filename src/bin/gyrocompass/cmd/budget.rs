@@ -5,7 +5,6 @@ use clap::Args as ClapArgs;
 use gyrocompass::profile::Profile;
 use gyrocompass::scheme::Scheme;
 use gyrocompass::solve::{self, SolveOptions, TrendMode};
-use gyrocompass::units::parse_duration_s;
 
 use crate::args::*;
 use crate::exit::*;
@@ -24,14 +23,14 @@ pub struct Args {
     #[arg(long, default_value = "classic")]
     pub scheme: String,
     /// The "+" dwell.
-    #[arg(long, default_value = "230s")]
-    pub dwell: String,
+    #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
+    pub dwell_s: f64,
     /// paper: eq. (10) as printed (magnetic added linearly); sensitivity: this solver's own response.
     #[arg(long, value_enum, default_value = "paper")]
     pub model: BudgetModel,
     /// Override a profile parameter (KEY=VALUE, repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_profile_set)]
+    pub set: Vec<(String, f64)>,
     /// Residual gyro drift after reversal, °/h (the profile's drift_resid_deg_h).
     #[arg(long)]
     pub gyro_drift: Option<f64>,
@@ -67,7 +66,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lat,
         profile,
         scheme,
-        dwell,
+        dwell_s,
         model,
         set,
         gyro_drift,
@@ -81,7 +80,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         json,
     } = a;
     let mut prof = Profile::by_name(&profile).map_err(usage)?;
-    prof.apply_sets(&set).map_err(usage)?;
+    apply_profile_sets(&mut prof, &set)?;
     for (k, v) in [
         ("drift_resid_deg_h", gyro_drift),
         ("mag_sens_deg_h_per_oe", mag_sens),
@@ -95,7 +94,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     let scheme = Scheme::parse(&scheme).map_err(usage)?;
-    let dwell_s = parse_duration_s(&dwell).map_err(usage)?;
     solve::check_latitude_deg(lat).map_err(|e| usage(e.to_string()))?;
     let b = match model {
         BudgetModel::Paper => solve::paper_budget(&prof, lat)?,

@@ -10,7 +10,7 @@ use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
-use gyrocompass::units::{parse_duration_s, AngleUnit};
+use gyrocompass::units::AngleUnit;
 
 use crate::args::*;
 use crate::exit::*;
@@ -30,17 +30,17 @@ pub struct Args {
     #[arg(long, default_value = "classic")]
     pub scheme: String,
     /// Each preliminary dwell (device time), e.g. 10s.
-    #[arg(long, default_value = "10s")]
-    pub preliminary: String,
+    #[arg(long = "preliminary", value_name = "DURATION", default_value = "10s", value_parser = parse_seconds)]
+    pub preliminary_s: f64,
     /// The "+" dwell (device time), e.g. 230s or 4m; every scheme spends 2× this in total.
-    #[arg(long, default_value = "230s")]
-    pub dwell: String,
+    #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
+    pub dwell_s: f64,
     /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
     #[arg(long)]
     pub profile: Option<String>,
     /// Override a profile parameter (KEY=VALUE, repeatable; keys in docs/error-budget.md).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_profile_set)]
+    pub set: Vec<(String, f64)>,
     /// Azimuth formula.
     #[arg(long, default_value = "exact", value_parser = parse_method)]
     pub method: Method,
@@ -78,8 +78,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
         ));
     }
-    let dwell_s = parse_duration_s(&a.dwell).map_err(usage)?;
-    let preliminary_s = parse_duration_s(&a.preliminary).map_err(usage)?;
+    let (dwell_s, preliminary_s) = (a.dwell_s, a.preliminary_s);
     #[cfg(feature = "sim")]
     let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
     #[cfg(not(feature = "sim"))]
@@ -87,7 +86,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
     let mut profile = Profile::by_name(&profile_name)
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
-    profile.apply_sets(&a.set).map_err(usage)?;
+    apply_profile_sets(&mut profile, &a.set)?;
     let cfg = MeasureConfig {
         lat_deg: a.lat.deg,
         lat_auto: a.lat.auto,

@@ -9,8 +9,8 @@ use gyrocompass::profile::Profile;
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sim::Scenario;
 use gyrocompass::solve::{self};
-use gyrocompass::units::parse_duration_s;
 
+use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
 
@@ -39,8 +39,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// The "+" dwell.
-    #[arg(long, default_value = "230s")]
-    pub dwell: String,
+    #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
+    pub dwell_s: f64,
     /// A small run: 50 measurements per configuration.
     #[arg(long)]
     pub quick: bool,
@@ -71,7 +71,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         drift,
         n,
         seed,
-        dwell,
+        dwell_s,
         quick,
         threads,
         fault,
@@ -117,16 +117,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let threads = threads
         .unwrap_or_else(|| std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1));
-    let plan = Plan {
-        configs,
-        n,
-        seed,
-        dwell_s: parse_duration_s(&dwell).map_err(usage)?,
-        threads,
-        fault,
-        lat_error_deg: lat_error,
-        lat_auto,
-    };
+    let plan =
+        Plan { configs, n, seed, dwell_s, threads, fault, lat_error_deg: lat_error, lat_auto };
     let bar = std::io::stderr()
         .is_terminal()
         .then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));

@@ -8,6 +8,7 @@ use clap::Args as ClapArgs;
 
 use gyrocompass::sim::Scenario;
 
+use crate::args::parse_key_value;
 use crate::exit::*;
 use crate::output::*;
 
@@ -27,8 +28,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Set one scenario key (repeatable), e.g. --set azimuth=120.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_key_value)]
+    pub set: Vec<(String, String)>,
     /// Latitude when the scenario names none, degrees.
     #[arg(long, default_value_t = 55.7, allow_negative_numbers = true)]
     pub lat: f64,
@@ -56,9 +57,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Scenario::parse(&spec).map_err(usage)?
         }
     };
-    for kv in &set {
-        let (k, v) =
-            kv.split_once('=').ok_or_else(|| usage(format!("--set {kv}: not KEY=VALUE")))?;
+    for (k, v) in &set {
         sc.set(k, v).map_err(usage)?;
     }
     sc.validate().map_err(usage)?;
