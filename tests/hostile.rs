@@ -91,6 +91,67 @@ fn bad_input_of_every_kind_gets_its_exit_code_and_a_clear_message() {
 
     #[rustfmt::skip]
     let cases: Vec<(Vec<String>, i32, &str)> = vec![
+        // measure: ports
+        (sv(&["measure", "--lat", "55.7", "--port", "/dev/ttyNOPE"]), 3, "ttyNOPE"),
+        (sv(&["measure", "--lat", "55.7", "--port", "tcp:127.0.0.1:1"]), 3, "127.0.0.1:1"),
+        (sv(&["measure", "--lat", "55.7", "--port", "tcp:no-such-host.invalid:1"]), 3, "no-such-host"),
+        // sim
+        (sv(&["sim", "--tcp", "127.0.0.1:0", "--lat", "95", "--scenario", "speed=1"]), 2, "latitude"),
+        (sv(&["sim", "--tcp", "127.0.0.1:0", "--lat", "NaN", "--scenario", "speed=1"]), 2, "latitude"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("ber = 5.0\nspeed = 100\n")], 2, "ber"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("lat = nan\nspeed = 100\n")], 2, "lat"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("speed = 1e-300\n")], 2, "speed"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("nonsense = 1\n")], 2, "nonsense"),
+        (sv(&["sim", "--tcp", "127.0.0.1:0", "--config", "/dev/null/x"]), 2, "cannot read"),
+        (sv(&["sim", "--tcp", "not-an-address", "--scenario", "speed=1"]), 3, "not-an-address"),
+        (sv(&["sim", "--pty", "--set", "ber=2"]), 2, "ber"),
+        // replay and decode
+        (sv(&["replay", "/dev/zero"]), 5, "not a gyrocompass capture"),
+        (sv(&["decode", "/dev/zero"]), 5, "not a gyrocompass capture"),
+        (sv(&["decode", "/"]), 5, "directory"),
+        (vec!["decode".into(), file("empty.capture", b"")], 5, "empty"),
+        (vec!["replay".into(), file("huge.capture", huge_ts.as_bytes())], 5, "timestamp"),
+        (vec!["replay".into(), file("back.capture", backwards_ts.as_bytes())], 5, "timestamp"),
+        (vec!["decode".into(), file("bin.capture", b"# gyrocompass capture v1\n\xff\xfe\n")], 5, "UTF-8"),
+        (vec!["decode".into(), file("dir.capture", b"# gyrocompass capture v1\n0.1 ? 00\n0.2 > 00\n")], 5, "direction"),
+        (vec!["replay".into(), file("noargv.capture", b"# gyrocompass capture v1\n0.1 > 00 01\n")], 5, "argv"),
+        (vec!["decode".into(), file("long.capture", format!("# gyrocompass capture v1\n0.1 > {}\n0.2 < 00\n", "00 ".repeat(100_000)).as_bytes())], 5, "bytes"),
+        // survey
+        (sv(&["survey", "report", "/dev/zero"]), 5, "not a regular file"),
+        (sv(&["survey", "report", "/no/such/journal"]), 5, "no survey entries"),
+        (vec!["survey".into(), journal_plan("/dev/full"), "--non-interactive".into()], 2, "not a regular file"),
+        (vec!["survey".into(), plan("p1.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/null".into(), "--gnss-timeout".into(), "1e30".into()], 2, "gnss-timeout"),
+        (vec!["survey".into(), plan("p2.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/zero".into(), "--gnss-timeout".into(), "1".into()], 3, "no fix"),
+        (vec!["survey".into(), plan("p3.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 95\n"), "--non-interactive".into()], 2, "latitude"),
+        (vec!["survey".into(), plan("p4.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 55\nheight = 1e300\n"), "--non-interactive".into()], 2, "height"),
+        (vec!["survey".into(), plan("p5.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 55\nrepeats = 0\n"), "--non-interactive".into()], 2, "repeats"),
+        (vec!["survey".into(), plan("p6.toml", &format!("{PLAN_HEAD}baud = 1\n"), STATION), "--non-interactive".into()], 2, "baud"),
+        (vec!["survey".into(), plan("p7.toml", &format!("{PLAN_HEAD}on_failure = \"maybe\"\n"), STATION), "--non-interactive".into()], 2, "on_failure"),
+        (vec!["survey".into(), plan("p8.toml", "port = \"sim\"\ndwell = \"1e40s\"\n", STATION), "--non-interactive".into()], 2, "duration"),
+        (vec!["survey".into(), plan("p9.toml", PLAN_HEAD, "\n[[station]]\nid = \"\"\nlat = 55\n"), "--non-interactive".into()], 2, "station id"),
+        (vec!["survey".into(), file("bad.toml", b"\xff\xfe"), "--non-interactive".into()], 2, "plan"),
+        (sv(&["survey", "/dev/zero", "--non-interactive"]), 2, "not a regular file"),
+    ];
+    let mut cases = cases;
+    cases.extend(flag_cases());
+    assert!(cases.len() >= 60, "{} cases", cases.len());
+    let mut wrong = vec![];
+    for (args, code, needle) in &cases {
+        let (got, out, err) = run_bounded(args, Duration::from_secs(20));
+        if err.contains("panicked")
+            || got != *code
+            || !err.to_lowercase().contains(&needle.to_lowercase())
+        {
+            wrong.push(format!("{args:?}: exit {got} (want {code}, `{needle}`): {err}{out}"));
+        }
+    }
+    assert!(wrong.is_empty(), "{} of {} cases:\n{}", wrong.len(), cases.len(), wrong.join("\n"));
+}
+
+/// Bad flags and values that need no file: (argv, exit code, message fragment).
+#[rustfmt::skip]
+fn flag_cases() -> Vec<(Vec<String>, i32, &'static str)> {
+    vec![
         // measure: flags
         (vec!["measure", "--lat", "95", "--port", "sim"].into_iter().map(String::from).collect(), 2, "latitude"),
         (sv(&["measure", "--lat", "NaN", "--port", "sim"]), 2, "latitude"),
@@ -134,20 +195,6 @@ fn bad_input_of_every_kind_gets_its_exit_code_and_a_clear_message() {
         (sv(&["measure", "--lat", "55.7", "--port", "sim:address=300"]), 2, "address"),
         (sv(&["measure", "--lat", "55.7", "--port", "sim:late_ms=1e12"]), 2, "late_ms"),
         (sv(&["measure", "--lat", "55.7", "--port", "sim:,,=,"]), 2, "sim key"),
-        // measure: ports
-        (sv(&["measure", "--lat", "55.7", "--port", "/dev/ttyNOPE"]), 3, "ttyNOPE"),
-        (sv(&["measure", "--lat", "55.7", "--port", "tcp:127.0.0.1:1"]), 3, "127.0.0.1:1"),
-        (sv(&["measure", "--lat", "55.7", "--port", "tcp:no-such-host.invalid:1"]), 3, "no-such-host"),
-        // sim
-        (sv(&["sim", "--tcp", "127.0.0.1:0", "--lat", "95", "--scenario", "speed=1"]), 2, "latitude"),
-        (sv(&["sim", "--tcp", "127.0.0.1:0", "--lat", "NaN", "--scenario", "speed=1"]), 2, "latitude"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("ber = 5.0\nspeed = 100\n")], 2, "ber"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("lat = nan\nspeed = 100\n")], 2, "lat"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("speed = 1e-300\n")], 2, "speed"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("nonsense = 1\n")], 2, "nonsense"),
-        (sv(&["sim", "--tcp", "127.0.0.1:0", "--config", "/dev/null/x"]), 2, "cannot read"),
-        (sv(&["sim", "--tcp", "not-an-address", "--scenario", "speed=1"]), 3, "not-an-address"),
-        (sv(&["sim", "--pty", "--set", "ber=2"]), 2, "ber"),
         // budget
         (sv(&["budget", "--lat", "NaN"]), 2, "latitude"),
         (sv(&["budget", "--lat", "55.7", "--gyro-drift=-1"]), 2, "1e6"),
@@ -162,51 +209,13 @@ fn bad_input_of_every_kind_gets_its_exit_code_and_a_clear_message() {
         (sv(&["montecarlo", "--lat-error", "1e9"]), 2, "lat-error"),
         (sv(&["montecarlo", "--fault", "ber=9"]), 2, "ber"),
         (sv(&["montecarlo", "--drift", "chaos"]), 2, "drift"),
-        // replay and decode
-        (sv(&["replay", "/dev/zero"]), 5, "not a gyrocompass capture"),
-        (sv(&["decode", "/dev/zero"]), 5, "not a gyrocompass capture"),
-        (sv(&["decode", "/"]), 5, "directory"),
-        (vec!["decode".into(), file("empty.capture", b"")], 5, "empty"),
-        (vec!["replay".into(), file("huge.capture", huge_ts.as_bytes())], 5, "timestamp"),
-        (vec!["replay".into(), file("back.capture", backwards_ts.as_bytes())], 5, "timestamp"),
-        (vec!["decode".into(), file("bin.capture", b"# gyrocompass capture v1\n\xff\xfe\n")], 5, "UTF-8"),
-        (vec!["decode".into(), file("dir.capture", b"# gyrocompass capture v1\n0.1 ? 00\n0.2 > 00\n")], 5, "direction"),
-        (vec!["replay".into(), file("noargv.capture", b"# gyrocompass capture v1\n0.1 > 00 01\n")], 5, "argv"),
-        (vec!["decode".into(), file("long.capture", format!("# gyrocompass capture v1\n0.1 > {}\n0.2 < 00\n", "00 ".repeat(100_000)).as_bytes())], 5, "bytes"),
-        // survey
-        (sv(&["survey", "report", "/dev/zero"]), 5, "not a regular file"),
-        (sv(&["survey", "report", "/no/such/journal"]), 5, "no survey entries"),
-        (vec!["survey".into(), journal_plan("/dev/full"), "--non-interactive".into()], 2, "not a regular file"),
-        (vec!["survey".into(), plan("p1.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/null".into(), "--gnss-timeout".into(), "1e30".into()], 2, "gnss-timeout"),
-        (vec!["survey".into(), plan("p2.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/zero".into(), "--gnss-timeout".into(), "1".into()], 3, "no fix"),
-        (vec!["survey".into(), plan("p3.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 95\n"), "--non-interactive".into()], 2, "latitude"),
-        (vec!["survey".into(), plan("p4.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 55\nheight = 1e300\n"), "--non-interactive".into()], 2, "height"),
-        (vec!["survey".into(), plan("p5.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 55\nrepeats = 0\n"), "--non-interactive".into()], 2, "repeats"),
-        (vec!["survey".into(), plan("p6.toml", &format!("{PLAN_HEAD}baud = 1\n"), STATION), "--non-interactive".into()], 2, "baud"),
-        (vec!["survey".into(), plan("p7.toml", &format!("{PLAN_HEAD}on_failure = \"maybe\"\n"), STATION), "--non-interactive".into()], 2, "on_failure"),
-        (vec!["survey".into(), plan("p8.toml", "port = \"sim\"\ndwell = \"1e40s\"\n", STATION), "--non-interactive".into()], 2, "duration"),
-        (vec!["survey".into(), plan("p9.toml", PLAN_HEAD, "\n[[station]]\nid = \"\"\nlat = 55\n"), "--non-interactive".into()], 2, "station id"),
-        (vec!["survey".into(), file("bad.toml", b"\xff\xfe"), "--non-interactive".into()], 2, "plan"),
-        (sv(&["survey", "/dev/zero", "--non-interactive"]), 2, "not a regular file"),
         // unit commands and the rest
         (sv(&["rotate", "99", "--port", "sim"]), 2, "99"),
         (sv(&["status", "--port", "sim:drop=2"]), 2, "drop"),
         (sv(&["info", "--port", "tcp:127.0.0.1:1"]), 3, "127.0.0.1:1"),
         (sv(&["reset", "--port", "/dev/ttyNOPE"]), 3, "ttyNOPE"),
         (sv(&["frobnicate"]), 2, "frobnicate"),
-    ];
-    assert!(cases.len() >= 60, "{} cases", cases.len());
-    let mut wrong = vec![];
-    for (args, code, needle) in &cases {
-        let (got, out, err) = run_bounded(args, Duration::from_secs(20));
-        if err.contains("panicked")
-            || got != *code
-            || !err.to_lowercase().contains(&needle.to_lowercase())
-        {
-            wrong.push(format!("{args:?}: exit {got} (want {code}, `{needle}`): {err}{out}"));
-        }
-    }
-    assert!(wrong.is_empty(), "{} of {} cases:\n{}", wrong.len(), cases.len(), wrong.join("\n"));
+    ]
 }
 
 fn sv(a: &[&str]) -> Vec<String> {
