@@ -176,6 +176,21 @@ pub fn close(dev: &mut gyrocompass::device::Device, r: anyhow::Result<()>) -> an
     finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))
 }
 
+/// A command on the unit: open it (with its recorder), identify it, run `body`,
+/// and close the capture whatever `body` returned.
+pub fn on_unit(
+    port: &PortArgs,
+    command: &str,
+    body: impl FnOnce(
+        &mut gyrocompass::device::Device,
+        &gyrocompass::device::DeviceInfo,
+    ) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let mut dev = open_device(port, 0.0, command)?;
+    let r = dev.identify().map_err(device_err).and_then(|info| body(&mut dev, &info));
+    close(&mut dev, r)
+}
+
 /// A unit's status on stdout, as JSON or for people.
 pub fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Result<()> {
     if json {

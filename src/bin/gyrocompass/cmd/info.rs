@@ -3,7 +3,6 @@
 use clap::Args as ClapArgs;
 
 use crate::args::*;
-use crate::exit::*;
 use crate::output::*;
 
 /// Arguments of `gyrocompass info`.
@@ -19,20 +18,17 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { port, json } = a;
-    let mut dev = open_device(&port, 0.0, "info")?;
-    let r = (|| -> anyhow::Result<()> {
-        let info = dev.identify().map_err(device_err)?;
+    on_unit(&port, "info", |_, info| {
         if json {
-            print_stdout(&serde_json::to_string_pretty(&info)?);
+            print_stdout(&serde_json::to_string_pretty(info)?);
         } else {
             print_stdout(&format!(
-                    "model {}  serial {}  firmware {}  protocol v{}\npulse {:.6}″  accelerometer LSB {:e} g  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
-                    info.model, info.serial, info.firmware, info.protocol_version, info.pulse_arcsec,
-                    info.accel_lsb_g, info.encoder_counts_per_rev, info.sample_period_s * 1e3,
-                    info.ring_capacity, info.positions
-                ));
+                "model {}  serial {}  firmware {}  protocol v{}\npulse {:.6}″  accelerometer LSB {:e} g  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
+                info.model, info.serial, info.firmware, info.protocol_version, info.pulse_arcsec,
+                info.accel_lsb_g, info.encoder_counts_per_rev, info.sample_period_s * 1e3,
+                info.ring_capacity, info.positions
+            ));
         }
         Ok(())
-    })();
-    close(&mut dev, r)
+    })
 }

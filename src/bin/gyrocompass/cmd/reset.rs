@@ -16,9 +16,7 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { port } = a;
-    let mut dev = open_device(&port, 0.0, "reset")?;
-    let r = (|| -> anyhow::Result<()> {
-        dev.identify().map_err(device_err)?;
+    on_unit(&port, "reset", |dev, _| {
         let st = dev.status().map_err(device_err)?;
         let new = dev.reset(st.boot_id).map_err(device_err)?;
         print_stdout(&format!(
@@ -26,6 +24,5 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             st.boot_id
         ));
         Ok(())
-    })();
-    close(&mut dev, r)
+    })
 }

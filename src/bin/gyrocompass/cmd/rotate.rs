@@ -21,12 +21,9 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { position, port, json } = a;
-    let mut dev = open_device(&port, 0.0, "rotate")?;
-    let r = (|| -> anyhow::Result<()> {
-        dev.identify().map_err(device_err)?;
+    on_unit(&port, "rotate", |dev, _| {
         dev.wait_ready().map_err(device_err)?;
         let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
         print_status(&st, json)
-    })();
-    close(&mut dev, r)
+    })
 }

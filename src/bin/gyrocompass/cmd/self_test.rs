@@ -21,9 +21,7 @@ pub struct Args {
 /// Run it: exit 0 when every item passed, 3 when one failed.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { port, json } = a;
-    let mut dev = open_device(&port, 0.0, "self-test")?;
-    let r = (|| -> anyhow::Result<()> {
-        dev.identify().map_err(device_err)?;
+    on_unit(&port, "self-test", |dev, _| {
         dev.wait_ready().map_err(device_err)?;
         let failed = dev.self_test().map_err(device_err)?;
         if json {
@@ -35,13 +33,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             print_stdout(&format!("self-test failed: {}", failed.join(", ")));
         }
         if failed.is_empty() {
-            Ok(())
-        } else {
-            Err(anyhow!(DeviceFailure(format!(
-                "the unit's self-test failed: {}; check the unit before measuring",
-                failed.join(", ")
-            ))))
+            return Ok(());
         }
-    })();
-    close(&mut dev, r)
+        Err(anyhow!(DeviceFailure(format!(
+            "the unit's self-test failed: {}; check the unit before measuring",
+            failed.join(", ")
+        ))))
+    })
 }

@@ -18,11 +18,5 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { port, json } = a;
-    let mut dev = open_device(&port, 0.0, "status")?;
-    let r = (|| -> anyhow::Result<()> {
-        dev.identify().map_err(device_err)?;
-        let st = dev.status().map_err(device_err)?;
-        print_status(&st, json)
-    })();
-    close(&mut dev, r)
+    on_unit(&port, "status", |dev, _| print_status(&dev.status().map_err(device_err)?, json))
 }
