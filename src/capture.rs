@@ -230,9 +230,7 @@ pub fn provenance(
     argv: &[String],
     lat_deg: Option<f64>,
 ) -> Vec<(&'static str, String)> {
-    let date = time::OffsetDateTime::now_utc()
-        .format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_default();
+    let date = crate::report::utc_now();
     let mut prov = vec![
         ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
         ("command", command.to_string()),

@@ -248,10 +248,6 @@ impl Device {
         Ok(info)
     }
 
-    fn info(&self) -> &DeviceInfo {
-        self.info.as_ref().expect("identify() first")
-    }
-
     /// STATUS.
     pub fn status(&mut self) -> Result<Status, DeviceError> {
         let counts = self.info.as_ref().map(|i| i.encoder_counts_per_rev).unwrap_or(1 << 21);
@@ -426,11 +422,6 @@ impl Device {
             Message::Pong { token: t, uptime_us } if t == token => Ok(uptime_us),
             r => Err(unexpected("PING", &r)),
         }
-    }
-
-    /// Accelerometer counts → g₀.
-    pub fn accel_g(&self, counts: i32) -> f64 {
-        counts as f64 * self.info().accel_lsb_g
     }
 
     fn scale(&self, s: &Sample) -> Reading {

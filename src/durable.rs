@@ -5,9 +5,8 @@
 //!
 //! Owns the append discipline. It must not know what a record means.
 
-use std::fs::{File, OpenOptions};
+use std::fs::File;
 use std::io::Write;
-use std::path::Path;
 
 /// Append one record as a single `write` (the line and its newline together, so
 /// concurrent appenders never interleave), under an exclusive lock, then sync.
@@ -25,10 +24,4 @@ pub fn write_record(f: &mut File, line: &str) -> std::io::Result<()> {
     buf.extend_from_slice(line.as_bytes());
     buf.push(b'\n');
     f.write_all(&buf).and_then(|_| f.sync_data())
-}
-
-/// Append one line to a file (created if missing), locked and synced.
-pub fn append_to(path: &Path, line: &str) -> std::io::Result<()> {
-    let mut f = OpenOptions::new().create(true).append(true).open(path)?;
-    append_record(&mut f, line)
 }

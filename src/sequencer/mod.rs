@@ -378,9 +378,7 @@ impl<'a> Sequencer<'a> {
         progress: &mut dyn Progress,
     ) -> Result<Measurement, MeasureError> {
         let wall = Instant::now();
-        let started_utc = time::OffsetDateTime::now_utc()
-            .format(&time::format_description::well_known::Rfc3339)
-            .unwrap_or_default();
+        let started_utc = crate::report::utc_now();
         solve::check_latitude_deg(self.cfg.lat_deg)?;
         if !(self.cfg.dwell_s >= 2.0 && self.cfg.preliminary_s >= 1.0) {
             return Err(MeasureError::Config(format!(

@@ -154,12 +154,6 @@ fn position(st: &Station, opts: &RunOptions) -> Result<Position, RunError> {
     })
 }
 
-fn now_utc() -> String {
-    time::OffsetDateTime::now_utc()
-        .format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_default()
-}
-
 /// The journal, opened, locked and held for the survey's run.
 struct Open {
     file: std::fs::File,
@@ -228,14 +222,15 @@ fn measure_one(
             (RunError::Device(msg.clone()), 3)
         };
         attempts += 1;
+        let now = crate::report::utc_now();
         j.write(&Failure {
             schema: FAILURE_SCHEMA.into(),
-            id: format!("{}#{r}@{}", st.id, now_utc()),
+            id: format!("{}#{r}@{now}", st.id),
             station: st.id.clone(),
             repeat: r,
             error: e.to_string(),
             exit_code: code,
-            time_utc: now_utc(),
+            time_utc: now,
         })?;
         match s.on_failure {
             OnFailure::Skip => {

@@ -259,11 +259,6 @@ impl PortAddress {
     }
 }
 
-/// Open a transport from its address string (`PortAddress` parsed and opened).
-pub fn open(address: &str, opts: &OpenOptions) -> Result<Box<dyn Transport>, OpenError> {
-    address.parse::<PortAddress>()?.open(opts)
-}
-
 /// Why a transport could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum OpenError {

@@ -83,6 +83,7 @@ pub fn parse_profile_set(kv: &str) -> Result<(String, f64), String> {
 }
 
 /// A scenario key `--set KEY=VALUE` for the simulated unit.
+#[cfg(feature = "sim")]
 pub fn parse_key_value(kv: &str) -> Result<(String, String), String> {
     let (k, v) = kv.split_once('=').ok_or_else(|| format!("`{kv}` is not KEY=VALUE"))?;
     Ok((k.trim().to_string(), v.trim().to_string()))
