@@ -192,9 +192,8 @@ pub(super) fn horizontal_rate(
     if svd.singular_values.min() <= 1e-6 * svd.singular_values.max() {
         return None;
     }
-    let nrm = x.transpose() * &x;
-    let cov = nrm.clone().try_inverse()?;
-    let sol = cov.clone() * x.transpose() * y;
+    let cov = (x.transpose() * &x).try_inverse()?;
+    let sol = &cov * x.transpose() * y;
     let (so, co) = crate::earth::earth_rate_split(p.lat);
     let ratio = |h0: f64, h1: f64| {
         let nf = (h0 - so * up.x) / co;

@@ -249,12 +249,15 @@ pub fn check_latitude_deg(lat_deg: f64) -> Result<(), SolveError> {
 pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64), SolveError> {
     let mut lat = if north { 45f64.to_radians() } else { -45f64.to_radians() };
     let mut sigma = f64::NAN;
+    // The dwells and their noise do not depend on φ: prepared once; only the
+    // latitude-dependent parts (local gravity, the Earth-rate split) are redone.
+    let mut inp = input.clone();
+    inp.lat_rad = lat;
+    let mut p = prepare(&inp)?;
+    let noise = noise_ratio(&p, &inp).map_or(1.0, |r| r.0);
     for _ in 0..8 {
-        let mut inp = input.clone();
-        inp.lat_rad = lat;
-        let p = prepare(&inp)?;
+        p.lat = lat;
         let (up, _) = tilts(&p, &inp.profile)?;
-        let noise = noise_ratio(&p, &inp).map_or(1.0, |r| r.0);
         let (r, sr) = checks::horizontal_rate(&p, &up, &inp.profile, inp.pulse_rad, noise)
             .ok_or_else(|| {
                 SolveError::Degenerate(
