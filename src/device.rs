@@ -162,7 +162,24 @@ pub struct Device {
     link: Link,
     /// Its identity, after [`Device::identify`].
     pub info: Option<DeviceInfo>,
+    /// Samples asked per READ_SAMPLES: shrinks when replies are lost or damaged,
+    /// grows back while they come clean (`docs/protocol.md` §7).
+    batch: u8,
+    /// READ_SAMPLES answered at the first attempt since the batch last changed.
+    clean: u32,
+    /// The unit's clock against the transport's: the first reply of this boot
+    /// (boot id, transport clock, unit uptime µs), and the measured rate.
+    clock_anchor: Option<(u16, Duration, u64)>,
+    rate: Option<f64>,
 }
+
+/// Clean READ_SAMPLES replies in a row before the batch grows by one.
+const BATCH_GROW_AFTER: u32 = 8;
+/// Retries of a READ_SAMPLES of more than one sample on a noisy line before it is
+/// asked for again with half as many.
+const BATCH_NOISY_RETRIES: u32 = 3;
+/// Least transport time between two uptimes before their rate is trusted.
+const RATE_BASELINE: Duration = Duration::from_secs(2);
 
 fn nak_err(command: &'static str, reason: NakReason, detail: u32) -> DeviceError {
     DeviceError::Nak { command, reason: reason.name(), detail }
@@ -186,7 +203,43 @@ fn state_name(s: DeviceState) -> &'static str {
 impl Device {
     /// A device on a link.
     pub fn new(link: Link) -> Device {
-        Device { link, info: None }
+        Device {
+            link,
+            info: None,
+            batch: MAX_SAMPLES_PER_REPLY as u8,
+            clean: 0,
+            clock_anchor: None,
+            rate: None,
+        }
+    }
+
+    /// A reply gave the unit's uptime (boot `boot_id`): measure its clock's rate
+    /// against the transport's, so quiet waits and timeouts follow the unit's own
+    /// clock whatever speed the host was told (or not told).
+    fn note_uptime(&mut self, boot_id: Option<u16>, uptime_us: u64) {
+        let now = self.link.clock();
+        let boot = boot_id.or(self.clock_anchor.map(|a| a.0)).unwrap_or(0);
+        match self.clock_anchor {
+            Some((b, t0, u0)) if b == boot && uptime_us >= u0 => {
+                let dt = now.saturating_sub(t0);
+                if dt >= RATE_BASELINE {
+                    let rate = (uptime_us - u0) as f64 * 1e-6 / dt.as_secs_f64();
+                    let changed = self.rate.is_none_or(|r| (rate / r - 1.0).abs() > 0.01);
+                    if rate > 0.0 && changed {
+                        tracing::debug!(rate, "the unit's clock rate against the host's");
+                        self.rate = Some(rate);
+                        self.link.set_unit_rate(rate);
+                    }
+                }
+            }
+            _ => self.clock_anchor = Some((boot, now, uptime_us)),
+        }
+    }
+
+    /// The unit's clock rate against the host's, once measured (device seconds
+    /// per second of the transport's clock; 1 for hardware and the virtual clock).
+    pub fn unit_clock_rate(&self) -> Option<f64> {
+        self.rate
     }
 
     fn req(&mut self, m: &Message) -> Result<Message, DeviceError> {
@@ -270,6 +323,7 @@ impl Device {
         else {
             return Err(unexpected("STATUS", &r));
         };
+        self.note_uptime(Some(boot_id), uptime_us);
         Ok(Status {
             state: state_name(state).into(),
             state_code: state as u8,
@@ -301,14 +355,16 @@ impl Device {
     }
 
     /// Rotate and wait until locked: idle for the announced time, then poll STATUS
-    /// every 50 ms of device time. Returns the status and the lock's device uptime, s.
+    /// every 50 ms of device time. The deadline is on the unit's own clock (its
+    /// uptime in STATUS): 10 s after the announced lock. Returns the status and the
+    /// lock's device uptime, s.
     pub fn rotate_and_wait(&mut self, position: u8) -> Result<(Status, f64), DeviceError> {
         let (eta, lock_at) = self.rotate(position)?;
         if eta > 0.0 {
             self.link.idle(Duration::from_secs_f64(eta));
         }
-        let limit = 10.0;
-        let mut waited = 0.0;
+        let limit_s = 10.0;
+        let mut boot = None;
         loop {
             let st = self.status()?;
             if st.fault_bits & (Faults::CLUTCH | Faults::ENCODER | Faults::GYRO) != 0 {
@@ -317,25 +373,35 @@ impl Device {
             if st.state == "idle" && st.position == Some(position) {
                 return Ok((st, lock_at));
             }
-            if waited > limit {
-                return Err(DeviceError::RotateTimeout(position, eta + waited));
+            // Late by the unit's clock. A unit that restarted meanwhile starts its
+            // uptime again: that is a restart, not a slow turn.
+            let old = *boot.get_or_insert(st.boot_id);
+            if st.boot_id != old {
+                return Err(DeviceError::Restarted { old, new: st.boot_id });
+            }
+            let late = st.uptime_s - lock_at;
+            if late > limit_s {
+                return Err(DeviceError::RotateTimeout(position, eta + late));
             }
             self.link.idle(Duration::from_millis(50));
-            waited += 0.05;
         }
     }
 
-    /// Wait (polling STATUS every 250 ms of device time, at most 15 s) while the unit
-    /// boots or turns; returns its status once it is neither.
+    /// Wait (polling STATUS every 250 ms of device time, at most 15 s of the unit's
+    /// clock) while the unit boots or turns; returns its status once it is neither.
     pub fn wait_ready(&mut self) -> Result<Status, DeviceError> {
         let mut st = self.status()?;
-        let mut waited = 0.0;
+        let start = st.uptime_s;
+        let mut polls = 0u32;
         while st.state == "booting" || st.state == "rotating" {
-            if waited > 15.0 {
+            // The unit's clock decides; a bounded count of polls guards against a
+            // unit whose uptime does not move.
+            let waited = (st.uptime_s - start).max(0.0);
+            if waited > 15.0 || polls > 15 * 4 * 20 {
                 return Err(DeviceError::RotateTimeout(st.target, waited));
             }
             self.link.idle(Duration::from_millis(250));
-            waited += 0.25;
+            polls += 1;
             st = self.status()?;
         }
         Ok(st)
@@ -360,9 +426,42 @@ impl Device {
     /// READ_SAMPLES from `from`: the samples held (maybe none yet), scaled. If
     /// `from` was overwritten, returns `Err(oldest)` so the caller can skip ahead:
     /// the cumulative counters lose no angle.
+    ///
+    /// The batch adapts to the line: halved when a request needed a retry (a long
+    /// reply is the likeliest to be hit by a bit error), grown by one after
+    /// [`BATCH_GROW_AFTER`] clean replies.
     pub fn read_samples(&mut self, from: u32) -> Result<Result<Vec<Reading>, u32>, DeviceError> {
-        let m = Message::ReadSamples { from_index: from, max_count: MAX_SAMPLES_PER_REPLY as u8 };
-        match self.link.request(&m)? {
+        let r = loop {
+            let m = Message::ReadSamples { from_index: from, max_count: self.batch };
+            let retries0 = self.link.stats.retries;
+            // Above one sample, a reply that keeps failing on a noisy line is asked
+            // for again, shorter (a new request: READ_SAMPLES changes nothing).
+            let limit = (self.batch > 1).then_some(BATCH_NOISY_RETRIES);
+            let r = self.link.request_limited(&m, limit);
+            let retried = self.link.stats.retries > retries0;
+            if retried {
+                self.batch = (self.batch / 2).max(1);
+                self.clean = 0;
+            }
+            match r {
+                Err(LinkError::NoReply { .. }) if limit.is_some() => continue,
+                Ok(Message::Samples(b))
+                    if !retried && b.as_slice().len() >= self.batch as usize =>
+                {
+                    // Only a full reply says that replies of this length get through.
+                    self.clean += 1;
+                    if self.clean >= BATCH_GROW_AFTER
+                        && (self.batch as usize) < MAX_SAMPLES_PER_REPLY
+                    {
+                        self.batch += 1;
+                        self.clean = 0;
+                    }
+                    break Ok(Message::Samples(b));
+                }
+                r => break r,
+            }
+        };
+        match r? {
             Message::Samples(b) => Ok(Ok(b.as_slice().iter().map(|s| self.scale(s)).collect())),
             Message::Nak { reason: NakReason::Overwritten, detail, .. } => Ok(Err(detail)),
             Message::Nak { reason, detail, .. } => Err(nak_err("READ_SAMPLES", reason, detail)),
@@ -419,7 +518,10 @@ impl Device {
     /// changes nothing on the unit).
     pub fn ping(&mut self, token: u32) -> Result<u64, DeviceError> {
         match self.req(&Message::Ping { token })? {
-            Message::Pong { token: t, uptime_us } if t == token => Ok(uptime_us),
+            Message::Pong { token: t, uptime_us } if t == token => {
+                self.note_uptime(None, uptime_us);
+                Ok(uptime_us)
+            }
             r => Err(unexpected("PING", &r)),
         }
     }
@@ -437,9 +539,9 @@ impl Device {
         }
     }
 
-    /// Most samples one READ_SAMPLES returns.
+    /// Most samples the next READ_SAMPLES asks for.
     pub fn batch_max(&self) -> usize {
-        MAX_SAMPLES_PER_REPLY
+        self.batch as usize
     }
 
     /// A phase boundary in the capture, if one is recorded.

@@ -10,22 +10,59 @@ use gyrocompass_protocol::{encode_message, Decoder, Message, MsgType, MAX_WIRE};
 
 use crate::transport::Transport;
 
-/// Timeout and retries of one request type.
+/// Timeout and retries of one request.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Policy {
     /// How long to wait for the reply, per attempt.
     pub timeout: Duration,
-    /// Attempts after the first.
+    /// Attempts after the first while the line stays silent (no unit, wrong port).
     pub retries: u32,
+    /// Attempts after the first in all while the line shows damaged frames (a
+    /// noisy line, where the unit is plainly there and answering).
+    pub noisy_retries: u32,
 }
 
-/// The policy of `docs/protocol.md` §4 for a request type.
-pub fn policy_for(t: MsgType) -> Policy {
+/// Wire bytes of the longest reply to `msg` (frame overhead, COBS and delimiters
+/// included): what a timeout must allow for.
+fn longest_reply_wire(msg: &Message) -> usize {
+    let payload = match msg {
+        Message::ReadSamples { max_count, .. } => 1 + 30 * *max_count as usize,
+        _ => 41,
+    };
+    payload + 8 + 1 + 2
+}
+
+/// The policy of `docs/protocol.md` §4.5 for `msg` (its frame `request_wire` bytes
+/// long) on a line of `baud`, for a unit whose clock runs at `rate` × wall time: the
+/// unit's processing allowance (5 ms of its clock) is stretched for a unit slower
+/// than wall time, and the wire time of both frames is added at the line's rate.
+pub fn policy_for(msg: &Message, request_wire: usize, baud: u32, rate: f64) -> Policy {
     let ms = Duration::from_millis;
-    match t {
-        MsgType::ReadSamples => Policy { timeout: ms(60), retries: 20 },
-        MsgType::SelfTest => Policy { timeout: ms(1000), retries: 1 },
-        _ => Policy { timeout: ms(50), retries: 3 },
+    let slow = if rate.is_finite() && rate > 0.0 && rate < 1.0 { 1.0 / rate } else { 1.0 };
+    // Whole µs, rounded up.
+    let wire = |bytes: usize| {
+        Duration::from_micros((bytes as u64 * 10 * 1_000_000).div_ceil(baud.max(1) as u64))
+    };
+    let req = request_wire;
+    match msg {
+        // 5 ms processing + both frames on the wire + 10 ms margin: a lost reply costs
+        // little, so a noisy line is retried quickly.
+        Message::ReadSamples { .. } => Policy {
+            timeout: ms(5).mul_f64(slow) + wire(req + longest_reply_wire(msg)) + ms(10),
+            retries: 20,
+            noisy_retries: 40,
+        },
+        // 500 ms of the unit's clock for the test itself.
+        Message::SelfTest => Policy {
+            timeout: ms(1000).mul_f64(slow) + wire(req + longest_reply_wire(msg)),
+            retries: 1,
+            noisy_retries: 5,
+        },
+        _ => Policy {
+            timeout: (ms(50).mul_f64(slow)).max(ms(15) + wire(req + longest_reply_wire(msg))),
+            retries: 5,
+            noisy_retries: 20,
+        },
     }
 }
 
@@ -103,12 +140,25 @@ fn io_err(command: &'static str, source: std::io::Error) -> LinkError {
     }
 }
 
+/// Quiet time after a damaged frame before the request is sent again: the rest of
+/// a reply broken in two by a corrupted byte has arrived by then, so a retry never
+/// talks over the unit on the half-duplex bus.
+const QUIET_AFTER_DAMAGE: Duration = Duration::from_millis(2);
+
+/// Requests after the last damaged frame during which the line still counts as
+/// noisy.
+const NOISY_MEMORY: u64 = 200;
+
 /// Request/response over a transport.
 pub struct Link {
     t: Box<dyn Transport>,
     address: u8,
     seq: u8,
     decoder: Decoder,
+    baud: u32,
+    rate: f64,
+    /// Requests since the last damaged frame was seen (`u64::MAX`: never).
+    since_damage: u64,
     /// Counters.
     pub stats: LinkStats,
 }
@@ -116,12 +166,38 @@ pub struct Link {
 impl Link {
     /// A link to the unit at `address`.
     pub fn new(t: Box<dyn Transport>, address: u8) -> Link {
-        Link { t, address, seq: 0, decoder: Decoder::new(), stats: LinkStats::default() }
+        let baud = t.baud();
+        Link {
+            t,
+            address,
+            seq: 0,
+            decoder: Decoder::new(),
+            baud,
+            rate: 1.0,
+            since_damage: u64::MAX,
+            stats: LinkStats::default(),
+        }
+    }
+
+    /// The unit's clock runs at `rate` × the transport's clock (measured by the
+    /// device layer from the uptimes in replies): timeouts allow for a slow unit,
+    /// and quiet waits on a real line are timed by it.
+    pub fn set_unit_rate(&mut self, rate: f64) {
+        if rate.is_finite() && rate > 0.0 {
+            self.rate = rate;
+            self.t.set_unit_rate(rate);
+        }
     }
 
     /// The transport.
     pub fn transport(&mut self) -> &mut dyn Transport {
         self.t.as_mut()
+    }
+
+    /// The transport's clock (wall time on a real line, device time on the
+    /// virtual one).
+    pub fn clock(&self) -> Duration {
+        self.t.clock()
     }
 
     /// Let device time pass with the line quiet.
@@ -131,18 +207,34 @@ impl Link {
 
     /// Send `msg` and return the unit's reply (its reply type or a NAK).
     pub fn request(&mut self, msg: &Message) -> Result<Message, LinkError> {
+        self.request_limited(msg, None)
+    }
+
+    /// [`Link::request`], giving up after `noisy_retries` retries on a noisy line
+    /// (fewer than the policy's), so the caller can ask for less: a shorter reply is
+    /// likelier to cross a noisy line whole.
+    pub fn request_limited(
+        &mut self,
+        msg: &Message,
+        noisy_retries: Option<u32>,
+    ) -> Result<Message, LinkError> {
         let t = msg.msg_type();
-        let pol = policy_for(t);
         self.seq = self.seq.wrapping_add(1);
         let seq = self.seq;
         let mut frame = [0u8; MAX_WIRE];
         let n = encode_message(self.address, seq, msg, &mut frame).expect("requests fit a frame");
+        let mut pol = policy_for(msg, n, self.baud, self.rate);
+        if let Some(k) = noisy_retries {
+            pol.noisy_retries = pol.noisy_retries.min(k);
+        }
         let want = t as u8 | 0x80;
         let mut seen = LineSeen::default();
         self.stats.requests += 1;
+        self.since_damage = self.since_damage.saturating_add(1);
         let command = t.name();
         tracing::trace!(command, seq, "request");
-        for attempt in 0..=pol.retries {
+        let mut attempt = 0u32;
+        loop {
             if attempt > 0 {
                 self.stats.retries += 1;
                 tracing::debug!(command, attempt, "retry");
@@ -154,14 +246,21 @@ impl Link {
             // line, device time on the virtual one), so a stream of garbage cannot
             // hold the link forever.
             let deadline = self.t.clock() + pol.timeout;
+            // A damaged frame in this attempt: the reply is spoilt, so once the line
+            // is quiet the request goes again at once rather than at the timeout.
+            let mut damaged = false;
             loop {
                 let now = self.t.clock();
                 if now >= deadline {
                     break;
                 }
-                let slice = (deadline - now).min(Duration::from_millis(10));
+                let wait = if damaged { QUIET_AFTER_DAMAGE } else { Duration::from_millis(10) };
+                let slice = (deadline - now).min(wait);
                 let got = self.t.recv(&mut buf, slice).map_err(|source| io_err(command, source))?;
                 if got == 0 {
+                    if damaged {
+                        break;
+                    }
                     continue;
                 }
                 seen.bytes += got as u64;
@@ -170,6 +269,8 @@ impl Link {
                         None => {}
                         Some(Err(e)) => {
                             seen.bad_frames += 1;
+                            damaged = true;
+                            self.since_damage = 0;
                             self.stats.bad_frames += 1;
                             tracing::trace!(command, error = %e, "rejected frame");
                         }
@@ -195,10 +296,18 @@ impl Link {
                     }
                 }
             }
+            attempt += 1;
+            // A line that damaged frames lately is noisy: a silent attempt there is
+            // a request the unit never understood, not a missing unit.
+            let noisy = seen.bad_frames > 0 || self.since_damage < NOISY_MEMORY;
+            let limit = if noisy { pol.noisy_retries } else { pol.retries };
+            if attempt > limit {
+                break;
+            }
         }
         Err(LinkError::NoReply {
             command,
-            attempts: pol.retries + 1,
+            attempts: attempt,
             timeout_ms: pol.timeout.as_millis() as u64,
             seen,
         })

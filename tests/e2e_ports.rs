@@ -153,3 +153,25 @@ fn the_host_keeps_the_bus_turnaround_at_every_speed_factor() {
         }
     }
 }
+
+#[test]
+fn a_unit_whose_clock_runs_at_another_speed_than_the_host_was_told_still_measures() {
+    // docs/protocol.md §1.2: every wait on the unit is timed by the unit's own
+    // clock (its uptimes), so a wrong `--device-speed`, or none, costs time at worst.
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let srv = serve(&["--pty", "--scenario", "speed=10,azimuth=210,seed=8"]);
+    for told in ["40", "1"] {
+        let out = Command::new(bin())
+            .args(["measure", "--lat", "55.7", "--port", &srv.1, "--device-speed", told])
+            .args(["--dwell", "10s", "--preliminary", "2s"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "told {told}× of a 10× unit: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        check(&m, 210.0);
+    }
+}

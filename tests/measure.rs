@@ -131,6 +131,28 @@ fn line_faults_give_the_same_azimuth_or_a_clear_error() {
 }
 
 #[test]
+fn a_line_with_one_bit_in_a_thousand_wrong_still_measures() {
+    // docs/protocol.md §7: at BER 1e-3 nine long replies in ten are spoilt. The host
+    // retries at once after a damaged frame, asks for fewer samples while replies
+    // fail, and does not take a noisy line for a missing unit.
+    for seed in [31, 32, 33] {
+        let spec = format!("azimuth=75,seed={seed},ber=1e-3");
+        let m = run(&spec, cfg(Scheme::Classic)).unwrap_or_else(|e| panic!("{spec}: {e}"));
+        assert!(
+            m.quality.link_bad_frames > 100,
+            "{spec}: {} bad frames",
+            m.quality.link_bad_frames
+        );
+        let e = err_deg(&m, 75.0);
+        assert!(
+            e.abs() < 3.0 * m.azimuth.p90_deg.unwrap(),
+            "{spec}: error {e}° vs p90 {}°",
+            m.azimuth.p90_deg.unwrap()
+        );
+    }
+}
+
+#[test]
 fn a_line_too_bad_to_use_is_a_clear_error() {
     let e = run("seed=3,lose=0.9", cfg(Scheme::Classic)).unwrap_err();
     let s = e.to_string();

@@ -69,9 +69,10 @@ fn replay(path: &Path) -> String {
 fn record(name: &str, args: &str, cut: Option<usize>) {
     let cap = dir().join(format!("{name}.capture"));
     let mut cmd = Command::new(bin());
-    cmd.arg("measure").args(args.split(' ')).args(DWELL).arg("--record").arg(&cap);
+    cmd.arg("measure").args(args.split(' ')).args(DWELL).arg("--record").arg(&cap).arg("--force");
     let o = cmd.output().unwrap();
-    assert!(cap.exists(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(cap.exists() && !stderr.contains("--force"), "{name}: {stderr}");
     if let Some(n) = cut {
         let text = std::fs::read_to_string(&cap).unwrap();
         let kept: Vec<&str> = text.lines().take(n).collect();

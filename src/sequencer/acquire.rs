@@ -211,7 +211,7 @@ impl Sequencer<'_> {
         self.total_left_s -= dwell_s;
         if lost > 0 {
             let msg = format!(
-                "`{label}`: {lost} samples were overwritten in the unit before they were read (host too slow); the cumulative counter keeps their angle, only time resolution is lost"
+                "`{label}`: {lost} samples were overwritten in the unit before they were read (the host or the line too slow to carry them all); the cumulative counter keeps their angle, only time resolution is lost"
             );
             tracing::warn!("{msg}");
             self.warnings.push(msg);

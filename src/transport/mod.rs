@@ -56,6 +56,13 @@ pub trait Transport: Send {
     /// has passed since the last byte of the unit's reply (the bus is half duplex;
     /// `docs/protocol.md` §1). Wall time whatever the unit's clock speed.
     fn turnaround(&mut self) {}
+    /// The line's baud rate (for the link's timeouts: the wire time of a frame).
+    fn baud(&self) -> u32 {
+        115_200
+    }
+    /// The unit's clock was measured to run at `rate` × this transport's clock: a
+    /// real line times its quiet waits (given in device time) by it.
+    fn set_unit_rate(&mut self, _rate: f64) {}
 }
 
 /// Least wall time between the end of a reply and the next request, with a margin
@@ -95,6 +102,10 @@ impl WallClock {
     }
     pub(crate) fn idle(&self, d: Duration) {
         std::thread::sleep(d.div_f64(self.device_speed));
+    }
+    /// The unit's clock, as measured, replaces the speed the host was told.
+    pub(crate) fn set_unit_rate(&mut self, rate: f64) {
+        self.device_speed = rate.clamp(1e-3, 1e4);
     }
     pub(crate) fn clock(&self) -> Duration {
         self.opened.elapsed()

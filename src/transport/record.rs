@@ -37,6 +37,7 @@ impl Recorder {
             writeln!(out, "# {k}: {}", v.replace('\n', " "))?;
         }
         writeln!(out, "# port: {}", inner.describe())?;
+        writeln!(out, "# baud: {}", inner.baud())?;
         if let Some(s) = inner.simulated() {
             writeln!(out, "# scenario: {s}")?;
         }
@@ -121,6 +122,14 @@ impl Transport for Recorder {
 
     fn turnaround(&mut self) {
         self.inner.turnaround()
+    }
+
+    fn baud(&self) -> u32 {
+        self.inner.baud()
+    }
+
+    fn set_unit_rate(&mut self, rate: f64) {
+        self.inner.set_unit_rate(rate)
     }
 
     fn clock(&self) -> Duration {

@@ -138,6 +138,11 @@ impl Transport for ReplayTransport {
         self.now
     }
 
+    fn baud(&self) -> u32 {
+        // The recorded line's rate, so the replayed timeouts are the recorded ones.
+        self.cap.get("baud").and_then(|b| b.trim().parse().ok()).unwrap_or(115_200)
+    }
+
     fn describe(&self) -> String {
         format!("replay of {}", self.path)
     }

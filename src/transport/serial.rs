@@ -57,6 +57,14 @@ impl Transport for SerialTransport {
         self.wall.turnaround()
     }
 
+    fn baud(&self) -> u32 {
+        self.baud
+    }
+
+    fn set_unit_rate(&mut self, rate: f64) {
+        self.wall.set_unit_rate(rate)
+    }
+
     fn clock(&self) -> Duration {
         self.wall.clock()
     }

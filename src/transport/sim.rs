@@ -95,7 +95,8 @@ impl Transport for SimTransport {
         }
         match self.clock {
             Clock::Virtual => {
-                let deadline = self.now_us + timeout.as_micros() as u64;
+                // Rounded up: a wait of less than a µs still moves the clock.
+                let deadline = self.now_us + (timeout.as_nanos().div_ceil(1000) as u64).max(1);
                 match self.queue.next_due() {
                     Some(t) if t <= deadline => {
                         self.now_us = self.now_us.max(t);
@@ -132,6 +133,10 @@ impl Transport for SimTransport {
 
     fn clock(&self) -> Duration {
         Duration::from_micros(self.now())
+    }
+
+    fn baud(&self) -> u32 {
+        self.baud
     }
 
     fn describe(&self) -> String {

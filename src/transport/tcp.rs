@@ -57,6 +57,10 @@ impl Transport for TcpTransport {
         self.wall.idle(d)
     }
 
+    fn set_unit_rate(&mut self, rate: f64) {
+        self.wall.set_unit_rate(rate)
+    }
+
     fn turnaround(&mut self) {
         self.wall.turnaround()
     }

@@ -29,10 +29,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     while let Some(a) = it.next() {
         if a == "--port" || a == "--record" || a == "--output" || a == "--log-json" {
             it.next();
-        } else if a.starts_with("--port=")
+        } else if a == "--force"
+            || a.starts_with("--port=")
             || a.starts_with("--record=")
             || a.starts_with("--output=")
+            || a.starts_with("--log-json=")
         {
+            // `--force` only lets `--record` overwrite: nothing to do in a replay.
         } else {
             args.push(a);
         }
