@@ -4,6 +4,7 @@
 
 pub mod attitude;
 pub mod capture;
+pub mod conformance;
 pub mod device;
 pub mod durable;
 pub mod earth;

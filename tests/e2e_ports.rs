@@ -175,3 +175,19 @@ fn a_unit_whose_clock_runs_at_another_speed_than_the_host_was_told_still_measure
         check(&m, 210.0);
     }
 }
+
+#[test]
+fn the_simulated_unit_passes_every_conformance_rule_in_process_and_over_a_pty() {
+    // docs/protocol.md §10: the rules a maker runs against their firmware.
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let srv = serve(&["--pty", "--scenario", "speed=20"]);
+    for port in ["sim", srv.1.as_str()] {
+        let out =
+            Command::new(bin()).args(["conformance", "--port", port, "--json"]).output().unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let failed: Vec<_> =
+            v["rules"].as_array().unwrap().iter().filter(|r| r["passed"] != true).collect();
+        assert!(out.status.success() && failed.is_empty(), "{port}: {failed:?}");
+        assert_eq!(v["rules"].as_array().unwrap().len(), 18);
+    }
+}

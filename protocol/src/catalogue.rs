@@ -183,7 +183,8 @@ macro_rules! catalogue {
                 let want = match t {
                     $(MsgType::$name => catalogue!(@len $shape payload ($($ct)?) {$($t),*}),)*
                 };
-                if payload.len() != want {
+                let extended = t.extensible() && payload.len() > want;
+                if payload.len() != want && !extended {
                     return Err(MessageError::Length { msg_type, got: payload.len() });
                 }
                 let field = |field| MessageError::Field { msg_type, field };

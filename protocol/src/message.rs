@@ -114,6 +114,14 @@ impl MsgType {
     pub fn is_request(self) -> bool {
         (self as u8) & 0x80 == 0
     }
+
+    /// True for the replies a minor revision of version 1 may extend at the end
+    /// (`docs/protocol.md` §9, rule V2): every fixed-layout reply. A receiver takes
+    /// a longer payload and ignores the bytes after the layout it knows. Requests
+    /// and SAMPLES (records of a fixed 30 bytes) are never extended.
+    pub fn extensible(self) -> bool {
+        !self.is_request() && self != MsgType::Samples
+    }
 }
 
 impl Field for DeviceState {

@@ -135,6 +135,31 @@ fn wrong_version_and_bad_layouts_are_typed_errors() {
 }
 
 #[test]
+fn a_minor_revision_may_extend_replies_but_never_requests_or_samples() {
+    // docs/protocol.md §9, rules V2 and V3.
+    let mut buf = [0u8; MAX_PAYLOAD];
+    let pong = Message::Pong { token: 7, uptime_us: 1_000_000 };
+    let n = pong.encode_payload(&mut buf);
+    let mut longer = buf[..n].to_vec();
+    longer.extend([0xAB, 0xCD]);
+    assert_eq!(
+        Message::decode(0x89, &longer),
+        Ok(pong),
+        "extra bytes after a reply's layout are ignored"
+    );
+    assert!(Message::decode(0x89, &buf[..n - 1]).is_err(), "a short reply is still refused");
+    // A longer request is refused: the unit answers it NAK BAD_LENGTH.
+    assert_eq!(
+        Message::decode(0x09, &[1, 2, 3, 4, 5]),
+        Err(MessageError::Length { msg_type: 9, got: 5 })
+    );
+    // SAMPLES records stay 30 bytes: one more byte is a length error.
+    let mut samples = vec![0u8];
+    samples.push(0);
+    assert!(Message::decode(0x86, &samples).is_err());
+}
+
+#[test]
 fn fuzz_finds_stay_fixed() {
     // Named regression inputs for the decoder (see protocol/fuzz/README.md); each
     // once looked risky: COBS codes pointing past the end, 0xFF runs, lone codes.

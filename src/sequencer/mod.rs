@@ -206,8 +206,15 @@ impl<'a> Sequencer<'a> {
             st = self.dev.status()?;
         }
         if st.serious_fault() {
+            // What the unit's own test finds says more than the latched bits
+            // (docs/protocol.md §5: SELF_TEST is allowed in Fault).
+            let test = match self.dev.self_test() {
+                Ok(f) if f.is_empty() => "; its self-test passes now".to_string(),
+                Ok(f) => format!("; its self-test fails: {}", f.join(", ")),
+                Err(e) => format!("; its self-test could not run: {e}"),
+            };
             return Err(DeviceError::Faulted(format!(
-                "{} (state {}); clear them with `gyrocompass reset` after checking the unit",
+                "{} (state {}){test}; clear them with `gyrocompass reset` after checking the unit",
                 st.faults.join(", "),
                 st.state
             ))

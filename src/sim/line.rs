@@ -92,16 +92,22 @@ pub struct ReplyQueue {
 impl ReplyQueue {
     /// Hand the unit's `replies` to a request received at `now_us` through the line,
     /// which may lose, damage or delay each.
+    /// `busy_us` is the unit's own extra time before it answers (a self-test).
     pub fn schedule(
         &mut self,
         now_us: u64,
         replies: Vec<Vec<u8>>,
+        busy_us: u64,
         line: &mut LineFaults,
         baud: u32,
     ) {
         for reply in replies {
             if let Fate::Deliver(extra, b) = line.reply(&reply) {
-                let at = now_us + super::unit::PROCESSING_US + line_time_us(b.len(), baud) + extra;
+                let at = now_us
+                    + busy_us
+                    + super::unit::PROCESSING_US
+                    + line_time_us(b.len(), baud)
+                    + extra;
                 let pos = self.q.iter().position(|(t, _)| *t > at).unwrap_or(self.q.len());
                 self.q.insert(pos, (at, b));
             }

@@ -41,7 +41,9 @@ fn serve_stream<S: Read + Write>(
         unit.advance_to(now);
         if n > 0 {
             let damaged = line.damage(&buf[..n]);
-            queue.schedule(now, unit.receive(&damaged), line, baud);
+            let replies = unit.receive(&damaged);
+            let busy = unit.take_reply_delay_us();
+            queue.schedule(now, replies, busy, line, baud);
         }
         // Reply on time. A blocking read's timeout is rounded to the kernel's tick
         // (4 ms here), far coarser than a reply's few ms of device time, so a reply

@@ -45,6 +45,8 @@ pub const LOCK_US: u64 = 300_000;
 pub const BOOT_US: u64 = 2_000_000;
 /// Time the unit stays silent in a power cycle, µs.
 pub const POWER_OFF_US: u64 = 1_000_000;
+/// SELF_TEST's duration, µs of device time.
+pub const SELF_TEST_US: u64 = 500_000;
 /// Firmware processing time before a reply starts, µs.
 pub const PROCESSING_US: u64 = 2_000;
 
@@ -120,6 +122,7 @@ pub struct SimUnit {
     stuck_pulses: Option<i64>,
     power_cycled: bool,
     pending_reset: bool,
+    reply_delay_us: u64,
     /// Frames the unit received, and of them, rejected by the decoder.
     pub stats: UnitStats,
 }
@@ -221,6 +224,7 @@ impl SimUnit {
             stuck_pulses: None,
             power_cycled: false,
             pending_reset: false,
+            reply_delay_us: 0,
             stats: UnitStats::default(),
         };
         u.boot(0, 0);

@@ -85,7 +85,8 @@ impl Transport for SimTransport {
         self.unit.advance_to(now);
         let damaged = self.line.damage(bytes);
         let replies = self.unit.receive(&damaged);
-        self.queue.schedule(now, replies, &mut self.line, self.baud);
+        let busy = self.unit.take_reply_delay_us();
+        self.queue.schedule(now, replies, busy, &mut self.line, self.baud);
         Ok(())
     }
 

@@ -120,11 +120,12 @@ pub fn parse_unit(s: &str) -> Result<AngleUnit, gyrocompass::error::InputError> 
     AngleUnit::parse(s)
 }
 
-pub fn open_device(
+/// Open the transport at `--port` (wrapped in its recorder when `--record` is given).
+pub fn open_transport(
     p: &PortArgs,
     lat_deg: f64,
     command: &str,
-) -> anyhow::Result<gyrocompass::device::Device> {
+) -> anyhow::Result<Box<dyn gyrocompass::transport::Transport>> {
     if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
         return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
     }
@@ -135,6 +136,16 @@ pub fn open_device(
     })?;
     let lat = (command == "measure").then_some(lat_deg);
     let t = wrap_recorder(t, p.record.as_deref(), p.force, command, lat)?;
+    Ok(t)
+}
+
+/// Open the unit at `--port` (with its recorder) as a [`Device`](gyrocompass::device::Device).
+pub fn open_device(
+    p: &PortArgs,
+    lat_deg: f64,
+    command: &str,
+) -> anyhow::Result<gyrocompass::device::Device> {
+    let t = open_transport(p, lat_deg, command)?;
     Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
 }
 

@@ -50,6 +50,8 @@ pub enum Cmd {
     Reset(cmd::reset::Args),
     /// Run the unit's built-in test.
     SelfTest(cmd::self_test::Args),
+    /// Check a unit against every numbered rule of the protocol (docs/protocol.md §10).
+    Conformance(cmd::conformance::Args),
     /// The accuracy benchmark: many simulated measurements with random truth.
     #[cfg(feature = "sim")]
     Montecarlo(cmd::montecarlo::Args),
@@ -75,6 +77,7 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
         Cmd::Rotate(a) => cmd::rotate::run(a),
         Cmd::Reset(a) => cmd::reset::run(a),
         Cmd::SelfTest(a) => cmd::self_test::run(a),
+        Cmd::Conformance(a) => cmd::conformance::run(a),
         #[cfg(feature = "sim")]
         Cmd::Montecarlo(a) => cmd::montecarlo::run(a),
         Cmd::Replay(a) => cmd::replay::run(a),

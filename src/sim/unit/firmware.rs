@@ -28,6 +28,7 @@ impl SimUnit {
                         }
                     }
                     self.stats.executed += 1;
+                    self.reply_delay_us = 0;
                     let reply = self.execute(frame.header.msg_type, frame.payload());
                     let mut buf = [0u8; MAX_WIRE];
                     let n = encode_message(self.sc.address, frame.header.seq, &reply, &mut buf)
@@ -45,6 +46,12 @@ impl SimUnit {
             }
         }
         out
+    }
+
+    /// Device time the last executed request takes before its reply starts, beyond
+    /// the usual processing time (SELF_TEST's test), µs; the transports add it.
+    pub fn take_reply_delay_us(&mut self) -> u64 {
+        std::mem::take(&mut self.reply_delay_us)
     }
 
     fn nak(req: MsgType, reason: NakReason, detail: u32) -> Message {
@@ -177,6 +184,8 @@ impl SimUnit {
                 }
                 self.run = Some((run_id, self.next_index));
                 self.state = DeviceState::Accumulating;
+                // `overrun` is about the run it happened in: a new run clears it.
+                self.faults &= !Faults::OVERRUN;
                 Message::StartRunAck { run_id, first_index: self.next_index }
             }
             Message::StopRun { run_id } => match self.run {
@@ -219,11 +228,18 @@ impl SimUnit {
                 self.pending_reset = true;
                 Message::ResetAck { boot_id }
             }
+            // The test takes SELF_TEST_US of device time, and the reply comes when
+            // it is done. In Fault too: that is when a crew needs it most. The
+            // latched faults stay until RESET; the reply names what fails now.
             Message::SelfTest => match self.state {
-                DeviceState::Idle => {
-                    Message::SelfTestReply { failed: Faults(self.faults), duration_ms: 500 }
+                DeviceState::Idle | DeviceState::Fault => {
+                    self.reply_delay_us = SELF_TEST_US;
+                    let latched = Faults::CLUTCH | Faults::ENCODER | Faults::GYRO;
+                    Message::SelfTestReply {
+                        failed: Faults(self.faults & latched),
+                        duration_ms: (SELF_TEST_US / 1000) as u16,
+                    }
                 }
-                DeviceState::Fault => Self::nak(t, NakReason::Faulted, self.faults as u32),
                 s => wrong(s),
             },
             Message::Ping { token } => {

@@ -1,0 +1,57 @@
+//! `gyrocompass conformance`: every numbered rule of `docs/protocol.md` §10 run
+//! against a unit, each reported pass or fail, for a maker checking their firmware.
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass conformance`.
+#[derive(ClapArgs)]
+pub struct Args {
+    #[command(flatten)]
+    pub port: PortArgs,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run it: exit 0 when every rule passed, 3 when one failed. The unit is left Idle
+/// at position 0 (the last rule resets it).
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let Args { port, json } = a;
+    let t = open_transport(&port, 0.0, "conformance")?;
+    let verdicts = gyrocompass::conformance::run(t, port.address);
+    let failed: Vec<&str> = verdicts.iter().filter(|v| !v.passed).map(|v| v.rule).collect();
+    if json {
+        let v = serde_json::json!({
+            "schema": "gyrocompass/conformance/v1",
+            "protocol_version": gyrocompass_protocol::PROTOCOL_VERSION,
+            "passed": failed.is_empty(),
+            "rules": verdicts,
+        });
+        print_stdout(&v.to_string());
+    } else {
+        let mut s = String::new();
+        for v in &verdicts {
+            let mark = if v.passed { "pass" } else { "FAIL" };
+            s.push_str(&format!("{mark}  {:<4} {}", v.rule, v.title));
+            if !v.detail.is_empty() {
+                s.push_str(&format!("\n            {}", v.detail));
+            }
+            s.push('\n');
+        }
+        s.push_str(&format!("{} of {} rules pass", verdicts.len() - failed.len(), verdicts.len()));
+        print_stdout(&s);
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(anyhow!(DeviceFailure(format!(
+            "the unit breaks protocol rule(s) {} (docs/protocol.md §10)",
+            failed.join(", ")
+        ))))
+    }
+}
