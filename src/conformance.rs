@@ -355,7 +355,7 @@ fn c_retry_cache(p: &mut Probe) -> Result<String, String> {
     // The same request with a new seq is a new request.
     let seq2 = p.next_seq();
     let n = encode_message(p.address, seq2, &Message::Ping { token: 0xC0FFEE }, &mut out).unwrap();
-    let (_, c) = p.exchange(&out[..n].to_vec(), seq2)?;
+    let (_, c) = p.exchange(&out[..n], seq2)?;
     if c == a {
         return Err("a PING with a new seq got the cached reply".into());
     }
@@ -530,7 +530,7 @@ fn c_self_test(p: &mut Probe) -> Result<String, String> {
     let seq = p.next_seq();
     let mut out = [0u8; MAX_WIRE];
     let n = encode_message(p.address, seq, &Message::SelfTest, &mut out).unwrap();
-    p.send_bytes(&out[..n].to_vec())?;
+    p.send_bytes(&out[..n])?;
     // Up to 1 s of the unit's clock, at any clock speed: wait, then ask STATUS.
     let mut reply = None;
     for _ in 0..40 {
