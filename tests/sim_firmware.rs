@@ -128,6 +128,12 @@ fn ring_buffer_overwrites_and_says_so() {
         Message::Samples(b) => assert!(b.as_slice().is_empty()),
         m => panic!("{m:?}"),
     }
+    // docs/protocol.md §5 (fault bits): `overrun` stays until the run ends, and the
+    // next START_RUN clears it.
+    assert!(matches!(h.req(&mut u, &Message::StopRun { run_id: 1 }), Message::StopRunAck { .. }));
+    assert!(status(&mut u, &mut h).2.has(Faults::OVERRUN), "latched after STOP_RUN");
+    assert!(matches!(h.req(&mut u, &Message::StartRun { run_id: 2 }), Message::StartRunAck { .. }));
+    assert!(!status(&mut u, &mut h).2.has(Faults::OVERRUN), "cleared by the next run");
 }
 
 #[test]
@@ -142,6 +148,17 @@ fn clutch_fault_stops_the_unit_until_reset() {
         h.req(&mut u, &Message::StartRun { run_id: 1 }),
         Message::Nak { reason: NakReason::Faulted, .. }
     ));
+    // SELF_TEST runs in Fault (docs/protocol.md §5) and names what fails; its reply
+    // comes after the test's 500 ms of device time, which the unit says it needs.
+    assert_eq!(u.take_reply_delay_us(), 0);
+    match h.req(&mut u, &Message::SelfTest) {
+        Message::SelfTestReply { failed, duration_ms } => {
+            assert!(failed.has(Faults::CLUTCH));
+            assert_eq!(duration_ms, 500);
+        }
+        m => panic!("{m:?}"),
+    }
+    assert_eq!(u.take_reply_delay_us(), 500_000);
     // RESET of a wrong boot is refused with the present one; of the right one, restarts.
     match h.req(&mut u, &Message::Reset { boot_id: boot.wrapping_add(1) }) {
         Message::Nak { reason: NakReason::Mismatch, detail, .. } => assert_eq!(detail, boot as u32),
