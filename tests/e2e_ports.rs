@@ -191,3 +191,21 @@ fn the_simulated_unit_passes_every_conformance_rule_in_process_and_over_a_pty() 
         assert_eq!(v["rules"].as_array().unwrap().len(), 18);
     }
 }
+
+#[test]
+fn rs485_mode_is_set_on_a_serial_port_or_refused_clearly() {
+    // docs/protocol.md §1.1. A pseudo-terminal has no RS-485 mode: the kernel's
+    // refusal is reported (exit 3) with what to do; on a non-serial port the flag
+    // is a usage error (exit 2). The ioctl's success needs a real UART.
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let srv = serve(&["--pty", "--scenario", "speed=20"]);
+    let out = Command::new(bin()).args(["info", "--port", &srv.1, "--rs485"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("RS-485 mode could not be set") && err.contains("adapter"), "{err}");
+    let out = Command::new(bin()).args(["info", "--port", "sim", "--rs485"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    // Without the flag the same pty works.
+    let out = Command::new(bin()).args(["info", "--port", &srv.1]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}

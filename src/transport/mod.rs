@@ -137,6 +137,8 @@ pub struct OpenOptions {
     /// hardware; a standalone simulated unit may run faster (its `speed`), and the
     /// host's quiet waits shrink by this factor.
     pub device_speed: f64,
+    /// Put a serial port in the kernel's RS-485 mode (RTS high while sending).
+    pub rs485: bool,
 }
 
 /// Where the unit is (`--port`), parsed once: a serial port, a TCP device server,
@@ -258,14 +260,15 @@ impl PortAddress {
 
     /// Open its transport.
     pub fn open(&self, opts: &OpenOptions) -> Result<Box<dyn Transport>, OpenError> {
+        if opts.rs485 && !matches!(self, PortAddress::Serial(_)) {
+            return Err(OpenError::Rs485NotSerial(self.to_string()));
+        }
         Ok(match self {
             #[cfg(feature = "sim")]
             PortAddress::Sim(sc) => Box::new(sim::SimTransport::new(sc, sc.lat.unwrap_or(0.0))),
             PortAddress::Tcp(a) => Box::new(tcp::TcpTransport::connect(a, opts.device_speed)?),
             PortAddress::Replay(p) => Box::new(replay::ReplayTransport::open(p)?),
-            PortAddress::Serial(p) => {
-                Box::new(serial::SerialTransport::open(p, opts.baud, opts.device_speed)?)
-            }
+            PortAddress::Serial(p) => Box::new(serial::SerialTransport::open(p, opts)?),
         })
     }
 }
@@ -287,6 +290,17 @@ pub enum OpenError {
         /// The OS error.
         source: serialport::Error,
     },
+    /// The port cannot be put in the kernel's RS-485 mode.
+    #[error("`{path}`: the kernel's RS-485 mode could not be set ({why}). Use an adapter with automatic send-data control and no --rs485, or enable RS-485 for this UART (device tree `linux,rs485-enabled-at-boot-time`)")]
+    Rs485 {
+        /// Port path.
+        path: String,
+        /// Why.
+        why: String,
+    },
+    /// --rs485 on something that is not a serial port.
+    #[error("--rs485 applies to a serial port, not to `{0}`")]
+    Rs485NotSerial(String),
     /// The TCP connection failed.
     #[error("cannot connect to `{addr}`: {source}")]
     Tcp {

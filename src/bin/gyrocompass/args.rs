@@ -34,6 +34,11 @@ pub struct PortArgs {
     /// Overwrite an existing --record file.
     #[arg(long, requires = "record")]
     pub force: bool,
+    /// Put the serial port in the kernel's RS-485 mode (RTS high while sending),
+    /// for a UART that drives the transceiver from RTS; not needed with an adapter
+    /// that switches direction itself (docs/protocol.md §1.1).
+    #[arg(long)]
+    pub rs485: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -129,9 +134,10 @@ pub fn open_transport(
     if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
         return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
     }
-    let opts = OpenOptions { baud: p.baud, device_speed: p.device_speed };
+    let opts = OpenOptions { baud: p.baud, device_speed: p.device_speed, rs485: p.rs485 };
     let t = p.port.clone().at_latitude(lat_deg).open(&opts).map_err(|e| match e {
         OpenError::Scenario(s) | OpenError::Address(s) => usage(s),
+        e @ OpenError::Rs485NotSerial(_) => usage(e.to_string()),
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
     let lat = (command == "measure").then_some(lat_deg);

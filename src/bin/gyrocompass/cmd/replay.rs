@@ -30,12 +30,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if a == "--port" || a == "--record" || a == "--output" || a == "--log-json" {
             it.next();
         } else if a == "--force"
+            || a == "--rs485"
             || a.starts_with("--port=")
             || a.starts_with("--record=")
             || a.starts_with("--output=")
             || a.starts_with("--log-json=")
         {
-            // `--force` only lets `--record` overwrite: nothing to do in a replay.
+            // `--force` only lets `--record` overwrite, `--rs485` only sets up a
+            // serial port: nothing to do in a replay.
         } else {
             args.push(a);
         }

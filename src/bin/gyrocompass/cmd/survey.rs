@@ -115,6 +115,7 @@ impl survey::Hooks for Cli {
             device_speed: 1.0,
             record: None,
             force: false,
+            rs485: false,
         };
         open_device(&pa, lat_deg, "survey").map_err(|e| match exit_code(&e) {
             EXIT_USAGE => RunError::Usage(format!("{e:#}")),
