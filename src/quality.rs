@@ -59,35 +59,60 @@ pub fn detect_motion(samples: &[Reading], info: &DeviceInfo) -> Option<Motion> {
     // between neighbouring complete blocks (samples lost to a slow host leave gaps).
     let per_block = ((1.0 / info.sample_period_s).round() as usize).max(1);
     let t0 = samples.first()?.time_us;
-    let mut blocks: Vec<(u64, Vec<&Reading>)> = vec![];
+    /// One 1-s block: its number, count, sums of the accelerometers, the gyro at its
+    /// last sample, and its first sample's time.
+    struct Block {
+        k: u64,
+        n: usize,
+        a: f64,
+        b: f64,
+        gyro_end: f64,
+        t_first_us: u64,
+    }
+    let mut blocks: Vec<Block> = Vec::with_capacity(samples.len() / per_block + 2);
     for s in samples {
         let k = (s.time_us - t0) / 1_000_000;
         match blocks.last_mut() {
-            Some((kk, v)) if *kk == k => v.push(s),
-            _ => blocks.push((k, vec![s])),
+            Some(bl) if bl.k == k => {
+                bl.n += 1;
+                bl.a += s.accel_a_g;
+                bl.b += s.accel_b_g;
+                bl.gyro_end = s.gyro_rad;
+            }
+            _ => blocks.push(Block {
+                k,
+                n: 1,
+                a: s.accel_a_g,
+                b: s.accel_b_g,
+                gyro_end: s.gyro_rad,
+                t_first_us: s.time_us,
+            }),
         }
     }
-    blocks.retain(|(_, v)| v.len() == per_block);
+    blocks.retain(|bl| bl.n == per_block);
     if blocks.len() < 4 {
         return None;
     }
-    let mean = |c: &[&Reading], f: fn(&Reading) -> f64| {
-        c.iter().map(|s| f(s)).sum::<f64>() / c.len() as f64
-    };
     // Runs of neighbouring blocks; a step is looked for within each run.
-    let mut a = vec![];
-    let mut b = vec![];
-    let mut g = vec![];
-    let mut at = vec![];
+    let cap = blocks.len();
+    let (mut a, mut b, mut g, mut at) = (
+        Vec::with_capacity(cap),
+        Vec::with_capacity(cap),
+        Vec::with_capacity(cap),
+        Vec::with_capacity(cap),
+    );
     for w in blocks.windows(2) {
-        if w[1].0 != w[0].0 + 1 {
+        if w[1].k != w[0].k + 1 {
             continue;
         }
-        a.push(mean(&w[1].1, |s| s.accel_a_g) - mean(&w[0].1, |s| s.accel_a_g));
-        b.push(mean(&w[1].1, |s| s.accel_b_g) - mean(&w[0].1, |s| s.accel_b_g));
-        let end = |v: &Vec<&Reading>| v[v.len() - 1].gyro_rad;
-        g.push(end(&w[1].1) - end(&w[0].1));
-        at.push(w[1].1[0].time_us as f64 * 1e-6);
+        let (n0, n1) = (w[0].n as f64, w[1].n as f64);
+        a.push(w[1].a / n1 - w[0].a / n0);
+        b.push(w[1].b / n1 - w[0].b / n0);
+        g.push(w[1].gyro_end - w[0].gyro_end);
+        at.push(w[1].t_first_us as f64 * 1e-6);
+    }
+    if at.is_empty() {
+        return None;
     }
     let t = |i: usize| at[i.min(at.len() - 1)];
     if let Some((i, s, thr)) = outlier(&a, ACCEL_FLOOR_G) {

@@ -194,7 +194,12 @@ impl Sequencer<'_> {
                         // abandoned at once, not at its end.
                         if done >= EARLY_MOTION_MIN_S && last.time_us >= next_check_us {
                             next_check_us = last.time_us + 1_000_000;
-                            if let Some(m) = detect_motion(&out, &info) {
+                            // The last EARLY_MOTION_WINDOW_S only: a check each second
+                            // over the whole of a day-long dwell would cost its square.
+                            // The whole dwell is judged once at its end.
+                            let from_us = last.time_us.saturating_sub(EARLY_MOTION_WINDOW_US);
+                            let k = out.partition_point(|s| s.time_us < from_us);
+                            if let Some(m) = detect_motion(&out[k..], &info) {
                                 motion = Some(m);
                                 break 'read;
                             }

@@ -32,6 +32,9 @@ pub const SETTLE_S: f64 = 0.2;
 
 /// Device time a dwell must span before motion is looked for while it runs, s.
 pub const EARLY_MOTION_MIN_S: f64 = 10.0;
+/// The span of samples the early motion check looks at, µs of device time: the
+/// longest default dwell (230 s) whole, and the last 300 s of a longer one.
+pub const EARLY_MOTION_WINDOW_US: u64 = 300_000_000;
 
 /// How to measure.
 #[derive(Debug, Clone)]

@@ -2,7 +2,9 @@
 //! source at its 1σ size (`docs/error-budget.md`), and the paper's closed forms of
 //! eq. (10) for comparison.
 
-use nalgebra::{DMatrix, DVector};
+#[cfg(test)]
+use nalgebra::DMatrix;
+use nalgebra::DVector;
 use serde::{Deserialize, Serialize};
 
 use super::{
@@ -123,9 +125,45 @@ fn term(name: Term, sigma_rad: f64) -> BudgetTerm {
 }
 
 /// ∫_0^x∫_0^y min(t, s) ds dt.
+/// ∫₀ˣ∫₀ʸ min(t, u) du dt: the covariance of two integrals of a Wiener process.
+#[cfg(test)]
 fn f_min(x: f64, y: f64) -> f64 {
     let (a, b) = if x <= y { (x, y) } else { (y, x) };
     a * a * b / 2.0 - a * a * a / 6.0
+}
+
+/// √(gᵀ C g) for C the covariance of the rows' increments under a unit bias random
+/// walk b(t) = W(t − t₀) (rad/s per √s), in time linear in the rows.
+///
+/// Σ gᵢ ∫ᵢ b dt = ∫ h(t) W(t) dt with h = Σ gᵢ 1[aᵢ, bᵢ], and W(t) = ∫ dW(s) over
+/// s < t, so its variance is ∫ H(s)² ds with H(s) = ∫ₛ h(t) dt. H is piecewise
+/// linear between the rows' ends; each piece is integrated exactly.
+fn walk_quad(rows: &[super::fit::Row], g: &DVector<f64>) -> f64 {
+    let t0 = rows.iter().map(|r| r.t_a).fold(f64::INFINITY, f64::min);
+    // Events: at a row's start its weight joins the slope, at its end it leaves.
+    let mut ev: Vec<(f64, f64)> = Vec::with_capacity(2 * rows.len() + 1);
+    for (r, gi) in rows.iter().zip(g.iter()) {
+        ev.push((r.t_a - t0, *gi));
+        ev.push((r.t_b - t0, -*gi));
+    }
+    ev.push((0.0, 0.0));
+    ev.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Sweep from the end: `slope` = Σ gᵢ over the rows active in (x_j, x_{j+1}).
+    let mut slope: f64 = ev.iter().map(|e| e.1).sum::<f64>(); // 0 up to rounding
+    let mut h = 0.0;
+    let mut var = 0.0;
+    for j in (0..ev.len()).rev() {
+        slope -= ev[j].1;
+        if j == 0 {
+            break;
+        }
+        let len = ev[j].0 - ev[j - 1].0;
+        // On the piece, H(s) = h + slope·(x_j − s); ∫ over its length of that².
+        let s_ = slope;
+        var += h * h * len + h * s_ * len * len + s_ * s_ * len * len * len / 3.0;
+        h += s_ * len;
+    }
+    var.max(0.0).sqrt()
 }
 
 /// Heading gradient with respect to the fit's rows (angle increments), rad per rad.
@@ -166,6 +204,7 @@ fn heading_gradient(
     g
 }
 
+#[cfg(test)]
 fn quad(g: &DVector<f64>, m: &DMatrix<f64>) -> f64 {
     (g.transpose() * m * g)[(0, 0)].max(0.0).sqrt()
 }
@@ -207,20 +246,12 @@ pub(super) fn sensitivity_budget(
         None => 1.0,
     };
     let mut terms = vec![
-        term(Term::GyroNoise, quad(&g, &nominal.c_white) * scale),
-        term(Term::PulseQuantisation, quad(&g, &nominal.c_quant)),
+        term(Term::GyroNoise, nominal.c_white.quad(&g) * scale),
+        term(Term::PulseQuantisation, nominal.c_quant.quad(&g)),
     ];
     // Bias random walk.
     let k = deg_h_to_rad_s(prof.walk_deg_h_rth) / 60.0;
-    let mut cw = DMatrix::zeros(n, n);
-    for i in 0..n {
-        for j in 0..n {
-            let (a1, b1, a2, b2) =
-                (rows[i].t_a - t0, rows[i].t_b - t0, rows[j].t_a - t0, rows[j].t_b - t0);
-            cw[(i, j)] = k * k * (f_min(b1, b2) - f_min(a1, b2) - f_min(b1, a2) + f_min(a1, a2));
-        }
-    }
-    terms.push(term(Term::BiasWalk, quad(&g, &cw)));
+    terms.push(term(Term::BiasWalk, k * walk_quad(rows, &g)));
     // Linear trend at its 1σ size; zero where the scheme or the fit cancels it.
     let a = deg_h_to_rad_s(prof.trend_deg_h_per_h) / 3600.0;
     let bt = DVector::from_iterator(
@@ -358,4 +389,63 @@ pub fn paper_budget(profile: &Profile, lat_deg: f64) -> Result<Budget, SolveErro
             term(Term::Platform, platform),
         ],
     ))
+}
+
+#[cfg(test)]
+mod linear_time {
+    use super::super::fit::{gls, gls_dense, Row, Tridiag};
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn rows(rng: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<Row> {
+        // Blocks of 3–12 s in dwells of 8 blocks, with gaps of 5 s between dwells.
+        let mut t = 0.0;
+        (0..n)
+            .map(|k| {
+                if k > 0 && k % 8 == 0 {
+                    t += 5.0;
+                }
+                let len = rng.gen_range(3.0..12.0);
+                let r = Row { dwell: k / 8, t_a: t, t_b: t + len, dy: rng.gen_range(-1e-3..1e-3) };
+                t += len;
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_banded_fit_and_the_linear_walk_term_equal_their_dense_forms() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for n in [3, 17, 64] {
+            let rows = rows(&mut rng, n);
+            let q2 = 1e-12;
+            let c = Tridiag {
+                d: rows.iter().map(|r| 1e-10 * (r.t_b - r.t_a) + 2.0 * q2).collect(),
+                e: rows
+                    .windows(2)
+                    .map(|w| if w[0].dwell == w[1].dwell { -q2 } else { 0.0 })
+                    .collect(),
+            };
+            let x = DMatrix::from_fn(n, 3, |i, j| {
+                let dt = rows[i].t_b - rows[i].t_a;
+                [dt * (i as f64 * 0.3).cos(), dt * (i as f64 * 0.3).sin(), dt][j]
+            });
+            let y = DVector::from_iterator(n, rows.iter().map(|r| r.dy));
+            let (p1, g1) = gls(&x, &y, &c).unwrap();
+            let (p2, g2) = gls_dense(&x, &y, &c.dense()).unwrap();
+            assert!((&p1 - &p2).norm() <= 1e-9 * p2.norm(), "n {n}: p {p1} vs {p2}");
+            assert!((&g1 - &g2).norm() <= 1e-9 * g2.norm(), "n {n}: gain");
+            // The quadratic forms.
+            let g = DVector::from_iterator(n, (0..n).map(|_| rng.gen_range(-1.0..1.0)));
+            assert!((c.quad(&g) - quad(&g, &c.dense())).abs() <= 1e-12 * c.quad(&g));
+            let t0 = rows[0].t_a;
+            let cw = DMatrix::from_fn(n, n, |i, j| {
+                let (a1, b1, a2, b2) =
+                    (rows[i].t_a - t0, rows[i].t_b - t0, rows[j].t_a - t0, rows[j].t_b - t0);
+                f_min(b1, b2) - f_min(a1, b2) - f_min(b1, a2) + f_min(a1, a2)
+            });
+            let (lin, dense) = (walk_quad(&rows, &g), quad(&g, &cw));
+            assert!((lin - dense).abs() <= 1e-9 * dense, "n {n}: walk {lin} vs dense {dense}");
+        }
+    }
 }

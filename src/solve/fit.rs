@@ -19,17 +19,122 @@ pub(super) struct Core {
     pub(super) trend_col: Option<usize>,
     /// Root choice in the 1D case: component of north across the "+" SA.
     pub(super) x_cross: Option<f64>,
-    /// Increments' a priori covariance parts (white, quantisation).
-    pub(super) c_white: DMatrix<f64>,
-    pub(super) c_quant: DMatrix<f64>,
+    /// Increments' a priori covariance parts (white, quantisation): both banded,
+    /// so a day-long dwell costs memory and time linear in its blocks.
+    pub(super) c_white: Tridiag,
+    pub(super) c_quant: Tridiag,
     /// The rows of the fit.
     pub(super) rows: Vec<Row>,
     pub(super) warnings: Vec<String>,
 }
 
-/// Generalised least squares: p = G y with the gain G = (XᵀC⁻¹X)⁻¹XᵀC⁻¹. Returns
-/// (p, G), or `None` if X does not determine p.
+/// A symmetric tridiagonal matrix: its diagonal `d` and first off-diagonal `e`
+/// (`e[k]` couples rows k and k + 1). The rows' noise covariance has this shape:
+/// white noise is diagonal, and a pulse's quantisation error is shared by the two
+/// increments on either side of a block boundary.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Tridiag {
+    pub(super) d: Vec<f64>,
+    pub(super) e: Vec<f64>,
+}
+
+impl Tridiag {
+    /// √(gᵀ M g).
+    pub(super) fn quad(&self, g: &DVector<f64>) -> f64 {
+        let diag: f64 = self.d.iter().zip(g.iter()).map(|(d, x)| d * x * x).sum();
+        let off: f64 = self.e.iter().enumerate().map(|(k, e)| 2.0 * e * g[k] * g[k + 1]).sum();
+        (diag + off).max(0.0).sqrt()
+    }
+
+    /// The dense matrix (for the tests' dense oracle).
+    #[cfg(test)]
+    pub(super) fn dense(&self) -> DMatrix<f64> {
+        let n = self.d.len();
+        DMatrix::from_fn(n, n, |i, j| match i.abs_diff(j) {
+            0 => self.d[i],
+            1 => self.e[i.min(j)],
+            _ => 0.0,
+        })
+    }
+}
+
+/// The Cholesky factor of a tridiagonal SPD matrix: L lower bidiagonal, with
+/// diagonal `l` and subdiagonal `m`. `None` if the matrix is not positive definite.
+struct BandChol {
+    l: Vec<f64>,
+    m: Vec<f64>,
+}
+
+impl BandChol {
+    fn new(c: &Tridiag) -> Option<BandChol> {
+        let n = c.d.len();
+        let (mut l, mut m) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            let mi = if i == 0 { 0.0 } else { c.e[i - 1] / l[i - 1] };
+            let li2 = c.d[i] - mi * mi;
+            if !(li2 > 0.0) {
+                return None;
+            }
+            m.push(mi);
+            l.push(li2.sqrt());
+        }
+        Some(BandChol { l, m })
+    }
+
+    /// L⁻¹ v, column by column.
+    fn solve_lower(&self, v: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut z = v.clone();
+        for c in 0..z.ncols() {
+            for i in 0..z.nrows() {
+                let prev = if i == 0 { 0.0 } else { self.m[i] * z[(i - 1, c)] };
+                z[(i, c)] = (z[(i, c)] - prev) / self.l[i];
+            }
+        }
+        z
+    }
+
+    /// L⁻ᵀ v, column by column.
+    fn solve_upper(&self, v: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut z = v.clone();
+        let n = z.nrows();
+        for c in 0..z.ncols() {
+            for i in (0..n).rev() {
+                let next = if i + 1 == n { 0.0 } else { self.m[i + 1] * z[(i + 1, c)] };
+                z[(i, c)] = (z[(i, c)] - next) / self.l[i];
+            }
+        }
+        z
+    }
+}
+
+/// Generalised least squares with a tridiagonal covariance, in time and memory
+/// linear in the rows: p = G y with the gain G = (XᵀC⁻¹X)⁻¹XᵀC⁻¹. Returns (p, G),
+/// or `None` if X does not determine p.
 pub(super) fn gls(
+    x: &DMatrix<f64>,
+    y: &DVector<f64>,
+    c: &Tridiag,
+) -> Option<(DVector<f64>, DMatrix<f64>)> {
+    let chol = BandChol::new(c)?;
+    let xw = chol.solve_lower(x);
+    if xw.nrows() < xw.ncols() {
+        return None;
+    }
+    let sv = xw.clone().svd(false, false).singular_values;
+    if sv.is_empty() || sv.min() <= 1e-9 * sv.max() {
+        return None;
+    }
+    let inv = (xw.transpose() * &xw).try_inverse()?;
+    // C⁻¹X = L⁻ᵀ(L⁻¹X), so G = (XᵀC⁻¹X)⁻¹ (C⁻¹X)ᵀ.
+    let cix = chol.solve_upper(&xw);
+    let gain = &inv * cix.transpose();
+    let p = &gain * y;
+    Some((p, gain))
+}
+
+/// The dense GLS this module replaced, kept as the test oracle.
+#[cfg(test)]
+pub(super) fn gls_dense(
     x: &DMatrix<f64>,
     y: &DVector<f64>,
     c: &DMatrix<f64>,
@@ -70,7 +175,7 @@ pub(super) struct Fitter<'a> {
 }
 
 /// A fit's parameters, gain, and the white and quantisation covariances of its rows.
-pub(super) type Fit = (DVector<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+pub(super) type Fit = (DVector<f64>, DMatrix<f64>, Tridiag, Tridiag);
 
 impl Fitter<'_> {
     /// One generalised least-squares fit over `rows`, the trend an unknown if asked,
@@ -83,22 +188,26 @@ impl Fitter<'_> {
             (sw + dt, st + dt * 0.5 * (r.t_a + r.t_b))
         });
         let t_ref = st / sw;
-        let mut c_white = DMatrix::zeros(n, n);
-        let mut c_quant = DMatrix::zeros(n, n);
-        for k in 0..n {
-            c_white[(k, k)] = nwhite * nwhite * (rows[k].t_b - rows[k].t_a);
-            c_quant[(k, k)] = 2.0 * q2;
-            if k + 1 < n && rows[k + 1].dwell == rows[k].dwell {
-                c_quant[(k, k + 1)] = -q2;
-                c_quant[(k + 1, k)] = -q2;
-            }
-        }
+        let c_white = Tridiag {
+            d: rows.iter().map(|r| nwhite * nwhite * (r.t_b - r.t_a)).collect(),
+            e: vec![0.0; n.saturating_sub(1)],
+        };
+        let c_quant = Tridiag {
+            d: vec![2.0 * q2; n],
+            e: rows.windows(2).map(|w| if w[0].dwell == w[1].dwell { -q2 } else { 0.0 }).collect(),
+        };
         let extra = usize::from(prior.is_some());
         let m = n + extra;
         // A floor keeps C positive definite for noise-free profiles.
-        let floor = 1e-30 + 1e-12 * (c_white.max() + c_quant.max());
-        let mut c = DMatrix::identity(m, m) * floor;
-        c.view_mut((0, 0), (n, n)).copy_from(&(&c_white + &c_quant));
+        let maxd = |t: &Tridiag| t.d.iter().copied().fold(0.0, f64::max);
+        let floor = 1e-30 + 1e-12 * (maxd(&c_white) + 2.0 * q2);
+        let mut c = Tridiag { d: vec![floor; m], e: vec![0.0; m.saturating_sub(1)] };
+        for k in 0..n {
+            c.d[k] += c_white.d[k] + c_quant.d[k];
+            if k + 1 < n {
+                c.e[k] = c_quant.e[k];
+            }
+        }
         let cols = ncol_h + 1 + usize::from(with_trend);
         let mut x = DMatrix::zeros(m, cols);
         let mut y = DVector::zeros(m);
@@ -122,7 +231,7 @@ impl Fitter<'_> {
         }
         if let Some(pa) = prior {
             x[(n, ncol_h + 1)] = 1.0;
-            c[(n, n)] = pa * pa;
+            c.d[n] = pa * pa;
         }
         gls(&x, &y, &c).map(|(pp, gain)| {
             // The prior's own column is not a measurement: its effect is the trend term.
