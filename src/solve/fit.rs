@@ -72,7 +72,7 @@ impl BandChol {
         for i in 0..n {
             let mi = if i == 0 { 0.0 } else { c.e[i - 1] / l[i - 1] };
             let li2 = c.d[i] - mi * mi;
-            if !(li2 > 0.0) {
+            if li2.is_nan() || li2 <= 0.0 {
                 return None;
             }
             m.push(mi);
