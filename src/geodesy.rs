@@ -1,18 +1,110 @@
 //! Grid bearings: meridian convergence and grid coordinates in a transverse
-//! Mercator grid (UTM on WGS-84, Gauss–Krüger 6° zones on Krasovsky 1940), by the
-//! Krüger series to sixth order in n (Karney 2011, "Transverse Mercator with an
-//! accuracy of a few nanometers"), checked against PROJ (`fixtures/geodesy/`).
+//! Mercator grid (UTM on WGS-84 with its Norway and Svalbard zones; Gauss–Krüger 6°
+//! and 3° zones on SK-42 or SK-95, reached from WGS-84 by the seven-parameter
+//! transformations of GOST 32453-2017 through PZ-90.11), by the Krüger series to
+//! sixth order in n (Karney 2011, "Transverse Mercator with an accuracy of a few
+//! nanometers"), checked against PROJ (`fixtures/geodesy/`).
 
 use serde::{Deserialize, Serialize};
 
-/// A grid of 6° zones.
+/// A transverse Mercator grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Grid {
-    /// UTM: WGS-84, k₀ = 0.9996, false easting 500 km, false northing 10 000 km south.
+    /// UTM: WGS-84, 6° zones, k₀ = 0.9996, false easting 500 km, false northing
+    /// 10 000 km south; zones 32V and 31X/33X/35X/37X as the standard has them.
     Utm,
-    /// Gauss–Krüger 6° zones (SK-42): Krasovsky 1940, k₀ = 1, false easting zone·10⁶ + 500 km.
+    /// Gauss–Krüger 6° zones: Krasovsky 1940, k₀ = 1, zone n on 6n − 3° E, false
+    /// easting n·10⁶ + 500 km (EPSG's Pulkovo 1942 / Gauss-Kruger zone n).
     Gk,
+    /// Gauss–Krüger 3° zones: zone n on 3n° E, false easting n·10⁶ + 500 km
+    /// (EPSG's Pulkovo 1942 / 3-degree Gauss-Kruger zone n).
+    Gk3,
+}
+
+impl Grid {
+    /// Its name in plans and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Grid::Utm => "utm",
+            Grid::Gk => "gk",
+            Grid::Gk3 => "gk3",
+        }
+    }
+}
+
+/// A geodetic datum of the coordinates a grid is computed from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Datum {
+    /// WGS-84 (what a GNSS receiver gives).
+    Wgs84,
+    /// SK-42 (Pulkovo 1942): Krasovsky 1940.
+    Sk42,
+    /// SK-95 (Pulkovo 1995): Krasovsky 1940.
+    Sk95,
+}
+
+impl Datum {
+    /// Its name in plans and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Datum::Wgs84 => "wgs84",
+            Datum::Sk42 => "sk42",
+            Datum::Sk95 => "sk95",
+        }
+    }
+}
+
+/// A grid as a plan names it: the grid, the datum of its coordinates and, if the
+/// crew works in one zone across a zone edge, that zone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridSpec {
+    /// The grid.
+    pub grid: Grid,
+    /// The datum its coordinates are in: WGS-84 for UTM; SK-42 (default) or SK-95
+    /// for Gauss–Krüger.
+    pub datum: Datum,
+    /// A zone forced for every point (`None`: each point's own zone).
+    pub zone: Option<u32>,
+}
+
+impl GridSpec {
+    /// `grid` with its default datum and each point's own zone.
+    pub fn new(grid: Grid) -> GridSpec {
+        let datum = if grid == Grid::Utm { Datum::Wgs84 } else { Datum::Sk42 };
+        GridSpec { grid, datum, zone: None }
+    }
+
+    /// Check the combination: UTM is on WGS-84, Gauss–Krüger on SK-42 or SK-95, and
+    /// a forced zone exists in the grid.
+    pub fn validate(&self) -> Result<(), crate::error::InputError> {
+        match (self.grid, self.datum) {
+            (Grid::Utm, Datum::Wgs84) | (Grid::Gk | Grid::Gk3, Datum::Sk42 | Datum::Sk95) => {}
+            (g, d) => {
+                return Err(format!(
+                    "grid `{}` is not defined on datum `{}` (utm: wgs84; gk, gk3: sk42 or sk95)",
+                    g.name(),
+                    d.name()
+                )
+                .into())
+            }
+        }
+        let max = match self.grid {
+            Grid::Utm | Grid::Gk => 60,
+            Grid::Gk3 => 120,
+        };
+        if let Some(z) = self.zone {
+            if z == 0 || z > max {
+                return Err(format!(
+                    "zone {z} is not a zone of grid `{}` (1–{max})",
+                    self.grid.name()
+                )
+                .into());
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Where a point falls in a grid, and the convergence there.
@@ -20,6 +112,10 @@ pub enum Grid {
 pub struct GridPoint {
     /// Grid name.
     pub grid: Grid,
+    /// The datum of the grid's coordinates (`None` in journals written before
+    /// datums: WGS-84 latitude and longitude put straight on the grid's ellipsoid).
+    #[serde(default)]
+    pub datum: Option<Datum>,
     /// Zone number.
     pub zone: u32,
     /// Central meridian, degrees.
@@ -41,19 +137,54 @@ struct Ellipsoid {
 const WGS84: Ellipsoid = Ellipsoid { a: 6_378_137.0, f: 1.0 / 298.257_223_563 };
 const KRASOVSKY: Ellipsoid = Ellipsoid { a: 6_378_245.0, f: 1.0 / 298.3 };
 
-/// Zone of a longitude (6° zones from 180° W; UTM's Norway/Svalbard exceptions are
-/// not applied).
+/// Zone of a longitude (6° zones from 180° W, without UTM's exceptions).
 pub fn zone_of(lon_deg: f64) -> u32 {
     let z = ((lon_deg + 180.0).rem_euclid(360.0) / 6.0).floor() as u32 + 1;
     z.min(60)
 }
 
-/// Project a point into a grid, with its zone chosen from its longitude.
-pub fn to_grid(
-    grid: Grid,
+/// UTM zone of a point, with the standard's exceptions: 32V (56–64° N, 3–12° E)
+/// and, in band X (72–84° N), 31X (0–9° E), 33X (9–21°), 35X (21–33°), 37X (33–42°).
+pub fn utm_zone_of(lat_deg: f64, lon_deg: f64) -> u32 {
+    if (56.0..64.0).contains(&lat_deg) && (3.0..12.0).contains(&lon_deg) {
+        return 32;
+    }
+    if (72.0..=84.0).contains(&lat_deg) && (0.0..42.0).contains(&lon_deg) {
+        return match lon_deg {
+            l if l < 9.0 => 31,
+            l if l < 21.0 => 33,
+            l if l < 33.0 => 35,
+            _ => 37,
+        };
+    }
+    zone_of(lon_deg)
+}
+
+/// WGS-84 latitude and longitude, degrees (height `h_m` above the ellipsoid) into a
+/// grid: the datum shift where the grid's datum is not WGS-84, then the projection
+/// in the point's own zone or the forced one.
+pub fn to_grid_spec(
+    spec: &GridSpec,
     lat_deg: f64,
     lon_deg: f64,
+    h_m: f64,
 ) -> Result<GridPoint, crate::error::InputError> {
+    spec.validate()?;
+    check_position(lat_deg, lon_deg)?;
+    let (lat, lon) = match spec.datum {
+        Datum::Wgs84 => (lat_deg, lon_deg),
+        d => {
+            let (la, lo, _) =
+                wgs84_to_local(d, lat_deg, lon_deg, if h_m.is_finite() { h_m } else { 0.0 });
+            (la, lo)
+        }
+    };
+    let mut p = project(spec.grid, lat, lon, spec.zone)?;
+    p.datum = Some(spec.datum);
+    Ok(p)
+}
+
+fn check_position(lat_deg: f64, lon_deg: f64) -> Result<(), crate::error::InputError> {
     if !(lat_deg.is_finite() && lon_deg.is_finite())
         || lat_deg.abs() > 84.0
         || lon_deg.abs() > 180.0
@@ -63,21 +194,66 @@ pub fn to_grid(
         )
         .into());
     }
-    let utm_zone = zone_of(lon_deg);
-    let cm = utm_zone as f64 * 6.0 - 183.0;
-    let (ell, k0, fe, fn_, zone) = match grid {
+    Ok(())
+}
+
+/// Project a point into a grid as it is (no datum shift), with its zone chosen from
+/// its longitude (UTM's exceptions applied).
+pub fn to_grid(
+    grid: Grid,
+    lat_deg: f64,
+    lon_deg: f64,
+) -> Result<GridPoint, crate::error::InputError> {
+    project(grid, lat_deg, lon_deg, None)
+}
+
+/// The projection alone, in the point's zone or `zone`.
+pub fn project(
+    grid: Grid,
+    lat_deg: f64,
+    lon_deg: f64,
+    zone: Option<u32>,
+) -> Result<GridPoint, crate::error::InputError> {
+    check_position(lat_deg, lon_deg)?;
+    let wrap = |cm: f64| if cm > 180.0 { cm - 360.0 } else { cm };
+    let (ell, k0, fe, fn_, zone, cm) = match grid {
         Grid::Utm => {
-            (&WGS84, 0.9996, 500_000.0, if lat_deg < 0.0 { 10_000_000.0 } else { 0.0 }, utm_zone)
+            let z = zone.unwrap_or_else(|| utm_zone_of(lat_deg, lon_deg));
+            let fn_ = if lat_deg < 0.0 { 10_000_000.0 } else { 0.0 };
+            (&WGS84, 0.9996, 500_000.0, fn_, z, z as f64 * 6.0 - 183.0)
         }
         Grid::Gk => {
             // GK zone n has its central meridian at 6n − 3 degrees east.
-            let z = ((lon_deg.rem_euclid(360.0)) / 6.0).floor() as u32 + 1;
-            (&KRASOVSKY, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z)
+            let z = zone.unwrap_or(((lon_deg.rem_euclid(360.0)) / 6.0).floor() as u32 + 1);
+            (&KRASOVSKY, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z, wrap(z as f64 * 6.0 - 3.0))
+        }
+        Grid::Gk3 => {
+            // 3° zone n has its central meridian at 3n degrees east (zone 0 is 120).
+            let z = zone.unwrap_or_else(|| {
+                let n = (lon_deg.rem_euclid(360.0) / 3.0).round() as u32;
+                if n == 0 {
+                    120
+                } else {
+                    n
+                }
+            });
+            (&KRASOVSKY, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z, wrap(z as f64 * 3.0))
         }
     };
-    let (x, y, gamma) = kruger(ell, lat_deg.to_radians(), (lon_deg - cm).to_radians());
+    let mut dl = (lon_deg - cm + 540.0).rem_euclid(360.0) - 180.0;
+    if dl.abs() > 30.0 {
+        return Err(format!(
+            "({lat_deg}, {lon_deg}) is {dl:.1}° from zone {zone}'s central meridian: too far for this grid"
+        )
+        .into());
+    }
+    if dl == -180.0 {
+        dl = 180.0;
+    }
+    let (x, y, gamma) = kruger(ell, lat_deg.to_radians(), dl.to_radians());
     Ok(GridPoint {
         grid,
+        datum: None,
         zone,
         central_meridian_deg: cm,
         easting_m: fe + k0 * x,
@@ -120,4 +296,75 @@ fn kruger(ell: &Ellipsoid, phi: f64, lam: f64) -> (f64, f64, f64) {
     let p = xi1.tan() * eta1.tanh();
     let gamma = (tau + sigma * p).atan2(sigma - tau * p);
     (big_a * eta, big_a * xi, gamma)
+}
+
+/// A seven-parameter (Helmert) transformation in the coordinate-frame convention of
+/// GOST 32453-2017 (EPSG method 9607): X_B = (1 + m)·R·X_A + T with
+/// R = [[1, ωz, −ωy], [−ωz, 1, ωx], [ωy, −ωx, 1]].
+struct Helmert {
+    /// Translations, m.
+    t: [f64; 3],
+    /// Rotations, arcsec.
+    r: [f64; 3],
+    /// Scale, 1e-6.
+    m_ppm: f64,
+}
+
+impl Helmert {
+    fn matrix(&self) -> nalgebra::Matrix3<f64> {
+        let k = std::f64::consts::PI / 180.0 / 3600.0;
+        let (wx, wy, wz) = (self.r[0] * k, self.r[1] * k, self.r[2] * k);
+        nalgebra::Matrix3::new(1.0, wz, -wy, -wz, 1.0, wx, wy, -wx, 1.0) * (1.0 + self.m_ppm * 1e-6)
+    }
+}
+
+/// GOST 32453-2017, SK-42 → PZ-90.11.
+const SK42_TO_PZ9011: Helmert =
+    Helmert { t: [23.557, -140.844, -79.778], r: [-0.00230, -0.34646, -0.79421], m_ppm: -0.22800 };
+/// GOST 32453-2017, SK-95 → PZ-90.11.
+const SK95_TO_PZ9011: Helmert =
+    Helmert { t: [24.457, -130.784, -81.538], r: [-0.00230, 0.00354, -0.13421], m_ppm: -0.22800 };
+/// GOST 32453-2017, PZ-90.11 → WGS-84 (G1150).
+const PZ9011_TO_WGS84: Helmert =
+    Helmert { t: [-0.013, 0.106, 0.022], r: [-0.00230, 0.00354, -0.00421], m_ppm: -0.008 };
+
+fn to_ecef(ell: &Ellipsoid, lat: f64, lon: f64, h: f64) -> nalgebra::Vector3<f64> {
+    let e2 = ell.f * (2.0 - ell.f);
+    let n = ell.a / (1.0 - e2 * lat.sin().powi(2)).sqrt();
+    nalgebra::Vector3::new(
+        (n + h) * lat.cos() * lon.cos(),
+        (n + h) * lat.cos() * lon.sin(),
+        (n * (1.0 - e2) + h) * lat.sin(),
+    )
+}
+
+fn from_ecef(ell: &Ellipsoid, x: &nalgebra::Vector3<f64>) -> (f64, f64, f64) {
+    let e2 = ell.f * (2.0 - ell.f);
+    let p = x.x.hypot(x.y);
+    let lon = x.y.atan2(x.x);
+    let mut lat = x.z.atan2(p * (1.0 - e2));
+    let mut h = 0.0;
+    for _ in 0..10 {
+        let n = ell.a / (1.0 - e2 * lat.sin().powi(2)).sqrt();
+        h = p / lat.cos() - n;
+        lat = x.z.atan2(p * (1.0 - e2 * n / (n + h)));
+    }
+    (lat, lon, h)
+}
+
+/// WGS-84 latitude, longitude (degrees) and height (m) into the local datum `d`:
+/// the exact inverse of GOST 32453-2017's local → PZ-90.11 → WGS-84.
+pub fn wgs84_to_local(d: Datum, lat_deg: f64, lon_deg: f64, h_m: f64) -> (f64, f64, f64) {
+    let local = match d {
+        Datum::Wgs84 => return (lat_deg, lon_deg, h_m),
+        Datum::Sk42 => &SK42_TO_PZ9011,
+        Datum::Sk95 => &SK95_TO_PZ9011,
+    };
+    let (m1, m2) = (local.matrix(), PZ9011_TO_WGS84.matrix());
+    let a = m2 * m1;
+    let t = m2 * nalgebra::Vector3::from(local.t) + nalgebra::Vector3::from(PZ9011_TO_WGS84.t);
+    let xw = to_ecef(&WGS84, lat_deg.to_radians(), lon_deg.to_radians(), h_m);
+    let xl = a.try_inverse().expect("a rotation near the identity") * (xw - t);
+    let (lat, lon, h) = from_ecef(&KRASOVSKY, &xl);
+    (lat.to_degrees(), lon.to_degrees(), h)
 }

@@ -86,6 +86,22 @@ impl AngleUnit {
         })
     }
 
+    /// Format an azimuth given in degrees: wrapped into [0, 360) **after** rounding
+    /// to the unit's shown resolution, so 359.99999° prints as 0.0000°, never
+    /// 360.0000° (nor 360° 00′ 00.0″, 6400.0 mil or 400.0000 gon).
+    pub fn format_azimuth(self, deg: f64) -> String {
+        // Shown steps per full circle.
+        let steps = match self {
+            AngleUnit::Deg => 360.0e4,
+            AngleUnit::Dms => 360.0 * 36_000.0,
+            AngleUnit::Mil6400 => 64_000.0,
+            AngleUnit::Mil6000 => 60_000.0,
+            AngleUnit::Gon => 400.0e4,
+        };
+        let q = (wrap_deg_360(deg) / 360.0 * steps).round().rem_euclid(steps);
+        self.format(q / steps * 360.0)
+    }
+
     /// Format an angle given in degrees.
     pub fn format(self, deg: f64) -> String {
         match self {
@@ -145,6 +161,18 @@ mod tests {
         for bad in ["", "-3s", "abc", "nan", "1e9h", "0"] {
             assert!(parse_duration_s(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn azimuths_round_into_the_circle_in_every_unit() {
+        let near = 360.0 - 0.05 / 3600.0; // 0.05″ short of a full turn
+        assert_eq!(AngleUnit::Deg.format_azimuth(near), "0.0000°");
+        assert_eq!(AngleUnit::Dms.format_azimuth(near), "0° 00′ 00.0″");
+        assert_eq!(AngleUnit::Mil6400.format_azimuth(359.999), "0.0 mil (6400)");
+        assert_eq!(AngleUnit::Mil6000.format_azimuth(359.999), "0.0 mil (6000)");
+        assert_eq!(AngleUnit::Gon.format_azimuth(near), "0.0000 gon");
+        assert_eq!(AngleUnit::Deg.format_azimuth(-0.25), "359.7500°");
+        assert_eq!(AngleUnit::Dms.format_azimuth(123.5), "123° 30′ 00.0″");
     }
 
     #[test]

@@ -45,3 +45,71 @@ fn convergence_and_coordinates_agree_with_proj() {
     assert!(n >= 200, "{n} points");
     eprintln!("{n} points, worst convergence difference {worst_gamma:e}°");
 }
+
+#[test]
+fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
+    use gyrocompass::geodesy::{to_grid_spec, Datum, GridSpec};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/geodesy/datum_reference.csv"
+    ))
+    .unwrap();
+    let (mut same, mut epsg) = (0, 0);
+    let (mut worst_same, mut worst_epsg): (f64, f64) = (0.0, 0.0);
+    for line in text.lines().filter(|l| !l.starts_with('#') && !l.starts_with("kind")) {
+        let f: Vec<&str> = line.split(',').collect();
+        let datum = if f[1] == "sk42" { Datum::Sk42 } else { Datum::Sk95 };
+        let grid = if f[2] == "gk" { Grid::Gk } else { Grid::Gk3 };
+        let (lat, lon): (f64, f64) = (f[3].parse().unwrap(), f[4].parse().unwrap());
+        let zone: u32 = f[5].parse().unwrap();
+        let (e, n): (f64, f64) = (f[6].parse().unwrap(), f[7].parse().unwrap());
+        let p = to_grid_spec(&GridSpec { grid, datum, zone: None }, lat, lon, 0.0).unwrap();
+        assert_eq!(p.zone, zone, "{line}");
+        let d = (p.easting_m - e).hypot(p.northing_m - n);
+        if f[0] == "same" {
+            // The same parameters: PROJ and this program agree to far below 0.1 m.
+            assert!(d < 0.1, "{line}: {} {} is {d} m off", p.easting_m, p.northing_m);
+            let g: f64 = f[8].parse().unwrap();
+            assert!((p.convergence_deg - g).abs() < 1e-6, "{line}: γ {}", p.convergence_deg);
+            worst_same = worst_same.max(d);
+            same += 1;
+        } else {
+            // EPSG's own transformation for Russia is another parameter set (GOST R
+            // 51794-2008 for SK-42): metres apart, as docs/survey.md states.
+            assert!(d < 10.0, "{line}: {d} m from EPSG");
+            worst_epsg = worst_epsg.max(d);
+            epsg += 1;
+        }
+    }
+    assert!(same >= 200 && epsg >= 100, "{same} and {epsg} points");
+    eprintln!("{same} points against the same parameters: worst {worst_same:.4} m; {epsg} against EPSG: worst {worst_epsg:.2} m");
+}
+
+#[test]
+fn utm_norway_and_svalbard_zones_and_a_forced_zone() {
+    use gyrocompass::geodesy::{utm_zone_of, GridSpec};
+    // Bergen is in 32V, not 31; Svalbard's 31X/33X/35X/37X.
+    assert_eq!(utm_zone_of(60.39, 5.32), 32);
+    assert_eq!(utm_zone_of(60.39, 2.9), 31);
+    assert_eq!(utm_zone_of(78.22, 15.65), 33);
+    assert_eq!(utm_zone_of(78.0, 8.9), 31);
+    assert_eq!(utm_zone_of(79.0, 25.0), 35);
+    assert_eq!(utm_zone_of(80.0, 35.0), 37);
+    assert_eq!(utm_zone_of(71.9, 15.65), 33);
+    let p = to_grid(Grid::Utm, 60.39, 5.32).unwrap();
+    assert_eq!((p.zone, p.central_meridian_deg), (32, 9.0));
+    // PROJ 9.5.1: +proj=utm +zone=32 +ellps=WGS84 at (60.39, 5.32).
+    assert!((p.easting_m - 297_230.220_210).abs() < 1e-3, "{}", p.easting_m);
+    assert!((p.northing_m - 6_700_510.175_254).abs() < 1e-3, "{}", p.northing_m);
+    // A crew working across a zone edge keeps one zone: 35.9° E is in GK zone 6
+    // (33° E), and the plan forces zone 7 (39° E).
+    let own =
+        gyrocompass::geodesy::to_grid_spec(&GridSpec::new(Grid::Gk), 55.75, 35.9, 0.0).unwrap();
+    assert_eq!(own.zone, 6);
+    let spec = GridSpec { zone: Some(7), ..GridSpec::new(Grid::Gk) };
+    let p = gyrocompass::geodesy::to_grid_spec(&spec, 55.75, 35.9, 0.0).unwrap();
+    assert_eq!((p.zone, p.central_meridian_deg), (7, 39.0));
+    assert!(p.easting_m > 7_000_000.0 && p.easting_m < 7_500_000.0, "{}", p.easting_m);
+    assert!(GridSpec { zone: Some(61), ..GridSpec::new(Grid::Gk) }.validate().is_err());
+    assert!(GridSpec { zone: Some(120), ..GridSpec::new(Grid::Gk3) }.validate().is_ok());
+}

@@ -95,9 +95,17 @@ pub struct Plan {
     /// Journal path, relative to the plan (default: the plan's name with `.jsonl`).
     #[serde(default)]
     pub journal: Option<String>,
-    /// Grid for bearings (default utm).
+    /// Grid for bearings (default utm): `utm`, `gk` (6° zones) or `gk3` (3° zones).
     #[serde(default)]
     pub grid: Option<Grid>,
+    /// Datum of the grid's coordinates: `wgs84` for utm; `sk42` (default) or `sk95`
+    /// for gk and gk3. Station and GNSS coordinates are always WGS-84.
+    #[serde(default)]
+    pub datum: Option<crate::geodesy::Datum>,
+    /// One zone for every station (a crew working across a zone edge); default:
+    /// each station's own.
+    #[serde(default)]
+    pub zone: Option<u32>,
     /// Units of the report (default deg, dms).
     #[serde(default)]
     pub units: Option<Vec<AngleUnit>>,

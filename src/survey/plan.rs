@@ -54,7 +54,6 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
         for (k, v, lo, hi) in [
             ("lat_sigma_arcsec", s.lat_sigma_arcsec, 0.0, 1e6),
             ("height", s.height, -12_000.0, 10_000.0),
-            ("known_azimuth", s.known_azimuth, -360.0, 720.0),
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && (lo..=hi).contains(&v)) {
@@ -62,6 +61,17 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
                         format!("station `{}`: {k} = {v} is outside {lo}…{hi}", s.id).into()
                     );
                 }
+            }
+        }
+        if let Some(k) = s.known_azimuth {
+            // A true azimuth as surveyed: 0 ≤ k < 360, never taken modulo 360 (a 400
+            // is a typo or gon, not 40°).
+            if !(k.is_finite() && (0.0..360.0).contains(&k)) {
+                return Err(format!(
+                    "station `{}`: known_azimuth = {k} is not a true azimuth in degrees, 0 ≤ a < 360",
+                    s.id
+                )
+                .into());
             }
         }
         if s.id.is_empty() || s.id.len() > 100 || s.id.chars().any(char::is_control) {

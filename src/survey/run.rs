@@ -91,7 +91,7 @@ struct Setup {
     dwell_s: f64,
     preliminary_s: f64,
     profile: Profile,
-    grid: crate::geodesy::Grid,
+    grid: crate::geodesy::GridSpec,
     on_failure: OnFailure,
 }
 
@@ -113,7 +113,12 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
         return Err(u(format!("station `{}` has no lat and no --gnss receiver is given", s.id)));
     }
-    let grid = plan.grid.unwrap_or(crate::geodesy::Grid::Utm);
+    let mut grid = crate::geodesy::GridSpec::new(plan.grid.unwrap_or(crate::geodesy::Grid::Utm));
+    if let Some(d) = plan.datum {
+        grid.datum = d;
+    }
+    grid.zone = plan.zone;
+    grid.validate().map_err(|e| u(format!("plan: {e}")))?;
     Ok(Setup { plan, port, scheme, dwell_s, preliminary_s, profile, grid, on_failure })
 }
 

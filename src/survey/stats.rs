@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use super::*;
-use crate::geodesy::{to_grid, Grid, GridPoint};
+use crate::geodesy::{to_grid_spec, GridPoint, GridSpec};
 use crate::report::Measurement;
 use crate::units::{wrap_deg_360, AngleUnit};
 
@@ -51,6 +51,34 @@ fn d(a: f64, b: f64) -> f64 {
     (a - b + 540.0).rem_euclid(360.0) - 180.0
 }
 
+/// The repeats (indices into `az`) that differ from the circular median of the
+/// others by more than [`OUTLIER_SIGMAS`] × their combined σ; none below 3 repeats.
+/// Mirror-symmetric: negating every azimuth flags the same repeats.
+pub fn outlier_indices(az: &[f64], sig: &[f64]) -> Vec<usize> {
+    let mut out = vec![];
+    if az.len() < 3 {
+        return out;
+    }
+    for i in 0..az.len() {
+        let others: Vec<f64> =
+            az.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, a)| *a).collect();
+        let m = circ_mean(&others);
+        let mut dev: Vec<f64> = others.iter().map(|a| d(*a, m)).collect();
+        dev.sort_by(f64::total_cmp);
+        // The median of an even count is the midpoint of the middle two: taking
+        // either one would make the verdict depend on which way the repeats deviate.
+        let k = dev.len();
+        let mid = if k % 2 == 1 { dev[k / 2] } else { 0.5 * (dev[k / 2 - 1] + dev[k / 2]) };
+        let med = wrap_deg_360(m + mid);
+        let spread =
+            (dev.iter().map(|x| x * x).sum::<f64>() / (dev.len() as f64 - 1.0).max(1.0)).sqrt();
+        if d(az[i], med).abs() > OUTLIER_SIGMAS * (sig[i].powi(2) + spread.powi(2)).sqrt() {
+            out.push(i);
+        }
+    }
+    out
+}
+
 /// Statistics of every station in the journal, in journal order.
 pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
     let mut order: Vec<String> = vec![];
@@ -65,25 +93,8 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
             let es: Vec<&Entry> = entries.iter().filter(|e| &e.station == id).collect();
             let az: Vec<f64> = es.iter().map(|e| e.measurement.azimuth.deg).collect();
             let sig: Vec<f64> = es.iter().map(|e| e.measurement.azimuth.sigma_deg).collect();
-            let mut outliers = vec![];
-            if es.len() >= 3 {
-                for i in 0..es.len() {
-                    let others: Vec<f64> =
-                        az.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, a)| *a).collect();
-                    let m = circ_mean(&others);
-                    let mut dev: Vec<f64> = others.iter().map(|a| d(*a, m)).collect();
-                    dev.sort_by(f64::total_cmp);
-                    let med = wrap_deg_360(m + dev[dev.len() / 2]);
-                    let spread = (dev.iter().map(|x| x * x).sum::<f64>()
-                        / (dev.len() as f64 - 1.0).max(1.0))
-                    .sqrt();
-                    if d(az[i], med).abs()
-                        > OUTLIER_SIGMAS * (sig[i].powi(2) + spread.powi(2)).sqrt()
-                    {
-                        outliers.push(es[i].repeat);
-                    }
-                }
-            }
+            let outliers: Vec<u32> =
+                outlier_indices(&az, &sig).into_iter().map(|i| es[i].repeat).collect();
             let kept: Vec<usize> =
                 (0..es.len()).filter(|i| !outliers.contains(&es[*i].repeat)).collect();
             let ka: Vec<f64> = kept.iter().map(|&i| az[i]).collect();
@@ -121,7 +132,8 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
 pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
     let mut s = String::new();
     for x in st {
-        let f = |deg: f64| units.iter().map(|u| u.format(deg)).collect::<Vec<_>>().join("  ");
+        let f =
+            |deg: f64| units.iter().map(|u| u.format_azimuth(deg)).collect::<Vec<_>>().join("  ");
         s.push_str(&format!(
             "station {}  n = {}{}\n  true azimuth  {}\n  σ (scatter) {}  s.e. {:.2}′  mean reported σ {:.2}′\n",
             x.station,
@@ -134,10 +146,11 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
         ));
         if let (Some(g), Some(ga)) = (&x.grid, x.mean_grid_azimuth_deg) {
             s.push_str(&format!(
-                "  grid azimuth  {}  ({:?} zone {}, convergence {:+.6}°, E {:.3} m, N {:.3} m)\n",
+                "  grid azimuth  {}  ({} zone {} on {}, convergence {:+.6}°, E {:.3} m, N {:.3} m)\n",
                 f(ga),
-                g.grid,
+                g.grid.name(),
                 g.zone,
+                g.datum.map(|d| d.name()).unwrap_or("WGS-84 coordinates as they are"),
                 g.convergence_deg,
                 g.easting_m,
                 g.northing_m
@@ -156,33 +169,52 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
     s.trim_end().to_string()
 }
 
-/// The statistics as CSV.
+/// The statistics as CSV (RFC 4180, through the `csv` crate: a station id with a
+/// comma or a quote is quoted, never splits a row).
 pub fn report_csv(st: &[StationStats]) -> String {
-    let mut s = String::from(
-        "station,n,outliers,mean_azimuth_deg,sd_deg,se_deg,mean_reported_sigma_deg,grid,zone,convergence_deg,easting_m,northing_m,mean_grid_azimuth_deg,known_azimuth_deg,instrument_constant_deg\n",
-    );
+    let mut w = csv::Writer::from_writer(vec![]);
+    let header = [
+        "station",
+        "n",
+        "outliers",
+        "mean_azimuth_deg",
+        "sd_deg",
+        "se_deg",
+        "mean_reported_sigma_deg",
+        "grid",
+        "zone",
+        "convergence_deg",
+        "easting_m",
+        "northing_m",
+        "mean_grid_azimuth_deg",
+        "known_azimuth_deg",
+        "instrument_constant_deg",
+    ];
     let o = |v: Option<f64>| v.map(|x| format!("{x:.9}")).unwrap_or_default();
+    // Writing to a Vec cannot fail.
+    w.write_record(header).expect("in memory");
     for x in st {
-        s.push_str(&format!(
-            "{},{},{},{:.9},{},{:.9},{:.9},{},{},{},{},{},{},{},{}\n",
-            x.station,
-            x.n,
+        let g = x.grid.as_ref();
+        w.write_record([
+            x.station.clone(),
+            x.n.to_string(),
             x.outliers.iter().map(|r| r.to_string()).collect::<Vec<_>>().join(" "),
-            x.mean_azimuth_deg,
+            format!("{:.9}", x.mean_azimuth_deg),
             o(x.sd_deg),
-            x.se_deg,
-            x.mean_reported_sigma_deg,
-            x.grid.as_ref().map(|g| format!("{:?}", g.grid).to_lowercase()).unwrap_or_default(),
-            x.grid.as_ref().map(|g| g.zone.to_string()).unwrap_or_default(),
-            o(x.grid.as_ref().map(|g| g.convergence_deg)),
-            o(x.grid.as_ref().map(|g| g.easting_m)),
-            o(x.grid.as_ref().map(|g| g.northing_m)),
+            format!("{:.9}", x.se_deg),
+            format!("{:.9}", x.mean_reported_sigma_deg),
+            g.map(|g| g.grid.name().to_string()).unwrap_or_default(),
+            g.map(|g| g.zone.to_string()).unwrap_or_default(),
+            o(g.map(|g| g.convergence_deg)),
+            o(g.map(|g| g.easting_m)),
+            o(g.map(|g| g.northing_m)),
             o(x.mean_grid_azimuth_deg),
             o(x.known_azimuth_deg),
             o(x.instrument_constant_deg),
-        ));
+        ])
+        .expect("in memory");
     }
-    s
+    String::from_utf8(w.into_inner().expect("in memory")).expect("UTF-8 in, UTF-8 out")
 }
 
 /// Build an entry from a measurement made at a station.
@@ -190,10 +222,11 @@ pub fn entry(
     station: &Station,
     repeat: u32,
     position: Position,
-    grid: Grid,
+    grid: GridSpec,
     m: Measurement,
 ) -> Entry {
-    let gp = position.lon_deg.and_then(|lon| to_grid(grid, position.lat_deg, lon).ok());
+    let h = position.height_m.unwrap_or(0.0);
+    let gp = position.lon_deg.and_then(|lon| to_grid_spec(&grid, position.lat_deg, lon, h).ok());
     Entry {
         schema: ENTRY_SCHEMA.into(),
         id: format!("{}#{repeat}@{}", station.id, m.started_utc),
@@ -205,5 +238,34 @@ pub fn entry(
         target: station.target.clone(),
         known_azimuth_deg: station.known_azimuth,
         measurement: m,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn an_outlier_verdict_does_not_depend_on_which_way_the_repeats_deviate() {
+        // The case: 0, 0.2, 0.55 (σ 0.01) and its mirror image.
+        let sig = [0.01; 3];
+        assert_eq!(
+            outlier_indices(&[0.0, 0.2, 0.55], &sig),
+            outlier_indices(&[0.0, -0.2, -0.55], &sig)
+        );
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..300 {
+            let n = rng.gen_range(3..8);
+            let base = rng.gen_range(0.0..360.0);
+            let az: Vec<f64> = (0..n)
+                .map(|_| {
+                    base + rng.gen_range(-0.3..0.3) * if rng.gen_bool(0.2) { 5.0 } else { 1.0 }
+                })
+                .collect();
+            let sig: Vec<f64> = (0..n).map(|_| rng.gen_range(0.005..0.05)).collect();
+            let mirrored: Vec<f64> = az.iter().map(|a| -a).collect();
+            assert_eq!(outlier_indices(&az, &sig), outlier_indices(&mirrored, &sig), "{az:?}");
+        }
     }
 }

@@ -85,7 +85,7 @@ pub fn status_text(st: &gyrocompass::device::Status) -> String {
 
 /// A measurement for people.
 pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
-    let az: Vec<String> = units.iter().map(|u| u.format(m.azimuth.deg)).collect();
+    let az: Vec<String> = units.iter().map(|u| u.format_azimuth(m.azimuth.deg)).collect();
     let mut s = format!(
         "azimuth   {}\n          ±{:.2}′ (1σ), ±{:.2}′ (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}°  scheme {}  profile {}  device {} {}{}\n",
         az.join("   "),
