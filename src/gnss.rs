@@ -100,7 +100,10 @@ pub fn judge(line: &str, policy: &FixPolicy, source: &str) -> Option<Verdict> {
                     policy.min_satellites
                 )));
             }
-            let hdop = g.hdop.map(|h| h as f64);
+            // The receiver's decimal as it sent it (an f32 widened would print
+            // 0.89999997 for 0.9).
+            let dec = |x: f32| format!("{x}").parse::<f64>().unwrap_or(x as f64);
+            let hdop = g.hdop.map(dec);
             match hdop {
                 Some(h) if h <= policy.max_hdop => {}
                 _ => {
@@ -115,7 +118,7 @@ pub fn judge(line: &str, policy: &FixPolicy, source: &str) -> Option<Verdict> {
             Some(Verdict::Fix(Fix {
                 lat_deg: lat,
                 lon_deg: lon,
-                height_m: g.altitude.map(|a| a as f64),
+                height_m: g.altitude.map(dec),
                 quality: quality.into(),
                 satellites: sats,
                 hdop,
@@ -181,7 +184,10 @@ pub fn wait_for_fix(
     };
     let mut line: Vec<u8> = Vec::with_capacity(128);
     let mut overlong = false;
-    let mut chunk = [0u8; 256];
+    let mut gga_seen = false;
+    // One byte at a time (the receivers are buffered): a fix ends the read at its
+    // line's end, and what follows stays in the reader for the next station.
+    let mut chunk = [0u8; 1];
     'read: while start.elapsed() < timeout {
         let n = match r.read(&mut chunk) {
             Ok(0) => break,
@@ -212,7 +218,14 @@ pub fn wait_for_fix(
                 lines += 1;
             } else if !line.is_empty() {
                 lines += 1;
-                match std::str::from_utf8(&line) {
+                // A sentence may follow other bytes on its line (a binary protocol
+                // interleaved, a receiver's boot noise): it starts at its `$`.
+                let from = line.iter().position(|&b| b == b'$').unwrap_or(0);
+                let body = &line[from..];
+                if body.get(3..6) == Some(b"GGA") {
+                    gga_seen = true;
+                }
+                match std::str::from_utf8(body) {
                     Err(_) => reject("not text".into()),
                     Ok(text) => match judge(text, policy, source) {
                         Some(Verdict::Fix(f)) => return Ok(f),
@@ -234,7 +247,13 @@ pub fn wait_for_fix(
     if !line.is_empty() || overlong {
         reject("an unfinished line at the end".into());
     }
-    let rej: Vec<String> = rejected.iter().map(|(w, n)| format!("{n}× {w}")).collect();
+    let mut rej: Vec<String> = rejected.iter().map(|(w, n)| format!("{n}× {w}")).collect();
+    if !gga_seen {
+        rej.push(
+            "no GGA sentence seen (the fix, its quality and satellites come from GGA: enable it on the receiver; RMC alone is not enough)"
+                .into(),
+        );
+    }
     Err(GnssError::NoFix {
         source_name: source.into(),
         waited_s: start.elapsed().as_secs_f64(),
@@ -248,13 +267,13 @@ pub fn open_receiver(spec: &str, baud: u32) -> Result<Box<dyn Read>, GnssError> 
     let err = |msg: String| GnssError::Io { source_name: spec.into(), msg };
     if let Some(path) = spec.strip_prefix("file:") {
         let f = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
-        return Ok(Box::new(f));
+        return Ok(Box::new(std::io::BufReader::new(f)));
     }
     let port = serialport::new(spec, baud)
         .timeout(Duration::from_millis(200))
         .open()
         .map_err(|e| err(format!("cannot open: {e}")))?;
-    Ok(Box::new(port))
+    Ok(Box::new(std::io::BufReader::new(port)))
 }
 
 #[cfg(test)]
@@ -341,6 +360,28 @@ mod tests {
         assert!(e.to_string().contains("1× GGA: no fix"), "{e}");
     }
 
+    #[test]
+    fn a_sentence_after_binary_bytes_rmc_alone_and_hdop_as_sent() {
+        let p = FixPolicy::default();
+        let good = with_checksum("GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,");
+        // Binary (not UTF-8) bytes before the `$` on the same line.
+        let mut log = vec![0xB5, 0x62, 0x01, 0xFF, 0x80];
+        log.extend(good.as_bytes());
+        log.extend(b"\r\n");
+        let f = wait_for_fix(&mut log.as_slice(), "t", &p, Duration::from_secs(1)).unwrap();
+        assert_eq!(f.hdop, Some(0.9), "the receiver's decimal, not an f32 widened");
+        assert_eq!(f.height_m, Some(545.4));
+        // Only RMC: the error says that GGA is missing.
+        let rmc = with_checksum("GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W")
+            + "\r\n";
+        let e = wait_for_fix(&mut rmc.as_bytes(), "t", &p, Duration::from_secs(1)).unwrap_err();
+        assert!(e.to_string().contains("no GGA sentence seen"), "{e}");
+        // Binary lines are counted once per kind.
+        let bin = [0xB5u8, 0x62, 0xFF, b'\n', 0xB5, 0x62, 0xFE, b'\n', 0xC0, b'\n'];
+        let e = wait_for_fix(&mut bin.as_slice(), "t", &p, Duration::from_secs(1)).unwrap_err();
+        assert!(e.to_string().contains("3× not text"), "{e}");
+    }
+
     /// A reader that gives its bytes in the chunks given, with a read timeout (and
     /// a pause of `pause`) between chunks, as a slow serial receiver does.
     struct Slow {
@@ -358,14 +399,20 @@ mod tests {
             if self.chunks.is_empty() {
                 return Ok(0);
             }
-            std::thread::sleep(self.pause);
             if self.chunks[0].is_empty() {
+                std::thread::sleep(self.pause);
                 self.chunks.remove(0);
                 return Err(std::io::ErrorKind::TimedOut.into());
             }
-            let c = self.chunks.remove(0);
-            buf[..c.len()].copy_from_slice(&c);
-            Ok(c.len())
+            // The pause comes with a chunk's first bytes; the rest of a chunk is
+            // there at once, as a serial driver's buffer holds it.
+            let n = buf.len().min(self.chunks[0].len());
+            buf[..n].copy_from_slice(&self.chunks[0][..n]);
+            self.chunks[0].drain(..n);
+            if self.chunks[0].is_empty() {
+                self.chunks.remove(0);
+            }
+            Ok(n)
         }
     }
 

@@ -161,3 +161,84 @@ fn bad_plans_are_usage_errors() {
         assert!(err.contains(needle), "{text}: {err}");
     }
 }
+
+/// A GGA line for (lat, lon) in degrees (north and east), with its checksum.
+fn gga(lat: f64, lon: f64) -> String {
+    let f = |v: f64, w: usize| {
+        let d = v.trunc();
+        format!("{:0w$}{:07.4}", d as u32, (v - d) * 60.0, w = w)
+    };
+    let body = format!("GPGGA,120000,{},N,{},E,1,09,0.8,100.0,M,10.0,M,,", f(lat, 2), f(lon, 3));
+    let c = body.bytes().fold(0u8, |a, b| a ^ b);
+    format!("${body}*{c:02X}\r\n")
+}
+
+#[test]
+fn gnss_fills_what_a_station_lacks_one_fix_per_station_and_overrides_only_when_asked() {
+    let dir = tmp("gnss");
+    let log = dir.join("gnss.nmea");
+    // Fixes, in the order the crew sets up.
+    std::fs::write(&log, gga(48.1173, 11.5167) + &gga(50.0, 20.0) + &gga(51.0, 21.0)).unwrap();
+    let plan = dir.join("plan.toml");
+    std::fs::write(
+        &plan,
+        r#"port = "sim:azimuth=100"
+dwell = "10s"
+preliminary = "2s"
+journal = "survey.jsonl"
+
+[[station]]
+id = "SURVEYED"
+lat = 10.0
+lon = 10.0
+
+[[station]]
+id = "N1"
+
+[[station]]
+id = "N2"
+lat = 49.5
+"#,
+    )
+    .unwrap();
+    let run = |extra: &[&str]| {
+        let _ = std::fs::remove_file(dir.join("survey.jsonl"));
+        let o = Command::new(bin())
+            .arg("survey")
+            .arg(&plan)
+            .args(["--non-interactive", "--gnss", &format!("file:{}", log.display())])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(dir.join("survey.jsonl")).unwrap();
+        let pos: Vec<(String, f64, Option<f64>)> = text
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .filter(|v| v["station"].is_string())
+            .map(|v| {
+                let p = &v["position"];
+                (
+                    v["station"].as_str().unwrap().to_string(),
+                    p["lat_deg"].as_f64().unwrap(),
+                    p["lon_deg"].as_f64(),
+                )
+            })
+            .collect();
+        (pos, String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    let (pos, _) = run(&[]);
+    let at = |id: &str| pos.iter().find(|p| p.0 == id).cloned().unwrap();
+    // Surveyed coordinates stay; the first fix goes to N1, the next to N2, which
+    // keeps its planned latitude and takes only the longitude.
+    assert_eq!(at("SURVEYED"), ("SURVEYED".into(), 10.0, Some(10.0)));
+    let n1 = at("N1");
+    assert!((n1.1 - 48.1173).abs() < 1e-4 && (n1.2.unwrap() - 11.5167).abs() < 1e-4, "{n1:?}");
+    let n2 = at("N2");
+    assert!(n2.1 == 49.5 && (n2.2.unwrap() - 20.0).abs() < 1e-4, "{n2:?}");
+    // --gnss-override replaces the planned ones, and says so for each station.
+    let (pos, err) = run(&["--gnss-override"]);
+    let s = pos.iter().find(|p| p.0 == "SURVEYED").unwrap();
+    assert!((s.1 - 48.1173).abs() < 1e-4, "{s:?}");
+    assert!(err.contains("station `SURVEYED`") && err.contains("--gnss-override"), "{err}");
+}

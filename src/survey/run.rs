@@ -30,6 +30,9 @@ pub struct RunOptions {
     pub gnss_baud: u32,
     /// Longest wait for its fix, s.
     pub gnss_timeout_s: f64,
+    /// The fix replaces a station's planned coordinates too (`--gnss-override`);
+    /// otherwise it only fills the coordinates a station lacks.
+    pub gnss_override: bool,
     /// Wait for the crew before each station after the first.
     pub interactive: bool,
 }
@@ -122,41 +125,89 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     Ok(Setup { plan, port, scheme, dwell_s, preliminary_s, profile, grid, on_failure })
 }
 
-/// Where the station is: from the GNSS receiver, or from the plan.
-fn position(st: &Station, opts: &RunOptions) -> Result<Position, RunError> {
-    let Some(g) = &opts.gnss else {
-        return Ok(Position {
-            lat_deg: st.lat.expect("setup checked that every station has a latitude"),
-            lat_sigma_arcsec: st.lat_sigma_arcsec,
-            lon_deg: st.lon,
-            height_m: st.height,
-            source: "plan".into(),
-        });
+/// Where the station is: from the plan, with what it lacks (or, with
+/// `--gnss-override`, everything) from the GNSS receiver. A receiver replayed from a
+/// `file:` log is read on from station to station, so each station gets the next
+/// fix; a live receiver is opened afresh at each station, so no fix from the last
+/// one is waiting in its buffer.
+fn position(
+    st: &Station,
+    opts: &RunOptions,
+    receiver: &mut Option<Box<dyn std::io::Read>>,
+    hooks: &mut dyn Hooks,
+) -> Result<Position, RunError> {
+    let planned = |source: &str| Position {
+        lat_deg: st.lat.unwrap_or(f64::NAN),
+        lat_sigma_arcsec: st.lat_sigma_arcsec,
+        lon_deg: st.lon,
+        height_m: st.height,
+        source: source.into(),
     };
+    let Some(g) = &opts.gnss else {
+        return Ok(planned("plan"));
+    };
+    let complete = st.lat.is_some() && st.lon.is_some();
+    if complete && !opts.gnss_override {
+        return Ok(planned("plan (surveyed coordinates; the GNSS receiver is not used)"));
+    }
     let dev = |e: crate::gnss::GnssError| RunError::Device(e.to_string());
-    let mut r = crate::gnss::open_receiver(g, opts.gnss_baud).map_err(dev)?;
+    if receiver.is_none() || !g.starts_with("file:") {
+        *receiver = Some(crate::gnss::open_receiver(g, opts.gnss_baud).map_err(dev)?);
+    }
+    let r = receiver.as_mut().expect("opened above");
     let f = crate::gnss::wait_for_fix(
-        &mut r,
+        r.as_mut(),
         g,
         &crate::gnss::FixPolicy::default(),
         std::time::Duration::from_secs_f64(opts.gnss_timeout_s),
     )
     .map_err(dev)?;
     crate::solve::check_latitude_deg(f.lat_deg).map_err(|e| RunError::Quality(e.to_string()))?;
-    Ok(Position {
-        lat_deg: f.lat_deg,
-        lat_sigma_arcsec: Some(f.lat_sigma_arcsec),
-        lon_deg: Some(f.lon_deg),
-        height_m: f.height_m,
-        source: format!(
-            "gnss {} ({}, {} satellites, HDOP {:?}): {}",
-            g,
-            f.quality,
-            f.satellites.unwrap_or(0),
-            f.hdop,
-            f.source
-        ),
-    })
+    let hdop = f.hdop.map(|h| format!("{h}")).unwrap_or_else(|| "–".into());
+    let from_gnss = format!(
+        "gnss {} ({}, {} satellites, HDOP {hdop}): {}",
+        g,
+        f.quality,
+        f.satellites.unwrap_or(0),
+        f.source
+    );
+    if opts.gnss_override {
+        if st.lat.is_some() || st.lon.is_some() {
+            hooks.say(&format!(
+                "warning: station `{}`: the planned coordinates ({}, {}) are replaced by the GNSS fix ({:.6}, {:.6}) (--gnss-override)",
+                st.id,
+                st.lat.map(|v| v.to_string()).unwrap_or_else(|| "–".into()),
+                st.lon.map(|v| v.to_string()).unwrap_or_else(|| "–".into()),
+                f.lat_deg,
+                f.lon_deg
+            ));
+        }
+        return Ok(Position {
+            lat_deg: f.lat_deg,
+            lat_sigma_arcsec: Some(f.lat_sigma_arcsec),
+            lon_deg: Some(f.lon_deg),
+            height_m: f.height_m,
+            source: from_gnss,
+        });
+    }
+    // Fill only what the plan lacks, and say which came from where.
+    let mut p = planned("");
+    let mut filled = vec![];
+    if st.lat.is_none() {
+        p.lat_deg = f.lat_deg;
+        p.lat_sigma_arcsec = Some(f.lat_sigma_arcsec);
+        filled.push("lat");
+    }
+    if st.lon.is_none() {
+        p.lon_deg = Some(f.lon_deg);
+        filled.push("lon");
+    }
+    if st.height.is_none() && f.height_m.is_some() {
+        p.height_m = f.height_m;
+        filled.push("height");
+    }
+    p.source = format!("plan; {} from {from_gnss}", filled.join(", "));
+    Ok(p)
 }
 
 /// The journal, opened, locked and held for the survey's run.
@@ -276,6 +327,7 @@ pub fn run(
         hooks.say(&format!("resuming: {} measurements already in {}", done.len(), path.display()));
     }
     let (mut measured_any, mut skipped) = (false, 0);
+    let mut receiver = None;
     for (si, st) in s.plan.station.iter().enumerate() {
         let todo: Vec<u32> =
             (1..=st.repeats).filter(|r| !done.contains(&(st.id.clone(), *r))).collect();
@@ -285,7 +337,7 @@ pub fn run(
         if opts.interactive && measured_any {
             hooks.before_station(st)?;
         }
-        let pos = position(st, opts)?;
+        let pos = position(st, opts, &mut receiver, hooks)?;
         for r in todo {
             if measure_one(&s, &mut j, hooks, (si, st, r), &pos)? {
                 measured_any = true;

@@ -247,6 +247,30 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     #[test]
+    fn a_station_id_with_a_comma_and_quotes_stays_one_csv_field() {
+        let st = StationStats {
+            station: "A,1 \"north\"".into(),
+            n: 2,
+            outliers: vec![],
+            mean_azimuth_deg: 12.5,
+            sd_deg: Some(0.01),
+            se_deg: 0.007,
+            mean_reported_sigma_deg: 0.02,
+            grid: None,
+            mean_grid_azimuth_deg: None,
+            target: None,
+            known_azimuth_deg: None,
+            instrument_constant_deg: None,
+        };
+        let text = report_csv(&[st]);
+        let mut r = csv::Reader::from_reader(text.as_bytes());
+        let header = r.headers().unwrap().len();
+        let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+        assert_eq!((header, rows[0].len()), (15, 15), "{text}");
+        assert_eq!(&rows[0][0], "A,1 \"north\"");
+    }
+
+    #[test]
     fn an_outlier_verdict_does_not_depend_on_which_way_the_repeats_deviate() {
         // The case: 0, 0.2, 0.55 (σ 0.01) and its mirror image.
         let sig = [0.01; 3];

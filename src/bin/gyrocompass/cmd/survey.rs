@@ -33,6 +33,10 @@ pub struct Args {
     /// Longest wait for a GNSS fix, s.
     #[arg(long, default_value_t = 120.0)]
     pub gnss_timeout: f64,
+    /// The GNSS fix replaces the coordinates a station has in the plan too (with a
+    /// warning naming each); without it, the fix only fills what a station lacks.
+    #[arg(long, requires = "gnss")]
+    pub gnss_override: bool,
     #[command(subcommand)]
     pub report: Option<SurveyCmd>,
 }
@@ -65,8 +69,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Args { plan: None, .. } => {
             Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
         }
-        Args { plan: Some(plan), non_interactive, gnss, gnss_baud, gnss_timeout, report: None } => {
-            survey_run(&plan, non_interactive, gnss.as_deref(), gnss_baud, gnss_timeout)
+        Args {
+            plan: Some(plan),
+            non_interactive,
+            gnss,
+            gnss_baud,
+            gnss_timeout,
+            gnss_override,
+            report: None,
+        } => {
+            let opts = RunOptions {
+                gnss,
+                gnss_baud,
+                gnss_timeout_s: gnss_timeout,
+                gnss_override,
+                interactive: !non_interactive && std::io::stdin().is_terminal(),
+            };
+            survey_run(&plan, &opts)
         }
     }
 }
@@ -141,20 +160,8 @@ impl survey::Hooks for Cli {
     }
 }
 
-fn survey_run(
-    plan_path: &std::path::Path,
-    non_interactive: bool,
-    gnss: Option<&str>,
-    gnss_baud: u32,
-    gnss_timeout: f64,
-) -> anyhow::Result<()> {
-    let opts = RunOptions {
-        gnss: gnss.map(String::from),
-        gnss_baud,
-        gnss_timeout_s: gnss_timeout,
-        interactive: !non_interactive && std::io::stdin().is_terminal(),
-    };
-    let out = survey::run::run(plan_path, &opts, &mut Cli).map_err(|e| match e {
+fn survey_run(plan_path: &std::path::Path, opts: &RunOptions) -> anyhow::Result<()> {
+    let out = survey::run::run(plan_path, opts, &mut Cli).map_err(|e| match e {
         RunError::Usage(m) => usage(m),
         RunError::Device(m) => anyhow!(DeviceFailure(m)),
         RunError::Quality(m) => anyhow!(QualityFailure(m)),
