@@ -119,6 +119,18 @@ pub struct ConfigResult {
     /// First failure message, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub first_failure: Option<String>,
+    /// The "+" dwell of this configuration, s (`--target` chooses it).
+    pub dwell_s: f64,
+    /// Device time of a measurement, from power-up to the end of its last dwell, s:
+    /// the mean, the 90th percentile and the most.
+    pub device_time_s: f64,
+    /// See `device_time_s`.
+    pub device_time_p90_s: f64,
+    /// See `device_time_s`.
+    pub device_time_max_s: f64,
+    /// With `--target`: the share of runs whose |error| is within it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub within_target: Option<f64>,
 }
 
 /// What to run.
@@ -140,6 +152,21 @@ pub struct Plan {
     pub lat_error_deg: f64,
     /// Latitude from the gyro (`--lat auto`), the configuration's only for its sign.
     pub lat_auto: bool,
+    /// Stop at a target instead of `dwell_s` (`--target`): each configuration's
+    /// dwell is the shortest whose a priori bound meets it, degrees.
+    pub target: Option<(f64, crate::solve::target::Confidence)>,
+}
+
+impl Plan {
+    /// The "+" dwell of configuration `c`, s: `dwell_s`, or the one its target asks.
+    pub fn dwell_for(&self, c: &Config) -> Result<f64, crate::error::InputError> {
+        let Some((t, conf)) = self.target else { return Ok(self.dwell_s) };
+        let profile = Profile::by_name(&c.profile)?;
+        let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
+        crate::solve::target::dwell_for_target(&profile, c.lat_deg, c.scheme, t, conf, q)
+            .map(|(d, _)| d)
+            .map_err(|e| e.to_string().into())
+    }
 }
 
 struct Run {
@@ -149,6 +176,8 @@ struct Run {
     sigma_deg: f64,
     p90_deg: f64,
     wall_s: f64,
+    /// Device time from power-up to the end of the last dwell, s.
+    device_s: f64,
 }
 
 impl Config {
@@ -164,7 +193,7 @@ impl Config {
 /// Why a run gave no result: the check that rejected it (None: another failure), and the message.
 type Fail = (Option<String>, String);
 
-fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
+fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
     // Each run's truth and unit come from (seed, configuration, run) alone, so a
     // run is the same whatever thread does it and whatever else is run with it.
     let mut rng = ChaCha8Rng::seed_from_u64(
@@ -199,7 +228,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
         lat_auto: plan.lat_auto,
         scheme: cfg.scheme,
         preliminary_s: 10.0,
-        dwell_s: plan.dwell_s,
+        dwell_s,
         profile,
         solve: SolveOptions::default(),
         retry_on_motion: 0,
@@ -225,6 +254,7 @@ fn one(cfg: &Config, plan: &Plan, k: usize) -> Result<Run, Fail> {
         sigma_deg: m.azimuth.sigma_deg,
         p90_deg: m.azimuth.p90_deg.unwrap_or(f64::NAN),
         wall_s: t.elapsed().as_secs_f64(),
+        device_s: m.phases.iter().map(|p| p.start_s + p.duration_s).fold(0.0, f64::max),
     })
 }
 
@@ -233,6 +263,8 @@ pub fn run(
     plan: &Plan,
     tick: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<ConfigResult>, crate::error::InputError> {
+    let dwells: Vec<f64> =
+        plan.configs.iter().map(|c| plan.dwell_for(c)).collect::<Result<_, _>>()?;
     let total = plan.configs.len() * plan.n;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
@@ -246,19 +278,25 @@ pub fn run(
                     break;
                 }
                 let (ci, k) = (j / plan.n, j % plan.n);
-                let r = one(&plan.configs[ci], plan, k);
+                let r = one(&plan.configs[ci], plan, dwells[ci], k);
                 results.lock().expect("no panics while held")[ci].push(r);
                 tick(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             });
         }
     });
     let results = results.into_inner().expect("threads joined");
-    plan.configs.iter().zip(results).map(|(c, runs)| summarise(c, plan, runs)).collect()
+    plan.configs
+        .iter()
+        .zip(results)
+        .zip(dwells)
+        .map(|((c, runs), d)| summarise(c, plan, d, runs))
+        .collect()
 }
 
 fn summarise(
     c: &Config,
     plan: &Plan,
+    dwell_s: f64,
     runs: Vec<Result<Run, Fail>>,
 ) -> Result<ConfigResult, crate::error::InputError> {
     let profile = Profile::by_name(&c.profile)?;
@@ -267,7 +305,7 @@ fn summarise(
     // counter read through the dwells' means, no trend estimated.
     let white_only =
         SolveOptions { trend: crate::solve::TrendMode::Off, ..SolveOptions::default() };
-    let b = a_priori_budget(&profile, c.lat_deg, c.scheme, plan.dwell_s, q, &white_only)
+    let b = a_priori_budget(&profile, c.lat_deg, c.scheme, dwell_s, q, &white_only)
         .map_err(|e| e.to_string())?;
     let white = b.term(crate::solve::Term::GyroNoise).unwrap_or(f64::NAN);
     let quant = b.term(crate::solve::Term::PulseQuantisation).unwrap_or(0.0);
@@ -325,6 +363,23 @@ fn summarise(
         efficiency: limit / rms,
         wall_ms_per_measurement: ok.iter().map(|r| r.wall_s).sum::<f64>() / nf * 1e3,
         first_failure: failures.first().map(|s| s.1.clone()),
+        dwell_s,
+        device_time_s: ok.iter().map(|r| r.device_s).sum::<f64>() / nf,
+        device_time_p90_s: {
+            let mut t: Vec<f64> = ok.iter().map(|r| r.device_s).collect();
+            t.sort_by(f64::total_cmp);
+            t.get(((0.9 * n as f64).ceil() as usize).clamp(1, n.max(1)) - 1)
+                .copied()
+                .unwrap_or(f64::NAN)
+        },
+        device_time_max_s: ok.iter().map(|r| r.device_s).fold(f64::NAN, f64::max),
+        within_target: plan.target.map(|(t, conf)| {
+            let bound = match conf {
+                crate::solve::target::Confidence::P90 => t,
+                crate::solve::target::Confidence::Sigma => t * crate::solve::P90_FACTOR,
+            };
+            ok.iter().filter(|r| r.err_deg.abs() <= bound).count() as f64 / nf
+        }),
     })
 }
 

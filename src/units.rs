@@ -114,6 +114,37 @@ impl AngleUnit {
     }
 }
 
+/// Parse an angle with its unit, as a user writes it: `10′`, `10'`, `10arcmin`,
+/// `30″`, `30"`, `30arcsec`, `2mil` (6400 to the turn), `0.1deg`, `0.1°`. A bare
+/// number is refused: the unit is the point.
+pub fn parse_angle_deg(s: &str) -> Result<f64, crate::error::InputError> {
+    let t = s.trim();
+    let units: [(&str, f64); 9] = [
+        ("arcmin", 1.0 / 60.0),
+        ("arcsec", 1.0 / 3600.0),
+        ("mil", 360.0 / 6400.0),
+        ("deg", 1.0),
+        ("′", 1.0 / 60.0),
+        ("'", 1.0 / 60.0),
+        ("″", 1.0 / 3600.0),
+        ("\"", 1.0 / 3600.0),
+        ("°", 1.0),
+    ];
+    let Some((num, mul)) = units.iter().find_map(|(u, m)| t.strip_suffix(u).map(|n| (n, *m)))
+    else {
+        return Err(format!(
+            "`{s}`: give the angle with its unit, e.g. 10′ (or 10arcmin), 30″ (30arcsec), 2mil, 0.1deg"
+        )
+        .into());
+    };
+    let x: f64 = num.trim().parse().map_err(|_| format!("`{s}` is not an angle"))?;
+    let v = x * mul;
+    if !(v.is_finite() && v > 0.0 && v <= 90.0) {
+        return Err(format!("angle `{s}` must be above 0 and at most 90°").into());
+    }
+    Ok(v)
+}
+
 /// Parse `230`, `230s`, `4m`, `4min`, `1.5h`, `500ms` into seconds.
 pub fn parse_duration_s(s: &str) -> Result<f64, crate::error::InputError> {
     let t = s.trim();
@@ -173,6 +204,19 @@ mod tests {
         assert_eq!(AngleUnit::Gon.format_azimuth(near), "0.0000 gon");
         assert_eq!(AngleUnit::Deg.format_azimuth(-0.25), "359.7500°");
         assert_eq!(AngleUnit::Dms.format_azimuth(123.5), "123° 30′ 00.0″");
+    }
+
+    #[test]
+    fn angles_with_their_units() {
+        assert!((parse_angle_deg("10′").unwrap() - 1.0 / 6.0).abs() < 1e-15);
+        assert!((parse_angle_deg("10arcmin").unwrap() - 1.0 / 6.0).abs() < 1e-15);
+        assert!((parse_angle_deg("3'").unwrap() - 0.05).abs() < 1e-15);
+        assert!((parse_angle_deg("36″").unwrap() - 0.01).abs() < 1e-15);
+        assert!((parse_angle_deg("32mil").unwrap() - 1.8).abs() < 1e-12);
+        assert_eq!(parse_angle_deg("0.5deg").unwrap(), 0.5);
+        for bad in ["10", "", "-1′", "nan′", "100deg", "x arcmin"] {
+            assert!(parse_angle_deg(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -249,3 +249,31 @@ fn self_test_runs_the_units_built_in_test() {
     assert_eq!(v["passed"], true);
     assert_eq!(v["failed"].as_array().unwrap().len(), 0);
 }
+
+#[test]
+fn a_target_chooses_the_dwell_before_measuring_and_plan_shows_it() {
+    // `plan` and `measure --target` agree on the dwell; the unit is mandatory.
+    let o = run(&["plan", "--lat", "55.7", "--target", "10′", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let classic = &v["schemes"][0];
+    let d = classic["dwell_s"].as_f64().unwrap();
+    assert!(classic["p90_deg"].as_f64().unwrap() <= 10.0 / 60.0);
+    assert!(d > 30.0 && d < 230.0, "{d}");
+    let o = run(&["measure", "--lat", "55.7", "--port", "sim", "--target", "10arcmin"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let plus = m["phases"].as_array().unwrap().iter().find(|p| p["name"] == "plus").unwrap();
+    assert!((plus["duration_s"].as_f64().unwrap() - d).abs() < 1.0, "{plus} vs {d}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("dwell {d:.0} s chosen")));
+    for bad in [
+        vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "10"],
+        vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "1″"],
+        vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "10′", "--dwell", "60s"],
+        vec!["measure", "--lat", "55.7", "--port", "sim", "--max-time", "20s"],
+        vec!["plan", "--lat", "95", "--target", "10′"],
+    ] {
+        let (code, err) = code_and_err(&bad);
+        assert_eq!(code, 2, "{bad:?}: {err}");
+    }
+}

@@ -24,6 +24,7 @@ mod heading;
 mod noise;
 mod prepare;
 mod synth;
+pub mod target;
 mod tilts;
 
 pub use budget::{a_priori_budget, paper_budget, Budget, BudgetTerm, Term, P90_FACTOR};

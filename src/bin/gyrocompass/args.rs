@@ -120,6 +120,18 @@ pub fn parse_trend(s: &str) -> Result<TrendMode, gyrocompass::error::InputError>
     TrendMode::parse(s)
 }
 
+/// An angle with its unit (`--target`).
+pub fn parse_angle(s: &str) -> Result<f64, gyrocompass::error::InputError> {
+    gyrocompass::units::parse_angle_deg(s)
+}
+
+/// `--target-confidence`.
+pub fn parse_confidence(
+    s: &str,
+) -> Result<gyrocompass::solve::target::Confidence, gyrocompass::error::InputError> {
+    gyrocompass::solve::target::Confidence::parse(s)
+}
+
 /// `--units` (one of a comma-separated list).
 pub fn parse_unit(s: &str) -> Result<AngleUnit, gyrocompass::error::InputError> {
     AngleUnit::parse(s)

@@ -9,6 +9,9 @@ use clap::Args as ClapArgs;
 use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
+use gyrocompass::solve::target::{
+    dwell_for_target, dwell_for_time, expected_device_time_s, Confidence,
+};
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
 use gyrocompass::units::AngleUnit;
 
@@ -35,6 +38,17 @@ pub struct Args {
     /// The "+" dwell (device time), e.g. 230s or 4m; every scheme spends 2× this in total.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
     pub dwell_s: f64,
+    /// Stop at an accuracy instead of a fixed dwell: the shortest dwell whose a priori
+    /// bound meets it, e.g. 10′ (10arcmin), 30″ (30arcsec), 2mil, 0.1deg.
+    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with_all = ["dwell_s", "max_time_s"])]
+    pub target: Option<f64>,
+    /// What --target bounds: p90 (the two-sided p = 0.9 bound) or 1sigma.
+    #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
+    pub target_confidence: Confidence,
+    /// The best azimuth within this much device time, e.g. 5min: the longest dwell
+    /// that fits.
+    #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
+    pub max_time_s: Option<f64>,
     /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
     #[arg(long)]
     pub profile: Option<String>,
@@ -64,6 +78,17 @@ pub struct Args {
     pub no_return: bool,
 }
 
+/// The pulse weight a target's bound assumes before the unit says its own: the
+/// DUP-4's nominal 0.82″.
+const NOMINAL_PULSE_ARCSEC: f64 = 0.82;
+
+fn conf_name(c: Confidence) -> &'static str {
+    match c {
+        Confidence::P90 => "p90",
+        Confidence::Sigma => "1σ",
+    }
+}
+
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
@@ -78,7 +103,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
         ));
     }
-    let (dwell_s, preliminary_s) = (a.dwell_s, a.preliminary_s);
+    let preliminary_s = a.preliminary_s;
     #[cfg(feature = "sim")]
     let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
     #[cfg(not(feature = "sim"))]
@@ -87,6 +112,37 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut profile = Profile::by_name(&profile_name)
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
     apply_profile_sets(&mut profile, &a.set)?;
+    // The dwell from the target or the time, chosen before any data: a rule that
+    // looked at the data could make the error bar dishonest.
+    let q = gyrocompass::units::arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
+    if (a.target.is_some() || a.max_time_s.is_some()) && a.lat.auto {
+        return Err(usage(
+            "--target and --max-time need a latitude (not auto): the bound depends on it",
+        ));
+    }
+    let dwell_s = if let Some(t) = a.target {
+        let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, a.target_confidence, q)
+            .map_err(|e| usage(format!("--target: {e}")))?;
+        eprintln!(
+            "dwell {d:.0} s chosen for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min)",
+            conf_name(a.target_confidence),
+            t * 60.0,
+            a.target_confidence.of(&b) * 60.0,
+            expected_device_time_s(scheme, d, preliminary_s) / 60.0
+        );
+        d
+    } else if let Some(mt) = a.max_time_s {
+        let (d, b) = dwell_for_time(&profile, a.lat.deg, scheme, mt, preliminary_s, q)
+            .map_err(|e| usage(format!("--max-time: {e}")))?;
+        eprintln!(
+            "dwell {d:.0} s fits {:.1} min of device time (a priori p90 {:.2}′)",
+            mt / 60.0,
+            b.p90_deg * 60.0
+        );
+        d
+    } else {
+        a.dwell_s
+    };
     let cfg = MeasureConfig {
         lat_deg: a.lat.deg,
         lat_auto: a.lat.auto,
@@ -130,6 +186,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     })?;
     if let Some(f) = &capture_fault {
         m.warnings.push(f.clone());
+    }
+    if let Some(t) = a.target {
+        let got = match a.target_confidence {
+            Confidence::P90 => m.azimuth.p90_deg,
+            Confidence::Sigma => Some(m.azimuth.sigma_deg),
+        };
+        if let Some(g) = got.filter(|g| *g > t) {
+            m.warnings.push(format!(
+                "the target was not reached: the measured {} is {:.2}′ against {:.2}′ (the a priori model was optimistic for this unit; measure again or longer)",
+                conf_name(a.target_confidence),
+                g * 60.0,
+                t * 60.0
+            ));
+        }
     }
     // The result reaches stdout first, whatever happens to the files after it.
     let line = serde_json::to_string(&m)?;

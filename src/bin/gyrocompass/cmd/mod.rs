@@ -7,6 +7,7 @@ pub mod info;
 pub mod measure;
 #[cfg(feature = "sim")]
 pub mod montecarlo;
+pub mod plan;
 pub mod ports;
 pub mod replay;
 pub mod reset;

@@ -2,7 +2,6 @@
 
 use std::io::IsTerminal;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use gyrocompass::profile::Profile;
@@ -57,6 +56,13 @@ pub struct Args {
     /// Measure the latitude with the gyro (as `measure --lat auto:N|S`).
     #[arg(long)]
     pub lat_auto: bool,
+    /// Stop at an accuracy, as `measure --target`: each configuration's dwell is the
+    /// shortest whose a priori bound meets it (e.g. 10′, 3arcmin).
+    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with = "dwell_s")]
+    pub target: Option<f64>,
+    /// What --target bounds: p90 or 1sigma.
+    #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
+    pub target_confidence: gyrocompass::solve::target::Confidence,
     /// JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -78,6 +84,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lat_error,
         lat_auto,
         json,
+        target,
+        target_confidence,
     } = a;
     use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
     let list = |s: &str| {
@@ -117,8 +125,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let threads = threads
         .unwrap_or_else(|| std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1));
-    let plan =
-        Plan { configs, n, seed, dwell_s, threads, fault, lat_error_deg: lat_error, lat_auto };
+    let plan = Plan {
+        configs,
+        n,
+        seed,
+        dwell_s,
+        threads,
+        fault,
+        lat_error_deg: lat_error,
+        lat_auto,
+        target: target.map(|t| (t, target_confidence)),
+    };
     let bar = std::io::stderr()
         .is_terminal()
         .then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));
@@ -128,7 +145,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             b.set_position(done as u64);
         }
     })
-    .map_err(|e| anyhow!(e))?;
+    .map_err(|e| usage(e.to_string()))?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -1,0 +1,139 @@
+//! `gyrocompass plan`: before measuring, what each scheme would do at a site: its
+//! dwells, its expected device time, and its expected σ and p90, from the same
+//! model the a priori budget uses.
+
+use clap::Args as ClapArgs;
+
+use gyrocompass::profile::{Profile, PROFILE_NAMES};
+use gyrocompass::scheme::{plan, Scheme};
+use gyrocompass::solve::target::{
+    dwell_for_target, dwell_for_time, expected_device_time_s, Confidence,
+};
+use gyrocompass::solve::{a_priori_budget, SolveOptions};
+use gyrocompass::units::arcsec_to_rad;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass plan`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Site latitude, degrees.
+    #[arg(long, allow_negative_numbers = true)]
+    pub lat: f64,
+    /// The accuracy to reach (e.g. 10′, 3arcmin): the shortest dwell for each scheme.
+    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with_all = ["dwell_s", "max_time_s"])]
+    pub target: Option<f64>,
+    /// What --target bounds: p90 or 1sigma.
+    #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
+    pub target_confidence: Confidence,
+    /// The longest measurement, device time (e.g. 5min).
+    #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
+    pub max_time_s: Option<f64>,
+    /// The "+" dwell, when neither --target nor --max-time is given.
+    #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
+    pub dwell_s: f64,
+    /// Each preliminary dwell.
+    #[arg(long = "preliminary", value_name = "DURATION", default_value = "10s", value_parser = parse_seconds)]
+    pub preliminary_s: f64,
+    /// Instrument profile.
+    #[arg(long, default_value = "dup4")]
+    pub profile: String,
+    /// Schemes to compare, comma-separated.
+    #[arg(long, default_value = "classic,symmetric,multi")]
+    pub scheme: String,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    gyrocompass::solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
+    let profile = Profile::by_name(&a.profile)
+        .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
+    let q = arcsec_to_rad(0.82);
+    let mut rows = vec![];
+    for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let scheme = Scheme::parse(name).map_err(usage)?;
+        let chosen = if let Some(t) = a.target {
+            dwell_for_target(&profile, a.lat, scheme, t, a.target_confidence, q)
+        } else if let Some(mt) = a.max_time_s {
+            dwell_for_time(&profile, a.lat, scheme, mt, a.preliminary_s, q)
+        } else {
+            a_priori_budget(&profile, a.lat, scheme, a.dwell_s, q, &SolveOptions::default())
+                .map(|b| (a.dwell_s, b))
+        };
+        let row = match chosen {
+            Ok((d, b)) => serde_json::json!({
+                "scheme": scheme.name(),
+                "dwell_s": d,
+                "dwells": plan(scheme, 0, d).iter().map(|p| serde_json::json!({
+                    "phase": p.kind.to_string(),
+                    "position_from_plus": p.position,
+                    "dwell_s": p.dwell_s,
+                })).collect::<Vec<_>>(),
+                "device_time_s": expected_device_time_s(scheme, d, a.preliminary_s),
+                "sigma_deg": b.sigma_deg,
+                "p90_deg": b.p90_deg,
+            }),
+            Err(e) => serde_json::json!({"scheme": scheme.name(), "error": e.to_string()}),
+        };
+        rows.push(row);
+    }
+    if a.json {
+        let v = serde_json::json!({
+            "schema": "gyrocompass/plan/v1",
+            "latitude_deg": a.lat,
+            "profile": a.profile,
+            "target_deg": a.target,
+            "max_time_s": a.max_time_s,
+            "confidence": "sigma_deg: 1σ; p90_deg: two-sided p = 0.9 bound (1.645σ), a priori",
+            "schemes": rows,
+        });
+        print_stdout(&serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let mut s = format!(
+        "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)\n",
+        a.profile, a.lat
+    );
+    s.push_str(&format!(
+        "{:<10} {:>9} {:>12} {:>9} {:>9}  dwells\n",
+        "scheme", "dwell", "device time", "σ", "p90"
+    ));
+    for r in &rows {
+        if let Some(e) = r["error"].as_str() {
+            s.push_str(&format!("{:<10} {e}\n", r["scheme"].as_str().unwrap_or("")));
+            continue;
+        }
+        let dwells: Vec<String> = r["dwells"]
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .map(|d| {
+                        format!(
+                            "{}@{} {:.0}s",
+                            d["phase"].as_str().unwrap_or(""),
+                            d["position_from_plus"],
+                            d["dwell_s"].as_f64().unwrap_or(0.0)
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        s.push_str(&format!(
+            "{:<10} {:>7.0} s {:>8.1} min {:>7.2}′ {:>7.2}′  {}\n",
+            r["scheme"].as_str().unwrap_or(""),
+            r["dwell_s"].as_f64().unwrap_or(0.0),
+            r["device_time_s"].as_f64().unwrap_or(0.0) / 60.0,
+            r["sigma_deg"].as_f64().unwrap_or(0.0) * 60.0,
+            r["p90_deg"].as_f64().unwrap_or(0.0) * 60.0,
+            dwells.join(", ")
+        ));
+    }
+    s.push_str("plus 2 preliminary dwells at positions 0 and 4; σ and p90 a priori (the profile's noise), device time with turns");
+    print_stdout(&s);
+    Ok(())
+}
