@@ -271,7 +271,7 @@ impl Device {
         if protocol_version != PROTOCOL_VERSION {
             return Err(DeviceError::Version(protocol_version));
         }
-        let pulse_arcsec = pulse_weight_narcsec as f64 * 1e-9;
+        let pulse_arcsec = pulse_weight_narcsec as f64 / 1e9;
         if !(0.1..=10.0).contains(&pulse_arcsec) {
             return Err(DeviceError::Implausible(format!("gyro pulse weight {pulse_arcsec}″")));
         }
@@ -291,9 +291,9 @@ impl Device {
             firmware: format!("{}.{}.{}", firmware[0], firmware[1], firmware[2]),
             protocol_version,
             pulse_arcsec,
-            accel_lsb_g: accel_lsb_ng as f64 * 1e-9,
+            accel_lsb_g: accel_lsb_ng as f64 / 1e9,
             encoder_counts_per_rev,
-            sample_period_s: sample_period_us as f64 * 1e-6,
+            sample_period_s: sample_period_us as f64 / 1e6,
             ring_capacity,
             positions,
         };
@@ -339,7 +339,7 @@ impl Device {
             boot_id,
             oldest_index,
             next_index,
-            uptime_s: uptime_us as f64 * 1e-6,
+            uptime_s: uptime_us as f64 / 1e6,
         })
     }
 

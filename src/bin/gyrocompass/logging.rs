@@ -17,10 +17,20 @@ pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()>
         2 => "debug",
         _ => "trace",
     };
+    // GYROCOMPASS_LOG, then the ecosystem's RUST_LOG, then -v…: a filter in the
+    // environment wins over the flag (as cargo and ripgrep do).
     let filter = tracing_subscriber::EnvFilter::try_from_env("GYROCOMPASS_LOG")
+        .or_else(|_| tracing_subscriber::EnvFilter::try_from_env("RUST_LOG"))
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    let stderr =
-        tracing_subscriber::fmt::layer().with_writer(std::io::stderr).compact().with_target(false);
+    // Colour only on a terminal, and never with NO_COLOR set (no-color.org): a pipe
+    // or a file gets plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr())
+        && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+    let stderr = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_ansi(ansi)
+        .compact()
+        .with_target(false);
     let json = match json_file {
         Some(p) => {
             let f = OpenOptions::new()

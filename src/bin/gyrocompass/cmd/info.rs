@@ -23,9 +23,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             print_stdout(&serde_json::to_string_pretty(info)?);
         } else {
             print_stdout(&format!(
-                "model {}  serial {}  firmware {}  protocol v{}\npulse {:.6}″  accelerometer LSB {:e} g  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
+                "model {}  serial {}  firmware {}  protocol v{}\npulse {}″  accelerometer LSB {} ng₀  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",
                 info.model, info.serial, info.firmware, info.protocol_version, info.pulse_arcsec,
-                info.accel_lsb_g, info.encoder_counts_per_rev, info.sample_period_s * 1e3,
+                (info.accel_lsb_g * 1e9).round(), info.encoder_counts_per_rev,
+                (info.sample_period_s * 1e6).round() / 1e3,
                 info.ring_capacity, info.positions
             ));
         }

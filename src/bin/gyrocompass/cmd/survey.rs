@@ -143,10 +143,11 @@ impl survey::Hooks for Cli {
     }
 
     fn before_station(&mut self, st: &survey::Station) -> Result<(), RunError> {
+        let note = st.note.as_deref().filter(|n| !n.trim().is_empty());
         eprint!(
-            "set up at station {} ({}), then press Enter: ",
+            "set up at station {}{}, then press Enter: ",
             st.id,
-            st.note.clone().unwrap_or_default()
+            note.map(|n| format!(" ({n})")).unwrap_or_default()
         );
         let mut line = String::new();
         std::io::stdin()
