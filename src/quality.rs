@@ -53,33 +53,49 @@ fn outlier(d: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
     (dev.abs() > thr).then_some((imax, dev, thr))
 }
 
-/// Look for motion in a dwell's samples (blocks of about 1 s).
-pub fn detect_motion(samples: &[Reading], info: &DeviceInfo) -> Option<Motion> {
-    // Blocks of 1 s of device time; only complete blocks count, and only steps
-    // between neighbouring complete blocks (samples lost to a slow host leave gaps).
-    let per_block = ((1.0 / info.sample_period_s).round() as usize).max(1);
-    let t0 = samples.first()?.time_us;
-    /// One 1-s block: its number, count, sums of the accelerometers, the gyro at its
-    /// last sample, and its first sample's time.
-    struct Block {
-        k: u64,
-        n: usize,
-        a: f64,
-        b: f64,
-        gyro_end: f64,
-        t_first_us: u64,
+/// One 1-s block: its number, count, sums of the accelerometers, the gyro at its
+/// last sample, and its first sample's time.
+#[derive(Debug, Clone, Copy)]
+struct Block {
+    k: u64,
+    n: usize,
+    a: f64,
+    b: f64,
+    gyro_end: f64,
+    t_first_us: u64,
+}
+
+/// A dwell's 1-s blocks, built as its samples come: the check while a dwell runs
+/// adds each sample once instead of going over the whole dwell every second.
+#[derive(Debug, Clone, Default)]
+pub struct MotionBlocks {
+    per_block: usize,
+    t0: Option<u64>,
+    blocks: Vec<Block>,
+}
+
+impl MotionBlocks {
+    /// Empty, for a unit with `info`'s sample period.
+    pub fn new(info: &DeviceInfo) -> MotionBlocks {
+        MotionBlocks {
+            per_block: ((1.0 / info.sample_period_s).round() as usize).max(1),
+            t0: None,
+            blocks: vec![],
+        }
     }
-    let mut blocks: Vec<Block> = Vec::with_capacity(samples.len() / per_block + 2);
-    for s in samples {
+
+    /// Add one sample (in time order).
+    pub fn push(&mut self, s: &Reading) {
+        let t0 = *self.t0.get_or_insert(s.time_us);
         let k = (s.time_us - t0) / 1_000_000;
-        match blocks.last_mut() {
+        match self.blocks.last_mut() {
             Some(bl) if bl.k == k => {
                 bl.n += 1;
                 bl.a += s.accel_a_g;
                 bl.b += s.accel_b_g;
                 bl.gyro_end = s.gyro_rad;
             }
-            _ => blocks.push(Block {
+            _ => self.blocks.push(Block {
                 k,
                 n: 1,
                 a: s.accel_a_g,
@@ -89,7 +105,28 @@ pub fn detect_motion(samples: &[Reading], info: &DeviceInfo) -> Option<Motion> {
             }),
         }
     }
-    blocks.retain(|bl| bl.n == per_block);
+
+    /// Motion in the complete blocks that start at or after `from_us`.
+    pub fn judge(&self, info: &DeviceInfo, from_us: u64) -> Option<Motion> {
+        let k = self.blocks.partition_point(|b| b.t_first_us < from_us);
+        let blocks: Vec<Block> =
+            self.blocks[k..].iter().filter(|bl| bl.n == self.per_block).copied().collect();
+        judge_blocks(&blocks, info)
+    }
+}
+
+/// Look for motion in a dwell's samples (blocks of about 1 s).
+pub fn detect_motion(samples: &[Reading], info: &DeviceInfo) -> Option<Motion> {
+    // Blocks of 1 s of device time; only complete blocks count, and only steps
+    // between neighbouring complete blocks (samples lost to a slow host leave gaps).
+    let mut mb = MotionBlocks::new(info);
+    for s in samples {
+        mb.push(s);
+    }
+    mb.judge(info, 0)
+}
+
+fn judge_blocks(blocks: &[Block], info: &DeviceInfo) -> Option<Motion> {
     if blocks.len() < 4 {
         return None;
     }

@@ -160,6 +160,9 @@ impl Sequencer<'_> {
         let info = self.info().clone();
         let mut next_check_us = 0u64;
         let mut motion = None;
+        // The dwell's 1-s blocks, fed as samples come, for the check while it runs.
+        let mut blocks = crate::quality::MotionBlocks::new(&info);
+        let mut fed = 0usize;
         'read: loop {
             self.poll_interrupt()?;
             let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
@@ -198,8 +201,11 @@ impl Sequencer<'_> {
                             // over the whole of a day-long dwell would cost its square.
                             // The whole dwell is judged once at its end.
                             let from_us = last.time_us.saturating_sub(EARLY_MOTION_WINDOW_US);
-                            let k = out.partition_point(|s| s.time_us < from_us);
-                            if let Some(m) = detect_motion(&out[k..], &info) {
+                            for s in &out[fed..] {
+                                blocks.push(s);
+                            }
+                            fed = out.len();
+                            if let Some(m) = blocks.judge(&info, from_us) {
                                 motion = Some(m);
                                 break 'read;
                             }
