@@ -120,6 +120,23 @@ pub fn parse_trend(s: &str) -> Result<TrendMode, gyrocompass::error::InputError>
     TrendMode::parse(s)
 }
 
+/// How long to measure, when not by `--dwell`: to an accuracy, or within a time.
+/// The dwell follows from the a priori model before any data.
+#[derive(Args, Clone, Debug)]
+pub struct TargetArgs {
+    /// Stop at an accuracy instead of a fixed dwell: the shortest dwell whose a priori
+    /// bound meets it, e.g. 10′ (10arcmin), 30″ (30arcsec), 2mil, 0.1deg.
+    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with_all = ["dwell_s", "max_time_s"])]
+    pub target: Option<f64>,
+    /// What --target bounds: p90 (the two-sided p = 0.9 bound) or 1sigma.
+    #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
+    pub target_confidence: gyrocompass::solve::target::Confidence,
+    /// The best azimuth within this much device time, e.g. 5min: the longest dwell
+    /// that fits.
+    #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
+    pub max_time_s: Option<f64>,
+}
+
 /// An angle with its unit (`--target`).
 pub fn parse_angle(s: &str) -> Result<f64, gyrocompass::error::InputError> {
     gyrocompass::units::parse_angle_deg(s)

@@ -38,17 +38,8 @@ pub struct Args {
     /// The "+" dwell (device time), e.g. 230s or 4m; every scheme spends 2× this in total.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
     pub dwell_s: f64,
-    /// Stop at an accuracy instead of a fixed dwell: the shortest dwell whose a priori
-    /// bound meets it, e.g. 10′ (10arcmin), 30″ (30arcsec), 2mil, 0.1deg.
-    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with_all = ["dwell_s", "max_time_s"])]
-    pub target: Option<f64>,
-    /// What --target bounds: p90 (the two-sided p = 0.9 bound) or 1sigma.
-    #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
-    pub target_confidence: Confidence,
-    /// The best azimuth within this much device time, e.g. 5min: the longest dwell
-    /// that fits.
-    #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
-    pub max_time_s: Option<f64>,
+    #[command(flatten)]
+    pub until: TargetArgs,
     /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
     #[arg(long)]
     pub profile: Option<String>,
@@ -115,23 +106,23 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // The dwell from the target or the time, chosen before any data: a rule that
     // looked at the data could make the error bar dishonest.
     let q = gyrocompass::units::arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
-    if (a.target.is_some() || a.max_time_s.is_some()) && a.lat.auto {
+    if (a.until.target.is_some() || a.until.max_time_s.is_some()) && a.lat.auto {
         return Err(usage(
             "--target and --max-time need a latitude (not auto): the bound depends on it",
         ));
     }
-    let dwell_s = if let Some(t) = a.target {
-        let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, a.target_confidence, q)
+    let dwell_s = if let Some(t) = a.until.target {
+        let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, a.until.target_confidence, q)
             .map_err(|e| usage(format!("--target: {e}")))?;
         eprintln!(
             "dwell {d:.0} s chosen for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min)",
-            conf_name(a.target_confidence),
+            conf_name(a.until.target_confidence),
             t * 60.0,
-            a.target_confidence.of(&b) * 60.0,
+            a.until.target_confidence.of(&b) * 60.0,
             expected_device_time_s(scheme, d, preliminary_s) / 60.0
         );
         d
-    } else if let Some(mt) = a.max_time_s {
+    } else if let Some(mt) = a.until.max_time_s {
         let (d, b) = dwell_for_time(&profile, a.lat.deg, scheme, mt, preliminary_s, q)
             .map_err(|e| usage(format!("--max-time: {e}")))?;
         eprintln!(
@@ -187,15 +178,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(f) = &capture_fault {
         m.warnings.push(f.clone());
     }
-    if let Some(t) = a.target {
-        let got = match a.target_confidence {
+    if let Some(t) = a.until.target {
+        let got = match a.until.target_confidence {
             Confidence::P90 => m.azimuth.p90_deg,
             Confidence::Sigma => Some(m.azimuth.sigma_deg),
         };
         if let Some(g) = got.filter(|g| *g > t) {
             m.warnings.push(format!(
                 "the target was not reached: the measured {} is {:.2}′ against {:.2}′ (the a priori model was optimistic for this unit; measure again or longer)",
-                conf_name(a.target_confidence),
+                conf_name(a.until.target_confidence),
                 g * 60.0,
                 t * 60.0
             ));

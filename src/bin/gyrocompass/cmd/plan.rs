@@ -6,9 +6,7 @@ use clap::Args as ClapArgs;
 
 use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::{plan, Scheme};
-use gyrocompass::solve::target::{
-    dwell_for_target, dwell_for_time, expected_device_time_s, Confidence,
-};
+use gyrocompass::solve::target::{dwell_for_target, dwell_for_time, expected_device_time_s};
 use gyrocompass::solve::{a_priori_budget, SolveOptions};
 use gyrocompass::units::arcsec_to_rad;
 
@@ -22,15 +20,8 @@ pub struct Args {
     /// Site latitude, degrees.
     #[arg(long, allow_negative_numbers = true)]
     pub lat: f64,
-    /// The accuracy to reach (e.g. 10′, 3arcmin): the shortest dwell for each scheme.
-    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with_all = ["dwell_s", "max_time_s"])]
-    pub target: Option<f64>,
-    /// What --target bounds: p90 or 1sigma.
-    #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
-    pub target_confidence: Confidence,
-    /// The longest measurement, device time (e.g. 5min).
-    #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
-    pub max_time_s: Option<f64>,
+    #[command(flatten)]
+    pub until: TargetArgs,
     /// The "+" dwell, when neither --target nor --max-time is given.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
     pub dwell_s: f64,
@@ -57,9 +48,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut rows = vec![];
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let scheme = Scheme::parse(name).map_err(usage)?;
-        let chosen = if let Some(t) = a.target {
-            dwell_for_target(&profile, a.lat, scheme, t, a.target_confidence, q)
-        } else if let Some(mt) = a.max_time_s {
+        let chosen = if let Some(t) = a.until.target {
+            dwell_for_target(&profile, a.lat, scheme, t, a.until.target_confidence, q)
+        } else if let Some(mt) = a.until.max_time_s {
             dwell_for_time(&profile, a.lat, scheme, mt, a.preliminary_s, q)
         } else {
             a_priori_budget(&profile, a.lat, scheme, a.dwell_s, q, &SolveOptions::default())
@@ -87,8 +78,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "schema": "gyrocompass/plan/v1",
             "latitude_deg": a.lat,
             "profile": a.profile,
-            "target_deg": a.target,
-            "max_time_s": a.max_time_s,
+            "target_deg": a.until.target,
+            "max_time_s": a.until.max_time_s,
             "confidence": "sigma_deg: 1σ; p90_deg: two-sided p = 0.9 bound (1.645σ), a priori",
             "schemes": rows,
         });
