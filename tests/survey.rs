@@ -242,3 +242,36 @@ lat = 49.5
     assert!((s.1 - 48.1173).abs() < 1e-4, "{s:?}");
     assert!(err.contains("station `SURVEYED`") && err.contains("--gnss-override"), "{err}");
 }
+
+/// docs/survey.md's worked example: its plan is run as written, and the statistics
+/// it shows must be what the program prints (`UPDATE_DOCS=1` rewrites them).
+#[test]
+fn the_worked_example_in_the_survey_guide_is_what_the_program_prints() {
+    let doc_path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/survey.md");
+    let doc = std::fs::read_to_string(doc_path).unwrap();
+    let plan = doc.split("```toml\n").nth(1).and_then(|s| s.split("\n```").next()).unwrap();
+    let dir = tmp("worked-example");
+    std::fs::write(dir.join("plan.toml"), plan).unwrap();
+    let o = Command::new(bin())
+        .current_dir(&dir)
+        .args(["survey", "plan.toml", "--non-interactive"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed = String::from_utf8_lossy(&o.stdout).to_string();
+    // The document's block: `    $ gyrocompass survey …`, the progress lines, `…`,
+    // then the statistics (indented by 4) up to the first blank line.
+    let start = doc.find("    $ gyrocompass survey plan.toml").unwrap();
+    let ellipsis = start + doc[start..].find("    …\n").unwrap() + "    …\n".len();
+    let end = ellipsis + doc[ellipsis..].find("\n\n").unwrap();
+    let shown: Vec<&str> =
+        doc[ellipsis..end].lines().map(|l| l.strip_prefix("    ").unwrap_or(l)).collect();
+    let got: Vec<&str> = printed.lines().collect();
+    if std::env::var_os("UPDATE_DOCS").is_some() {
+        let block: String = got.iter().map(|l| format!("    {l}\n")).collect();
+        let new = format!("{}{}{}", &doc[..ellipsis], block.trim_end_matches('\n'), &doc[end..]);
+        std::fs::write(doc_path, new).unwrap();
+        return;
+    }
+    assert_eq!(shown, got, "docs/survey.md's worked example is stale: UPDATE_DOCS=1 cargo test --test survey worked_example");
+}
