@@ -275,3 +275,30 @@ fn the_worked_example_in_the_survey_guide_is_what_the_program_prints() {
     }
     assert_eq!(shown, got, "docs/survey.md's worked example is stale: UPDATE_DOCS=1 cargo test --test survey worked_example");
 }
+
+#[test]
+fn a_line_angle_or_a_known_azimuth_outside_the_circle_is_refused() {
+    let dir = tmp("bad-angles");
+    for (what, station) in [
+        ("angle = 400", "[[station.line]]\nto = \"P1\"\nangle = 400.0\n"),
+        ("angle = nan", "[[station.line]]\nto = \"P1\"\nangle = nan\n"),
+        ("known_azimuth = 400", ""),
+        ("known_azimuth = -10", ""),
+    ] {
+        let known = what.strip_prefix("known_azimuth = ").map(|k| format!("known_azimuth = {k}\n"));
+        let plan = dir.join("plan.toml");
+        std::fs::write(
+            &plan,
+            format!(
+                "port = \"sim\"\n[[station]]\nid = \"S\"\nlat = 55.0\n{}{station}",
+                known.unwrap_or_default()
+            ),
+        )
+        .unwrap();
+        let o =
+            Command::new(bin()).arg("survey").arg(&plan).arg("--non-interactive").output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains("0 ≤ a < 360"), "{what}: {err}");
+    }
+}

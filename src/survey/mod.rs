@@ -151,6 +151,29 @@ pub struct Station {
     /// A note.
     #[serde(default)]
     pub note: Option<String>,
+    /// Lines to other points, read at this station (`[[station.line]]`): the report
+    /// gives each one's true and grid azimuth, to orient a traverse.
+    #[serde(default, rename = "line", skip_serializing_if = "Vec::is_empty")]
+    pub lines: Vec<Line>,
+}
+
+/// A line from a station to another point: the horizontal angle from the unit's
+/// reference axis to it, clockwise seen from above, as a theodolite or total
+/// station on the same setup reads it.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Line {
+    /// The point the line goes to.
+    pub to: String,
+    /// Horizontal angle from the reference axis to the point, degrees, 0 ≤ a < 360.
+    pub angle: f64,
+    /// The angle's 1σ, arcsec (default 5″).
+    #[serde(default = "five")]
+    pub sigma_arcsec: f64,
+}
+
+fn five() -> f64 {
+    5.0
 }
 
 fn one() -> u32 {
@@ -195,6 +218,9 @@ pub struct Entry {
     pub grid: Option<GridPoint>,
     /// Grid azimuth = true azimuth − convergence, degrees.
     pub grid_azimuth_deg: Option<f64>,
+    /// Lines read at the station (from the plan).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lines: Vec<Line>,
     /// The measurement.
     pub measurement: Measurement,
 }

@@ -74,6 +74,29 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
                 .into());
             }
         }
+        for l in &s.lines {
+            if !(l.angle.is_finite() && (0.0..360.0).contains(&l.angle)) {
+                return Err(format!(
+                    "station `{}`, line to `{}`: angle = {} is not 0 ≤ a < 360 degrees",
+                    s.id, l.to, l.angle
+                )
+                .into());
+            }
+            if !(l.sigma_arcsec.is_finite() && (0.0..=36_000.0).contains(&l.sigma_arcsec)) {
+                return Err(format!(
+                    "station `{}`, line to `{}`: sigma_arcsec = {} is not 0–36000",
+                    s.id, l.to, l.sigma_arcsec
+                )
+                .into());
+            }
+            if l.to.is_empty() || l.to.len() > 100 || l.to.chars().any(char::is_control) {
+                return Err(format!(
+                    "station `{}`: a line's `to` must be 1–100 printable characters",
+                    s.id
+                )
+                .into());
+            }
+        }
         if s.id.is_empty() || s.id.len() > 100 || s.id.chars().any(char::is_control) {
             return Err(format!(
                 "station id `{}`: 1–100 printable characters",

@@ -34,6 +34,23 @@ pub struct StationStats {
     pub known_azimuth_deg: Option<f64>,
     /// Instrument constant: known − measured mean, degrees, and its standard error.
     pub instrument_constant_deg: Option<f64>,
+    /// The lines read at the station, with their azimuths.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub lines: Vec<LineStats>,
+}
+
+/// A line's azimuths: the station's mean azimuth of the reference axis plus the
+/// angle read to the point.
+#[derive(Debug, Clone, Serialize)]
+pub struct LineStats {
+    /// The point the line goes to.
+    pub to: String,
+    /// True azimuth, degrees in [0, 360).
+    pub azimuth_deg: f64,
+    /// Grid azimuth (true − convergence), degrees, where the station has a grid point.
+    pub grid_azimuth_deg: Option<f64>,
+    /// 1σ, degrees: the station mean's s.e. and the angle's σ combined.
+    pub sigma_deg: f64,
 }
 
 /// Outlier rule: a repeat is flagged if it differs from the circular median of the
@@ -123,6 +140,22 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
                 target: first.target.clone(),
                 known_azimuth_deg: known,
                 instrument_constant_deg: known.map(|k| d(k, mean)),
+                lines: first
+                    .lines
+                    .iter()
+                    .map(|l| {
+                        let az = wrap_deg_360(mean + l.angle);
+                        LineStats {
+                            to: l.to.clone(),
+                            azimuth_deg: az,
+                            grid_azimuth_deg: first
+                                .grid
+                                .as_ref()
+                                .map(|g| wrap_deg_360(az - g.convergence_deg)),
+                            sigma_deg: (se * se + (l.sigma_arcsec / 3600.0).powi(2)).sqrt(),
+                        }
+                    })
+                    .collect(),
             }
         })
         .collect()
@@ -154,6 +187,15 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
                 g.convergence_deg,
                 g.easting_m,
                 g.northing_m
+            ));
+        }
+        for l in &x.lines {
+            s.push_str(&format!(
+                "  line to {}  true {}{}  ± {:.2}′ (1σ)\n",
+                l.to,
+                f(l.azimuth_deg),
+                l.grid_azimuth_deg.map(|g| format!("  grid {}", f(g))).unwrap_or_default(),
+                l.sigma_deg * 60.0
             ));
         }
         if let (Some(k), Some(c)) = (x.known_azimuth_deg, x.instrument_constant_deg) {
@@ -237,6 +279,7 @@ pub fn entry(
         position,
         target: station.target.clone(),
         known_azimuth_deg: station.known_azimuth,
+        lines: station.lines.clone(),
         measurement: m,
     }
 }
@@ -261,6 +304,7 @@ mod tests {
             target: None,
             known_azimuth_deg: None,
             instrument_constant_deg: None,
+            lines: vec![],
         };
         let text = report_csv(&[st]);
         let mut r = csv::Reader::from_reader(text.as_bytes());
