@@ -102,6 +102,17 @@ impl AngleUnit {
         self.format(q / steps * 360.0)
     }
 
+    /// Format an error bar given in degrees, in the unit's own small measure: arcmin
+    /// for degrees and d° m′ s″, mils for mils, milligon for gon.
+    pub fn format_error(self, deg: f64) -> String {
+        match self {
+            AngleUnit::Deg | AngleUnit::Dms => format!("{:.2}′", deg * 60.0),
+            AngleUnit::Mil6400 => format!("{:.2} mil", deg / 360.0 * 6400.0),
+            AngleUnit::Mil6000 => format!("{:.2} mil (6000)", deg / 360.0 * 6000.0),
+            AngleUnit::Gon => format!("{:.1} mgon", deg / 360.0 * 400.0 * 1000.0),
+        }
+    }
+
     /// Format an angle given in degrees.
     pub fn format(self, deg: f64) -> String {
         match self {

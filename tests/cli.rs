@@ -277,3 +277,33 @@ fn a_target_chooses_the_dwell_before_measuring_and_plan_shows_it() {
         assert_eq!(code, 2, "{bad:?}: {err}");
     }
 }
+
+#[test]
+fn text_for_people_json_in_a_pipe_and_error_bars_in_the_units_asked() {
+    // In a pipe (as here) `auto` is JSON; --json says so explicitly.
+    for extra in [vec![], vec!["--json"]] {
+        let mut args = vec!["measure", "--lat", "55.7", "--port", "sim", "--dwell", "20s"];
+        args.extend(extra);
+        let o = run(&args);
+        assert!(serde_json::from_slice::<serde_json::Value>(&o.stdout).is_ok(), "{args:?}");
+    }
+    let o = run(&[
+        "measure",
+        "--lat",
+        "55.7",
+        "--port",
+        "sim",
+        "--dwell",
+        "20s",
+        "--format",
+        "text",
+        "--units",
+        "gon,mil6400",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains(" gon") && text.contains("mgon") && text.contains(" mil (1σ)"), "{text}");
+    assert!(!text.contains('′'), "no arcmin when gon and mils are asked: {text}");
+    let (code, _) =
+        code_and_err(&["measure", "--lat", "55.7", "--port", "sim", "--json", "--format", "text"]);
+    assert_eq!(code, 2);
+}

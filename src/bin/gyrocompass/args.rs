@@ -41,10 +41,27 @@ pub struct PortArgs {
     pub rs485: bool,
 }
 
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+/// What stdout gets: text for people on a terminal and JSON in a pipe or a file
+/// (`auto`, as cargo and ripgrep do), or either on request.
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 pub enum Format {
+    Auto,
     Json,
     Text,
+}
+
+impl Format {
+    /// `auto` decided by whether stdout is a terminal; `json` when `--json` is given.
+    pub fn resolve(self, json_flag: bool) -> Format {
+        match (self, json_flag) {
+            (_, true) => Format::Json,
+            (Format::Auto, _) if std::io::IsTerminal::is_terminal(&std::io::stdout()) => {
+                Format::Text
+            }
+            (Format::Auto, _) => Format::Json,
+            (f, _) => f,
+        }
+    }
 }
 
 /// `--lat`: degrees, or `auto:N` / `auto:S` for the latitude from the gyro.

@@ -106,7 +106,7 @@ fn main() -> ExitCode {
     if let Err(e) = gyrocompass::interrupt::install() {
         eprintln!("warning: Ctrl-C will not stop the unit cleanly: {e}");
     }
-    let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format == args::Format::Json)
+    let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format.resolve(m.json) == args::Format::Json)
         || matches!(&cli.cmd, Cmd::Replay(_));
     let code = match dispatch(cli.cmd) {
         Ok(()) => EXIT_OK,

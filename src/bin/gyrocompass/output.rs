@@ -86,11 +86,18 @@ pub fn status_text(st: &gyrocompass::device::Status) -> String {
 /// A measurement for people.
 pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
     let az: Vec<String> = units.iter().map(|u| u.format_azimuth(m.azimuth.deg)).collect();
+    // The error bar in every unit asked for (arcmin once for deg and dms).
+    let bar = |deg: f64| {
+        let mut v: Vec<String> =
+            units.iter().map(|u| format!("±{}", u.format_error(deg))).collect();
+        v.dedup();
+        v.join("  ")
+    };
     let mut s = format!(
-        "azimuth   {}\n          ±{:.2}′ (1σ), ±{:.2}′ (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}°  scheme {}  profile {}  device {} {}{}\n",
+        "azimuth   {}\n          {} (1σ);  {} (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}°  scheme {}  profile {}  device {} {}{}\n",
         az.join("   "),
-        m.azimuth.sigma_deg * 60.0,
-        m.azimuth.p90_deg.unwrap_or(f64::NAN) * 60.0,
+        bar(m.azimuth.sigma_deg),
+        bar(m.azimuth.p90_deg.unwrap_or(f64::NAN)),
         m.pitch.deg,
         m.pitch.sigma_deg * 3600.0,
         m.roll.deg,

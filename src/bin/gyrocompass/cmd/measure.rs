@@ -55,9 +55,12 @@ pub struct Args {
     /// Repeat a dwell disturbed by motion up to N times.
     #[arg(long, default_value_t = 0)]
     pub retry_on_motion: u32,
-    /// Output format on stdout.
-    #[arg(long, value_enum, default_value = "json")]
+    /// Output on stdout: auto (text on a terminal, JSON in a pipe or file), json, text.
+    #[arg(long, value_enum, default_value = "auto")]
     pub format: Format,
+    /// JSON on stdout (as --format json; the flag every other command takes).
+    #[arg(long, conflicts_with = "format")]
+    pub json: bool,
     /// Units of the azimuth in text output.
     #[arg(long, value_delimiter = ',', default_values = ["deg", "dms", "mil6000"], value_parser = parse_unit)]
     pub units: Vec<AngleUnit>,
@@ -194,9 +197,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     // The result reaches stdout first, whatever happens to the files after it.
     let line = serde_json::to_string(&m)?;
-    match a.format {
-        Format::Json => print_stdout(&line),
+    match a.format.resolve(a.json) {
         Format::Text => print_stdout(&measurement_text(&m, &a.units)),
+        _ => print_stdout(&line),
     }
     if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
         gyrocompass::durable::append_record(f, &line).map_err(|e| {
