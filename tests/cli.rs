@@ -208,7 +208,12 @@ fn montecarlo_runs_and_reports_every_field() {
 fn unit_commands_record_and_replay_to_the_same_output() {
     let dir = std::env::temp_dir().join(format!("gc-units-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for args in [vec!["info", "--json"], vec!["status", "--json"], vec!["rotate", "5", "--json"]] {
+    for args in [
+        vec!["info", "--json"],
+        vec!["status", "--json"],
+        vec!["rotate", "5", "--json"],
+        vec!["reset", "--json"],
+    ] {
         let cap = dir.join(format!("{}.capture", args[0]));
         let mut a = args.clone();
         a.extend(["--port", "sim", "--record", cap.to_str().unwrap()]);

@@ -11,18 +11,31 @@ use crate::output::*;
 pub struct Args {
     #[command(flatten)]
     pub port: PortArgs,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { port } = a;
+    let Args { port, json } = a;
     on_unit(&port, "reset", |dev, _| {
         let st = dev.status().map_err(device_err)?;
         let new = dev.reset(st.boot_id).map_err(device_err)?;
-        print_stdout(&format!(
-            "the unit restarted (boot {:#06x} → {new:#06x}) and is ready",
-            st.boot_id
-        ));
+        if json {
+            let v = serde_json::json!({
+                "restarted": true,
+                "old_boot_id": st.boot_id,
+                "new_boot_id": new,
+                "cleared_faults": st.faults,
+            });
+            print_stdout(&v.to_string());
+        } else {
+            print_stdout(&format!(
+                "the unit restarted (boot {:#06x} → {new:#06x}) and is ready",
+                st.boot_id
+            ));
+        }
         Ok(())
     })
 }
