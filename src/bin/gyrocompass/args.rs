@@ -137,6 +137,18 @@ pub fn parse_trend(s: &str) -> Result<TrendMode, gyrocompass::error::InputError>
     TrendMode::parse(s)
 }
 
+/// The arguments of a command on the unit that prints one thing: the port, and
+/// `--json` for JSON on stdout instead of text (info, status, reset, self-test,
+/// conformance).
+#[derive(Args, Clone)]
+pub struct UnitArgs {
+    #[command(flatten)]
+    pub port: PortArgs,
+    /// JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// How long to measure, when not by `--dwell`: to an accuracy, or within a time.
 /// The dwell follows from the a priori model before any data.
 #[derive(Args, Clone, Debug)]

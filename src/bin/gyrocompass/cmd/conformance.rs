@@ -2,21 +2,13 @@
 //! against a unit, each reported pass or fail, for a maker checking their firmware.
 
 use anyhow::anyhow;
-use clap::Args as ClapArgs;
 
 use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
 
-/// Arguments of `gyrocompass conformance`.
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(flatten)]
-    pub port: PortArgs,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
-}
+/// Arguments: the port and `--json`.
+pub type Args = UnitArgs;
 
 /// Run it: exit 0 when every rule passed, 3 when one failed. The unit is left Idle
 /// at position 0 (the last rule resets it).

@@ -1,20 +1,11 @@
 //! `gyrocompass reset`: Restart the unit (clears faults).
 
-use clap::Args as ClapArgs;
-
 use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
 
-/// Arguments of `gyrocompass reset`.
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(flatten)]
-    pub port: PortArgs,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
-}
+/// Arguments: the port and `--json`.
+pub type Args = UnitArgs;
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {

@@ -2,21 +2,13 @@
 //! failed.
 
 use anyhow::anyhow;
-use clap::Args as ClapArgs;
 
 use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
 
-/// Arguments of `gyrocompass self-test`.
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(flatten)]
-    pub port: PortArgs,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
-}
+/// Arguments: the port and `--json`.
+pub type Args = UnitArgs;
 
 /// Run it: exit 0 when every item passed, 3 when one failed.
 pub fn run(a: Args) -> anyhow::Result<()> {

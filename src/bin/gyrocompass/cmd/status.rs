@@ -1,19 +1,10 @@
 //! `gyrocompass status`: The unit's state.
 
-use clap::Args as ClapArgs;
-
 use crate::args::*;
 use crate::exit::*;
 
-/// Arguments of `gyrocompass status`.
-#[derive(ClapArgs)]
-pub struct Args {
-    #[command(flatten)]
-    pub port: PortArgs,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
-}
+/// Arguments: the port and `--json`.
+pub type Args = UnitArgs;
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
