@@ -80,7 +80,9 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
             )));
         }
         let dur = d.duration_s();
-        if dur < 1.0 {
+        // 1 s is allowed (`--preliminary 1s`); the µs grid's times in f64 seconds
+        // can make its span 0.9999999999 s, which is not a shorter dwell.
+        if dur < 1.0 - 1e-6 {
             return Err(SolveError::TooFew(format!("dwell `{}` lasts {dur:.3} s", d.label)));
         }
         p.labels.push(d.label.clone());
