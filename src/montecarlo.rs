@@ -293,6 +293,15 @@ pub fn run(
         .collect()
 }
 
+/// The 90th percentile of sorted values (the ⌈0.9 n⌉-th), NaN for none.
+fn p90_of_sorted(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    v[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1]
+}
+
 fn summarise(
     c: &Config,
     plan: &Plan,
@@ -327,11 +336,7 @@ fn summarise(
         (ok.iter().map(|r| (r.err_deg - mean).powi(2)).sum::<f64>() / (nf - 1.0).max(1.0)).sqrt();
     let mut abs: Vec<f64> = ok.iter().map(|r| r.err_deg.abs()).collect();
     abs.sort_by(f64::total_cmp);
-    let p90_abs = if abs.is_empty() {
-        f64::NAN
-    } else {
-        abs[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1]
-    };
+    let p90_abs = p90_of_sorted(&abs);
     Ok(ConfigResult {
         profile: c.profile.clone(),
         latitude_deg: c.lat_deg,
@@ -368,9 +373,7 @@ fn summarise(
         device_time_p90_s: {
             let mut t: Vec<f64> = ok.iter().map(|r| r.device_s).collect();
             t.sort_by(f64::total_cmp);
-            t.get(((0.9 * n as f64).ceil() as usize).clamp(1, n.max(1)) - 1)
-                .copied()
-                .unwrap_or(f64::NAN)
+            p90_of_sorted(&t)
         },
         device_time_max_s: ok.iter().map(|r| r.device_s).fold(f64::NAN, f64::max),
         within_target: plan.target.map(|(t, conf)| {

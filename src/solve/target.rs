@@ -36,10 +36,10 @@ impl Confidence {
     }
 }
 
-/// Turn time per 22.5° step and the clutch's lock, s of device time (the simulated
-/// unit's, and the DUP-4 unit's nominal).
-const STEP_S: f64 = 1.0;
-const LOCK_S: f64 = 0.3;
+/// The pulse weight a target's bound assumes before the unit says its own, arcsec:
+/// the DUP-4's nominal 0.82″.
+pub const NOMINAL_PULSE_ARCSEC: f64 = 0.82;
+
 /// Settling after a lock and the whole-second start of a dwell, s (on average).
 const SETTLE_S: f64 = 0.7;
 
@@ -47,10 +47,12 @@ const SETTLE_S: f64 = 0.7;
 /// turn (the "+" position averaged over the 16 it may be), every dwell and its
 /// settling. What the unit spends, not the host's wall time.
 pub fn expected_device_time_s(scheme: Scheme, dwell_s: f64, preliminary_s: f64) -> f64 {
+    // The turn and lock times of the synthetic timeline (the DUP-4's nominal).
+    let o = crate::solve::SynthOptions::default();
     let turn = |a: u8, b: u8| {
         let s = steps_between(a, b) as f64;
         if s > 0.0 {
-            s * STEP_S + LOCK_S
+            s * o.turn_s_per_step + o.lock_s
         } else {
             0.0
         }

@@ -10,7 +10,7 @@ use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
 use gyrocompass::solve::target::{
-    dwell_for_target, dwell_for_time, expected_device_time_s, Confidence,
+    dwell_for_target, dwell_for_time, expected_device_time_s, Confidence, NOMINAL_PULSE_ARCSEC,
 };
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
 use gyrocompass::units::AngleUnit;
@@ -71,10 +71,6 @@ pub struct Args {
     #[arg(long)]
     pub no_return: bool,
 }
-
-/// The pulse weight a target's bound assumes before the unit says its own: the
-/// DUP-4's nominal 0.82″.
-const NOMINAL_PULSE_ARCSEC: f64 = 0.82;
 
 fn conf_name(c: Confidence) -> &'static str {
     match c {

@@ -6,7 +6,9 @@ use clap::Args as ClapArgs;
 
 use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::{plan, Scheme};
-use gyrocompass::solve::target::{dwell_for_target, dwell_for_time, expected_device_time_s};
+use gyrocompass::solve::target::{
+    dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
+};
 use gyrocompass::solve::{a_priori_budget, SolveOptions};
 use gyrocompass::units::arcsec_to_rad;
 
@@ -44,7 +46,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     gyrocompass::solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
     let profile = Profile::by_name(&a.profile)
         .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
-    let q = arcsec_to_rad(0.82);
+    let q = arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
     let mut rows = vec![];
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let scheme = Scheme::parse(name).map_err(usage)?;
