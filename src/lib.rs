@@ -2,8 +2,10 @@
 //!
 //! See `docs/architecture.md` for the layers and what each module owns.
 
+pub mod allan;
 pub mod attitude;
 pub mod capture;
+pub mod characterise;
 pub mod conformance;
 pub mod device;
 pub mod durable;
@@ -15,6 +17,7 @@ pub mod interrupt;
 pub mod link;
 #[cfg(feature = "sim")]
 pub mod montecarlo;
+pub mod plot;
 pub mod profile;
 pub mod quality;
 pub mod report;

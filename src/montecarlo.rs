@@ -155,13 +155,24 @@ pub struct Plan {
     /// Stop at a target instead of `dwell_s` (`--target`): each configuration's
     /// dwell is the shortest whose a priori bound meets it, degrees.
     pub target: Option<(f64, crate::solve::target::Confidence)>,
+    /// The host's a priori profile (`--profile-file`, e.g. from `characterise`)
+    /// instead of the named one; the simulated units keep the named profile's physics.
+    pub host_profile: Option<Profile>,
 }
 
 impl Plan {
+    /// The profile the host uses for configuration `c`.
+    pub fn host_profile(&self, c: &Config) -> Result<Profile, crate::error::InputError> {
+        match &self.host_profile {
+            Some(p) => Ok(p.clone()),
+            None => Profile::by_name(&c.profile),
+        }
+    }
+
     /// The "+" dwell of configuration `c`, s: `dwell_s`, or the one its target asks.
     pub fn dwell_for(&self, c: &Config) -> Result<f64, crate::error::InputError> {
         let Some((t, conf)) = self.target else { return Ok(self.dwell_s) };
-        let profile = Profile::by_name(&c.profile)?;
+        let profile = self.host_profile(c)?;
         let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
         crate::solve::target::dwell_for_target(&profile, c.lat_deg, c.scheme, t, conf, q)
             .map(|(d, _)| d)
@@ -223,6 +234,7 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         Drift::Trend => sc.trend = TREND_DEG_H_PER_H,
         Drift::Walk => sc.walk = profile.walk_deg_h_rth,
     }
+    let profile = plan.host_profile(cfg).map_err(|e| (None, e.0))?;
     let mc = MeasureConfig {
         lat_deg: cfg.lat_deg,
         lat_auto: plan.lat_auto,

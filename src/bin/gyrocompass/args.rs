@@ -276,3 +276,11 @@ pub fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Res
     }
     Ok(())
 }
+
+/// `--profile-file FILE`: a profile TOML (`[profile]`, optional `[provenance]`), as
+/// `characterise --profile-out` writes it.
+pub fn profile_from_file(path: &Path) -> anyhow::Result<gyrocompass::profile::Profile> {
+    gyrocompass::characterise::ProfileFile::read(path)
+        .map(|f| f.profile)
+        .map_err(|e| usage(format!("--profile-file {e}")))
+}

@@ -52,6 +52,8 @@ pub enum Cmd {
     SelfTest(cmd::self_test::Args),
     /// Check a unit against every numbered rule of the protocol (docs/protocol.md §10).
     Conformance(cmd::conformance::Args),
+    /// Record a long static run: Allan deviation, noise terms, and a profile file.
+    Characterise(cmd::characterise::Args),
     /// Before measuring: each scheme's dwells, device time and expected σ/p90 at a site.
     Plan(cmd::plan::Args),
     /// The accuracy benchmark: many simulated measurements with random truth.
@@ -83,6 +85,7 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
         #[cfg(feature = "sim")]
         Cmd::Montecarlo(a) => cmd::montecarlo::run(a),
         Cmd::Plan(a) => cmd::plan::run(a),
+        Cmd::Characterise(a) => cmd::characterise::run(a),
         Cmd::Replay(a) => cmd::replay::run(a),
         Cmd::Decode(a) => cmd::decode::run(a),
         Cmd::Survey(a) => cmd::survey::run(a),

@@ -19,6 +19,9 @@ pub struct Args {
     /// Instrument profile.
     #[arg(long, default_value = "dup4")]
     pub profile: String,
+    /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
+    #[arg(long, value_name = "FILE", conflicts_with = "profile")]
+    pub profile_file: Option<std::path::PathBuf>,
     /// Scheme.
     #[arg(long, default_value = "classic")]
     pub scheme: String,
@@ -78,8 +81,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         trend,
         pulse,
         json,
+        profile_file,
     } = a;
-    let mut prof = Profile::by_name(&profile).map_err(usage)?;
+    let mut prof = match &profile_file {
+        Some(f) => profile_from_file(f)?,
+        None => Profile::by_name(&profile).map_err(usage)?,
+    };
     apply_profile_sets(&mut prof, &set)?;
     for (k, v) in [
         ("drift_resid_deg_h", gyro_drift),

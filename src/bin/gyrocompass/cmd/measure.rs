@@ -43,6 +43,9 @@ pub struct Args {
     /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
     #[arg(long)]
     pub profile: Option<String>,
+    /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
+    #[arg(long, value_name = "FILE", conflicts_with = "profile")]
+    pub profile_file: Option<std::path::PathBuf>,
     /// Override a profile parameter (KEY=VALUE, repeatable; keys in docs/error-budget.md).
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_profile_set)]
     pub set: Vec<(String, f64)>,
@@ -99,8 +102,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     #[cfg(not(feature = "sim"))]
     let sim_profile: Option<String> = None;
     let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
-    let mut profile = Profile::by_name(&profile_name)
-        .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
+    let mut profile = match &a.profile_file {
+        Some(f) => profile_from_file(f)?,
+        None => Profile::by_name(&profile_name)
+            .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?,
+    };
     apply_profile_sets(&mut profile, &a.set)?;
     // The dwell from the target or the time, chosen before any data: a rule that
     // looked at the data could make the error bar dishonest.

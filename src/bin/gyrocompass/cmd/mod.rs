@@ -1,6 +1,7 @@
 //! One file per subcommand, each with its `Args` and `run`.
 
 pub mod budget;
+pub mod characterise;
 pub mod conformance;
 pub mod decode;
 pub mod info;

@@ -22,6 +22,9 @@ pub struct Args {
     /// Profiles, comma-separated.
     #[arg(long, default_value = "dup4")]
     pub profile: String,
+    /// A profile file (TOML, as `characterise --profile-out` writes it) for the host's a priori figures; the simulated units keep --profile's physics.
+    #[arg(long, value_name = "FILE")]
+    pub profile_file: Option<std::path::PathBuf>,
     /// Latitudes, degrees, comma-separated.
     #[arg(long, default_value = "55.7", allow_negative_numbers = true)]
     pub lat: String,
@@ -86,7 +89,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         json,
         target,
         target_confidence,
+        profile_file,
     } = a;
+    let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
     use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
     let list = |s: &str| {
         s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>()
@@ -135,6 +140,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lat_error_deg: lat_error,
         lat_auto,
         target: target.map(|t| (t, target_confidence)),
+        host_profile,
     };
     let bar = std::io::stderr()
         .is_terminal()

@@ -33,6 +33,9 @@ pub struct Args {
     /// Instrument profile.
     #[arg(long, default_value = "dup4")]
     pub profile: String,
+    /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
+    #[arg(long, value_name = "FILE", conflicts_with = "profile")]
+    pub profile_file: Option<std::path::PathBuf>,
     /// Schemes to compare, comma-separated.
     #[arg(long, default_value = "classic,symmetric,multi")]
     pub scheme: String,
@@ -44,8 +47,11 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     gyrocompass::solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
-    let profile = Profile::by_name(&a.profile)
-        .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?;
+    let profile = match &a.profile_file {
+        Some(f) => profile_from_file(f)?,
+        None => Profile::by_name(&a.profile)
+            .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?,
+    };
     let q = arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
     let mut rows = vec![];
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
@@ -79,7 +85,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "schema": "gyrocompass/plan/v1",
             "latitude_deg": a.lat,
-            "profile": a.profile,
+            "profile": profile.name,
             "target_deg": a.until.target,
             "max_time_s": a.until.max_time_s,
             "confidence": "sigma_deg: 1σ; p90_deg: two-sided p = 0.9 bound (1.645σ), a priori",
@@ -90,7 +96,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let mut s = format!(
         "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)\n",
-        a.profile, a.lat
+        profile.name, a.lat
     );
     s.push_str(&format!(
         "{:<10} {:>9} {:>12} {:>9} {:>9}  dwells\n",

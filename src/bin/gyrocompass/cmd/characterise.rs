@@ -1,0 +1,227 @@
+//! `gyrocompass characterise`: a long static record, its Allan deviation, the fitted
+//! noise terms, and the profile TOML the budget takes (`--profile-file`).
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use gyrocompass::characterise::{
+    analyse, record, CharacteriseConfig, CharacteriseError, Provenance,
+};
+use gyrocompass::profile::Profile;
+
+use crate::args::*;
+use crate::exit::*;
+use crate::output::*;
+
+/// Arguments of `gyrocompass characterise`.
+#[derive(ClapArgs, Clone)]
+pub struct Args {
+    #[command(flatten)]
+    pub port: Option<PortArgs>,
+    /// Device time recorded in all, split equally over the visits, e.g. 2h.
+    #[arg(long = "duration", value_name = "DURATION", default_value = "2h", value_parser = parse_seconds)]
+    pub duration_s: f64,
+    /// Positions in the order visited; repeat one (0,8,0,8) for the turn-to-turn bias.
+    #[arg(long, value_delimiter = ',', default_values = ["0", "8"])]
+    pub positions: Vec<u8>,
+    /// The profile whose figures are kept where this record cannot measure them.
+    #[arg(long, default_value = "dup4")]
+    pub profile: String,
+    /// Write the profile (TOML, with its provenance) to this file.
+    #[arg(long, value_name = "FILE")]
+    pub profile_out: Option<PathBuf>,
+    /// Write the Allan deviation plot (allan.svg) into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+    /// Analyse a capture made by an earlier characterise instead of a unit (as
+    /// --port replay:FILE).
+    #[arg(long, value_name = "FILE", conflicts_with = "port")]
+    pub from_capture: Option<PathBuf>,
+    /// Latitude of a simulated unit that names none, degrees (no effect on hardware).
+    #[arg(long, default_value_t = 55.7, allow_negative_numbers = true)]
+    pub lat: f64,
+    /// Output on stdout: auto (text on a terminal, JSON otherwise), json, text.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub format: Format,
+    /// JSON on stdout (as --format json).
+    #[arg(long, conflicts_with = "format")]
+    pub json: bool,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if a.positions.is_empty() || a.positions.iter().any(|p| *p > 15) {
+        return Err(usage("--positions: one or more of 0–15"));
+    }
+    if !(a.duration_s >= 60.0 * a.positions.len() as f64 && a.duration_s <= 7.0 * 86_400.0) {
+        return Err(usage(format!(
+            "--duration {} s: at least a minute per visit ({} visits), at most 7 days",
+            a.duration_s,
+            a.positions.len()
+        )));
+    }
+    let base = Profile::by_name(&a.profile).map_err(usage)?;
+    if let Some(d) = &a.plot {
+        std::fs::create_dir_all(d).map_err(|e| usage(format!("--plot {}: {e}", d.display())))?;
+    }
+    let cfg = CharacteriseConfig {
+        positions: a.positions.clone(),
+        visit_s: a.duration_s / a.positions.len() as f64,
+        base,
+    };
+    let port = match (&a.port, &a.from_capture) {
+        (Some(p), None) => p.clone(),
+        (None, Some(f)) => PortArgs {
+            port: parse_port(&format!("replay:{}", f.display())).map_err(usage)?,
+            baud: 115_200,
+            address: 1,
+            device_speed: 1.0,
+            record: None,
+            force: false,
+            rs485: false,
+        },
+        _ => return Err(usage("give the unit (--port) or a capture (--from-capture), not both")),
+    };
+    let mut dev = open_device(&port, a.lat, "characterise")?;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} recording {percent:>3}% [{bar:30}] {msg}",
+            )
+            .expect("template")
+            .progress_chars("=> "),
+        );
+        b
+    });
+    let mut last = 0u64;
+    let mut tick = |done: f64, total: f64| {
+        if let Some(b) = &bar {
+            let p = (done / total * 1000.0) as u64;
+            if p != last {
+                last = p;
+                b.set_position(p);
+                b.set_message(format!("{:.0} of {:.0} min device time", done / 60.0, total / 60.0));
+            }
+        }
+    };
+    let info = dev.identify().map_err(device_err);
+    let rec = info.and_then(|info| {
+        let r = record(&mut dev, &cfg, &mut tick).map_err(|e| match e {
+            CharacteriseError::Device(d) => device_err(d),
+            other => anyhow!(DeviceFailure(other.to_string())),
+        })?;
+        Ok((info, r))
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    // Leave the unit at position 0, as every command does.
+    if rec.is_ok() {
+        let _ = dev.rotate_and_wait(0);
+    }
+    let simulated = dev.simulated().is_some();
+    let outcome = match &rec {
+        Ok((_, r)) if r.interrupted => "interrupted".to_string(),
+        Ok(_) => "ok".into(),
+        Err(e) => format!("error: {e:#}"),
+    };
+    let finished = dev.finish(&outcome);
+    let (info, rec) = rec?;
+    finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))?;
+    let prov = Provenance {
+        program: format!("gyrocompass {}", env!("CARGO_PKG_VERSION")),
+        model: info.model.clone(),
+        serial: info.serial,
+        firmware: info.firmware.clone(),
+        started_utc: gyrocompass::report::utc_now(),
+        duration_s: 0.0,
+        positions: vec![],
+        gyro_temp_c: None,
+        base_profile: String::new(),
+        measured: String::new(),
+        simulated,
+    };
+    let c = analyse(&rec, &cfg, prov).map_err(|e| anyhow!(QualityFailure(e.to_string())))?;
+    let line = serde_json::to_string(&c)?;
+    match a.format.resolve(a.json) {
+        Format::Text => print_stdout(&characterisation_text(&c)),
+        _ => print_stdout(&line),
+    }
+    // Files after stdout: the result is out whatever happens to them.
+    if let Some(p) = &a.profile_out {
+        gyrocompass::durable::write_file_atomic(p, c.profile.to_toml().as_bytes()).map_err(
+            |e| {
+                anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
+            },
+        )?;
+    }
+    if let Some(d) = &a.plot {
+        let title = format!("{} {} — Allan deviation", info.model, info.serial);
+        let svg = gyrocompass::plot::allan_svg(&c.allan, c.fit.as_ref(), &title)
+            .map_err(|e| anyhow!(OutputFailure(e)))?;
+        let p = d.join("allan.svg");
+        gyrocompass::durable::write_file_atomic(&p, svg.as_bytes()).map_err(|e| {
+            anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
+        })?;
+    }
+    if c.interrupted {
+        return Err(anyhow!(Interrupted(
+            "interrupted: the record so far is analysed above".into()
+        )));
+    }
+    Ok(())
+}
+
+fn characterisation_text(c: &gyrocompass::characterise::Characterisation) -> String {
+    let mut s = String::new();
+    let dur: f64 = c.visits.iter().map(|v| v.duration_s).sum();
+    s.push_str(&format!(
+        "characterisation: {} visits, {:.1} h of device time at {} Hz\n",
+        c.visits.len(),
+        dur / 3600.0,
+        (1.0 / c.sample_period_s).round()
+    ));
+    for v in &c.visits {
+        s.push_str(&format!(
+            "  position {:>2}  {:>7.0} s  mean rate {:+.4} °/h\n",
+            v.position, v.duration_s, v.mean_rate_deg_h
+        ));
+    }
+    s.push_str("noise terms (Allan deviation fit; ± is the p = 0.95 half-width):\n");
+    for t in &c.terms {
+        let name = format!("{:?}", t.term);
+        if t.value > 0.0 {
+            s.push_str(&format!(
+                "  {:<18} {:.4e} ± {:.1e} {}\n",
+                name, t.value, t.uncertainty_p95, t.unit
+            ));
+        } else {
+            s.push_str(&format!(
+                "  {:<18} none found (below {:.1e} {})\n",
+                name, t.uncertainty_p95, t.unit
+            ));
+        }
+    }
+    if let Some(b) = c.bias_deg_h {
+        s.push_str(&format!("zero drift {b:+.4} °/h\n"));
+    }
+    if let Some(t) = c.turn_to_turn_deg_h {
+        s.push_str(&format!("turn-to-turn bias {t:.4} °/h (1σ)\n"));
+    }
+    for n in &c.not_estimated {
+        s.push_str(&format!("not estimated: {n}\n"));
+    }
+    let p = &c.profile.profile;
+    s.push_str(&format!(
+        "profile {}: drift_resid_deg_h {:.5} (at {} s), walk_deg_h_rth {:.5}, trend_deg_h_per_h {:.5}\n",
+        p.name, p.drift_resid_deg_h, p.drift_ref_dwell_s, p.walk_deg_h_rth, p.trend_deg_h_per_h
+    ));
+    for w in &c.warnings {
+        s.push_str(&format!("warning: {w}\n"));
+    }
+    s.trim_end().to_string()
+}

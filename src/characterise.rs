@@ -1,0 +1,511 @@
+//! Characterising the gyro: a long static record at one or more platform positions,
+//! its Allan deviation, the fitted noise terms, and the profile they give the budget.
+//!
+//! Owns the acquisition order (turn, settle, one run per visit) and the translation
+//! from fitted terms to a [`Profile`]. It holds one f64 angle per sample (8 B), so a
+//! day at 100 Hz is 69 MB; the Allan sums are linear in the samples per cluster time.
+
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+use crate::allan::{allan, fit_terms, AllanPoint, NoiseFit, NoiseTerm, TERMS};
+use crate::device::{Device, DeviceError};
+use crate::profile::Profile;
+use crate::units::rad_s_to_deg_h;
+
+/// Settling after a lock before a visit's record starts, s of device time.
+pub const SETTLE_S: f64 = 1.0;
+
+/// What to record.
+#[derive(Debug, Clone)]
+pub struct CharacteriseConfig {
+    /// Positions in the order visited (a position may repeat: repeated visits give
+    /// the turn-to-turn bias).
+    pub positions: Vec<u8>,
+    /// Device time per visit, s.
+    pub visit_s: f64,
+    /// The profile whose other figures (magnetic, accelerometers, platform) the
+    /// written profile keeps.
+    pub base: Profile,
+}
+
+/// One visit: a contiguous record at one position.
+#[derive(Debug, Clone, Serialize)]
+pub struct Visit {
+    /// Position 0–15.
+    pub position: u8,
+    /// Encoder angle at the visit, degrees.
+    pub encoder_deg: f64,
+    /// Device time of the first sample, s.
+    pub start_s: f64,
+    /// Device time spanned, s.
+    pub duration_s: f64,
+    /// Samples recorded.
+    pub samples: usize,
+    /// Mean gyro rate, °/h (the Earth-rate component along the SA plus the bias).
+    pub mean_rate_deg_h: f64,
+    /// Samples the unit overwrote before they were read (the record is split there).
+    pub lost: u64,
+}
+
+/// One fitted term in the units people quote.
+#[derive(Debug, Clone, Serialize)]
+pub struct TermOut {
+    /// Term name.
+    pub term: NoiseTerm,
+    /// Value (0 where the fit found none).
+    pub value: f64,
+    /// Half-width of the p = 0.95 interval (where the value is 0: the largest value
+    /// the deviation leaves room for).
+    pub uncertainty_p95: f64,
+    /// Unit of both.
+    pub unit: &'static str,
+}
+
+/// Where the profile came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// Program and version that wrote it.
+    pub program: String,
+    /// Unit model.
+    pub model: String,
+    /// Unit serial number.
+    pub serial: u32,
+    /// Unit firmware.
+    pub firmware: String,
+    /// UTC start of the record, RFC 3339.
+    pub started_utc: String,
+    /// Device time recorded, s.
+    pub duration_s: f64,
+    /// Positions visited.
+    pub positions: Vec<u8>,
+    /// Gyro temperature range seen, °C (min, max), if the unit reports it.
+    pub gyro_temp_c: Option<(f64, f64)>,
+    /// The profile the figures not measured here come from.
+    pub base_profile: String,
+    /// Which figures were measured, and how.
+    pub measured: String,
+    /// True if the unit is the simulated one.
+    pub simulated: bool,
+}
+
+/// A profile file: `[profile]` and `[provenance]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProfileFile {
+    /// The figures.
+    pub profile: Profile,
+    /// Where they came from.
+    pub provenance: Option<Provenance>,
+}
+
+impl ProfileFile {
+    /// Read and check a profile file.
+    pub fn read(path: &std::path::Path) -> Result<ProfileFile, crate::error::InputError> {
+        let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        if meta.len() > 1 << 20 {
+            return Err(format!("{}: larger than 1 MiB; not a profile", path.display()).into());
+        }
+        let s = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let f: ProfileFile =
+            toml::from_str(&s).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
+        // Every figure through the same check as `--set`.
+        let mut p = f.profile.clone();
+        for (k, v) in profile_fields(&f.profile) {
+            p.set(k, v).map_err(|e| format!("{}: {}", path.display(), e.0))?;
+        }
+        Ok(f)
+    }
+
+    /// The TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a profile serialises")
+    }
+}
+
+/// The numeric fields of a profile, by name.
+pub fn profile_fields(p: &Profile) -> Vec<(&'static str, f64)> {
+    vec![
+        ("drift_resid_deg_h", p.drift_resid_deg_h),
+        ("drift_ref_dwell_s", p.drift_ref_dwell_s),
+        ("mag_sens_deg_h_per_oe", p.mag_sens_deg_h_per_oe),
+        ("mag_field_oe", p.mag_field_oe),
+        ("accel_bias_g", p.accel_bias_g),
+        ("accel_noise_g_rthz", p.accel_noise_g_rthz),
+        ("platform_sigma_arcsec", p.platform_sigma_arcsec),
+        ("platform_index_arcsec", p.platform_index_arcsec),
+        ("trend_deg_h_per_h", p.trend_deg_h_per_h),
+        ("walk_deg_h_rth", p.walk_deg_h_rth),
+        ("lat_sigma_arcsec", p.lat_sigma_arcsec),
+        ("scale_factor_ppm", p.scale_factor_ppm),
+    ]
+}
+
+/// The result of a characterisation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Characterisation {
+    /// `gyrocompass/characterisation/v1`.
+    pub schema: &'static str,
+    /// Every visit.
+    pub visits: Vec<Visit>,
+    /// Sample period, s.
+    pub sample_period_s: f64,
+    /// The overlapping Allan deviation, pooled over the visits.
+    pub allan: Vec<AllanPoint>,
+    /// The fitted terms, SI.
+    pub fit: Option<NoiseFit>,
+    /// The fitted terms, in °/√h, °/h, …
+    pub terms: Vec<TermOut>,
+    /// Zero drift, °/h: the mean rate over visits at opposite positions in equal
+    /// numbers (the Earth rate cancels), if the positions allow.
+    pub bias_deg_h: Option<f64>,
+    /// The change of the zero drift from one visit of a position to the next, °/h,
+    /// 1σ, beyond what the noise explains, where a position was visited twice.
+    pub turn_to_turn_deg_h: Option<f64>,
+    /// What could not be estimated, and why.
+    pub not_estimated: Vec<String>,
+    /// The profile these figures give (the base profile's for the rest).
+    pub profile: ProfileFile,
+    /// True if the record was cut short (Ctrl-C); what was recorded is analysed.
+    pub interrupted: bool,
+    /// Warnings.
+    pub warnings: Vec<String>,
+}
+
+/// Why a characterisation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum CharacteriseError {
+    /// The unit or the link failed.
+    #[error(transparent)]
+    Device(#[from] DeviceError),
+    /// The configuration cannot be run.
+    #[error("{0}")]
+    Config(String),
+    /// Too little was recorded to say anything.
+    #[error("{0}")]
+    TooShort(String),
+}
+
+/// A record: the visits and their angle series (one segment per unbroken stretch).
+pub struct Record {
+    /// The visits.
+    pub visits: Vec<Visit>,
+    /// Angle series, rad, each at the sample period.
+    pub segments: Vec<Vec<f64>>,
+    /// Sample period, s.
+    pub period_s: f64,
+    /// Gyro temperature range, °C.
+    pub temp_c: Option<(f64, f64)>,
+    /// Cut short by a stop request.
+    pub interrupted: bool,
+}
+
+/// Record every visit of `cfg` on `dev` (identified and idle). `progress` is told
+/// the device time recorded and the total. A stop request (Ctrl-C) ends the record
+/// where it is; the unit's run is stopped.
+pub fn record(
+    dev: &mut Device,
+    cfg: &CharacteriseConfig,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<Record, CharacteriseError> {
+    let info = dev.identify()?;
+    if cfg.positions.iter().any(|p| *p >= info.positions) {
+        return Err(CharacteriseError::Config(format!(
+            "positions must be 0–{}",
+            info.positions.saturating_sub(1)
+        )));
+    }
+    let period = info.sample_period_s;
+    let mut st = dev.wait_ready()?;
+    if let Some(run) = st.run_id {
+        dev.stop_run(run)?;
+        st = dev.status()?;
+    }
+    let boot = st.boot_id;
+    let mut temp: Option<(f64, f64)> = None;
+    let mut note_temp = |t: f64| {
+        temp = Some(temp.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+    };
+    note_temp(st.gyro_temp_c);
+    let mut position = st.position;
+    let total = cfg.visit_s * cfg.positions.len() as f64;
+    let mut done_total = 0.0;
+    let mut rec = Record {
+        visits: vec![],
+        segments: vec![],
+        period_s: period,
+        temp_c: None,
+        interrupted: false,
+    };
+    let mut run_id = boot.wrapping_mul(17).max(1);
+    let stop = |dev: &mut Device| crate::interrupt::requested() || dev.interrupt_due();
+    'visits: for &pos in &cfg.positions {
+        if stop(dev) {
+            rec.interrupted = true;
+            break;
+        }
+        let (encoder_deg, lock_at) = if position != Some(pos) {
+            let (s, lock) = dev.rotate_and_wait(pos)?;
+            (s.encoder_deg, Some(lock))
+        } else {
+            (dev.status()?.encoder_deg, None)
+        };
+        position = Some(pos);
+        dev.mark(&format!("characterise position {pos} for {} s", cfg.visit_s));
+        run_id = run_id.wrapping_add(1).max(1);
+        let mut from = dev.start_run(run_id)?;
+        let mut seg: Vec<f64> = Vec::with_capacity((cfg.visit_s / period) as usize + 2);
+        let mut start_us: Option<u64> = None;
+        let mut last_us = 0u64;
+        let mut lost = 0u64;
+        let mut samples = 0usize;
+        let mut first_rad = f64::NAN;
+        let mut last_rad = f64::NAN;
+        let mut empty = 0u32;
+        loop {
+            if stop(dev) {
+                rec.interrupted = true;
+                break;
+            }
+            match dev.read_samples(from)? {
+                Err(oldest) => {
+                    let to = oldest.wrapping_add(info.ring_capacity / 4);
+                    lost += to.wrapping_sub(from) as u64;
+                    from = to;
+                    // A gap: the record goes on in a new segment.
+                    if seg.len() > 1 {
+                        rec.segments.push(std::mem::take(&mut seg));
+                    }
+                    seg.clear();
+                }
+                Ok(b) if b.is_empty() => {
+                    empty += 1;
+                    if empty.is_multiple_of(50) && dev.status()?.boot_id != boot {
+                        return Err(DeviceError::Restarted {
+                            old: boot,
+                            new: dev.status()?.boot_id,
+                        }
+                        .into());
+                    }
+                    dev.idle(Duration::from_secs_f64(period * 8.0));
+                }
+                Ok(b) => {
+                    empty = 0;
+                    let short = b.len() < dev.batch_max();
+                    for s in b {
+                        if s.index != from {
+                            return Err(CharacteriseError::Config(format!(
+                                "sample index {} where {from} was asked",
+                                s.index
+                            )));
+                        }
+                        from = from.wrapping_add(1);
+                        if s.time_us <= last_us && last_us > 0 {
+                            return Err(DeviceError::Restarted { old: boot, new: 0 }.into());
+                        }
+                        last_us = s.time_us;
+                        let t = s.time_s();
+                        let settle = lock_at.map_or(0.0, |l| l + SETTLE_S);
+                        if t < settle {
+                            continue;
+                        }
+                        let t0 = *start_us.get_or_insert(s.time_us);
+                        if first_rad.is_nan() {
+                            first_rad = s.gyro_rad;
+                        }
+                        last_rad = s.gyro_rad;
+                        seg.push(s.gyro_rad);
+                        samples += 1;
+                        let span = (s.time_us - t0) as f64 * 1e-6;
+                        progress(done_total + span, total);
+                        if span >= cfg.visit_s - 0.5 * period {
+                            dev.stop_run(run_id)?;
+                            finish_visit(
+                                &mut rec,
+                                pos,
+                                encoder_deg,
+                                t0,
+                                s.time_us,
+                                samples,
+                                first_rad,
+                                last_rad,
+                                lost,
+                                seg,
+                            );
+                            done_total += cfg.visit_s;
+                            note_temp(dev.status()?.gyro_temp_c);
+                            continue 'visits;
+                        }
+                    }
+                    if short {
+                        dev.idle(Duration::from_secs_f64(period * 8.0));
+                    }
+                }
+            }
+        }
+        // Interrupted inside the visit: keep what it holds.
+        let _ = dev.stop_run(run_id);
+        if let Some(t0) = start_us {
+            finish_visit(
+                &mut rec,
+                pos,
+                encoder_deg,
+                t0,
+                last_us,
+                samples,
+                first_rad,
+                last_rad,
+                lost,
+                seg,
+            );
+        }
+        break;
+    }
+    rec.temp_c = temp;
+    Ok(rec)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish_visit(
+    rec: &mut Record,
+    position: u8,
+    encoder_deg: f64,
+    t0_us: u64,
+    t1_us: u64,
+    samples: usize,
+    first_rad: f64,
+    last_rad: f64,
+    lost: u64,
+    seg: Vec<f64>,
+) {
+    let duration_s = (t1_us - t0_us) as f64 * 1e-6;
+    rec.visits.push(Visit {
+        position,
+        encoder_deg,
+        start_s: t0_us as f64 * 1e-6,
+        duration_s,
+        samples,
+        mean_rate_deg_h: if duration_s > 0.0 {
+            rad_s_to_deg_h((last_rad - first_rad) / duration_s)
+        } else {
+            f64::NAN
+        },
+        lost,
+    });
+    if seg.len() > 1 {
+        rec.segments.push(seg);
+    }
+}
+
+/// Analyse a record: the Allan deviation, the terms, the bias figures and the
+/// profile. `provenance` is completed with the record's own facts.
+pub fn analyse(
+    rec: &Record,
+    cfg: &CharacteriseConfig,
+    mut provenance: Provenance,
+) -> Result<Characterisation, CharacteriseError> {
+    let segs: Vec<&[f64]> = rec.segments.iter().map(|s| s.as_slice()).collect();
+    let points = allan(&segs, rec.period_s);
+    if points.len() < 3 {
+        return Err(CharacteriseError::TooShort(format!(
+            "{} samples recorded: too few for an Allan deviation (record at least a minute)",
+            rec.segments.iter().map(|s| s.len()).sum::<usize>()
+        )));
+    }
+    let fit = fit_terms(&points, &TERMS);
+    let terms: Vec<TermOut> = fit
+        .iter()
+        .flat_map(|f| f.terms.iter())
+        .map(|t| {
+            let (unit, k) = t.term.display_unit();
+            TermOut { term: t.term, value: t.value * k, uncertainty_p95: t.uncertainty * k, unit }
+        })
+        .collect();
+    let get = |n: NoiseTerm| terms.iter().find(|t| t.term == n).map(|t| t.value);
+    let mut warnings = vec![];
+    let mut not_estimated = vec![
+        "magnetic sensitivity: needs a known change of the field along the SA (a coil); the base profile's figure is kept".to_string(),
+    ];
+    // The zero drift: positions in opposite pairs, equally often, cancel the Earth rate.
+    let mut count = [0i32; 16];
+    for v in &rec.visits {
+        count[v.position as usize % 16] += 1;
+    }
+    let paired = !rec.visits.is_empty() && (0..8).all(|p| count[p] == count[p + 8]);
+    let bias_deg_h = paired.then(|| {
+        rec.visits.iter().map(|v| v.mean_rate_deg_h).sum::<f64>() / rec.visits.len() as f64
+    });
+    if !paired {
+        not_estimated.push(
+            "zero drift: the positions are not in opposite pairs visited equally often".into(),
+        );
+    }
+    // Turn to turn: successive visits of one position, less the noise's share.
+    let n_rth = get(NoiseTerm::AngleRandomWalk).unwrap_or(0.0); // °/√h
+    let mut diffs = vec![];
+    for p in 0..16u8 {
+        let vs: Vec<&Visit> = rec.visits.iter().filter(|v| v.position == p).collect();
+        for w in vs.windows(2) {
+            let noise = n_rth * n_rth * (3600.0 / w[0].duration_s + 3600.0 / w[1].duration_s);
+            diffs.push((w[1].mean_rate_deg_h - w[0].mean_rate_deg_h).powi(2) - noise);
+        }
+    }
+    let turn_to_turn_deg_h = (!diffs.is_empty())
+        .then(|| (diffs.iter().sum::<f64>() / diffs.len() as f64 / 2.0).max(0.0).sqrt());
+    if diffs.is_empty() {
+        not_estimated.push(
+            "turn-to-turn bias: needs a position visited twice (e.g. --positions 0,8,0,8)".into(),
+        );
+    }
+    let duration_s: f64 = rec.visits.iter().map(|v| v.duration_s).sum();
+    // The profile: the white noise as the two-position residual at the base's
+    // reference dwell, the walk and the trend as fitted.
+    let mut profile = cfg.base.clone();
+    if let Some(n) = get(NoiseTerm::AngleRandomWalk).filter(|n| *n > 0.0) {
+        profile.drift_resid_deg_h = n / (2.0 * profile.drift_ref_dwell_s / 3600.0).sqrt();
+    } else {
+        warnings.push("no angle random walk found: the base profile's noise is kept".into());
+    }
+    profile.walk_deg_h_rth = get(NoiseTerm::RateRandomWalk).unwrap_or(0.0);
+    profile.trend_deg_h_per_h = get(NoiseTerm::RateRamp).unwrap_or(0.0);
+    if let Some(b) = get(NoiseTerm::BiasInstability).filter(|b| *b > 0.0) {
+        warnings.push(format!(
+            "a bias instability of {b:.4} °/h was found; the budget has no such term, and its walk and trend figures may not cover it"
+        ));
+    }
+    let max_tau = points.last().map_or(0.0, |p| p.tau_s);
+    if max_tau < 3600.0 {
+        warnings.push(format!(
+            "the longest cluster time is {max_tau:.0} s: a walk or a trend slower than that is not seen (record longer for them)"
+        ));
+    }
+    profile.name =
+        format!("{}-{}", provenance.model.to_lowercase().replace(' ', "-"), provenance.serial);
+    provenance.duration_s = duration_s;
+    provenance.positions = rec.visits.iter().map(|v| v.position).collect();
+    provenance.gyro_temp_c = rec.temp_c;
+    provenance.base_profile = cfg.base.name.clone();
+    provenance.measured = "drift_resid_deg_h (from the angle random walk at drift_ref_dwell_s), walk_deg_h_rth (rate random walk), trend_deg_h_per_h (rate ramp): the overlapping Allan deviation, IEEE Std 952 Annex C".into();
+    if rec.interrupted {
+        warnings.push(format!("the record was interrupted after {duration_s:.0} s; this is the analysis of what was recorded"));
+    }
+    let lost: u64 = rec.visits.iter().map(|v| v.lost).sum();
+    if lost > 0 {
+        warnings.push(format!("{lost} samples were overwritten in the unit before they were read; the record is split at each gap"));
+    }
+    Ok(Characterisation {
+        schema: "gyrocompass/characterisation/v1",
+        visits: rec.visits.clone(),
+        sample_period_s: rec.period_s,
+        allan: points,
+        fit,
+        terms,
+        bias_deg_h,
+        turn_to_turn_deg_h,
+        not_estimated,
+        profile: ProfileFile { profile, provenance: Some(provenance) },
+        interrupted: rec.interrupted,
+        warnings,
+    })
+}

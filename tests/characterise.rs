@@ -1,0 +1,182 @@
+//! `characterise`: the Allan deviation of a simulated unit with known noise, the
+//! profile it writes, and that profile taken by the other commands.
+
+mod common;
+
+use std::process::Command;
+
+use gyrocompass::allan::NoiseTerm;
+use gyrocompass::characterise::{analyse, record, CharacteriseConfig, Provenance};
+use gyrocompass::device::Device;
+use gyrocompass::link::Link;
+use gyrocompass::profile::Profile;
+use gyrocompass::sim::Scenario;
+use gyrocompass::transport::sim::SimTransport;
+
+fn provenance() -> Provenance {
+    Provenance {
+        program: "test".into(),
+        model: "sim".into(),
+        serial: 1,
+        firmware: "1".into(),
+        started_utc: String::new(),
+        duration_s: 0.0,
+        positions: vec![],
+        gyro_temp_c: None,
+        base_profile: String::new(),
+        measured: String::new(),
+        simulated: true,
+    }
+}
+
+/// A day on the simulated DUP-4 with a walk and a trend: the white noise (from the
+/// profile), the walk and the trend (from the scenario) are each recovered within
+/// their own stated p = 0.95 interval.
+#[test]
+fn a_day_recovers_the_known_noise_terms_within_their_intervals() {
+    let truth = Profile::named("dup4").unwrap();
+    for seed in [1u64, 2, 3] {
+        let sc = Scenario::parse(&format!("walk=0.02,trend=0.02,seed={seed}")).unwrap();
+        let mut dev = Device::new(Link::new(Box::new(SimTransport::new(&sc, 55.7)), 1));
+        let cfg =
+            CharacteriseConfig { positions: vec![0, 8], visit_s: 43_200.0, base: truth.clone() };
+        let rec = record(&mut dev, &cfg, &mut |_, _| {}).unwrap();
+        assert!(!rec.interrupted);
+        let c = analyse(&rec, &cfg, provenance()).unwrap();
+        for (term, want) in [
+            (NoiseTerm::AngleRandomWalk, truth.arw_deg_rth()),
+            (NoiseTerm::RateRandomWalk, 0.02),
+            (NoiseTerm::RateRamp, 0.02),
+        ] {
+            let t = c.terms.iter().find(|t| t.term == term).unwrap();
+            assert!(
+                (t.value - want).abs() <= t.uncertainty_p95,
+                "seed {seed}: {term:?} {} ± {} {}, truth {want}",
+                t.value,
+                t.uncertainty_p95,
+                t.unit
+            );
+            // And the interval says something.
+            assert!(t.uncertainty_p95 < want, "{term:?} ± {}", t.uncertainty_p95);
+        }
+        // Opposite positions visited equally: the zero drift, the Earth rate gone.
+        assert!(c.bias_deg_h.is_some());
+        let p = &c.profile.profile;
+        assert!((p.drift_resid_deg_h / truth.drift_resid_deg_h - 1.0).abs() < 0.1);
+    }
+}
+
+fn run(args: &[&str]) -> std::process::Output {
+    Command::new(common::bin()).args(args).output().unwrap()
+}
+
+#[test]
+fn the_profile_file_it_writes_is_taken_by_budget_plan_measure_and_montecarlo() {
+    let dir = std::env::temp_dir().join(format!("gc-char-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let prof = dir.join("unit.toml");
+    let plot = dir.join("plots");
+    let o = run(&[
+        "characterise",
+        "--port",
+        "sim:seed=4",
+        "--duration",
+        "20min",
+        "--positions",
+        "0,8,0,8",
+        "--profile-out",
+        prof.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["schema"], "gyrocompass/characterisation/v1");
+    assert_eq!(v["visits"].as_array().unwrap().len(), 4);
+    // Visited twice: the turn-to-turn figure exists.
+    assert!(v["turn_to_turn_deg_h"].is_number());
+    let text = std::fs::read_to_string(&prof).unwrap();
+    assert!(text.contains("[provenance]") && text.contains("serial = "), "{text}");
+    let svg = std::fs::read_to_string(plot.join("allan.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    let p = prof.to_str().unwrap();
+    for args in [
+        vec!["budget", "--lat", "55.7", "--profile-file", p, "--json"],
+        vec!["plan", "--lat", "55.7", "--profile-file", p, "--json"],
+        vec![
+            "measure",
+            "--lat",
+            "55.7",
+            "--port",
+            "sim",
+            "--dwell",
+            "30s",
+            "--profile-file",
+            p,
+            "--json",
+        ],
+        vec!["montecarlo", "-n", "4", "--dwell", "30s", "--profile-file", p, "--json"],
+    ] {
+        let o = run(&args);
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    // The plan names the file's profile.
+    let o = run(&["plan", "--lat", "55.7", "--profile-file", p, "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["profile"], "9a184-sim-184004");
+    // A damaged file is a usage error naming it, never a silent default.
+    for (name, body) in [
+        ("neg.toml", text.replace("drift_resid_deg_h = ", "drift_resid_deg_h = -")),
+        ("unknown.toml", text.replace("[profile]\n", "[profile]\nfoo = 1.0\n")),
+        ("cut.toml", text[..text.len() / 3].to_string()),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, body).unwrap();
+        let o = run(&["budget", "--lat", "55.7", "--profile-file", f.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(name), "{name}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_recorded_characterisation_is_analysed_again_from_its_capture() {
+    let dir = std::env::temp_dir().join(format!("gc-char-cap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cap = dir.join("c.capture");
+    let o = run(&[
+        "characterise",
+        "--port",
+        "sim:seed=9",
+        "--duration",
+        "3min",
+        "--record",
+        cap.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let strip = |b: &[u8]| {
+        let mut v: serde_json::Value = serde_json::from_slice(b).unwrap();
+        v["profile"]["provenance"]["started_utc"] = serde_json::Value::Null;
+        v
+    };
+    let first = strip(&o.stdout);
+    for args in [
+        vec!["replay", cap.to_str().unwrap()],
+        vec![
+            "characterise",
+            "--from-capture",
+            cap.to_str().unwrap(),
+            "--duration",
+            "3min",
+            "--json",
+        ],
+    ] {
+        let o = run(&args);
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(strip(&o.stdout), first, "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
