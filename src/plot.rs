@@ -128,3 +128,178 @@ pub fn allan_svg(
     }
     Ok(out)
 }
+
+/// Colours of successive dwells.
+const DWELL_COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 90, 180),
+    RGBColor(200, 60, 40),
+    RGBColor(30, 140, 70),
+    RGBColor(120, 80, 160),
+    RGBColor(210, 140, 0),
+    RGBColor(90, 90, 90),
+];
+
+fn span(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| (a.0.min(x), a.1.max(x)));
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// A measurement on one page: the gyro rate per second in every dwell with the
+/// rate the fit takes from it, the two accelerometers with their dwell means (the
+/// tilt), and the a posteriori budget as bars (1σ, arcmin).
+pub fn measurement_svg(
+    m: &crate::report::Measurement,
+    traces: &[crate::sequencer::DwellTrace],
+) -> Result<String, String> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (800, 1000)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let root = root
+            .titled(
+                &format!(
+                    "{} {} — azimuth {:.4}° ± {:.2}′ (p = 0.9)",
+                    m.device.model,
+                    m.device.serial,
+                    m.azimuth.deg,
+                    m.azimuth.p90_deg.unwrap_or(f64::NAN) * 60.0
+                ),
+                ("sans-serif", 20),
+            )
+            .map_err(err)?;
+        let panels = root.split_evenly((3, 1));
+        let t_all = || traces.iter().flat_map(|t| t.t_s.iter().copied());
+        let (t0, t1) = span(t_all());
+        // 1. The gyro.
+        let (r0, r1) = span(traces.iter().flat_map(|t| t.rate_deg_h.iter().copied()));
+        let mut c = ChartBuilder::on(&panels[0])
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(64)
+            .caption(
+                "gyro rate per second, each dwell, and the mean the fit takes",
+                ("sans-serif", 15),
+            )
+            .build_cartesian_2d(t0..t1, r0..r1)
+            .map_err(err)?;
+        c.configure_mesh().x_desc("device time, s").y_desc("rate, °/h").draw().map_err(err)?;
+        for (i, t) in traces.iter().enumerate() {
+            let col = DWELL_COLOURS[i % DWELL_COLOURS.len()];
+            c.draw_series(
+                t.t_s
+                    .iter()
+                    .zip(&t.rate_deg_h)
+                    .map(|(x, y)| Circle::new((*x, *y), 2, col.mix(0.6).filled())),
+            )
+            .map_err(err)?
+            .label(format!("{} @{} {:+.3} °/h", t.label, t.position, t.mean_rate_deg_h))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+            if let (Some(a), Some(b)) = (t.t_s.first(), t.t_s.last()) {
+                c.draw_series(LineSeries::new(
+                    vec![(*a, t.mean_rate_deg_h), (*b, t.mean_rate_deg_h)],
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(err)?;
+            }
+        }
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(err)?;
+        // 2. The accelerometers.
+        let (a0, a1) =
+            span(traces.iter().flat_map(|t| t.accel_a_g.iter().chain(&t.accel_b_g).copied()));
+        let mut c = ChartBuilder::on(&panels[1])
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(64)
+            .caption(
+                format!(
+                    "accelerometers A (solid) and B (hollow), and their dwell means; pitch {:+.4}°, roll {:+.4}°",
+                    m.pitch.deg, m.roll.deg
+                ),
+                ("sans-serif", 15),
+            )
+            .build_cartesian_2d(t0..t1, a0..a1)
+            .map_err(err)?;
+        c.configure_mesh()
+            .x_desc("device time, s")
+            .y_desc("specific force, g₀")
+            .y_label_formatter(&|y| format!("{y:.4}"))
+            .draw()
+            .map_err(err)?;
+        for (i, t) in traces.iter().enumerate() {
+            let col = DWELL_COLOURS[i % DWELL_COLOURS.len()];
+            c.draw_series(
+                t.t_s.iter().zip(&t.accel_a_g).map(|(x, y)| Circle::new((*x, *y), 1, col.filled())),
+            )
+            .map_err(err)?;
+            c.draw_series(
+                t.t_s
+                    .iter()
+                    .zip(&t.accel_b_g)
+                    .map(|(x, y)| Circle::new((*x, *y), 2, col.stroke_width(1))),
+            )
+            .map_err(err)?;
+            if let (Some(a), Some(b)) = (t.t_s.first(), t.t_s.last()) {
+                for y in [t.mean_accel_g.0, t.mean_accel_g.1] {
+                    c.draw_series(LineSeries::new(vec![(*a, y), (*b, y)], BLACK.stroke_width(2)))
+                        .map_err(err)?;
+                }
+            }
+        }
+        // 3. The budget.
+        let terms: Vec<(&str, f64)> =
+            m.budget.terms.iter().map(|t| (t.name.name(), t.sigma_deg * 60.0)).collect();
+        let n = terms.len() as f64 + 1.0;
+        let top = m.budget.sigma_deg * 60.0 * 1.15;
+        let mut c = ChartBuilder::on(&panels[2])
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(150)
+            .caption(
+                "a posteriori budget, 1σ of each term, arcmin (total: root-sum-square)",
+                ("sans-serif", 15),
+            )
+            .build_cartesian_2d(0.0..top.max(1e-6), 0.0..n)
+            .map_err(err)?;
+        let names: Vec<String> = std::iter::once("total (RSS)".to_string())
+            .chain(terms.iter().map(|t| t.0.to_string()))
+            .collect();
+        c.configure_mesh()
+            .disable_y_mesh()
+            .y_labels(names.len() * 2 + 1)
+            .y_label_formatter(&|y| {
+                let k = (n - y - 0.5).round();
+                if (n - y - 0.5 - k).abs() < 0.05 && k >= 0.0 && (k as usize) < names.len() {
+                    names[k as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .x_desc("arcmin, 1σ")
+            .draw()
+            .map_err(err)?;
+        let bars =
+            std::iter::once(("total", m.budget.sigma_deg * 60.0)).chain(terms.iter().copied());
+        c.draw_series(bars.enumerate().map(|(k, (_, v))| {
+            let y = n - k as f64 - 0.5;
+            let col = if k == 0 { BLACK } else { DWELL_COLOURS[0] };
+            Rectangle::new(
+                [(0.0, y - 0.35), (v, y + 0.35)],
+                col.mix(if k == 0 { 0.7 } else { 0.8 }).filled(),
+            )
+        }))
+        .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}

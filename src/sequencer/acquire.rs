@@ -103,6 +103,7 @@ impl Sequencer<'_> {
                 }
             }
             check_rate(label, &samples, &info)?;
+            progress.dwell_trace(&DwellTrace::from_samples(label, position, &samples, 1.0));
             let t0 = samples[0].time_s();
             let gyro: Vec<(f64, f64)> = samples.iter().map(|s| (s.time_s(), s.gyro_rad)).collect();
             let mean = |f: &dyn Fn(&Reading) -> f64| {

@@ -11,7 +11,7 @@ mod acquire;
 mod progress;
 mod unit_checks;
 
-pub use progress::{NoProgress, Phase, Progress};
+pub use progress::{DwellTrace, NoProgress, Phase, Progress};
 use unit_checks::*;
 pub use unit_checks::{MAX_CREDIBLE_BIAS_DEG_H, STUCK_NOISE_PULSES};
 

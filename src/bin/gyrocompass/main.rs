@@ -61,6 +61,8 @@ pub enum Cmd {
     Montecarlo(cmd::montecarlo::Args),
     /// Re-run a recorded command against its capture, strictly.
     Replay(cmd::replay::Args),
+    /// A printable HTML record of a measurement, from its capture.
+    Report(cmd::report::Args),
     /// Decode every frame of a capture.
     Decode(cmd::decode::Args),
     /// A scripted field survey from a plan (TOML), with a crash-safe journal.
@@ -88,6 +90,7 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
         Cmd::Characterise(a) => cmd::characterise::run(a),
         Cmd::Replay(a) => cmd::replay::run(a),
         Cmd::Decode(a) => cmd::decode::run(a),
+        Cmd::Report(a) => cmd::report::run(a),
         Cmd::Survey(a) => cmd::survey::run(a),
         Cmd::Ports(a) => cmd::ports::run(a),
     }

@@ -1,12 +1,15 @@
 //! The progress bar on stderr, only when it is a terminal.
 
-use gyrocompass::sequencer::{Phase, Progress};
+use gyrocompass::sequencer::{DwellTrace, Phase, Progress};
 
 /// A progress bar on stderr when it is a terminal; silent otherwise.
 pub struct ProgressBar {
     bar: Option<indicatif::ProgressBar>,
     label: String,
     estimate: String,
+    /// Every accepted dwell's trace, for `--plot` and `report` (a dwell measured
+    /// again at its position replaces its first try).
+    pub traces: Vec<DwellTrace>,
 }
 
 impl ProgressBar {
@@ -21,7 +24,7 @@ impl ProgressBar {
             );
             b
         });
-        ProgressBar { bar, label: String::new(), estimate: String::new() }
+        ProgressBar { bar, label: String::new(), estimate: String::new(), traces: vec![] }
     }
 
     /// Clear the bar.
@@ -33,6 +36,16 @@ impl ProgressBar {
 }
 
 impl Progress for ProgressBar {
+    fn dwell_trace(&mut self, trace: &DwellTrace) {
+        match self
+            .traces
+            .iter_mut()
+            .find(|t| t.label == trace.label && t.position == trace.position)
+        {
+            Some(t) => *t = trace.clone(),
+            None => self.traces.push(trace.clone()),
+        }
+    }
     fn phase(&mut self, phase: Phase, label: &str, position: u8, total_s: f64) {
         self.label = label.to_string();
         if let Some(b) = &self.bar {

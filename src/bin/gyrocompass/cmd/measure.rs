@@ -73,6 +73,20 @@ pub struct Args {
     /// Leave the platform where it ends instead of returning to position 0.
     #[arg(long)]
     pub no_return: bool,
+    /// Write the measurement's plot (measurement.svg: gyro, accelerometers, budget)
+    /// into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+}
+
+/// A measurement that ran, before it is printed.
+pub struct Done {
+    /// The result.
+    pub m: gyrocompass::report::Measurement,
+    /// Every dwell's trace.
+    pub traces: Vec<gyrocompass::sequencer::DwellTrace>,
+    capture_fault: Option<String>,
+    out_file: Option<std::fs::File>,
 }
 
 fn conf_name(c: Confidence) -> &'static str {
@@ -84,6 +98,40 @@ fn conf_name(c: Confidence) -> &'static str {
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let Done { m, traces, capture_fault, mut out_file } = execute(&a)?;
+    // The result reaches stdout first, whatever happens to the files after it.
+    let line = serde_json::to_string(&m)?;
+    match a.format.resolve(a.json) {
+        Format::Text => print_stdout(&measurement_text(&m, &a.units)),
+        _ => print_stdout(&line),
+    }
+    if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
+        gyrocompass::durable::append_record(f, &line).map_err(|e| {
+            anyhow!(OutputFailure(format!(
+                "the result is on stdout, but it could not be appended to {}: {e}",
+                path.display()
+            )))
+        })?;
+    }
+    if let Some(d) = &a.plot {
+        let p = d.join("measurement.svg");
+        let svg = gyrocompass::plot::measurement_svg(&m, &traces)
+            .map_err(|e| anyhow!(OutputFailure(e)))?;
+        gyrocompass::durable::write_file_atomic(&p, svg.as_bytes()).map_err(|e| {
+            anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
+        })?;
+    }
+    if let (Some(f), Some(path)) = (capture_fault, &a.port.record) {
+        return Err(anyhow!(OutputFailure(format!(
+            "the result is on stdout, but the capture {} is incomplete: {f}",
+            path.display()
+        ))));
+    }
+    Ok(())
+}
+
+/// Measure (or replay) and check, without printing.
+pub fn execute(a: &Args) -> anyhow::Result<Done> {
     let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
     if a.lat.auto && !matches!(scheme, Scheme::Multi(_)) {
         return Err(usage(
@@ -151,7 +199,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return_home: !a.no_return,
     };
     // Every output is opened before the unit is touched: a bad path costs nothing.
-    let mut out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
+    let out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
+    if let Some(d) = &a.plot {
+        std::fs::create_dir_all(d).map_err(|e| usage(format!("--plot {}: {e}", d.display())))?;
+    }
     let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
     let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
     let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)
@@ -197,25 +248,5 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             ));
         }
     }
-    // The result reaches stdout first, whatever happens to the files after it.
-    let line = serde_json::to_string(&m)?;
-    match a.format.resolve(a.json) {
-        Format::Text => print_stdout(&measurement_text(&m, &a.units)),
-        _ => print_stdout(&line),
-    }
-    if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
-        gyrocompass::durable::append_record(f, &line).map_err(|e| {
-            anyhow!(OutputFailure(format!(
-                "the result is on stdout, but it could not be appended to {}: {e}",
-                path.display()
-            )))
-        })?;
-    }
-    if let (Some(f), Some(path)) = (capture_fault, &a.port.record) {
-        return Err(anyhow!(OutputFailure(format!(
-            "the result is on stdout, but the capture {} is incomplete: {f}",
-            path.display()
-        ))));
-    }
-    Ok(())
+    Ok(Done { m, traces: std::mem::take(&mut bar.traces), capture_fault, out_file })
 }

@@ -11,6 +11,7 @@ pub mod montecarlo;
 pub mod plan;
 pub mod ports;
 pub mod replay;
+pub mod report;
 pub mod reset;
 pub mod rotate;
 pub mod self_test;

@@ -13,21 +13,59 @@ use crate::{Cli, Cmd};
 pub struct Args {
     /// The capture file.
     pub file: PathBuf,
+    /// Write the plots of the replayed measurement or characterisation into this
+    /// directory (instead of any the recording wrote).
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
 }
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { file } = a;
+    let Args { file, plot } = a;
     let cap = gyrocompass::capture::Capture::read(&file)
         .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
     let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
         anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))
     })?;
-    // The recorded command, with its port replaced by the capture and no new recording.
+    let mut args = replay_args(argv, &file);
+    let sub = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned().unwrap_or_default();
+    let plots = matches!(sub.as_str(), "measure" | "characterise");
+    if let Some(d) = &plot {
+        if !plots {
+            return Err(anyhow!(UsageError(format!(
+                "--plot: the capture's command (`{}`) draws no plot; measure and characterise do",
+                sub
+            ))));
+        }
+        args.push("--plot".into());
+        args.push(d.display().to_string());
+    }
+    let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
+        anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
+    })?;
+    let none = || Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())));
+    match cli.cmd {
+        Cmd::Replay(_) | Cmd::Decode(_) | Cmd::Report(_) | Cmd::Ports(_) | Cmd::Budget(_) => none(),
+        #[cfg(feature = "sim")]
+        Cmd::Sim(_) | Cmd::Montecarlo(_) => none(),
+        cmd => crate::dispatch(cmd),
+    }
+}
+
+/// The recorded command line (`# argv:`), with its port replaced by the capture and
+/// nothing recorded or written again (`--record`, `--output`, `--log-json`, `--plot`
+/// dropped; `--force` and `--rs485` only concern the recording run).
+pub fn replay_args(argv: Vec<String>, file: &std::path::Path) -> Vec<String> {
     let mut args = vec!["gyrocompass".to_string()];
     let mut it = argv.into_iter();
     while let Some(a) = it.next() {
-        if a == "--port" || a == "--record" || a == "--output" || a == "--log-json" {
+        if a == "--port"
+            || a == "--record"
+            || a == "--output"
+            || a == "--log-json"
+            || a == "--plot"
+            || a == "--profile-out"
+        {
             it.next();
         } else if a == "--force"
             || a == "--rs485"
@@ -35,6 +73,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             || a.starts_with("--record=")
             || a.starts_with("--output=")
             || a.starts_with("--log-json=")
+            || a.starts_with("--plot=")
+            || a.starts_with("--profile-out=")
         {
             // `--force` only lets `--record` overwrite, `--rs485` only sets up a
             // serial port: nothing to do in a replay.
@@ -44,14 +84,5 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     args.push("--port".into());
     args.push(format!("replay:{}", file.display()));
-    let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
-        anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
-    })?;
-    let none = || Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())));
-    match cli.cmd {
-        Cmd::Replay(_) | Cmd::Decode(_) | Cmd::Ports(_) | Cmd::Budget(_) => none(),
-        #[cfg(feature = "sim")]
-        Cmd::Sim(_) | Cmd::Montecarlo(_) => none(),
-        cmd => crate::dispatch(cmd),
-    }
+    args
 }

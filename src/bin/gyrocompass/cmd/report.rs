@@ -1,0 +1,247 @@
+//! `gyrocompass report`: a printable, self-contained HTML record of a measurement,
+//! from its capture (replayed strictly, so the record is what the unit sent).
+
+use std::path::PathBuf;
+
+use anyhow::anyhow;
+use clap::Args as ClapArgs;
+
+use gyrocompass::report::Measurement;
+use gyrocompass::sequencer::DwellTrace;
+use gyrocompass::units::AngleUnit;
+
+use crate::exit::*;
+use crate::output::print_stdout;
+use crate::{Cli, Cmd};
+
+/// Arguments of `gyrocompass report`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A capture of a measurement (`measure --record FILE`).
+    pub file: PathBuf,
+    /// Write the HTML record here (one self-contained file that prints on A4).
+    #[arg(long, value_name = "OUT.html")]
+    pub html: PathBuf,
+}
+
+/// Run it.
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let cap = gyrocompass::capture::Capture::read(&a.file)
+        .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+    let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
+        anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", a.file.display())))
+    })?;
+    // The recorded measurement, against its capture (as `replay` does).
+    let args = super::replay::replay_args(argv, &a.file);
+    let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
+        anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
+    })?;
+    let Cmd::Measure(m_args) = cli.cmd else {
+        return Err(usage(format!(
+            "{}: not a capture of `measure` (a report is a measurement's record)",
+            a.file.display()
+        )));
+    };
+    let mut done = super::measure::execute(&m_args)?;
+    // The measurement's own start, not the replay's.
+    if let Some(d) = cap.get("date") {
+        done.m.started_utc = d.to_string();
+    }
+    let html = html(&done.m, &done.traces, &cap, &a.file)?;
+    gyrocompass::durable::write_file_atomic(&a.html, html.as_bytes())
+        .map_err(|e| anyhow!(OutputFailure(format!("{}: {e}", a.html.display()))))?;
+    print_stdout(&format!(
+        "{}: the record of {} {} at {}",
+        a.html.display(),
+        done.m.device.model,
+        done.m.device.serial,
+        done.m.started_utc
+    ));
+    Ok(())
+}
+
+/// Text as HTML.
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn row(cells: &[String]) -> String {
+    format!("<tr>{}</tr>", cells.iter().map(|c| format!("<td>{c}</td>")).collect::<String>())
+}
+
+/// The whole page.
+pub fn html(
+    m: &Measurement,
+    traces: &[DwellTrace],
+    cap: &gyrocompass::capture::Capture,
+    file: &std::path::Path,
+) -> anyhow::Result<String> {
+    let svg =
+        gyrocompass::plot::measurement_svg(m, traces).map_err(|e| anyhow!(OutputFailure(e)))?;
+    let units = [AngleUnit::Deg, AngleUnit::Dms, AngleUnit::Mil6000];
+    let az: Vec<String> = units.iter().map(|u| esc(&u.format_azimuth(m.azimuth.deg))).collect();
+    let p90 = m.azimuth.p90_deg.unwrap_or(f64::NAN);
+    let mut h = String::new();
+    h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/>\n");
+    h.push_str(&format!(
+        "<title>Measurement record: {} {}, {}</title>\n",
+        esc(&m.device.model),
+        m.device.serial,
+        esc(&m.started_utc)
+    ));
+    h.push_str(STYLE);
+    h.push_str("</head><body>\n");
+    h.push_str(&format!(
+        "<h1>Azimuth measurement record</h1>\n<p class=\"sub\">{} serial {} · firmware {} · started {}{}</p>\n",
+        esc(&m.device.model),
+        m.device.serial,
+        esc(&m.device.firmware),
+        esc(&m.started_utc),
+        if m.device.simulated { " · <b>SIMULATED UNIT</b>" } else { "" }
+    ));
+    let passed = m.quality.checks.iter().all(|c| c.passed);
+    h.push_str("<h2>Result</h2>\n<table class=\"result\">\n");
+    h.push_str(&row(&[
+        "true azimuth of the reference axis".into(),
+        format!("<b>{}</b>", az.join(" &#160; ")),
+    ]));
+    h.push_str(&row(&[
+        "error bar".into(),
+        format!(
+            "± {} (1σ) &#160; ± {} (p = 0.9, two-sided)",
+            esc(&AngleUnit::Deg.format_error(m.azimuth.sigma_deg)),
+            esc(&AngleUnit::Deg.format_error(p90))
+        ),
+    ]));
+    h.push_str(&row(&[
+        "pitch".into(),
+        format!("{:+.4}° ± {:.1}″ (1σ)", m.pitch.deg, m.pitch.sigma_deg * 3600.0),
+    ]));
+    h.push_str(&row(&[
+        "roll".into(),
+        format!("{:+.4}° ± {:.1}″ (1σ)", m.roll.deg, m.roll.sigma_deg * 3600.0),
+    ]));
+    h.push_str(&row(&[
+        "latitude".into(),
+        format!("{}° ({})", m.latitude_deg, esc(&m.latitude_source)),
+    ]));
+    h.push_str(&row(&[
+        "method".into(),
+        format!(
+            "scheme {}, {} formula, profile {}; {:.0} s of device time",
+            esc(&m.scheme),
+            esc(&m.method),
+            esc(&m.profile),
+            m.duration_s
+        ),
+    ]));
+    h.push_str(&row(&[
+        "self-checks".into(),
+        if passed {
+            "<span class=\"ok\">all passed</span>".into()
+        } else {
+            "<span class=\"bad\">FAILED</span>".into()
+        },
+    ]));
+    h.push_str("</table>\n");
+    if !m.warnings.is_empty() {
+        h.push_str("<h2>Warnings</h2>\n<ul>\n");
+        for w in &m.warnings {
+            h.push_str(&format!("<li>{}</li>\n", esc(w)));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str("<h2>Self-checks</h2>\n<table><tr><th>check</th><th>value</th><th>allowed</th><th>statistic</th><th></th></tr>\n");
+    for c in &m.quality.checks {
+        let range = match (c.min, c.max) {
+            (Some(a), Some(b)) => format!("{a:.4} … {b:.4}"),
+            (None, Some(b)) => format!("≤ {b:.4}"),
+            (Some(a), None) => format!("≥ {a:.4}"),
+            _ => String::new(),
+        };
+        h.push_str(&row(&[
+            esc(&c.name),
+            format!("{:.4}", c.value),
+            range,
+            esc(&c.statistic),
+            if c.passed {
+                "<span class=\"ok\">pass</span>".into()
+            } else {
+                "<span class=\"bad\">FAIL</span>".into()
+            },
+        ]));
+    }
+    h.push_str("</table>\n");
+    h.push_str("<h2>Error budget</h2>\n<table><tr><th>term</th><th>a posteriori, 1σ</th><th>a priori, 1σ</th></tr>\n");
+    for t in &m.budget.terms {
+        let pri =
+            m.budget_a_priori.term(t.name).map_or(String::new(), |v| format!("{:.2}′", v * 60.0));
+        h.push_str(&row(&[esc(t.name.name()), format!("{:.2}′", t.sigma_deg * 60.0), pri]));
+    }
+    h.push_str(&row(&[
+        "<b>total (RSS)</b>".into(),
+        format!("<b>{:.2}′</b>", m.budget.sigma_deg * 60.0),
+        format!("{:.2}′", m.budget_a_priori.sigma_deg * 60.0),
+    ]));
+    h.push_str(&row(&[
+        "<b>p = 0.9 (1.645σ)</b>".into(),
+        format!("<b>{:.2}′</b>", m.budget.p90_deg * 60.0),
+        format!("{:.2}′", m.budget_a_priori.p90_deg * 60.0),
+    ]));
+    h.push_str("</table>\n");
+    h.push_str("<h2>Dwells</h2>\n<table><tr><th>phase</th><th>position</th><th>encoder</th><th>start, s</th><th>length, s</th><th>samples</th><th>rate, °/h</th><th>repeats</th></tr>\n");
+    for p in &m.phases {
+        h.push_str(&row(&[
+            esc(&p.name),
+            p.position.to_string(),
+            format!("{:.4}°", p.encoder_deg),
+            format!("{:.1}", p.start_s),
+            format!("{:.1}", p.duration_s),
+            p.samples.to_string(),
+            format!("{:+.4}", p.rate_deg_h),
+            p.repeats.to_string(),
+        ]));
+    }
+    h.push_str("</table>\n");
+    h.push_str("<h2 class=\"newpage\">Plots</h2>\n<div class=\"plot\">\n");
+    // The SVG inline: the page needs nothing beside it.
+    h.push_str(svg.trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>"));
+    h.push_str("\n</div>\n");
+    h.push_str("<h2>Provenance</h2>\n<table>\n");
+    h.push_str(&row(&["capture".into(), esc(&file.display().to_string())]));
+    for (k, v) in &cap.header {
+        h.push_str(&row(&[esc(k), format!("<code>{}</code>", esc(v))]));
+    }
+    h.push_str(&row(&[
+        "verified".into(),
+        "this record was made by replaying the capture strictly: every request the program made matched the recording, and every reply is the unit's".into(),
+    ]));
+    h.push_str(&row(&[
+        "report by".into(),
+        format!(
+            "gyrocompass {} at {}",
+            env!("CARGO_PKG_VERSION"),
+            esc(&gyrocompass::report::utc_now())
+        ),
+    ]));
+    h.push_str("</table>\n</body></html>\n");
+    Ok(h)
+}
+
+const STYLE: &str = r#"<style>
+@page { size: A4; margin: 14mm; }
+body { font-family: "DejaVu Sans", "Liberation Sans", Arial, sans-serif; font-size: 10.5pt; color: #111; max-width: 182mm; margin: 0 auto; }
+h1 { font-size: 17pt; margin: 0 0 2pt 0; }
+h2 { font-size: 12.5pt; border-bottom: 1px solid #999; margin: 14pt 0 5pt 0; }
+p.sub { color: #444; margin: 0 0 8pt 0; }
+table { border-collapse: collapse; width: 100%; }
+td, th { border: 1px solid #bbb; padding: 2pt 5pt; text-align: left; vertical-align: top; }
+th { background: #eee; }
+table.result td:first-child { width: 38%; color: #333; }
+.ok { color: #176b2c; font-weight: bold; }
+.bad { color: #b00; font-weight: bold; }
+code { font-size: 8.5pt; word-break: break-all; }
+.plot svg { width: 100%; height: auto; }
+@media print { .newpage { break-before: page; } }
+</style>
+"#;
