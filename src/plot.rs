@@ -303,3 +303,150 @@ pub fn measurement_svg(
     }
     Ok(out)
 }
+
+/// A survey: each station's repeats as their difference from the station mean
+/// (arcmin) with their reported 1σ, the mean's ± standard error as a band; and the
+/// lines in plan view, each drawn from its station along its grid azimuth (true
+/// where the station has no grid point) and labelled with the azimuth and its 1σ.
+pub fn survey_svg(
+    entries: &[crate::survey::Entry],
+    stats: &[crate::survey::StationStats],
+) -> Result<String, String> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (800, 1000)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let root = root
+            .titled("survey: repeats, station means and line azimuths", ("sans-serif", 20))
+            .map_err(err)?;
+        let (top, bottom) = root.split_vertically(480);
+        let d = |a: f64, b: f64| ((a - b + 540.0).rem_euclid(360.0) - 180.0) * 60.0;
+        let mut pts = vec![];
+        for (i, s) in stats.iter().enumerate() {
+            for e in entries.iter().filter(|e| e.station == s.station) {
+                let dev = d(e.measurement.azimuth.deg, s.mean_azimuth_deg);
+                let sig = e.measurement.azimuth.sigma_deg * 60.0;
+                pts.push((i, dev, sig, s.outliers.contains(&e.repeat)));
+            }
+        }
+        let lim = pts.iter().map(|p| p.1.abs() + p.2).fold(1.0, f64::max) * 1.15;
+        let n = stats.len().max(1) as f64;
+        let names: Vec<String> = stats.iter().map(|s| s.station.clone()).collect();
+        let mut c = ChartBuilder::on(&top)
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .caption("repeats minus the station mean, ±1σ reported; band: the mean ± s.e. (outliers hollow)", ("sans-serif", 14))
+            .build_cartesian_2d(-0.5..n - 0.5, -lim..lim)
+            .map_err(err)?;
+        c.configure_mesh()
+            .x_labels(stats.len().max(1))
+            .x_label_formatter(&|x| {
+                let k = x.round();
+                if (x - k).abs() < 0.01 && k >= 0.0 && (k as usize) < names.len() {
+                    names[k as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc("arcmin")
+            .draw()
+            .map_err(err)?;
+        let blue = DWELL_COLOURS[0];
+        for (i, s) in stats.iter().enumerate() {
+            let se = s.se_deg * 60.0;
+            let x = i as f64;
+            c.draw_series(std::iter::once(Rectangle::new(
+                [(x - 0.3, -se), (x + 0.3, se)],
+                blue.mix(0.15).filled(),
+            )))
+            .map_err(err)?;
+        }
+        let k = |i: usize, j: usize| i as f64 + (j as f64 - 2.0) * 0.06;
+        let mut count = vec![0usize; stats.len()];
+        for (i, dev, sig, outlier) in &pts {
+            let j = count[*i];
+            count[*i] += 1;
+            let x = k(*i, j);
+            c.draw_series(std::iter::once(PathElement::new(
+                vec![(x, dev - sig), (x, dev + sig)],
+                BLACK.mix(0.6),
+            )))
+            .map_err(err)?;
+            let col = if *outlier { DWELL_COLOURS[1] } else { blue };
+            let style = if *outlier { col.stroke_width(2) } else { col.filled() };
+            c.draw_series(std::iter::once(Circle::new((x, *dev), 4, style))).map_err(err)?;
+        }
+        // Plan view: the stations with a grid point at their E/N; if none has one,
+        // every station in a row, true azimuths.
+        let any_grid = stats.iter().any(|s| s.grid.is_some());
+        let shown: Vec<&crate::survey::StationStats> =
+            stats.iter().filter(|s| !any_grid || s.grid.is_some()).collect();
+        let pos: Vec<(f64, f64)> = shown
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.grid.as_ref().map_or((i as f64 * 100.0, 0.0), |g| (g.easting_m, g.northing_m))
+            })
+            .collect();
+        let (e0, e1) = span(pos.iter().map(|p| p.0));
+        let (n0, n1) = span(pos.iter().map(|p| p.1));
+        let ext = (e1 - e0).max(n1 - n0).max(100.0);
+        let (ce, cn) = (0.5 * (e0 + e1), 0.5 * (n0 + n1));
+        let half = ext * 0.75;
+        let mut c = ChartBuilder::on(&bottom)
+            .margin(14)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .caption(
+                if any_grid {
+                    "lines in plan view: grid azimuths (stations without a grid point are left out)"
+                } else {
+                    "lines: true azimuths (no station has a grid point; stations in a row)"
+                },
+                ("sans-serif", 14),
+            )
+            .build_cartesian_2d(ce - half..ce + half, cn - half * 0.6..cn + half * 0.6)
+            .map_err(err)?;
+        c.configure_mesh()
+            .x_desc("easting, m")
+            .y_desc("northing, m")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
+            .draw()
+            .map_err(err)?;
+        let len = ext * 0.25;
+        for (s, p) in shown.iter().zip(&pos) {
+            c.draw_series(std::iter::once(Circle::new(*p, 5, BLACK.filled()))).map_err(err)?;
+            c.draw_series(std::iter::once(Text::new(
+                s.station.clone(),
+                (p.0 + len * 0.05, p.1 - len * 0.08),
+                ("sans-serif", 13),
+            )))
+            .map_err(err)?;
+            for (j, l) in s.lines.iter().enumerate() {
+                let az = l.grid_azimuth_deg.unwrap_or(l.azimuth_deg).to_radians();
+                let end = (p.0 + len * az.sin(), p.1 + len * az.cos());
+                let col = DWELL_COLOURS[(j + 1) % DWELL_COLOURS.len()];
+                c.draw_series(std::iter::once(PathElement::new(
+                    vec![*p, end],
+                    col.stroke_width(2),
+                )))
+                .map_err(err)?;
+                c.draw_series(std::iter::once(Text::new(
+                    format!(
+                        "→{} {:.4}° ±{:.2}′",
+                        l.to,
+                        l.grid_azimuth_deg.unwrap_or(l.azimuth_deg),
+                        l.sigma_deg * 60.0
+                    ),
+                    end,
+                    ("sans-serif", 12).into_font().color(&col),
+                )))
+                .map_err(err)?;
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}

@@ -274,6 +274,97 @@ fn the_worked_example_in_the_survey_guide_is_what_the_program_prints() {
         return;
     }
     assert_eq!(shown, got, "docs/survey.md's worked example is stale: UPDATE_DOCS=1 cargo test --test survey worked_example");
+    exports_of(&dir);
+}
+
+/// `survey report --gama --geojson --plot` of the worked example's journal: every
+/// line of a station with a grid point is one gama-local azimuth whose value is the
+/// report's grid azimuth, the GeoJSON has the stations with a longitude at
+/// [lon, lat], and the files are well-formed.
+fn exports_of(dir: &std::path::Path) {
+    let o = Command::new(bin())
+        .current_dir(dir)
+        .args([
+            "survey",
+            "report",
+            "survey.jsonl",
+            "--json",
+            "--gama",
+            "net.xml",
+            "--geojson",
+            "st.geojson",
+            "--plot",
+            "plots",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let stations = rep["stations"].as_array().unwrap();
+    let xml = std::fs::read_to_string(dir.join("net.xml")).unwrap();
+    let dms = |v: &str| {
+        let p: Vec<f64> = v.split('-').map(|x| x.parse().unwrap()).collect();
+        p[0] + p[1] / 60.0 + p[2] / 3600.0
+    };
+    let obs: Vec<(String, f64, f64)> = xml
+        .lines()
+        .filter(|l| l.starts_with("<azimuth "))
+        .map(|l| {
+            let attr = |k: &str| {
+                l.split(&format!("{k}=\"")).nth(1).unwrap().split('"').next().unwrap().to_string()
+            };
+            (attr("to"), dms(&attr("val")), attr("stdev").parse().unwrap())
+        })
+        .collect();
+    let mut want = vec![];
+    for s in stations {
+        if s["grid"].is_null() {
+            continue;
+        }
+        for l in s["lines"].as_array().into_iter().flatten() {
+            want.push((
+                l["to"].as_str().unwrap().to_string(),
+                l["grid_azimuth_deg"].as_f64().unwrap(),
+                l["sigma_deg"].as_f64().unwrap() * 3600.0,
+            ));
+        }
+    }
+    assert!(!want.is_empty(), "the worked example has a line at a station with a grid point");
+    assert_eq!(obs.len(), want.len(), "{xml}");
+    for (o, w) in obs.iter().zip(&want) {
+        assert_eq!(o.0, w.0);
+        assert!((o.1 - w.1).abs() < 1e-7, "{} vs {}", o.1, w.1);
+        assert!((o.2 - w.2).abs() < 0.006, "{} vs {}", o.2, w.2);
+    }
+    assert!(xml.contains("<gama-local xmlns=\"http://www.gnu.org/software/gama/gama-local\">"));
+    let gj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st.geojson")).unwrap()).unwrap();
+    assert_eq!(gj["type"], "FeatureCollection");
+    let with_lon = stations.iter().filter(|s| s["position"]["lon_deg"].is_number()).count();
+    let f = gj["features"].as_array().unwrap();
+    assert_eq!(f.len(), with_lon);
+    for (feat, s) in f.iter().zip(stations.iter().filter(|s| s["position"]["lon_deg"].is_number()))
+    {
+        assert_eq!(feat["geometry"]["coordinates"][0], s["position"]["lon_deg"]);
+        assert_eq!(feat["geometry"]["coordinates"][1], s["position"]["lat_deg"]);
+        assert_eq!(feat["properties"]["mean_azimuth_deg"], s["mean_azimuth_deg"]);
+    }
+    let svg = dir.join("plots").join("survey.svg");
+    assert!(std::fs::read_to_string(&svg).unwrap().trim_end().ends_with("</svg>"));
+    for file in [dir.join("net.xml"), svg] {
+        match Command::new("xmllint").arg("--noout").arg(&file).output() {
+            Ok(o) => assert!(
+                o.status.success(),
+                "{}: {}",
+                file.display(),
+                String::from_utf8_lossy(&o.stderr)
+            ),
+            Err(_) => eprintln!(
+                "skipped: xmllint is not installed; {} not checked as XML",
+                file.display()
+            ),
+        }
+    }
 }
 
 #[test]

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod export;
 mod journal;
 mod plan;
 pub mod run;

@@ -37,6 +37,8 @@ pub struct StationStats {
     /// The lines read at the station, with their azimuths.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub lines: Vec<LineStats>,
+    /// Where the station is (its first measurement's position), WGS-84.
+    pub position: Option<Position>,
 }
 
 /// A line's azimuths: the station's mean azimuth of the reference axis plus the
@@ -140,6 +142,7 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
                 target: first.target.clone(),
                 known_azimuth_deg: known,
                 instrument_constant_deg: known.map(|k| d(k, mean)),
+                position: Some(first.position.clone()),
                 lines: first
                     .lines
                     .iter()
@@ -305,6 +308,7 @@ mod tests {
             known_azimuth_deg: None,
             instrument_constant_deg: None,
             lines: vec![],
+            position: None,
         };
         let text = report_csv(&[st]);
         let mut r = csv::Reader::from_reader(text.as_bytes());

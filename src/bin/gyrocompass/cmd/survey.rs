@@ -57,15 +57,26 @@ pub enum SurveyCmd {
         /// Units.
         #[arg(long, value_delimiter = ',', default_values = ["deg", "dms"], value_parser = parse_unit)]
         units: Vec<AngleUnit>,
+        /// Also write the line azimuths as GNU Gama gama-local XML (grid azimuths,
+        /// degrees d-m-s, σ in arcseconds) to this file, for a network adjustment.
+        #[arg(long, value_name = "FILE")]
+        gama: Option<PathBuf>,
+        /// Also write the stations as GeoJSON (WGS-84 points, azimuths as properties).
+        #[arg(long, value_name = "FILE")]
+        geojson: Option<PathBuf>,
+        /// Also write the survey plot (survey.svg) into this directory.
+        #[arg(long, value_name = "DIR")]
+        plot: Option<PathBuf>,
     },
 }
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     match a {
-        Args { report: Some(SurveyCmd::Report { journal, json, csv, units }), .. } => {
-            report(&journal, json, csv, &units)
-        }
+        Args {
+            report: Some(SurveyCmd::Report { journal, json, csv, units, gama, geojson, plot }),
+            ..
+        } => report(&journal, json, csv, &units, &Exports { gama, geojson, plot }),
         Args { plan: None, .. } => {
             Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
         }
@@ -90,11 +101,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
 }
 
+/// What `survey report` writes beside stdout.
+struct Exports {
+    gama: Option<PathBuf>,
+    geojson: Option<PathBuf>,
+    plot: Option<PathBuf>,
+}
+
 fn report(
     journal: &std::path::Path,
     json: bool,
     csv: bool,
     units: &[AngleUnit],
+    ex: &Exports,
 ) -> anyhow::Result<()> {
     use gyrocompass::survey;
     let j =
@@ -112,6 +131,36 @@ fn report(
         print!("{}", survey::report_csv(&st));
     } else {
         print_stdout(&survey::report_text(&st, units));
+    }
+    // The files after stdout; each written whole.
+    let write = |p: &std::path::Path, text: &str| {
+        gyrocompass::durable::write_file_atomic(p, text.as_bytes()).map_err(|e| {
+            anyhow!(OutputFailure(format!("the report is on stdout, but {}: {e}", p.display())))
+        })
+    };
+    if let Some(p) = &ex.gama {
+        let (xml, n, left_out) =
+            survey::export::gama_local(&st, &format!("gyrocompass {}", env!("CARGO_PKG_VERSION")));
+        write(p, &xml)?;
+        for s in left_out {
+            eprintln!("warning: {}: the lines of station {s} are left out: it has no grid coordinates (give its lon)", p.display());
+        }
+        if n == 0 {
+            eprintln!(
+                "warning: {}: no station has lines ([[station.line]]), so no azimuth was written",
+                p.display()
+            );
+        }
+    }
+    if let Some(p) = &ex.geojson {
+        write(p, &serde_json::to_string_pretty(&survey::export::geojson(&st))?)?;
+    }
+    if let Some(d) = &ex.plot {
+        std::fs::create_dir_all(d)
+            .map_err(|e| anyhow!(OutputFailure(format!("--plot {}: {e}", d.display()))))?;
+        let svg = gyrocompass::plot::survey_svg(&j.entries, &st)
+            .map_err(|e| anyhow!(OutputFailure(e)))?;
+        write(&d.join("survey.svg"), &svg)?;
     }
     Ok(())
 }
