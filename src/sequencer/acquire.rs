@@ -54,7 +54,56 @@ pub(super) fn take_batch(
     Ok(false)
 }
 
+/// A dwell for the solver from its samples (at least two).
+fn dwell_of(
+    label: &str,
+    position: u8,
+    encoder_deg: f64,
+    samples: &[Reading],
+    info: &DeviceInfo,
+) -> Dwell {
+    let gyro: Vec<(f64, f64)> = samples.iter().map(|s| (s.time_s(), s.gyro_rad)).collect();
+    let mean = |f: &dyn Fn(&Reading) -> f64| {
+        samples.iter().skip(1).map(f).sum::<f64>() / (samples.len() - 1).max(1) as f64
+    };
+    Dwell {
+        label: label.into(),
+        position,
+        platform_rad: encoder_deg.to_radians(),
+        gyro,
+        accel_a_g: mean(&|s| s.accel_a_g),
+        accel_b_g: mean(&|s| s.accel_b_g),
+        accel_noise_g_rthz: accel_noise(samples, info),
+    }
+}
+
+/// Device time between two live estimates while a dwell runs, µs.
+const LIVE_EVERY_US: u64 = 5_000_000;
+
 impl Sequencer<'_> {
+    /// A provisional azimuth from every dwell so far and the samples of the one
+    /// running, for a progress display that asks for it; None until the method's
+    /// dwells can give one (from the first "−" data on in the classic scheme).
+    fn live_estimate(&self, label: &str, samples: &[Reading]) -> Option<(f64, f64)> {
+        if self.live_fine.is_empty() || samples.len() < 2 {
+            return None;
+        }
+        let info = self.info.as_ref()?;
+        let partial = dwell_of(label, self.position, self.live_encoder_deg, samples, info);
+        let mut dwells = self.live_fine.clone();
+        dwells.push(partial);
+        let input = SolveInput {
+            preliminary: self.live_pre.clone(),
+            dwells,
+            lat_rad: self.cfg.lat_deg.to_radians(),
+            pulse_rad: info.pulse_rad(),
+            profile: self.cfg.profile.clone(),
+            options: self.cfg.solve.clone(),
+        };
+        let sol = solve::solve(&input).ok()?;
+        Some((wrap_deg_360(sol.heading_rad.to_degrees()), sol.heading_sigma_rad.to_degrees()))
+    }
+
     pub(super) fn acquire(
         &mut self,
         kind: DwellKind,
@@ -82,6 +131,7 @@ impl Sequencer<'_> {
                 position,
                 dwell_s,
             );
+            self.live_encoder_deg = encoder_deg;
             let (samples, early) = self.samples(label, dwell_s, progress)?;
             let info = self.info().clone();
             // A counter at its limit or jumping is a fault of the unit, not motion.
@@ -105,20 +155,8 @@ impl Sequencer<'_> {
             check_rate(label, &samples, &info)?;
             progress.dwell_trace(&DwellTrace::from_samples(label, position, &samples, 1.0));
             let t0 = samples[0].time_s();
-            let gyro: Vec<(f64, f64)> = samples.iter().map(|s| (s.time_s(), s.gyro_rad)).collect();
-            let mean = |f: &dyn Fn(&Reading) -> f64| {
-                samples.iter().skip(1).map(f).sum::<f64>() / (samples.len() - 1) as f64
-            };
-            let (aa, ab) = (mean(&|s| s.accel_a_g), mean(&|s| s.accel_b_g));
-            let dwell = Dwell {
-                label: label.into(),
-                position,
-                platform_rad: encoder_deg.to_radians(),
-                gyro,
-                accel_a_g: aa,
-                accel_b_g: ab,
-                accel_noise_g_rthz: accel_noise(&samples, &info),
-            };
+            let dwell = dwell_of(label, position, encoder_deg, &samples, &info);
+            let (aa, ab) = (dwell.accel_a_g, dwell.accel_b_g);
             let phase = PhaseOut {
                 name: label.into(),
                 position,
@@ -160,6 +198,8 @@ impl Sequencer<'_> {
         let dwell_us = (dwell_s * 1e6).round() as u64;
         let info = self.info().clone();
         let mut next_check_us = 0u64;
+        let mut next_live_us = 0u64;
+        let live = progress.wants_live() && label != "preliminary";
         let mut motion = None;
         // The dwell's 1-s blocks, fed as samples come, for the check while it runs.
         let mut blocks = crate::quality::MotionBlocks::new(&info);
@@ -193,6 +233,12 @@ impl Sequencer<'_> {
                     if let (Some(first), Some(last)) = (out.first(), out.last()) {
                         let done = (last.time_us - first.time_us) as f64 * 1e-6;
                         progress.dwell(done, self.total_left_s - done);
+                        if live && done >= EARLY_MOTION_MIN_S && last.time_us >= next_live_us {
+                            next_live_us = last.time_us + LIVE_EVERY_US;
+                            if let Some((az, sigma)) = self.live_estimate(label, &out) {
+                                progress.estimate(az, sigma);
+                            }
+                        }
                         // Look for motion every second of device time once there
                         // are enough blocks to judge by: a disturbed dwell is
                         // abandoned at once, not at its end.

@@ -138,6 +138,11 @@ pub struct Sequencer<'a> {
     active_run: Option<u16>,
     /// The latitude from the gyro and its 1σ, degrees (`lat_auto`).
     lat_estimate: Option<(f64, f64)>,
+    /// The dwells done so far in this pass (for the live estimate).
+    live_pre: Vec<Dwell>,
+    live_fine: Vec<Dwell>,
+    /// Encoder angle of the dwell running, degrees.
+    live_encoder_deg: f64,
 }
 
 impl<'a> Sequencer<'a> {
@@ -155,6 +160,9 @@ impl<'a> Sequencer<'a> {
             lock_at_s: None,
             active_run: None,
             lat_estimate: None,
+            live_pre: vec![],
+            live_fine: vec![],
+            live_encoder_deg: 0.0,
         }
     }
 
@@ -283,9 +291,12 @@ impl<'a> Sequencer<'a> {
         // Preliminary: positions 0 and 4 give both horizontal components, so the
         // turn to east-west and the sign of the fine solution are unambiguous.
         let mut pre = vec![];
+        self.live_pre.clear();
+        self.live_fine.clear();
         for p in solve::PRELIMINARY_POSITIONS {
             pre.push(self.acquire(DwellKind::Preliminary, p, self.cfg.preliminary_s, progress)?);
         }
+        self.live_pre = pre.iter().map(|a: &Acquired| a.dwell.clone()).collect();
         let pre_dwells: Vec<Dwell> = pre.iter().map(|a| a.dwell.clone()).collect();
         let rough = solve::preliminary_heading(
             &pre_dwells,
@@ -307,7 +318,11 @@ impl<'a> Sequencer<'a> {
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
         let mut fine = vec![];
         for d in plan(self.cfg.scheme, plus, self.cfg.dwell_s) {
-            fine.push(self.acquire(d.kind, d.position, d.dwell_s, progress)?);
+            let a = self.acquire(d.kind, d.position, d.dwell_s, progress)?;
+            if progress.wants_live() {
+                self.live_fine.push(a.dwell.clone());
+            }
+            fine.push(a);
         }
         Ok((pre, fine))
     }

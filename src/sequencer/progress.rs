@@ -23,8 +23,14 @@ pub trait Progress {
     fn phase(&mut self, _phase: Phase, _label: &str, _position: u8, _total_s: f64) {}
     /// Device time done in the present dwell, and device time left in the whole measurement.
     fn dwell(&mut self, _done_s: f64, _left_total_s: f64) {}
-    /// A provisional azimuth after a dwell.
+    /// A provisional azimuth and its 1σ, degrees (NaN σ: the rough one): after the
+    /// preliminary dwells, and while the dwells run if [`Progress::wants_live`].
     fn estimate(&mut self, _azimuth_deg: f64, _sigma_deg: f64) {}
+    /// Whether to solve provisionally every few seconds while a dwell runs (costs
+    /// a solve each time; off for the benchmark).
+    fn wants_live(&self) -> bool {
+        false
+    }
     /// A dwell was accepted: its 1-s trace (for plots). A dwell measured again
     /// comes again with the same label.
     fn dwell_trace(&mut self, _trace: &DwellTrace) {}

@@ -18,6 +18,7 @@ use crate::profile::Profile;
 use crate::scheme::Scheme;
 use crate::sequencer::{MeasureConfig, MeasureError, NoProgress, Sequencer};
 use crate::solve::SolveOptions;
+use crate::survey::{stats, Entry};
 use crate::transport::PortAddress;
 use crate::units::parse_duration_s;
 
@@ -45,6 +46,10 @@ pub trait Hooks {
     fn before_station(&mut self, station: &Station) -> Result<(), RunError>;
     /// Tell the crew something (progress, warnings).
     fn say(&mut self, msg: &str);
+    /// The progress display of one measurement of `cfg` (none by default).
+    fn progress(&mut self, _cfg: &MeasureConfig) -> Box<dyn crate::sequencer::Progress> {
+        Box::new(NoProgress)
+    }
 }
 
 /// Why a survey stopped.
@@ -214,6 +219,8 @@ fn position(
 struct Open {
     file: std::fs::File,
     path: PathBuf,
+    /// The entries so far (those resumed included): each station's running mean.
+    entries: Vec<Entry>,
 }
 
 impl Open {
@@ -257,10 +264,35 @@ fn measure_one(
     let mut attempts = 0;
     loop {
         let mut dev = hooks.open(&port, position.lat_deg, s.plan.baud.unwrap_or(115_200))?;
-        let e = match Sequencer::new(&mut dev, cfg.clone()).run(&port.to_string(), &mut NoProgress)
-        {
+        let mut progress = hooks.progress(&cfg);
+        let run = Sequencer::new(&mut dev, cfg.clone()).run(&port.to_string(), progress.as_mut());
+        drop(progress);
+        let e = match run {
             Ok(m) => {
-                j.write(&entry(st, r, position.clone(), s.grid, m))?;
+                let e = entry(st, r, position.clone(), s.grid, m);
+                j.write(&e)?;
+                let (az, p90) = (e.measurement.azimuth.deg, e.measurement.azimuth.p90_deg);
+                j.entries.push(e);
+                let mine: Vec<Entry> =
+                    j.entries.iter().filter(|x| x.station == st.id).cloned().collect();
+                let so_far = stats(&mine);
+                let unit = s
+                    .plan
+                    .units
+                    .as_ref()
+                    .and_then(|u| u.first().copied())
+                    .unwrap_or(crate::units::AngleUnit::Deg);
+                if let Some(m) = so_far.first() {
+                    hooks.say(&format!(
+                        "station {} repeat {r}: {} ± {} (p = 0.9); station mean of {}: {} ± {} (s.e.)",
+                        st.id,
+                        unit.format_azimuth(az),
+                        unit.format_error(p90.unwrap_or(f64::NAN)),
+                        m.n - m.outliers.len(),
+                        unit.format_azimuth(m.mean_azimuth_deg),
+                        unit.format_error(m.se_deg),
+                    ));
+                }
                 return Ok(true);
             }
             Err(e @ MeasureError::Interrupted(_)) => {
@@ -313,8 +345,8 @@ pub fn run(
     // Opened and locked before anything is measured: a bad journal costs nothing,
     // and a second survey of it refuses at once.
     let file = open_journal(&path, plan_path).map_err(|e| RunError::Usage(e.into()))?;
-    let mut j = Open { file, path: path.clone() };
     let journal = read_journal(&path, true).map_err(|e| RunError::Journal(e.into()))?;
+    let mut j = Open { file, path: path.clone(), entries: journal.entries.clone() };
     for (l, why) in &journal.bad_lines {
         hooks.say(&format!("warning: journal {} line {l}: {why}", path.display()));
     }

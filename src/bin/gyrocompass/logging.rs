@@ -27,7 +27,7 @@ pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()>
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr())
         && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
     let stderr = tracing_subscriber::fmt::layer()
-        .with_writer(std::io::stderr)
+        .with_writer(|| AboveBar)
         .with_ansi(ansi)
         .compact()
         .with_target(false);
@@ -70,5 +70,17 @@ impl Write for LogFile {
         self.0.flush().inspect_err(|_| {
             LOG_WRITE_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
         })
+    }
+}
+
+/// stderr, above the progress bar when one is on screen (each event is one write).
+struct AboveBar;
+
+impl Write for AboveBar {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        crate::progress::write_above(buf).map(|_| buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        std::io::stderr().flush()
     }
 }

@@ -204,7 +204,12 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         std::fs::create_dir_all(d).map_err(|e| usage(format!("--plot {}: {e}", d.display())))?;
     }
     let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
-    let mut bar = ProgressBar::new(std::io::stderr().is_terminal());
+    let fine = gyrocompass::scheme::plan(scheme, 0, dwell_s).len();
+    let mut bar = ProgressBar::for_measurement(
+        std::io::stderr().is_terminal(),
+        2.0 * preliminary_s + 2.0 * dwell_s,
+        fine,
+    );
     let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)
         .run(&a.port.port.to_string(), &mut bar);
     bar.finish();

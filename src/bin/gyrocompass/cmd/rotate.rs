@@ -23,7 +23,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { position, port, json } = a;
     on_unit(&port, "rotate", |dev, _| {
         dev.wait_ready().map_err(device_err)?;
-        let (st, _) = dev.rotate_and_wait(position).map_err(device_err)?;
+        let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+        let (st, _) =
+            crate::progress::spinning(tty, &format!("turning to position {position}"), || {
+                dev.rotate_and_wait(position)
+            })
+            .map_err(device_err)?;
         print_status(&st, json)
     })
 }

@@ -206,7 +206,19 @@ impl survey::Hooks for Cli {
     }
 
     fn say(&mut self, msg: &str) {
-        eprintln!("{msg}");
+        let _ = crate::progress::write_above(format!("{msg}\n").as_bytes());
+    }
+
+    fn progress(
+        &mut self,
+        cfg: &gyrocompass::sequencer::MeasureConfig,
+    ) -> Box<dyn gyrocompass::sequencer::Progress> {
+        let fine = gyrocompass::scheme::plan(cfg.scheme, 0, cfg.dwell_s).len();
+        Box::new(crate::progress::ProgressBar::for_measurement(
+            std::io::stderr().is_terminal(),
+            2.0 * cfg.preliminary_s + 2.0 * cfg.dwell_s,
+            fine,
+        ))
     }
 }
 

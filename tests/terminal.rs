@@ -1,0 +1,92 @@
+//! The progress display on a real terminal (a pseudo-terminal through util-linux's
+//! `script`): one overall bar, the phase in words, the azimuth converging, nothing
+//! past 80 columns, log lines above the bar; and the same command into a pipe
+//! prints JSON and no ANSI codes.
+
+mod common;
+
+use std::process::Command;
+
+fn strip_ansi(s: &str) -> String {
+    let mut out = String::new();
+    let mut it = s.chars().peekable();
+    while let Some(c) = it.next() {
+        if c == '\x1b' {
+            // CSI: ESC [ parameters final-byte.
+            if it.peek() == Some(&'[') {
+                it.next();
+                for d in it.by_ref() {
+                    if d.is_ascii_alphabetic() {
+                        break;
+                    }
+                }
+            }
+            continue;
+        }
+        out.push(c);
+    }
+    out
+}
+
+const ARGS: &str = "-v measure --lat 55.7 --port sim:speed=10 --dwell 30s --preliminary 3s";
+
+#[test]
+fn on_a_terminal_one_bar_converges_within_80_columns_with_logs_above_it() {
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("skipped: util-linux `script` is not installed; no pseudo-terminal to test on");
+        return;
+    }
+    let out = std::env::temp_dir().join(format!("gc-tty-{}.out", std::process::id()));
+    let cmd = format!("stty cols 80 rows 24; {} {ARGS} --format text", common::bin());
+    let o = Command::new("script").args(["-qfec", &cmd]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let raw = String::from_utf8_lossy(&std::fs::read(&out).unwrap()).to_string();
+    let _ = std::fs::remove_file(&out);
+    let frames: Vec<String> = raw
+        .split(['\r', '\n'])
+        .map(|l| strip_ansi(l).trim_end().to_string())
+        .filter(|l| !l.trim().is_empty() && !l.starts_with("Script "))
+        .collect();
+    let bars: Vec<&String> = frames.iter().filter(|f| f.contains("% ~")).collect();
+    assert!(bars.len() > 10, "{frames:#?}");
+    for b in &bars {
+        assert!(b.chars().count() <= 80, "{} columns: {b}", b.chars().count());
+    }
+    for words in [
+        "identifying the unit",
+        "rough dwell at position 0",
+        "accumulating east, 1 of 2",
+        "accumulating west, 2 of 2",
+        "turning to position",
+    ] {
+        assert!(bars.iter().any(|b| b.contains(words)), "no `{words}` in {bars:#?}");
+    }
+    // The live estimate, while the second dwell runs: its bound shrinks.
+    let bounds: Vec<f64> = bars
+        .iter()
+        .filter(|b| b.contains("accumulating west"))
+        .filter_map(|b| b.split(" ±").nth(1)?.split('′').next()?.parse().ok())
+        .collect();
+    assert!(bounds.len() >= 2, "{bars:#?}");
+    assert!(bounds.last().unwrap() < bounds.first().unwrap(), "{bounds:?}");
+    // Logs on lines of their own, never glued to a bar.
+    let logs: Vec<&String> = frames.iter().filter(|f| f.contains(" INFO ")).collect();
+    assert!(!logs.is_empty());
+    for l in logs {
+        assert!(!l.contains("% ~"), "a log line glued to the bar: {l}");
+    }
+    // And the result, for people.
+    assert!(frames.iter().any(|f| f.starts_with("azimuth ")));
+}
+
+#[test]
+fn in_a_pipe_the_same_command_prints_json_and_no_ansi() {
+    let args: Vec<&str> = ARGS.split(' ').collect();
+    let o = Command::new(common::bin()).args(&args).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["schema"], "gyrocompass/measurement/v1");
+    assert!(!o.stdout.contains(&0x1b) && !o.stderr.contains(&0x1b), "ANSI codes in a pipe");
+    // The logs still come, plain.
+    assert!(String::from_utf8_lossy(&o.stderr).contains("INFO"));
+}
