@@ -112,7 +112,7 @@ impl ProfileFile {
             toml::from_str(&s).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
         // Every figure through the same check as `--set`.
         let mut p = f.profile.clone();
-        for (k, v) in profile_fields(&f.profile) {
+        for (k, v) in f.profile.values() {
             p.set(k, v).map_err(|e| format!("{}: {}", path.display(), e.0))?;
         }
         Ok(f)
@@ -122,24 +122,6 @@ impl ProfileFile {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a profile serialises")
     }
-}
-
-/// The numeric fields of a profile, by name.
-pub fn profile_fields(p: &Profile) -> Vec<(&'static str, f64)> {
-    vec![
-        ("drift_resid_deg_h", p.drift_resid_deg_h),
-        ("drift_ref_dwell_s", p.drift_ref_dwell_s),
-        ("mag_sens_deg_h_per_oe", p.mag_sens_deg_h_per_oe),
-        ("mag_field_oe", p.mag_field_oe),
-        ("accel_bias_g", p.accel_bias_g),
-        ("accel_noise_g_rthz", p.accel_noise_g_rthz),
-        ("platform_sigma_arcsec", p.platform_sigma_arcsec),
-        ("platform_index_arcsec", p.platform_index_arcsec),
-        ("trend_deg_h_per_h", p.trend_deg_h_per_h),
-        ("walk_deg_h_rth", p.walk_deg_h_rth),
-        ("lat_sigma_arcsec", p.lat_sigma_arcsec),
-        ("scale_factor_ppm", p.scale_factor_ppm),
-    ]
 }
 
 /// The result of a characterisation.

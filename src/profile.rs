@@ -39,6 +39,25 @@ pub struct Profile {
     pub scale_factor_ppm: f64,
 }
 
+/// Every parameter `--set KEY=VALUE` and a profile file take, with its meaning.
+pub const PARAMS: [(&str, &str); 12] = [
+    (
+        "drift_resid_deg_h",
+        "residual gyro drift of the two-position estimate, °/h, 1σ, at drift_ref_dwell_s",
+    ),
+    ("drift_ref_dwell_s", "dwell per position at which drift_resid_deg_h holds, s"),
+    ("mag_sens_deg_h_per_oe", "magnetic sensitivity of the gyro, °/h per Oe along the SA"),
+    ("mag_field_oe", "magnetic field, Oe, 1σ per horizontal component"),
+    ("accel_bias_g", "accelerometer bias that changes at every turn, g₀, 1σ"),
+    ("accel_noise_g_rthz", "accelerometer white noise, g₀/√Hz"),
+    ("platform_sigma_arcsec", "error of each position's platform angle, arcsec, 1σ"),
+    ("platform_index_arcsec", "half-width of the clutch's indexing error, arcsec (uniform)"),
+    ("trend_deg_h_per_h", "linear drift trend, °/h per hour, 1σ"),
+    ("walk_deg_h_rth", "bias random walk, °/h/√h"),
+    ("lat_sigma_arcsec", "latitude uncertainty, arcsec, 1σ"),
+    ("scale_factor_ppm", "gyro scale-factor error, ppm, 1σ"),
+];
+
 /// The names `Profile::named` knows.
 pub const PROFILE_NAMES: [&str; 3] = ["dup4", "dup4m", "precision"];
 
@@ -123,13 +142,35 @@ impl Profile {
             "walk_deg_h_rth" => &mut self.walk_deg_h_rth,
             "lat_sigma_arcsec" => &mut self.lat_sigma_arcsec,
             "scale_factor_ppm" => &mut self.scale_factor_ppm,
-            _ => return Err(format!("unknown profile parameter `{key}`").into()),
+            _ => return Err(format!(
+                "unknown profile parameter `{key}`; known: {} (`gyrocompass budget --list-params`)",
+                PARAMS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")
+            )
+            .into()),
         };
         if key == "drift_ref_dwell_s" && value == 0.0 {
             return Err("drift_ref_dwell_s must be > 0".into());
         }
         *slot = value;
         Ok(())
+    }
+
+    /// Every parameter's value, in the order of [`PARAMS`].
+    pub fn values(&self) -> [(&'static str, f64); 12] {
+        [
+            ("drift_resid_deg_h", self.drift_resid_deg_h),
+            ("drift_ref_dwell_s", self.drift_ref_dwell_s),
+            ("mag_sens_deg_h_per_oe", self.mag_sens_deg_h_per_oe),
+            ("mag_field_oe", self.mag_field_oe),
+            ("accel_bias_g", self.accel_bias_g),
+            ("accel_noise_g_rthz", self.accel_noise_g_rthz),
+            ("platform_sigma_arcsec", self.platform_sigma_arcsec),
+            ("platform_index_arcsec", self.platform_index_arcsec),
+            ("trend_deg_h_per_h", self.trend_deg_h_per_h),
+            ("walk_deg_h_rth", self.walk_deg_h_rth),
+            ("lat_sigma_arcsec", self.lat_sigma_arcsec),
+            ("scale_factor_ppm", self.scale_factor_ppm),
+        ]
     }
 
     /// Resolve a profile by name with a clear error listing the names known.
@@ -149,7 +190,13 @@ mod tests {
         let p = Profile::named("dup4").unwrap();
         assert!((p.arw_deg_rth() - 0.003_575).abs() < 1e-6);
         let mut q = p.clone();
-        assert!(q.set("nonsense", 1.0).is_err());
+        let e = q.set("nonsense", 1.0).unwrap_err().0;
+        assert!(e.contains("walk_deg_h_rth") && e.contains("--list-params"), "{e}");
+        // Every listed parameter can be set, and `values` names them in order.
+        for ((k, _), (v, _)) in PARAMS.iter().zip(p.values()) {
+            assert_eq!(*k, v);
+            q.set(k, 1.0).unwrap();
+        }
         assert!(q.set("mag_field_oe", f64::NAN).is_err());
         q.set("mag_field_oe", 0.5).unwrap();
         assert_eq!(q.mag_field_oe, 0.5);

@@ -20,6 +20,22 @@ pub struct AngleOut {
     pub p90_deg: Option<f64>,
 }
 
+/// The program that wrote a result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Program {
+    /// `gyrocompass`.
+    pub name: String,
+    /// Its version (Cargo's).
+    pub version: String,
+}
+
+impl Program {
+    /// This program.
+    pub fn this() -> Program {
+        Program { name: env!("CARGO_PKG_NAME").into(), version: env!("CARGO_PKG_VERSION").into() }
+    }
+}
+
 /// One phase of the method as it ran.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PhaseOut {
@@ -95,6 +111,9 @@ pub struct QualityOut {
 pub struct Measurement {
     /// [`MEASUREMENT_SCHEMA`].
     pub schema: String,
+    /// The program that made this result (absent in results of versions before it).
+    #[serde(default)]
+    pub program: Program,
     /// True azimuth of the reference axis, degrees in [0, 360), with σ and p = 0.9.
     pub azimuth: AngleOut,
     /// Pitch, degrees (nose up positive), 1σ.
@@ -187,6 +206,7 @@ impl Measurement {
         let sol = r.solution;
         Measurement {
             schema: MEASUREMENT_SCHEMA.into(),
+            program: Program::this(),
             azimuth: AngleOut {
                 deg: wrap_deg_360(sol.heading_rad.to_degrees()),
                 sigma_deg: sol.budget.sigma_deg,

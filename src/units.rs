@@ -156,6 +156,59 @@ pub fn parse_angle_deg(s: &str) -> Result<f64, crate::error::InputError> {
     Ok(v)
 }
 
+/// A latitude as people write it, degrees (north positive): `55.7`, `-33.9`,
+/// `55.7N`, `33.9S`, `N55.7`, `55°42′N`, `55°42'30"N`, `55 42 30 N`, `55d42m30sN`.
+/// A hemisphere letter with a sign is refused (`-33.9S` is ambiguous).
+pub fn parse_latitude_deg(s: &str) -> Result<f64, crate::error::InputError> {
+    let t = s.trim();
+    let bad = || -> crate::error::InputError {
+        format!("`{s}` is not a latitude: give degrees (55.7, -33.9), with N/S (55.7N, 33.9S) or as d°m′s″ (55°42′30″N)").into()
+    };
+    let upper = t.to_uppercase();
+    let (body, hemi) = if let Some(b) = upper.strip_suffix('N').or_else(|| upper.strip_prefix('N'))
+    {
+        (b.trim().to_string(), Some(1.0))
+    } else if let Some(b) = upper.strip_suffix('S').or_else(|| upper.strip_prefix('S')) {
+        (b.trim().to_string(), Some(-1.0))
+    } else {
+        (upper.clone(), None)
+    };
+    if body.is_empty() {
+        return Err(bad());
+    }
+    if hemi.is_some() && (body.starts_with('-') || body.starts_with('+')) {
+        return Err(format!(
+            "`{s}`: a sign and a hemisphere letter together are ambiguous; give one"
+        )
+        .into());
+    }
+    // Degrees, minutes, seconds: split at the symbols (or spaces).
+    let parts: Vec<&str> = body
+        .split(|c: char| {
+            matches!(c, '°' | '′' | '″' | '\'' | '"' | 'D' | 'M' | ' ' | '\u{2019}' | '\u{201D}')
+        })
+        .map(str::trim)
+        .filter(|p| !p.is_empty())
+        .collect();
+    let parts: Vec<&str> = parts.iter().map(|p| p.trim_end_matches('S')).collect();
+    if parts.is_empty() || parts.len() > 3 {
+        return Err(bad());
+    }
+    let nums: Vec<f64> =
+        parts.iter().map(|p| p.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    if nums.iter().any(|x| !x.is_finite()) || nums.iter().skip(1).any(|x| !(0.0..60.0).contains(x))
+    {
+        return Err(bad());
+    }
+    if nums.len() > 1 && (nums[0].fract() != 0.0 || nums.len() == 3 && nums[1].fract() != 0.0) {
+        return Err(bad());
+    }
+    let sign = if nums[0] < 0.0 || body.starts_with('-') { -1.0 } else { 1.0 };
+    let mag =
+        nums[0].abs() + nums.get(1).unwrap_or(&0.0) / 60.0 + nums.get(2).unwrap_or(&0.0) / 3600.0;
+    Ok(hemi.unwrap_or(sign) * mag)
+}
+
 /// Parse `230`, `230s`, `4m`, `4min`, `1.5h`, `500ms` into seconds.
 pub fn parse_duration_s(s: &str) -> Result<f64, crate::error::InputError> {
     let t = s.trim();
@@ -193,6 +246,31 @@ pub fn format_dms(deg: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn latitudes_as_people_write_them() {
+        for (s, want) in [
+            ("55.7", 55.7),
+            ("-33.9", -33.9),
+            ("55.7N", 55.7),
+            ("55.7 n", 55.7),
+            ("33.9S", -33.9),
+            ("S33.9", -33.9),
+            ("55°42′N", 55.7),
+            ("55°42'N", 55.7),
+            ("55°42′30″N", 55.0 + 42.5 / 60.0),
+            ("55 42 30 N", 55.0 + 42.5 / 60.0),
+            ("55d42m30sN", 55.0 + 42.5 / 60.0),
+            ("33°52′S", -(33.0 + 52.0 / 60.0)),
+        ] {
+            let got = parse_latitude_deg(s).unwrap_or_else(|e| panic!("{s}: {e}"));
+            assert!((got - want).abs() < 1e-12, "{s}: {got}");
+        }
+        for s in ["", "N", "-33.9S", "55°61′N", "55.5°30′N", "abc", "55°42′30″12N", "nan"]
+        {
+            assert!(parse_latitude_deg(s).is_err(), "{s}");
+        }
+    }
 
     #[test]
     fn durations() {

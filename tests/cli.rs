@@ -312,3 +312,53 @@ fn text_for_people_json_in_a_pipe_and_error_bars_in_the_units_asked() {
         code_and_err(&["measure", "--lat", "55.7", "--port", "sim", "--json", "--format", "text"]);
     assert_eq!(code, 2);
 }
+
+#[test]
+fn every_profile_parameter_is_listed_by_the_program_and_in_the_docs() {
+    let o = std::process::Command::new(common::bin())
+        .args(["budget", "--list-params", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let docs =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/error-budget.md"))
+            .unwrap();
+    let keys: Vec<&str> =
+        v["params"].as_array().unwrap().iter().map(|p| p["key"].as_str().unwrap()).collect();
+    assert_eq!(keys.len(), gyrocompass::profile::PARAMS.len());
+    for k in keys {
+        assert!(docs.contains(&format!("| `{k}` |")), "docs/error-budget.md does not list `{k}`");
+    }
+}
+
+#[test]
+fn latitudes_with_a_hemisphere_or_in_dms_are_taken() {
+    for (lat, want) in [("55.7N", 55.7), ("55°42′N", 55.7), ("33.9S", -33.9)] {
+        let port = format!("sim:lat={want}");
+        let o = std::process::Command::new(common::bin())
+            .args([
+                "measure",
+                "--lat",
+                lat,
+                "--port",
+                &port,
+                "--dwell",
+                "20s",
+                "--preliminary",
+                "2s",
+                "--json",
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{lat}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert!((v["latitude_deg"].as_f64().unwrap() - want).abs() < 1e-9, "{lat}");
+        assert_eq!(v["program"]["name"], "gyrocompass");
+    }
+    let o = std::process::Command::new(common::bin())
+        .args(["measure", "--lat", "-33.9S", "--port", "sim"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -77,9 +77,8 @@ pub fn parse_latitude(s: &str) -> Result<Latitude, String> {
         "auto:S" | "auto:s" => Ok(Latitude { deg: -1.0, auto: true }),
         "auto" => Err("give the hemisphere: auto:N or auto:S".into()),
         t => {
-            let deg: f64 = t.parse().map_err(|_| {
-                format!("`{t}` is not a latitude in degrees (e.g. 55.7, -33.9) or auto:N / auto:S")
-            })?;
+            let deg = gyrocompass::units::parse_latitude_deg(t)
+                .map_err(|e| format!("{e}; or auto:N / auto:S"))?;
             solve::check_latitude_deg(deg).map_err(|e| e.to_string())?;
             Ok(Latitude { deg, auto: false })
         }

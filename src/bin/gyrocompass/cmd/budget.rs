@@ -14,8 +14,12 @@ use crate::output::*;
 #[derive(ClapArgs)]
 pub struct Args {
     /// Latitude, degrees.
-    #[arg(long, allow_negative_numbers = true)]
-    pub lat: f64,
+    #[arg(long, allow_negative_numbers = true, required_unless_present = "list_params")]
+    pub lat: Option<f64>,
+    /// List every profile parameter (the keys of --set and of a profile file) with
+    /// its value in the profile and its meaning, and exit.
+    #[arg(long)]
+    pub list_params: bool,
     /// Instrument profile.
     #[arg(long, default_value = "dup4")]
     pub profile: String,
@@ -82,12 +86,36 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         pulse,
         json,
         profile_file,
+        list_params,
     } = a;
     let mut prof = match &profile_file {
         Some(f) => profile_from_file(f)?,
         None => Profile::by_name(&profile).map_err(usage)?,
     };
     apply_profile_sets(&mut prof, &set)?;
+    if list_params {
+        if json {
+            let v: Vec<serde_json::Value> = gyrocompass::profile::PARAMS
+                .iter()
+                .zip(prof.values())
+                .map(|((k, m), (_, v))| serde_json::json!({"key": k, "value": v, "meaning": m}))
+                .collect();
+            print_stdout(&serde_json::to_string_pretty(
+                &serde_json::json!({"profile": prof.name, "params": v}),
+            )?);
+        } else {
+            let mut s = format!(
+                "profile {}: the keys of --set KEY=VALUE and of a profile file\n",
+                prof.name
+            );
+            for ((k, m), (_, v)) in gyrocompass::profile::PARAMS.iter().zip(prof.values()) {
+                s.push_str(&format!("{k:<22} {v:>10}  {m}\n"));
+            }
+            print_stdout(s.trim_end());
+        }
+        return Ok(());
+    }
+    let lat = lat.expect("required unless --list-params");
     for (k, v) in [
         ("drift_resid_deg_h", gyro_drift),
         ("mag_sens_deg_h_per_oe", mag_sens),

@@ -2,6 +2,7 @@
 
 pub mod budget;
 pub mod characterise;
+pub mod completions;
 pub mod conformance;
 pub mod decode;
 pub mod info;

@@ -45,7 +45,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     })?;
     let none = || Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())));
     match cli.cmd {
-        Cmd::Replay(_) | Cmd::Decode(_) | Cmd::Report(_) | Cmd::Ports(_) | Cmd::Budget(_) => none(),
+        Cmd::Replay(_)
+        | Cmd::Decode(_)
+        | Cmd::Report(_)
+        | Cmd::Ports(_)
+        | Cmd::Budget(_)
+        | Cmd::Completions(_)
+        | Cmd::Manpage(_) => none(),
         #[cfg(feature = "sim")]
         Cmd::Sim(_) | Cmd::Montecarlo(_) => none(),
         cmd => crate::dispatch(cmd),
