@@ -142,11 +142,13 @@ impl Profile {
             "walk_deg_h_rth" => &mut self.walk_deg_h_rth,
             "lat_sigma_arcsec" => &mut self.lat_sigma_arcsec,
             "scale_factor_ppm" => &mut self.scale_factor_ppm,
-            _ => return Err(format!(
+            _ => {
+                return Err(format!(
                 "unknown profile parameter `{key}`; known: {} (`gyrocompass budget --list-params`)",
                 PARAMS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")
             )
-            .into()),
+                .into())
+            }
         };
         if key == "drift_ref_dwell_s" && value == 0.0 {
             return Err("drift_ref_dwell_s must be > 0".into());

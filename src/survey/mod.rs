@@ -79,8 +79,10 @@ pub struct Failure {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Plan {
-    /// The unit's port (as `--port`).
-    pub port: String,
+    /// The unit's port (as `--port`); `survey --port` overrides it, and without
+    /// it the site default (`GYROCOMPASS_PORT`, the config file) is used.
+    #[serde(default)]
+    pub port: Option<String>,
     /// Scheme (default classic).
     #[serde(default)]
     pub scheme: Option<String>,

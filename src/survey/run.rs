@@ -36,6 +36,11 @@ pub struct RunOptions {
     pub gnss_override: bool,
     /// Wait for the crew before each station after the first.
     pub interactive: bool,
+    /// The unit, over the plan's `port` (`survey --port`).
+    pub port: Option<String>,
+    /// The unit where neither `--port` nor the plan names one (the site default:
+    /// `GYROCOMPASS_PORT` or the config file).
+    pub default_port: Option<String>,
 }
 
 /// What the caller provides.
@@ -111,7 +116,18 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         return Err(u(format!("--gnss-timeout {}: 0.1 s to 24 h", opts.gnss_timeout_s)));
     }
     let plan = load_plan(plan_path).map_err(u)?;
-    let port: PortAddress = plan.port.parse().map_err(|e| u(format!("plan `port`: {e}")))?;
+    let (from, port) = match (&opts.port, &plan.port, &opts.default_port) {
+        (Some(p), _, _) => ("--port", p),
+        (None, Some(p), _) => ("plan `port`", p),
+        (None, None, Some(p)) => ("GYROCOMPASS_PORT", p),
+        _ => {
+            return Err(u(
+                "no unit: give `port` in the plan, --port, or GYROCOMPASS_PORT (or `port` in the config file)"
+                    .to_string(),
+            ))
+        }
+    };
+    let port: PortAddress = port.parse().map_err(|e| u(format!("{from}: {e}")))?;
     let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(u)?;
     let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(u)?;
     let preliminary_s =

@@ -85,6 +85,11 @@ pub fn parse_latitude(s: &str) -> Result<Latitude, String> {
     }
 }
 
+/// A latitude in degrees as people write it (55.7, 55.7N, 33.9S, 55°42′N).
+pub fn parse_lat_deg(s: &str) -> Result<f64, gyrocompass::error::InputError> {
+    gyrocompass::units::parse_latitude_deg(s)
+}
+
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum BudgetModel {
     Paper,

@@ -3,6 +3,7 @@
 
 mod args;
 mod cmd;
+mod config;
 mod exit;
 mod logging;
 mod output;
@@ -33,6 +34,11 @@ pub struct Cli {
     /// Also write logs as JSON lines (one span per phase) to this file.
     #[arg(long, global = true, value_name = "FILE", help_heading = "Global options")]
     log_json: Option<std::path::PathBuf>,
+    /// Site defaults (port, baud, lat, units, profile, scheme) from this TOML file
+    /// instead of $GYROCOMPASS_CONFIG or ~/.config/gyrocompass/config.toml; flags
+    /// win over the environment, the environment over the file.
+    #[arg(long, global = true, value_name = "FILE", help_heading = "Global options")]
+    config: Option<std::path::PathBuf>,
     #[command(subcommand)]
     pub cmd: Cmd,
 }
@@ -136,6 +142,11 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    let argv: Vec<String> = std::env::args().collect();
+    if let Err(e) = config::apply(&argv[1..]) {
+        eprintln!("error: {e}");
+        return ExitCode::from(EXIT_USAGE);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

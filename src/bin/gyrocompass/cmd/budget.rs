@@ -14,20 +14,20 @@ use crate::output::*;
 #[derive(ClapArgs)]
 pub struct Args {
     /// Latitude, degrees.
-    #[arg(long, allow_negative_numbers = true, required_unless_present = "list_params")]
+    #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, required_unless_present = "list_params", value_parser = parse_lat_deg)]
     pub lat: Option<f64>,
     /// List every profile parameter (the keys of --set and of a profile file) with
     /// its value in the profile and its meaning, and exit.
     #[arg(long)]
     pub list_params: bool,
     /// Instrument profile.
-    #[arg(long, default_value = "dup4")]
+    #[arg(long, env = "GYROCOMPASS_PROFILE", default_value = "dup4")]
     pub profile: String,
     /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
-    #[arg(long, value_name = "FILE", conflicts_with = "profile")]
+    #[arg(long, value_name = "FILE")]
     pub profile_file: Option<std::path::PathBuf>,
     /// Scheme.
-    #[arg(long, default_value = "classic")]
+    #[arg(long, env = "GYROCOMPASS_SCHEME", default_value = "classic")]
     pub scheme: String,
     /// The "+" dwell.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]

@@ -25,12 +25,12 @@ use crate::progress::ProgressBar;
 pub struct Args {
     /// Site latitude, degrees (north positive), |lat| ≤ 80; or auto:N / auto:S to
     /// measure it with the gyro (--scheme multi).
-    #[arg(long, allow_negative_numbers = true, value_parser = parse_latitude)]
+    #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, value_parser = parse_latitude)]
     pub lat: Latitude,
     #[command(flatten)]
     pub port: PortArgs,
     /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
-    #[arg(long, default_value = "classic")]
+    #[arg(long, env = "GYROCOMPASS_SCHEME", default_value = "classic")]
     pub scheme: String,
     /// Each preliminary dwell (device time), e.g. 10s.
     #[arg(long = "preliminary", value_name = "DURATION", default_value = "10s", value_parser = parse_seconds)]
@@ -41,10 +41,10 @@ pub struct Args {
     #[command(flatten)]
     pub until: TargetArgs,
     /// Instrument profile for the a priori terms (default: dup4, or the simulated unit's).
-    #[arg(long)]
+    #[arg(long, env = "GYROCOMPASS_PROFILE")]
     pub profile: Option<String>,
     /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
-    #[arg(long, value_name = "FILE", conflicts_with = "profile")]
+    #[arg(long, value_name = "FILE")]
     pub profile_file: Option<std::path::PathBuf>,
     /// Override a profile parameter (KEY=VALUE, repeatable; keys in docs/error-budget.md).
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_profile_set)]
@@ -65,7 +65,7 @@ pub struct Args {
     #[arg(long, conflicts_with = "format")]
     pub json: bool,
     /// Units of the azimuth in text output.
-    #[arg(long, value_delimiter = ',', default_values = ["deg", "dms", "mil6000"], value_parser = parse_unit)]
+    #[arg(long, env = "GYROCOMPASS_UNITS", value_delimiter = ',', default_values = ["deg", "dms", "mil6000"], value_parser = parse_unit)]
     pub units: Vec<AngleUnit>,
     /// Append the JSON result line to this file (synced to disk before exit).
     #[arg(long, value_name = "FILE")]

@@ -20,7 +20,7 @@ use crate::output::*;
 #[derive(ClapArgs)]
 pub struct Args {
     /// Site latitude, degrees.
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, value_parser = parse_lat_deg)]
     pub lat: f64,
     #[command(flatten)]
     pub until: TargetArgs,
@@ -31,10 +31,10 @@ pub struct Args {
     #[arg(long = "preliminary", value_name = "DURATION", default_value = "10s", value_parser = parse_seconds)]
     pub preliminary_s: f64,
     /// Instrument profile.
-    #[arg(long, default_value = "dup4")]
+    #[arg(long, env = "GYROCOMPASS_PROFILE", default_value = "dup4")]
     pub profile: String,
     /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
-    #[arg(long, value_name = "FILE", conflicts_with = "profile")]
+    #[arg(long, value_name = "FILE")]
     pub profile_file: Option<std::path::PathBuf>,
     /// Schemes to compare, comma-separated.
     #[arg(long, default_value = "classic,symmetric,multi")]

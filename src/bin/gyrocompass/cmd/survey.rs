@@ -37,6 +37,10 @@ pub struct Args {
     /// warning naming each); without it, the fix only fills what a station lacks.
     #[arg(long, requires = "gnss")]
     pub gnss_override: bool,
+    /// The unit, over the plan's `port` (the plan's, then GYROCOMPASS_PORT or the
+    /// config file's, where neither is given).
+    #[arg(long, value_name = "PORT")]
+    pub port: Option<String>,
     #[command(subcommand)]
     pub report: Option<SurveyCmd>,
 }
@@ -87,6 +91,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             gnss_baud,
             gnss_timeout,
             gnss_override,
+            port,
             report: None,
         } => {
             let opts = RunOptions {
@@ -95,6 +100,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 gnss_timeout_s: gnss_timeout,
                 gnss_override,
                 interactive: !non_interactive && std::io::stdin().is_terminal(),
+                port,
+                default_port: std::env::var("GYROCOMPASS_PORT").ok().filter(|p| !p.is_empty()),
             };
             survey_run(&plan, &opts)
         }

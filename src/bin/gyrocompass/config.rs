@@ -1,0 +1,114 @@
+//! Site defaults: a config file whose values stand in for the environment
+//! variables that are not set, so that one rule holds everywhere: **flags over
+//! environment over file** (over the built-in defaults).
+//!
+//! The file is `--config FILE`, else `$GYROCOMPASS_CONFIG`, else
+//! `$XDG_CONFIG_HOME/gyrocompass/config.toml` (default `~/.config/…`). A missing
+//! default file is no error; a missing or bad named one is.
+
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+/// The keys of the file, each the default of one environment variable.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// `GYROCOMPASS_PORT`: the unit (as --port).
+    pub port: Option<String>,
+    /// `GYROCOMPASS_BAUD`.
+    pub baud: Option<u32>,
+    /// `GYROCOMPASS_LAT`: the site latitude (a number, or text such as "55.7N").
+    pub lat: Option<toml::Value>,
+    /// `GYROCOMPASS_UNITS`: units of text output.
+    pub units: Option<Vec<String>>,
+    /// `GYROCOMPASS_PROFILE`: the instrument profile.
+    pub profile: Option<String>,
+    /// `GYROCOMPASS_SCHEME`: the measurement scheme.
+    pub scheme: Option<String>,
+}
+
+/// The environment variables the file provides defaults for.
+pub const VARS: [&str; 6] = [
+    "GYROCOMPASS_PORT",
+    "GYROCOMPASS_BAUD",
+    "GYROCOMPASS_LAT",
+    "GYROCOMPASS_UNITS",
+    "GYROCOMPASS_PROFILE",
+    "GYROCOMPASS_SCHEME",
+];
+
+/// The config file to read: (path, whether it was named explicitly).
+pub fn path(args: &[String]) -> Option<(PathBuf, bool)> {
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        if a == "--" {
+            break;
+        }
+        if a == "--config" {
+            return it.next().map(|p| (PathBuf::from(p), true));
+        }
+        if let Some(p) = a.strip_prefix("--config=") {
+            return Some((PathBuf::from(p), true));
+        }
+    }
+    if let Some(p) = std::env::var_os("GYROCOMPASS_CONFIG").filter(|p| !p.is_empty()) {
+        return Some((PathBuf::from(p), true));
+    }
+    let base = std::env::var_os("XDG_CONFIG_HOME")
+        .filter(|p| !p.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    Some((base.join("gyrocompass").join("config.toml"), false))
+}
+
+/// Read the config file (if any) and set each of its values as the environment
+/// variable's value where that variable is not set. Called once, before the
+/// command line is parsed and before any thread starts.
+pub fn apply(args: &[String]) -> Result<Option<PathBuf>, String> {
+    let Some((p, named)) = path(args) else { return Ok(None) };
+    let text = match std::fs::metadata(&p) {
+        Ok(m) if m.len() > 1 << 20 => {
+            return Err(format!("config {}: larger than 1 MiB", p.display()))
+        }
+        Ok(_) => std::fs::read_to_string(&p).map_err(|e| format!("config {}: {e}", p.display()))?,
+        Err(_) if !named => return Ok(None),
+        Err(e) => return Err(format!("config {}: {e}", p.display())),
+    };
+    let c: Config = toml::from_str(&text).map_err(|e| {
+        format!(
+            "config {}: {} (keys: port, baud, lat, units, profile, scheme)",
+            p.display(),
+            e.message()
+        )
+    })?;
+    let lat = match &c.lat {
+        None => None,
+        Some(toml::Value::Float(x)) => Some(x.to_string()),
+        Some(toml::Value::Integer(x)) => Some(x.to_string()),
+        Some(toml::Value::String(s)) => Some(s.clone()),
+        Some(_) => {
+            return Err(format!(
+                "config {}: `lat` must be a number or a string such as \"55.7N\"",
+                p.display()
+            ))
+        }
+    };
+    let values = [
+        c.port,
+        c.baud.map(|b| b.to_string()),
+        lat,
+        c.units.map(|u| u.join(",")),
+        c.profile,
+        c.scheme,
+    ];
+    for (var, v) in VARS.iter().zip(values) {
+        if let Some(v) = v {
+            if std::env::var_os(var).is_none() {
+                // Single-threaded here: nothing else reads the environment yet.
+                std::env::set_var(var, v);
+            }
+        }
+    }
+    Ok(Some(p))
+}

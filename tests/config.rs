@@ -1,0 +1,87 @@
+//! Site defaults: where the config file, the environment and the flags disagree,
+//! the flag wins over the environment and the environment over the file.
+
+mod common;
+
+use std::process::Command;
+
+const VARS: [&str; 7] = [
+    "GYROCOMPASS_PORT",
+    "GYROCOMPASS_BAUD",
+    "GYROCOMPASS_LAT",
+    "GYROCOMPASS_UNITS",
+    "GYROCOMPASS_PROFILE",
+    "GYROCOMPASS_SCHEME",
+    "GYROCOMPASS_CONFIG",
+];
+
+/// The command with a clean environment whose config home is `home`.
+fn cmd(home: &std::path::Path) -> Command {
+    let mut c = Command::new(common::bin());
+    for v in VARS {
+        c.env_remove(v);
+    }
+    c.env("XDG_CONFIG_HOME", home).env("HOME", home);
+    c
+}
+
+fn plan(c: &mut Command, extra: &[&str]) -> serde_json::Value {
+    let o = c.args(["plan", "--json", "--scheme", "classic"]).args(extra).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn flags_over_environment_over_file() {
+    let home = std::env::temp_dir().join(format!("gc-config-{}", std::process::id()));
+    let dir = home.join("gyrocompass");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("config.toml"),
+        "lat = 10.0\nprofile = \"dup4m\"\nport = \"sim:seed=5\"\n",
+    )
+    .unwrap();
+    // The file alone (found at the XDG path).
+    let v = plan(&mut cmd(&home), &[]);
+    assert_eq!(v["latitude_deg"], 10.0);
+    assert_eq!(v["profile"], "dup4m");
+    // The environment over the file.
+    let v = plan(
+        cmd(&home).env("GYROCOMPASS_LAT", "33.9S").env("GYROCOMPASS_PROFILE", "precision"),
+        &[],
+    );
+    assert_eq!(v["latitude_deg"], -33.9);
+    assert_eq!(v["profile"], "precision");
+    // The flag over both.
+    let v = plan(
+        cmd(&home).env("GYROCOMPASS_LAT", "20").env("GYROCOMPASS_PROFILE", "precision"),
+        &["--lat", "55.7", "--profile", "dup4"],
+    );
+    assert_eq!(v["latitude_deg"], 55.7);
+    assert_eq!(v["profile"], "dup4");
+    // The port from the file reaches a unit command; the environment's wins.
+    let o = cmd(&home).args(["info", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(info["serial"], 184_005);
+    let o =
+        cmd(&home).env("GYROCOMPASS_PORT", "sim:seed=7").args(["info", "--json"]).output().unwrap();
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(info["serial"], 184_007);
+    // --config names another file, over the XDG one.
+    let other = home.join("other.toml");
+    std::fs::write(&other, "lat = \"45°30′N\"\n").unwrap();
+    let v = plan(&mut cmd(&home), &["--config", other.to_str().unwrap()]);
+    assert_eq!(v["latitude_deg"], 45.5);
+    // A bad file is a usage error naming it; a named file that is missing too.
+    std::fs::write(&other, "latitude = 45\n").unwrap();
+    for args in [
+        vec!["--config", other.to_str().unwrap(), "plan", "--lat", "1"],
+        vec!["--config", "/nonexistent/x.toml", "plan", "--lat", "1"],
+    ] {
+        let o = cmd(&home).args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("config "), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&home);
+}
