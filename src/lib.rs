@@ -18,6 +18,7 @@ pub mod link;
 #[cfg(feature = "sim")]
 pub mod montecarlo;
 pub mod plot;
+pub mod ports;
 pub mod profile;
 pub mod quality;
 pub mod report;

@@ -209,3 +209,22 @@ fn rs485_mode_is_set_on_a_serial_port_or_refused_clearly() {
     let out = Command::new(bin()).args(["info", "--port", &srv.1]).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn ports_lists_each_device_with_its_fields_and_the_probe_finds_the_unit() {
+    let o = Command::new(bin()).args(["ports", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for p in v.as_array().unwrap() {
+        for k in ["port", "kind", "vid", "pid", "manufacturer", "product", "serial", "driver"] {
+            assert!(p[k].is_string(), "{k} in {p}");
+        }
+    }
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let srv = serve(&["--pty", "--scenario", "speed=50,seed=3"]);
+    let o = Command::new(bin()).args(["ports", "--probe", "--json", &srv.1]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let given = v.as_array().unwrap().iter().find(|p| p["port"] == srv.1.as_str()).unwrap();
+    assert_eq!(given["unit"]["serial"], 184_003, "{given}");
+}

@@ -98,11 +98,11 @@ fn bad_input_of_every_kind_gets_its_exit_code_and_a_clear_message() {
         // sim
         (sv(&["sim", "--tcp", "127.0.0.1:0", "--lat", "95", "--scenario", "speed=1"]), 2, "latitude"),
         (sv(&["sim", "--tcp", "127.0.0.1:0", "--lat", "NaN", "--scenario", "speed=1"]), 2, "latitude"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("ber = 5.0\nspeed = 100\n")], 2, "ber"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("lat = nan\nspeed = 100\n")], 2, "lat"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("speed = 1e-300\n")], 2, "speed"),
-        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--config".into(), sim_cfg("nonsense = 1\n")], 2, "nonsense"),
-        (sv(&["sim", "--tcp", "127.0.0.1:0", "--config", "/dev/null/x"]), 2, "cannot read"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--scenario-file".into(), sim_cfg("ber = 5.0\nspeed = 100\n")], 2, "ber"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--scenario-file".into(), sim_cfg("lat = nan\nspeed = 100\n")], 2, "lat"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--scenario-file".into(), sim_cfg("speed = 1e-300\n")], 2, "speed"),
+        (vec!["sim".into(), "--tcp".into(), "127.0.0.1:0".into(), "--scenario-file".into(), sim_cfg("nonsense = 1\n")], 2, "nonsense"),
+        (sv(&["sim", "--tcp", "127.0.0.1:0", "--scenario-file", "/dev/null/x"]), 2, "cannot read"),
         (sv(&["sim", "--tcp", "not-an-address", "--scenario", "speed=1"]), 3, "not-an-address"),
         (sv(&["sim", "--pty", "--set", "ber=2"]), 2, "ber"),
         // replay and decode

@@ -15,7 +15,8 @@ use crate::output::print_stdout;
 
 #[derive(Args, Clone)]
 pub struct PortArgs {
-    /// The unit: a serial port (/dev/ttyUSB0), tcp:HOST:PORT, sim or sim:KEY=VALUE,…, replay:FILE.
+    /// The unit: a serial port (/dev/ttyUSB0), auto (the one unit that answers on
+    /// this machine's ports), tcp:HOST:PORT, sim or sim:KEY=VALUE,…, replay:FILE.
     #[arg(long, env = "GYROCOMPASS_PORT", value_parser = parse_port)]
     pub port: PortAddress,
     /// Serial line rate, baud.
@@ -197,7 +198,11 @@ pub fn open_transport(
         return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
     }
     let opts = OpenOptions { baud: p.baud, device_speed: p.device_speed, rs485: p.rs485 };
-    let t = p.port.clone().at_latitude(lat_deg).open(&opts).map_err(|e| match e {
+    let port = match &p.port {
+        PortAddress::Serial(s) if s == "auto" => auto_port(p.baud)?,
+        other => other.clone(),
+    };
+    let t = port.at_latitude(lat_deg).open(&opts).map_err(|e| match e {
         OpenError::Scenario(s) | OpenError::Address(s) => usage(s),
         e @ OpenError::Rs485NotSerial(_) => usage(e.to_string()),
         other => anyhow!(DeviceFailure(other.to_string())),
@@ -205,6 +210,35 @@ pub fn open_transport(
     let lat = (command == "measure").then_some(lat_deg);
     let t = wrap_recorder(t, p.record.as_deref(), p.force, command, lat)?;
     Ok(t)
+}
+
+/// `--port auto`: the one unit that answers IDENTIFY on this machine's serial
+/// ports; none or several is an error that lists what was found.
+fn auto_port(baud: u32) -> anyhow::Result<PortAddress> {
+    let found = crate::cmd::ports::probe_all(&[], baud)?;
+    let units: Vec<_> = found.iter().filter(|(_, r)| r.is_ok()).collect();
+    match units.as_slice() {
+        [(p, Ok(d))] => {
+            tracing::info!(port = %p.port, model = %d.model, serial = d.serial, "--port auto");
+            p.port.parse::<PortAddress>().map_err(|e| usage(e.to_string()))
+        }
+        [] => Err(anyhow!(DeviceFailure(format!(
+            "--port auto: no unit answered IDENTIFY on {} (`gyrocompass ports --probe` shows each port); give --port",
+            if found.is_empty() {
+                "any serial port: none was found".to_string()
+            } else {
+                found.iter().map(|(p, _)| p.port.clone()).collect::<Vec<_>>().join(", ")
+            }
+        )))),
+        many => Err(usage(format!(
+            "--port auto: {} units answered ({}); choose one with --port",
+            many.len(),
+            many.iter()
+                .map(|(p, r)| format!("{} serial {}", p.port, r.as_ref().map(|d| d.serial).unwrap_or(0)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))),
+    }
 }
 
 /// Open the unit at `--port` (with its recorder) as a [`Device`](gyrocompass::device::Device).

@@ -24,9 +24,10 @@ pub struct Args {
     /// Scenario as KEY=VALUE,… (the same keys as --port sim:…).
     #[arg(long, default_value = "")]
     pub scenario: String,
-    /// Scenario as a TOML file (keys as in the string form).
+    /// Scenario as a TOML file (keys as in the string form). (`--config` is the
+    /// site defaults file of every command.)
     #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
+    pub scenario_file: Option<PathBuf>,
     /// Set one scenario key (repeatable), e.g. --set azimuth=120.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_key_value)]
     pub set: Vec<(String, String)>,
@@ -37,8 +38,8 @@ pub struct Args {
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { pty, tcp, scenario, config, set, lat } = a;
-    let mut sc = match config {
+    let Args { pty, tcp, scenario, scenario_file, set, lat } = a;
+    let mut sc = match scenario_file {
         Some(path) => {
             let text = std::fs::read_to_string(&path)
                 .map_err(|e| usage(format!("cannot read {}: {e}", path.display())))?;
