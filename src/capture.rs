@@ -261,7 +261,19 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
     use gyrocompass_protocol::{Decoder, Message, MsgType};
     let mut dec = [Decoder::new(), Decoder::new()];
     let mut out = vec![];
+    // The markers (`# phase: …`, `# identify: …`) where they stand among the frames.
+    let mut marks = cap.marks.iter().peekable();
+    let mark = |out: &mut Vec<String>, line: usize, text: &str| {
+        if json {
+            out.push(serde_json::json!({"line": line, "kind": "marker", "text": text}).to_string());
+        } else {
+            out.push(format!("# {text}"));
+        }
+    };
     for r in &cap.records {
+        while let Some((l, t)) = marks.next_if(|(l, _)| *l < r.line) {
+            mark(&mut out, *l, t);
+        }
         let (k, d) = match r.dir {
             Dir::ToUnit => (0, ">"),
             Dir::ToHost => (1, "<"),
@@ -274,7 +286,11 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
                     let name =
                         MsgType::from_code(f.header.msg_type).map(|t| t.name()).unwrap_or("?");
                     match Message::from_frame(&f) {
-                        Ok(m) => ("frame", format!("{name} {m:?}"), Some(f.header.seq)),
+                        Ok(m) => (
+                            "frame",
+                            format!("{name} {}", readable(&format!("{m:?}"))),
+                            Some(f.header.seq),
+                        ),
                         Err(e) => ("bad_message", format!("{name}: {e}"), Some(f.header.seq)),
                     }
                 }
@@ -283,7 +299,9 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
                 out.push(
                     serde_json::json!({
                         "line": r.line, "t_s": r.t_s, "dir": d, "kind": kind, "seq": seq,
-                        "crc": if kind == "rejected" { "bad" } else { "ok" }, "text": text,
+                        "crc": if kind == "rejected" { "bad" } else { "ok" },
+                        "type": if kind == "rejected" { None } else { text.split(' ').next() },
+                        "text": text,
                     })
                     .to_string(),
                 );
@@ -293,12 +311,57 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
             }
         }
     }
+    for (l, t) in marks {
+        mark(&mut out, *l, t);
+    }
+    out
+}
+
+/// A message's debug text for people: byte arrays that hold printable text
+/// (`model: [57, 65, 49, …]`) become the text (`model: "9A1…"`), trailing NULs dropped.
+fn readable(debug: &str) -> String {
+    let mut out = String::with_capacity(debug.len());
+    let mut rest = debug;
+    while let Some(i) = rest.find('[') {
+        out.push_str(&rest[..i]);
+        let Some(j) = rest[i..].find(']') else {
+            out.push_str(&rest[i..]);
+            rest = "";
+            break;
+        };
+        let inner = &rest[i + 1..i + j];
+        let bytes: Option<Vec<u8>> =
+            inner.split(',').map(|x| x.trim().parse::<u8>().ok()).collect();
+        match bytes {
+            Some(b)
+                if b.len() >= 4
+                    && b.iter().all(|&c| c == 0 || (0x20..0x7f).contains(&c))
+                    && b.iter().any(|&c| c != 0) =>
+            {
+                let t: String = b.iter().take_while(|&&c| c != 0).map(|&c| c as char).collect();
+                out.push_str(&format!("{t:?}"));
+            }
+            _ => out.push_str(&rest[i..=i + j]),
+        }
+        rest = &rest[i + j + 1..];
+    }
+    out.push_str(rest);
     out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn byte_arrays_of_text_read_as_text() {
+        assert_eq!(
+            readable("X { model: [57, 65, 49, 56, 52, 0, 0], n: 3 }"),
+            "X { model: \"9A184\", n: 3 }"
+        );
+        assert_eq!(readable("S([1, 2, 3, 200])"), "S([1, 2, 3, 200])");
+        assert_eq!(readable("a [b"), "a [b");
+    }
 
     #[test]
     fn parse_and_errors() {

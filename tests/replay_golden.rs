@@ -187,8 +187,22 @@ fn decode_shows_every_frame_and_the_rejected_ones() {
         .collect();
     assert!(lines.len() > 100);
     assert!(lines.iter().any(|l| l["kind"] == "rejected"), "bit errors show as rejected frames");
-    assert!(lines.iter().any(|l| l["text"].as_str().unwrap().starts_with("SAMPLES")));
-    let o = Command::new(bin()).arg("decode").arg(&cap).output().unwrap();
+    assert!(lines.iter().any(|l| l["text"].as_str().is_some_and(|t| t.starts_with("SAMPLES"))));
+    // The header first, then the markers among the frames, in order.
+    assert_eq!(lines[0]["kind"], "header");
+    assert!(lines[0]["header"]["argv"].is_string());
+    let marks: Vec<&str> =
+        lines.iter().filter(|l| l["kind"] == "marker").filter_map(|l| l["text"].as_str()).collect();
+    assert!(marks.iter().any(|m| m.starts_with("identify: model=")), "{marks:?}");
+    assert!(marks.iter().any(|m| m.starts_with("plus")), "{marks:?}");
+    let at: Vec<u64> = lines.iter().skip(1).filter_map(|l| l["line"].as_u64()).collect();
+    assert!(at.windows(2).all(|w| w[0] <= w[1]), "markers and frames in file order");
+    // Text for people: identifiers as text, not byte lists.
+    assert!(lines
+        .iter()
+        .any(|l| l["text"].as_str().is_some_and(|t| t.contains("model: \"9A184-SIM\""))));
+    let o =
+        Command::new(bin()).arg("decode").arg(&cap).args(["--format", "text"]).output().unwrap();
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("# scenario:") && text.contains("READ_SAMPLES"));
 }

@@ -65,6 +65,25 @@ impl Format {
     }
 }
 
+/// `--format auto|text|json` and `--json`, as every command that prints a result
+/// takes them: text on a terminal and JSON in a pipe or a file by default.
+#[derive(Args, Clone, Debug)]
+pub struct OutputArgs {
+    /// Output on stdout: auto (text on a terminal, JSON in a pipe or a file), json, text.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub format: Format,
+    /// JSON on stdout (as --format json).
+    #[arg(long, conflicts_with = "format")]
+    pub json: bool,
+}
+
+impl OutputArgs {
+    /// Whether stdout gets JSON.
+    pub fn json(&self) -> bool {
+        self.format.resolve(self.json) == Format::Json
+    }
+}
+
 /// `--lat`: degrees, or `auto:N` / `auto:S` for the latitude from the gyro.
 #[derive(Clone, Copy, Debug)]
 pub struct Latitude {
@@ -149,9 +168,8 @@ pub fn parse_trend(s: &str) -> Result<TrendMode, gyrocompass::error::InputError>
 pub struct UnitArgs {
     #[command(flatten)]
     pub port: PortArgs,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// How long to measure, when not by `--dwell`: to an accuracy, or within a time.

@@ -62,9 +62,8 @@ pub struct Args {
     /// Pulse weight for the quantisation term (sensitivity model), arcsec.
     #[arg(long, default_value_t = 0.82)]
     pub pulse: f64,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// Run it.
@@ -84,10 +83,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lat_sigma,
         trend,
         pulse,
-        json,
+        out,
         profile_file,
         list_params,
     } = a;
+    let json = out.json();
     let mut prof = match &profile_file {
         Some(f) => profile_from_file(f)?,
         None => Profile::by_name(&profile).map_err(usage)?,

@@ -13,7 +13,8 @@ pub type Args = UnitArgs;
 /// Run it: exit 0 when every rule passed, 3 when one failed. The unit is left Idle
 /// at position 0 (the last rule resets it).
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { port, json } = a;
+    let Args { port, out } = a;
+    let json = out.json();
     let t = open_transport(&port, 0.0, "conformance")?;
     let verdicts = gyrocompass::conformance::run(t, port.address);
     let failed: Vec<&str> = verdicts.iter().filter(|v| !v.passed).map(|v| v.rule).collect();

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
+use crate::args::OutputArgs;
 use crate::exit::*;
 use crate::output::*;
 
@@ -13,17 +14,24 @@ use crate::output::*;
 pub struct Args {
     /// The capture file.
     pub file: PathBuf,
-    /// JSON Lines on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { file, json } = a;
+    let Args { file, out } = a;
+    let json = out.json();
     let cap = gyrocompass::capture::Capture::read(&file)
         .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
-    if !json {
+    if json {
+        let header: serde_json::Map<String, serde_json::Value> = cap
+            .header
+            .iter()
+            .map(|(k, v)| (k.clone(), serde_json::Value::String(v.clone())))
+            .collect();
+        print_stdout(&serde_json::json!({"kind": "header", "header": header}).to_string());
+    } else {
         for (k, v) in &cap.header {
             print_stdout(&format!("# {k}: {v}"));
         }

@@ -8,7 +8,8 @@ pub type Args = UnitArgs;
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { port, json } = a;
+    let Args { port, out } = a;
+    let json = out.json();
     on_unit(&port, "info", |_, info| {
         if json {
             print_stdout(&serde_json::to_string_pretty(info)?);

@@ -66,9 +66,8 @@ pub struct Args {
     /// What --target bounds: p90 or 1sigma.
     #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
     pub target_confidence: gyrocompass::solve::target::Confidence,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// Run it.
@@ -86,11 +85,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         fault,
         lat_error,
         lat_auto,
-        json,
+        out,
         target,
         target_confidence,
         profile_file,
     } = a;
+    let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
     use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
     let list = |s: &str| {

@@ -39,9 +39,8 @@ pub struct Args {
     /// Schemes to compare, comma-separated.
     #[arg(long, default_value = "classic,symmetric,multi")]
     pub scheme: String,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// Run it.
@@ -81,7 +80,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         };
         rows.push(row);
     }
-    if a.json {
+    if a.out.json() {
         let v = serde_json::json!({
             "schema": "gyrocompass/plan/v1",
             "latitude_deg": a.lat,

@@ -7,6 +7,7 @@ use clap::Args as ClapArgs;
 use gyrocompass::ports::PortInfo;
 use gyrocompass::transport::{OpenOptions, PortAddress};
 
+use crate::args::OutputArgs;
 use crate::exit::*;
 use crate::output::*;
 
@@ -23,9 +24,8 @@ pub struct Args {
     /// Line rate for the probe, baud.
     #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200)]
     pub baud: u32,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// A port and, when probed, what answered.
@@ -80,7 +80,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .map(|info| Row { info, unit: None })
             .collect()
     };
-    if a.json {
+    if a.out.json() {
         print_stdout(&serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }

@@ -9,7 +9,8 @@ pub type Args = UnitArgs;
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { port, json } = a;
+    let Args { port, out } = a;
+    let json = out.json();
     on_unit(&port, "reset", |dev, _| {
         let st = dev.status().map_err(device_err)?;
         let new = dev.reset(st.boot_id).map_err(device_err)?;

@@ -13,14 +13,14 @@ pub struct Args {
     pub position: u8,
     #[command(flatten)]
     pub port: PortArgs,
-    /// JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub out: OutputArgs,
 }
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { position, port, json } = a;
+    let Args { position, port, out } = a;
+    let json = out.json();
     on_unit(&port, "rotate", |dev, _| {
         dev.wait_ready().map_err(device_err)?;
         let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());

@@ -12,7 +12,8 @@ pub type Args = UnitArgs;
 
 /// Run it: exit 0 when every item passed, 3 when one failed.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { port, json } = a;
+    let Args { port, out } = a;
+    let json = out.json();
     on_unit(&port, "self-test", |dev, _| {
         dev.wait_ready().map_err(device_err)?;
         let failed = dev.self_test().map_err(device_err)?;

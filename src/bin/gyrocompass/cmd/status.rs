@@ -8,6 +8,7 @@ pub type Args = UnitArgs;
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { port, json } = a;
+    let Args { port, out } = a;
+    let json = out.json();
     on_unit(&port, "status", |dev, _| print_status(&dev.status().map_err(device_err)?, json))
 }
