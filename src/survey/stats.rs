@@ -170,15 +170,21 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
     for x in st {
         let f =
             |deg: f64| units.iter().map(|u| u.format_azimuth(deg)).collect::<Vec<_>>().join("  ");
+        // An error bar in every unit asked for (arcmin once for deg and dms).
+        let e = |deg: f64| {
+            let mut v: Vec<String> = units.iter().map(|u| u.format_error(deg)).collect();
+            v.dedup();
+            v.join(" ")
+        };
         s.push_str(&format!(
-            "station {}  n = {}{}\n  true azimuth  {}\n  σ (scatter) {}  s.e. {:.2}′  mean reported σ {:.2}′\n",
+            "station {}  n = {}{}\n  true azimuth  {}\n  σ (scatter) {}  s.e. {}  mean reported σ {}\n",
             x.station,
             x.n,
             if x.outliers.is_empty() { String::new() } else { format!("  outliers: repeats {:?}", x.outliers) },
             f(x.mean_azimuth_deg),
-            x.sd_deg.map(|v| format!("{:.2}′", v * 60.0)).unwrap_or_else(|| "–".into()),
-            x.se_deg * 60.0,
-            x.mean_reported_sigma_deg * 60.0,
+            x.sd_deg.map(e).unwrap_or_else(|| "–".into()),
+            e(x.se_deg),
+            e(x.mean_reported_sigma_deg),
         ));
         if let (Some(g), Some(ga)) = (&x.grid, x.mean_grid_azimuth_deg) {
             s.push_str(&format!(
@@ -194,20 +200,20 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
         }
         for l in &x.lines {
             s.push_str(&format!(
-                "  line to {}  true {}{}  ± {:.2}′ (1σ)\n",
+                "  line to {}  true {}{}  ± {} (1σ)\n",
                 l.to,
                 f(l.azimuth_deg),
                 l.grid_azimuth_deg.map(|g| format!("  grid {}", f(g))).unwrap_or_default(),
-                l.sigma_deg * 60.0
+                e(l.sigma_deg)
             ));
         }
         if let (Some(k), Some(c)) = (x.known_azimuth_deg, x.instrument_constant_deg) {
             s.push_str(&format!(
-                "  baseline {} known {:.4}°: instrument constant {:+.2}′ ± {:.2}′ (s.e.)\n",
+                "  baseline {} known {:.4}°: instrument constant {:+.2}′ ± {} (s.e.)\n",
                 x.target.clone().unwrap_or_default(),
                 k,
                 c * 60.0,
-                x.se_deg * 60.0
+                e(x.se_deg)
             ));
         }
     }
