@@ -125,3 +125,35 @@ fn a_report_needs_a_capture_of_a_measurement() {
     assert_eq!(o.status.code(), Some(5));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_survey_journal_becomes_a_printable_record() {
+    let dir = std::env::temp_dir().join(format!("gc-report-survey-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("plan.toml"),
+        "port = \"sim:azimuth=100\"\ndwell = \"20s\"\npreliminary = \"2s\"\njournal = \"s.jsonl\"\n\n[[station]]\nid = \"A<1>\"\nlat = 55.75\nlon = 37.62\nrepeats = 2\n\n[[station.line]]\nto = \"P&9\"\nangle = 10.0\n",
+    )
+    .unwrap();
+    let o = Command::new(common::bin())
+        .current_dir(&dir)
+        .args(["survey", "plan.toml", "--non-interactive"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = dir.join("s.html");
+    let o =
+        run(&["report", dir.join("s.jsonl").to_str().unwrap(), "--html", html.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = std::fs::read_to_string(&html).unwrap();
+    // Names escaped, every measurement and the line listed, the plot inline.
+    for needle in
+        ["Survey record", "A&lt;1&gt;", "P&amp;9", "Measurements", "<svg", "gyrocompass 0.1.0"]
+    {
+        assert!(page.contains(needle), "{needle}");
+    }
+    assert_eq!(page.matches("<span class=\"ok\">pass</span>").count(), 2);
+    xml_ok(&html);
+    let _ = std::fs::remove_dir_all(&dir);
+}

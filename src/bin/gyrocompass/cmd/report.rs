@@ -1,5 +1,6 @@
 //! `gyrocompass report`: a printable, self-contained HTML record of a measurement,
-//! from its capture (replayed strictly, so the record is what the unit sent).
+//! from its capture (replayed strictly, so the record is what the unit sent), or of
+//! a survey, from its journal.
 
 use std::path::PathBuf;
 
@@ -17,7 +18,7 @@ use crate::{Cli, Cmd};
 /// Arguments of `gyrocompass report`.
 #[derive(ClapArgs)]
 pub struct Args {
-    /// A capture of a measurement (`measure --record FILE`).
+    /// A capture of a measurement (`measure --record FILE`) or a survey journal.
     pub file: PathBuf,
     /// Write the HTML record here (one self-contained file that prints on A4).
     #[arg(long, value_name = "OUT.html")]
@@ -26,6 +27,14 @@ pub struct Args {
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
+    // A capture starts with its magic line; anything else is read as a journal.
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(&a.file)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .map_err(|e| anyhow!(CaptureFailure(format!("{}: {e}", a.file.display()))))?;
+    if !head[..n].starts_with(gyrocompass::capture::MAGIC.as_bytes()) {
+        return survey_record(&a);
+    }
     let cap = gyrocompass::capture::Capture::read(&a.file)
         .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
     let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
@@ -56,6 +65,139 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         done.m.device.model,
         done.m.device.serial,
         done.m.started_utc
+    ));
+    Ok(())
+}
+
+/// The record of a survey, from its journal.
+fn survey_record(a: &Args) -> anyhow::Result<()> {
+    use gyrocompass::survey;
+    let j =
+        survey::read_journal(&a.file, false).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+    if j.entries.is_empty() {
+        return Err(usage(format!(
+            "{}: neither a capture nor a survey journal with entries",
+            a.file.display()
+        )));
+    }
+    let st = survey::stats(&j.entries);
+    let svg =
+        gyrocompass::plot::survey_svg(&j.entries, &st).map_err(|e| anyhow!(OutputFailure(e)))?;
+    let mut h = String::new();
+    h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/>\n");
+    h.push_str(&format!("<title>Survey record: {}</title>\n", esc(&a.file.display().to_string())));
+    h.push_str(STYLE);
+    h.push_str("</head><body>\n<h1>Survey record</h1>\n");
+    let sim = j.entries.iter().any(|e| e.measurement.device.simulated);
+    h.push_str(&format!(
+        "<p class=\"sub\">{} stations · {} measurements · {} failed{}</p>\n",
+        st.len(),
+        j.entries.len(),
+        j.failures.len(),
+        if sim { " · <b>SIMULATED UNIT</b>" } else { "" }
+    ));
+    h.push_str("<h2>Stations</h2>\n<table><tr><th>station</th><th>n</th><th>true azimuth</th><th>s.e. (1σ)</th><th>grid azimuth</th><th>grid, convergence</th><th>E, N (m)</th><th>instrument constant</th></tr>\n");
+    for s in &st {
+        let g = s.grid.as_ref();
+        h.push_str(&row(&[
+            esc(&s.station),
+            format!(
+                "{}{}",
+                s.n,
+                if s.outliers.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (outliers: {:?})", s.outliers)
+                }
+            ),
+            format!("{:.4}°", s.mean_azimuth_deg),
+            format!("{:.2}′", s.se_deg * 60.0),
+            s.mean_grid_azimuth_deg.map_or("–".into(), |v| format!("{v:.4}°")),
+            g.map_or("–".into(), |g| {
+                format!("{} zone {}, {:+.5}°", g.grid.name(), g.zone, g.convergence_deg)
+            }),
+            g.map_or("–".into(), |g| format!("{:.3}, {:.3}", g.easting_m, g.northing_m)),
+            s.instrument_constant_deg.map_or("–".into(), |c| format!("{:+.2}′", c * 60.0)),
+        ]));
+    }
+    h.push_str("</table>\n");
+    if st.iter().any(|s| !s.lines.is_empty()) {
+        h.push_str("<h2>Lines</h2>\n<table><tr><th>from</th><th>to</th><th>true azimuth</th><th>grid azimuth</th><th>1σ</th></tr>\n");
+        for s in &st {
+            for l in &s.lines {
+                h.push_str(&row(&[
+                    esc(&s.station),
+                    esc(&l.to),
+                    format!("{:.4}°", l.azimuth_deg),
+                    l.grid_azimuth_deg.map_or("–".into(), |v| format!("{v:.4}°")),
+                    format!("{:.2}′", l.sigma_deg * 60.0),
+                ]));
+            }
+        }
+        h.push_str("</table>\n");
+    }
+    h.push_str("<h2>Measurements</h2>\n<table><tr><th>station</th><th>repeat</th><th>started</th><th>azimuth</th><th>p = 0.9</th><th>checks</th><th>unit</th></tr>\n");
+    for e in &j.entries {
+        let m = &e.measurement;
+        h.push_str(&row(&[
+            esc(&e.station),
+            e.repeat.to_string(),
+            esc(&m.started_utc),
+            format!("{:.4}°", m.azimuth.deg),
+            m.azimuth.p90_deg.map_or("–".into(), |p| format!("± {:.2}′", p * 60.0)),
+            if m.quality.checks.iter().all(|c| c.passed) {
+                "<span class=\"ok\">pass</span>".into()
+            } else {
+                "<span class=\"bad\">FAIL</span>".into()
+            },
+            format!("{} {}", esc(&m.device.model), m.device.serial),
+        ]));
+    }
+    for f in &j.failures {
+        h.push_str(&row(&[
+            esc(&f.station),
+            f.repeat.to_string(),
+            esc(&f.time_utc),
+            "–".into(),
+            "–".into(),
+            format!("<span class=\"bad\">failed</span>: {}", esc(&f.error)),
+            String::new(),
+        ]));
+    }
+    h.push_str("</table>\n<h2 class=\"newpage\">Plots</h2>\n<div class=\"plot\">\n");
+    h.push_str(&svg);
+    h.push_str("\n</div>\n<h2>Provenance</h2>\n<table>\n");
+    h.push_str(&row(&["journal".into(), esc(&a.file.display().to_string())]));
+    let mut programs: Vec<String> = j
+        .entries
+        .iter()
+        .map(|e| match &e.measurement.program {
+            p if p.name.is_empty() => {
+                "(not recorded: a version before 0.1.0's program field)".to_string()
+            }
+            p => format!("{} {}", p.name, p.version),
+        })
+        .collect();
+    programs.sort();
+    programs.dedup();
+    h.push_str(&row(&["measured by".into(), esc(&programs.join(", "))]));
+    h.push_str(&row(&["lines not trusted".into(), j.bad_lines.len().to_string()]));
+    h.push_str(&row(&[
+        "report by".into(),
+        format!(
+            "gyrocompass {} at {}",
+            env!("CARGO_PKG_VERSION"),
+            esc(&gyrocompass::report::utc_now())
+        ),
+    ]));
+    h.push_str("</table>\n</body></html>\n");
+    gyrocompass::durable::write_file_atomic(&a.html, h.as_bytes())
+        .map_err(|e| anyhow!(OutputFailure(format!("{}: {e}", a.html.display()))))?;
+    print_stdout(&format!(
+        "{}: the record of {} stations from {}",
+        a.html.display(),
+        st.len(),
+        a.file.display()
     ));
     Ok(())
 }
