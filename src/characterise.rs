@@ -151,6 +151,9 @@ pub struct Characterisation {
     pub profile: ProfileFile,
     /// True if the record was cut short (Ctrl-C); what was recorded is analysed.
     pub interrupted: bool,
+    /// What ended the record early (a unit, link or capture failure), if anything;
+    /// what was recorded is analysed.
+    pub failed: Option<String>,
     /// Warnings.
     pub warnings: Vec<String>,
 }
@@ -181,16 +184,56 @@ pub struct Record {
     pub temp_c: Option<(f64, f64)>,
     /// Cut short by a stop request.
     pub interrupted: bool,
+    /// Cut short by a failure of the unit, the link or the capture, after samples
+    /// were recorded: what failed.
+    pub failed: Option<String>,
+    /// The unit's run while a visit records (stopped if the record fails).
+    run: Option<u16>,
 }
 
 /// Record every visit of `cfg` on `dev` (identified and idle). `progress` is told
 /// the device time recorded and the total. A stop request (Ctrl-C) ends the record
-/// where it is; the unit's run is stopped.
+/// where it is; the unit's run is stopped. A failure of the unit or the link (or a
+/// capture that ends) after samples were recorded ends the record too, with the
+/// failure in [`Record::failed`]: what was recorded is never thrown away.
 pub fn record(
     dev: &mut Device,
     cfg: &CharacteriseConfig,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<Record, CharacteriseError> {
+    let mut rec = Record {
+        visits: vec![],
+        segments: vec![],
+        period_s: 0.0,
+        temp_c: None,
+        interrupted: false,
+        failed: None,
+        run: None,
+    };
+    let r = record_into(dev, cfg, progress, &mut rec);
+    // Empty segments and visits without samples say nothing.
+    rec.segments.retain(|s| s.len() > 1);
+    rec.visits.retain(|v| v.samples > 1);
+    match r {
+        Ok(()) => Ok(rec),
+        Err(e @ CharacteriseError::Device(_)) if !rec.segments.is_empty() => {
+            // Best effort: the link may be what failed.
+            if let Some(run) = rec.run.take() {
+                let _ = dev.stop_run(run);
+            }
+            rec.failed = Some(e.to_string());
+            Ok(rec)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+fn record_into(
+    dev: &mut Device,
+    cfg: &CharacteriseConfig,
+    progress: &mut dyn FnMut(f64, f64),
+    rec: &mut Record,
+) -> Result<(), CharacteriseError> {
     let info = dev.identify()?;
     if cfg.positions.iter().any(|p| *p >= info.positions) {
         return Err(CharacteriseError::Config(format!(
@@ -199,33 +242,26 @@ pub fn record(
         )));
     }
     let period = info.sample_period_s;
+    rec.period_s = period;
     let mut st = dev.wait_ready()?;
     if let Some(run) = st.run_id {
         dev.stop_run(run)?;
         st = dev.status()?;
     }
     let boot = st.boot_id;
-    let mut temp: Option<(f64, f64)> = None;
-    let mut note_temp = |t: f64| {
-        temp = Some(temp.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+    let note_temp = |rec: &mut Record, t: f64| {
+        rec.temp_c = Some(rec.temp_c.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
     };
-    note_temp(st.gyro_temp_c);
+    note_temp(rec, st.gyro_temp_c);
     let mut position = st.position;
     let total = cfg.visit_s * cfg.positions.len() as f64;
     let mut done_total = 0.0;
-    let mut rec = Record {
-        visits: vec![],
-        segments: vec![],
-        period_s: period,
-        temp_c: None,
-        interrupted: false,
-    };
     let mut run_id = boot.wrapping_mul(17).max(1);
     let stop = |dev: &mut Device| crate::interrupt::requested() || dev.interrupt_due();
-    'visits: for &pos in &cfg.positions {
+    for &pos in &cfg.positions {
         if stop(dev) {
             rec.interrupted = true;
-            break;
+            return Ok(());
         }
         let (encoder_deg, lock_at) = if position != Some(pos) {
             let (s, lock) = dev.rotate_and_wait(pos)?;
@@ -237,38 +273,43 @@ pub fn record(
         dev.mark(&format!("characterise position {pos} for {} s", cfg.visit_s));
         run_id = run_id.wrapping_add(1).max(1);
         let mut from = dev.start_run(run_id)?;
-        let mut seg: Vec<f64> = Vec::with_capacity((cfg.visit_s / period) as usize + 2);
-        let mut start_us: Option<u64> = None;
-        let mut last_us = 0u64;
-        let mut lost = 0u64;
-        let mut samples = 0usize;
-        let mut first_rad = f64::NAN;
-        let mut last_rad = f64::NAN;
-        let mut empty = 0u32;
-        loop {
+        rec.run = Some(run_id);
+        // The visit and its segment live in the record from their first sample on,
+        // so that a failure keeps them.
+        rec.visits.push(Visit {
+            position: pos,
+            encoder_deg,
+            start_s: f64::NAN,
+            duration_s: 0.0,
+            samples: 0,
+            mean_rate_deg_h: f64::NAN,
+            lost: 0,
+        });
+        rec.segments.push(Vec::with_capacity((cfg.visit_s / period) as usize + 2));
+        let (mut t0_us, mut last_us) = (None::<u64>, 0u64);
+        let (mut first_rad, mut empty) = (f64::NAN, 0u32);
+        'read: loop {
             if stop(dev) {
                 rec.interrupted = true;
-                break;
+                let _ = dev.stop_run(run_id);
+                return Ok(());
             }
             match dev.read_samples(from)? {
                 Err(oldest) => {
                     let to = oldest.wrapping_add(info.ring_capacity / 4);
-                    lost += to.wrapping_sub(from) as u64;
+                    let v = rec.visits.last_mut().expect("a visit");
+                    v.lost += to.wrapping_sub(from) as u64;
                     from = to;
                     // A gap: the record goes on in a new segment.
-                    if seg.len() > 1 {
-                        rec.segments.push(std::mem::take(&mut seg));
-                    }
-                    seg.clear();
+                    rec.segments.push(vec![]);
                 }
                 Ok(b) if b.is_empty() => {
                     empty += 1;
-                    if empty.is_multiple_of(50) && dev.status()?.boot_id != boot {
-                        return Err(DeviceError::Restarted {
-                            old: boot,
-                            new: dev.status()?.boot_id,
+                    if empty.is_multiple_of(50) {
+                        let now = dev.status()?.boot_id;
+                        if now != boot {
+                            return Err(DeviceError::Restarted { old: boot, new: now }.into());
                         }
-                        .into());
                     }
                     dev.idle(Duration::from_secs_f64(period * 8.0));
                 }
@@ -287,37 +328,25 @@ pub fn record(
                             return Err(DeviceError::Restarted { old: boot, new: 0 }.into());
                         }
                         last_us = s.time_us;
-                        let t = s.time_s();
-                        let settle = lock_at.map_or(0.0, |l| l + SETTLE_S);
-                        if t < settle {
+                        if s.time_s() < lock_at.map_or(0.0, |l| l + SETTLE_S) {
                             continue;
                         }
-                        let t0 = *start_us.get_or_insert(s.time_us);
+                        let t0 = *t0_us.get_or_insert(s.time_us);
                         if first_rad.is_nan() {
                             first_rad = s.gyro_rad;
                         }
-                        last_rad = s.gyro_rad;
-                        seg.push(s.gyro_rad);
-                        samples += 1;
+                        rec.segments.last_mut().expect("a segment").push(s.gyro_rad);
                         let span = (s.time_us - t0) as f64 * 1e-6;
+                        let v = rec.visits.last_mut().expect("a visit");
+                        v.start_s = t0 as f64 * 1e-6;
+                        v.duration_s = span;
+                        v.samples += 1;
+                        if span > 0.0 {
+                            v.mean_rate_deg_h = rad_s_to_deg_h((s.gyro_rad - first_rad) / span);
+                        }
                         progress(done_total + span, total);
                         if span >= cfg.visit_s - 0.5 * period {
-                            dev.stop_run(run_id)?;
-                            finish_visit(
-                                &mut rec,
-                                pos,
-                                encoder_deg,
-                                t0,
-                                s.time_us,
-                                samples,
-                                first_rad,
-                                last_rad,
-                                lost,
-                                seg,
-                            );
-                            done_total += cfg.visit_s;
-                            note_temp(dev.status()?.gyro_temp_c);
-                            continue 'visits;
+                            break 'read;
                         }
                     }
                     if short {
@@ -326,58 +355,13 @@ pub fn record(
                 }
             }
         }
-        // Interrupted inside the visit: keep what it holds.
-        let _ = dev.stop_run(run_id);
-        if let Some(t0) = start_us {
-            finish_visit(
-                &mut rec,
-                pos,
-                encoder_deg,
-                t0,
-                last_us,
-                samples,
-                first_rad,
-                last_rad,
-                lost,
-                seg,
-            );
-        }
-        break;
+        dev.stop_run(run_id)?;
+        rec.run = None;
+        done_total += cfg.visit_s;
+        let t = dev.status()?.gyro_temp_c;
+        note_temp(rec, t);
     }
-    rec.temp_c = temp;
-    Ok(rec)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn finish_visit(
-    rec: &mut Record,
-    position: u8,
-    encoder_deg: f64,
-    t0_us: u64,
-    t1_us: u64,
-    samples: usize,
-    first_rad: f64,
-    last_rad: f64,
-    lost: u64,
-    seg: Vec<f64>,
-) {
-    let duration_s = (t1_us - t0_us) as f64 * 1e-6;
-    rec.visits.push(Visit {
-        position,
-        encoder_deg,
-        start_s: t0_us as f64 * 1e-6,
-        duration_s,
-        samples,
-        mean_rate_deg_h: if duration_s > 0.0 {
-            rad_s_to_deg_h((last_rad - first_rad) / duration_s)
-        } else {
-            f64::NAN
-        },
-        lost,
-    });
-    if seg.len() > 1 {
-        rec.segments.push(seg);
-    }
+    Ok(())
 }
 
 /// Analyse a record: the Allan deviation, the terms, the bias figures and the
@@ -472,6 +456,9 @@ pub fn analyse(
     if rec.interrupted {
         warnings.push(format!("the record was interrupted after {duration_s:.0} s; this is the analysis of what was recorded"));
     }
+    if let Some(f) = &rec.failed {
+        warnings.push(format!("the record ended early after {duration_s:.0} s ({f}); this is the analysis of what was recorded"));
+    }
     let lost: u64 = rec.visits.iter().map(|v| v.lost).sum();
     if lost > 0 {
         warnings.push(format!("{lost} samples were overwritten in the unit before they were read; the record is split at each gap"));
@@ -488,6 +475,7 @@ pub fn analyse(
         not_estimated,
         profile: ProfileFile { profile, provenance: Some(provenance) },
         interrupted: rec.interrupted,
+        failed: rec.failed.clone(),
         warnings,
     })
 }

@@ -178,5 +178,26 @@ fn a_recorded_characterisation_is_analysed_again_from_its_capture() {
         assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(strip(&o.stdout), first, "{args:?}");
     }
+    // A capture cut at 60 % (a power cut at hour 14 of 24): what it holds is
+    // analysed and printed, and the exit code says the capture ended (5).
+    let text = std::fs::read_to_string(&cap).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let cut = dir.join("cut.capture");
+    std::fs::write(&cut, lines[..lines.len() * 6 / 10].join("\n") + "\n").unwrap();
+    let o = run(&[
+        "characterise",
+        "--from-capture",
+        cut.to_str().unwrap(),
+        "--duration",
+        "3min",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(5), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["failed"].is_string());
+    let recorded: f64 =
+        v["visits"].as_array().unwrap().iter().map(|x| x["duration_s"].as_f64().unwrap()).sum();
+    assert!(recorded > 60.0 && recorded < 175.0, "{recorded} s analysed");
+    assert!(v["terms"].as_array().unwrap().iter().any(|t| t["term"] == "angle_random_walk"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -126,12 +126,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let simulated = dev.simulated().is_some();
     let outcome = match &rec {
         Ok((_, r)) if r.interrupted => "interrupted".to_string(),
+        Ok((_, r)) if r.failed.is_some() => format!("error: {}", r.failed.as_deref().unwrap_or("")),
         Ok(_) => "ok".into(),
         Err(e) => format!("error: {e:#}"),
     };
     let finished = dev.finish(&outcome);
     let (info, rec) = rec?;
-    finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))?;
+    // A record that ended early is analysed whatever the capture says about it.
+    if rec.failed.is_none() && !rec.interrupted {
+        finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))?;
+    }
     let prov = Provenance {
         program: format!("gyrocompass {}", env!("CARGO_PKG_VERSION")),
         model: info.model.clone(),
@@ -172,6 +176,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return Err(anyhow!(Interrupted(
             "interrupted: the record so far is analysed above".into()
         )));
+    }
+    if let Some(f) = &c.failed {
+        let msg = format!("the record ended early ({f}); what was recorded is analysed above");
+        return Err(if f.contains("capture") || f.contains("replay") {
+            anyhow!(CaptureFailure(msg))
+        } else {
+            anyhow!(DeviceFailure(msg))
+        });
     }
     Ok(())
 }
