@@ -100,6 +100,10 @@ fn the_profile_file_it_writes_is_taken_by_budget_plan_measure_and_montecarlo() {
     assert!(text.contains("[provenance]") && text.contains("serial = "), "{text}");
     let svg = std::fs::read_to_string(plot.join("allan.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    match Command::new("xmllint").arg("--noout").arg(plot.join("allan.svg")).output() {
+        Ok(o) => assert!(o.status.success(), "allan.svg: {}", String::from_utf8_lossy(&o.stderr)),
+        Err(_) => eprintln!("skipped: xmllint is not installed; allan.svg not checked as XML"),
+    }
     let p = prof.to_str().unwrap();
     for args in [
         vec!["budget", "--lat", "55.7", "--profile-file", p, "--json"],
