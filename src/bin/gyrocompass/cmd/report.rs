@@ -182,15 +182,7 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
     programs.dedup();
     h.push_str(&row(&["measured by".into(), esc(&programs.join(", "))]));
     h.push_str(&row(&["lines not trusted".into(), j.bad_lines.len().to_string()]));
-    h.push_str(&row(&[
-        "report by".into(),
-        format!(
-            "gyrocompass {} at {}",
-            env!("CARGO_PKG_VERSION"),
-            esc(&gyrocompass::report::utc_now())
-        ),
-    ]));
-    h.push_str("</table>\n</body></html>\n");
+    close_page(&mut h);
     gyrocompass::durable::write_file_atomic(&a.html, h.as_bytes())
         .map_err(|e| anyhow!(OutputFailure(format!("{}: {e}", a.html.display()))))?;
     print_stdout(&format!(
@@ -200,6 +192,19 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
         a.file.display()
     ));
     Ok(())
+}
+
+/// The provenance table's last row (who made the page, when) and the page's end.
+fn close_page(h: &mut String) {
+    h.push_str(&row(&[
+        "report by".into(),
+        format!(
+            "gyrocompass {} at {}",
+            env!("CARGO_PKG_VERSION"),
+            esc(&gyrocompass::report::utc_now())
+        ),
+    ]));
+    h.push_str("</table>\n</body></html>\n");
 }
 
 /// Text as HTML.
@@ -358,15 +363,7 @@ pub fn html(
         "verified".into(),
         "this record was made by replaying the capture strictly: every request the program made matched the recording, and every reply is the unit's".into(),
     ]));
-    h.push_str(&row(&[
-        "report by".into(),
-        format!(
-            "gyrocompass {} at {}",
-            env!("CARGO_PKG_VERSION"),
-            esc(&gyrocompass::report::utc_now())
-        ),
-    ]));
-    h.push_str("</table>\n</body></html>\n");
+    close_page(&mut h);
     Ok(h)
 }
 
