@@ -30,7 +30,7 @@ pub struct CharacteriseConfig {
 }
 
 /// One visit: a contiguous record at one position.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Visit {
     /// Position 0–15.
     pub position: u8,
@@ -196,12 +196,19 @@ pub struct Record {
 /// where it is; the unit's run is stopped. A failure of the unit or the link (or a
 /// capture that ends) after samples were recorded ends the record too, with the
 /// failure in [`Record::failed`]: what was recorded is never thrown away.
+///
+/// `resume`: a record an earlier run left (its [`Checkpoint`]); its whole visits are
+/// kept and not measured again, and a visit it left unfinished is completed at its
+/// position. `checkpoint` is called with the record so far at the end of every
+/// visit and every [`CHECKPOINT_EVERY_S`] of device time.
 pub fn record(
     dev: &mut Device,
     cfg: &CharacteriseConfig,
+    resume: Option<Record>,
     progress: &mut dyn FnMut(f64, f64),
+    checkpoint: &mut dyn FnMut(&Record),
 ) -> Result<Record, CharacteriseError> {
-    let mut rec = Record {
+    let mut rec = resume.unwrap_or(Record {
         visits: vec![],
         segments: vec![],
         period_s: 0.0,
@@ -209,8 +216,10 @@ pub fn record(
         interrupted: false,
         failed: None,
         run: None,
-    };
-    let r = record_into(dev, cfg, progress, &mut rec);
+    });
+    rec.interrupted = false;
+    rec.failed = None;
+    let r = record_into(dev, cfg, progress, checkpoint, &mut rec);
     // Empty segments and visits without samples say nothing.
     rec.segments.retain(|s| s.len() > 1);
     rec.visits.retain(|v| v.samples > 1);
@@ -228,10 +237,14 @@ pub fn record(
     }
 }
 
+/// Device time between two checkpoints inside a visit, s.
+pub const CHECKPOINT_EVERY_S: f64 = 900.0;
+
 fn record_into(
     dev: &mut Device,
     cfg: &CharacteriseConfig,
     progress: &mut dyn FnMut(f64, f64),
+    checkpoint: &mut dyn FnMut(&Record),
     rec: &mut Record,
 ) -> Result<(), CharacteriseError> {
     let info = dev.identify()?;
@@ -242,7 +255,35 @@ fn record_into(
         )));
     }
     let period = info.sample_period_s;
+    if rec.period_s > 0.0 && (rec.period_s - period).abs() > 1e-12 {
+        return Err(CharacteriseError::Config(format!(
+            "the record to resume was sampled every {} s, this unit every {period} s",
+            rec.period_s
+        )));
+    }
     rec.period_s = period;
+    // What the resumed record already holds: its whole visits, and how much of an
+    // unfinished last one.
+    let whole = |v: &Visit| v.duration_s >= cfg.visit_s - 1.5 * period;
+    let done_visits = rec.visits.iter().take_while(|v| whole(v)).count();
+    if rec.visits.len() > done_visits + 1 {
+        return Err(CharacteriseError::Config(
+            "the record to resume has visits after an unfinished one".into(),
+        ));
+    }
+    for (v, p) in rec.visits.iter().zip(&cfg.positions) {
+        if v.position != *p {
+            return Err(CharacteriseError::Config(format!(
+                "the record to resume visited position {} where --positions has {p}",
+                v.position
+            )));
+        }
+    }
+    if rec.visits.len() > cfg.positions.len() {
+        return Err(CharacteriseError::Config(
+            "the record to resume has more visits than --positions".into(),
+        ));
+    }
     let mut st = dev.wait_ready()?;
     if let Some(run) = st.run_id {
         dev.stop_run(run)?;
@@ -255,14 +296,17 @@ fn record_into(
     note_temp(rec, st.gyro_temp_c);
     let mut position = st.position;
     let total = cfg.visit_s * cfg.positions.len() as f64;
-    let mut done_total = 0.0;
+    let mut done_total: f64 = rec.visits.iter().map(|v| v.duration_s.min(cfg.visit_s)).sum();
     let mut run_id = boot.wrapping_mul(17).max(1);
     let stop = |dev: &mut Device| crate::interrupt::requested() || dev.interrupt_due();
-    for &pos in &cfg.positions {
+    for (k, &pos) in cfg.positions.iter().enumerate().skip(done_visits) {
         if stop(dev) {
             rec.interrupted = true;
             return Ok(());
         }
+        // An unfinished visit of the resumed record goes on, in a segment of its own.
+        let carried = rec.visits.get(k).cloned();
+        let want_s = cfg.visit_s - carried.as_ref().map_or(0.0, |v| v.duration_s);
         let (encoder_deg, lock_at) = if position != Some(pos) {
             let (s, lock) = dev.rotate_and_wait(pos)?;
             (s.encoder_deg, Some(lock))
@@ -276,15 +320,27 @@ fn record_into(
         rec.run = Some(run_id);
         // The visit and its segment live in the record from their first sample on,
         // so that a failure keeps them.
-        rec.visits.push(Visit {
+        if carried.is_none() {
+            rec.visits.push(Visit {
+                position: pos,
+                encoder_deg,
+                start_s: f64::NAN,
+                duration_s: 0.0,
+                samples: 0,
+                mean_rate_deg_h: f64::NAN,
+                lost: 0,
+            });
+        }
+        let before = carried.unwrap_or(Visit {
             position: pos,
             encoder_deg,
             start_s: f64::NAN,
             duration_s: 0.0,
             samples: 0,
-            mean_rate_deg_h: f64::NAN,
+            mean_rate_deg_h: 0.0,
             lost: 0,
         });
+        let mut next_checkpoint = CHECKPOINT_EVERY_S;
         rec.segments.push(Vec::with_capacity((cfg.visit_s / period) as usize + 2));
         let (mut t0_us, mut last_us) = (None::<u64>, 0u64);
         let (mut first_rad, mut empty) = (f64::NAN, 0u32);
@@ -338,15 +394,25 @@ fn record_into(
                         rec.segments.last_mut().expect("a segment").push(s.gyro_rad);
                         let span = (s.time_us - t0) as f64 * 1e-6;
                         let v = rec.visits.last_mut().expect("a visit");
-                        v.start_s = t0 as f64 * 1e-6;
-                        v.duration_s = span;
+                        if before.start_s.is_nan() {
+                            v.start_s = t0 as f64 * 1e-6;
+                        }
+                        v.duration_s = before.duration_s + span;
                         v.samples += 1;
                         if span > 0.0 {
-                            v.mean_rate_deg_h = rad_s_to_deg_h((s.gyro_rad - first_rad) / span);
+                            // The earlier part and this one, weighted by their time.
+                            let now = rad_s_to_deg_h((s.gyro_rad - first_rad) / span);
+                            v.mean_rate_deg_h = (before.mean_rate_deg_h * before.duration_s
+                                + now * span)
+                                / (before.duration_s + span);
                         }
                         progress(done_total + span, total);
-                        if span >= cfg.visit_s - 0.5 * period {
+                        if span >= want_s - 0.5 * period {
                             break 'read;
+                        }
+                        if span >= next_checkpoint {
+                            next_checkpoint += CHECKPOINT_EVERY_S;
+                            checkpoint(rec);
                         }
                     }
                     if short {
@@ -357,11 +423,123 @@ fn record_into(
         }
         dev.stop_run(run_id)?;
         rec.run = None;
-        done_total += cfg.visit_s;
+        done_total += want_s;
+        checkpoint(rec);
         let t = dev.status()?.gyro_temp_c;
         note_temp(rec, t);
     }
     Ok(())
+}
+
+/// The header of a checkpoint file: what recorded it, its visits, and the length
+/// of each angle segment that follows it as little-endian f64.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CheckpointHeader {
+    schema: String,
+    serial: u32,
+    positions: Vec<u8>,
+    visit_s: f64,
+    period_s: f64,
+    temp_c: Option<(f64, f64)>,
+    visits: Vec<Visit>,
+    segments: Vec<usize>,
+}
+
+const CHECKPOINT_SCHEMA: &str = "gyrocompass/characterise-checkpoint/v1";
+
+/// A record on disk, to resume from: one JSON header line, then the angles.
+pub struct Checkpoint;
+
+impl Checkpoint {
+    /// Write `rec` to `path` whole (a temporary file renamed over it).
+    pub fn write(
+        path: &std::path::Path,
+        rec: &Record,
+        cfg: &CharacteriseConfig,
+        serial: u32,
+    ) -> std::io::Result<()> {
+        let h = CheckpointHeader {
+            schema: CHECKPOINT_SCHEMA.into(),
+            serial,
+            positions: cfg.positions.clone(),
+            visit_s: cfg.visit_s,
+            period_s: rec.period_s,
+            temp_c: rec.temp_c,
+            visits: rec.visits.iter().filter(|v| v.samples > 1).cloned().collect(),
+            segments: rec.segments.iter().filter(|s| s.len() > 1).map(|s| s.len()).collect(),
+        };
+        let mut bytes = serde_json::to_vec(&h).map_err(std::io::Error::other)?;
+        bytes.push(b'\n');
+        for s in rec.segments.iter().filter(|s| s.len() > 1) {
+            for x in s {
+                bytes.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        crate::durable::write_file_atomic(path, &bytes)
+    }
+
+    /// Read a checkpoint for `cfg` on the unit `serial`; every count is checked
+    /// against the bytes that are there.
+    pub fn read(
+        path: &std::path::Path,
+        cfg: &CharacteriseConfig,
+        serial: u32,
+    ) -> Result<Record, crate::error::InputError> {
+        let bytes = std::fs::read(path).map_err(|e| format!("--resume {}: {e}", path.display()))?;
+        let nl = bytes.iter().take(1 << 20).position(|b| *b == b'\n').ok_or_else(|| {
+            format!("--resume {}: not a characterise checkpoint (no header line)", path.display())
+        })?;
+        let h: CheckpointHeader = serde_json::from_slice(&bytes[..nl]).map_err(|e| {
+            format!("--resume {}: not a characterise checkpoint: {e}", path.display())
+        })?;
+        let bad = |what: String| -> crate::error::InputError {
+            format!("--resume {}: {what}", path.display()).into()
+        };
+        if h.schema != CHECKPOINT_SCHEMA {
+            return Err(bad(format!("schema `{}`", h.schema)));
+        }
+        if h.serial != serial {
+            return Err(bad(format!("recorded on unit {}, this is unit {serial}", h.serial)));
+        }
+        if h.positions != cfg.positions || (h.visit_s - cfg.visit_s).abs() > 1e-6 {
+            return Err(bad(format!(
+                "recorded with --positions {:?} and {} s per visit; give the same to resume",
+                h.positions, h.visit_s
+            )));
+        }
+        let data = &bytes[nl + 1..];
+        let n: usize = h.segments.iter().sum();
+        if data.len() != n * 8 || h.period_s.is_nan() || h.period_s <= 0.0 {
+            return Err(bad(format!(
+                "{} bytes of angles where the header says {}",
+                data.len(),
+                n * 8
+            )));
+        }
+        let mut segments = vec![];
+        let mut at = 0;
+        for len in &h.segments {
+            let s: Vec<f64> = data[at..at + len * 8]
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect();
+            if s.iter().any(|x| !x.is_finite()) {
+                return Err(bad("an angle that is not a finite number".into()));
+            }
+            at += len * 8;
+            segments.push(s);
+        }
+        Ok(Record {
+            visits: h.visits,
+            segments,
+            period_s: h.period_s,
+            temp_c: h.temp_c,
+            interrupted: false,
+            failed: None,
+            run: None,
+        })
+    }
 }
 
 /// Analyse a record: the Allan deviation, the terms, the bias figures and the

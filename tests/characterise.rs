@@ -40,7 +40,7 @@ fn a_day_recovers_the_known_noise_terms_within_their_intervals() {
         let mut dev = Device::new(Link::new(Box::new(SimTransport::new(&sc, 55.7)), 1));
         let cfg =
             CharacteriseConfig { positions: vec![0, 8], visit_s: 43_200.0, base: truth.clone() };
-        let rec = record(&mut dev, &cfg, &mut |_, _| {}).unwrap();
+        let rec = record(&mut dev, &cfg, None, &mut |_, _| {}, &mut |_| {}).unwrap();
         assert!(!rec.interrupted);
         let c = analyse(&rec, &cfg, provenance()).unwrap();
         for (term, want) in [
@@ -203,5 +203,83 @@ fn a_recorded_characterisation_is_analysed_again_from_its_capture() {
         v["visits"].as_array().unwrap().iter().map(|x| x["duration_s"].as_f64().unwrap()).sum();
     assert!(recorded > 60.0 && recorded < 175.0, "{recorded} s analysed");
     assert!(v["terms"].as_array().unwrap().iter().any(|t| t["term"] == "angle_random_walk"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_record_cut_by_a_failure_goes_on_from_its_checkpoint() {
+    let dir = std::env::temp_dir().join(format!("gc-char-ck-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let ck = dir.join("day.checkpoint");
+    let ckp = ck.to_str().unwrap();
+    // The unit restarts 300 s in: the first visit is half done, and kept.
+    let o = run(&[
+        "characterise",
+        "--port",
+        "sim:power_cycle_at=300",
+        "--duration",
+        "20min",
+        "--checkpoint",
+        ckp,
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", String::from_utf8_lossy(&o.stderr));
+    let cut: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let first = cut["visits"][0]["samples"].as_u64().unwrap();
+    assert!(first > 20_000 && first < 60_000, "{first}");
+    // Without --resume an existing checkpoint is not overwritten; with other
+    // positions it is refused.
+    let o = run(&["characterise", "--port", "sim", "--duration", "20min", "--checkpoint", ckp]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&[
+        "characterise",
+        "--port",
+        "sim",
+        "--duration",
+        "20min",
+        "--positions",
+        "0,4",
+        "--checkpoint",
+        ckp,
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--positions"));
+    // Resumed: the unfinished visit is completed, the second recorded.
+    let o = run(&[
+        "characterise",
+        "--port",
+        "sim",
+        "--duration",
+        "20min",
+        "--checkpoint",
+        ckp,
+        "--resume",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let visits = v["visits"].as_array().unwrap();
+    assert_eq!(visits.len(), 2);
+    for x in visits {
+        assert!((x["duration_s"].as_f64().unwrap() - 600.0).abs() < 0.02, "{x}");
+    }
+    assert!(visits[0]["samples"].as_u64().unwrap() > first);
+    // A damaged checkpoint is a usage error naming it.
+    let bytes = std::fs::read(&ck).unwrap();
+    std::fs::write(&ck, &bytes[..bytes.len() - 5]).unwrap();
+    let o = run(&[
+        "characterise",
+        "--port",
+        "sim",
+        "--duration",
+        "20min",
+        "--checkpoint",
+        ckp,
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("day.checkpoint"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -8,7 +8,7 @@ use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use gyrocompass::characterise::{
-    analyse, record, CharacteriseConfig, CharacteriseError, Provenance,
+    analyse, record, CharacteriseConfig, CharacteriseError, Checkpoint, Provenance,
 };
 use gyrocompass::profile::Profile;
 
@@ -36,6 +36,14 @@ pub struct Args {
     /// Write the Allan deviation plot (allan.svg) into this directory.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// Keep the record so far in this file (every visit's end and every 15 min of
+    /// device time; written whole each time), to go on from with --resume.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<PathBuf>,
+    /// Go on from the --checkpoint file an interrupted run left: its whole visits
+    /// are kept, an unfinished one is completed, the rest are recorded.
+    #[arg(long, requires = "checkpoint")]
+    pub resume: bool,
     /// Analyse a capture made by an earlier characterise instead of a unit (as
     /// --port replay:FILE).
     #[arg(long, value_name = "FILE", conflicts_with = "port")]
@@ -108,9 +116,33 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
         }
     };
+    if let Some(c) = &a.checkpoint {
+        if c.exists() && !a.resume {
+            return Err(usage(format!(
+                "--checkpoint {}: the file exists; --resume to go on from it, or give another name",
+                c.display()
+            )));
+        }
+        if !c.exists() && a.resume {
+            return Err(usage(format!("--resume: {} does not exist", c.display())));
+        }
+    }
     let info = dev.identify().map_err(device_err);
+    let checkpoint_failed = std::cell::Cell::new(None::<String>);
     let rec = info.and_then(|info| {
-        let r = record(&mut dev, &cfg, &mut tick).map_err(|e| match e {
+        let resume = match (&a.checkpoint, a.resume) {
+            (Some(c), true) => Some(Checkpoint::read(c, &cfg, info.serial).map_err(usage)?),
+            _ => None,
+        };
+        let serial = info.serial;
+        let mut save = |r: &gyrocompass::characterise::Record| {
+            if let Some(c) = &a.checkpoint {
+                if let Err(e) = Checkpoint::write(c, r, &cfg, serial) {
+                    checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
+                }
+            }
+        };
+        let r = record(&mut dev, &cfg, resume, &mut tick, &mut save).map_err(|e| match e {
             CharacteriseError::Device(d) => device_err(d),
             other => anyhow!(DeviceFailure(other.to_string())),
         })?;
@@ -149,7 +181,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         measured: String::new(),
         simulated,
     };
-    let c = analyse(&rec, &cfg, prov).map_err(|e| anyhow!(QualityFailure(e.to_string())))?;
+    // The last checkpoint: what an interruption or a failure left.
+    if let Some(c) = &a.checkpoint {
+        if let Err(e) = Checkpoint::write(c, &rec, &cfg, info.serial) {
+            checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
+        }
+    }
+    let mut c = analyse(&rec, &cfg, prov).map_err(|e| anyhow!(QualityFailure(e.to_string())))?;
+    let checkpoint_failed = checkpoint_failed.take();
+    if let Some(f) = &checkpoint_failed {
+        c.warnings.push(format!("{f}: the record could not be kept for --resume"));
+    }
     let line = serde_json::to_string(&c)?;
     match a.format.resolve(a.json) {
         Format::Text => print_stdout(&characterisation_text(&c)),
@@ -171,6 +213,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         gyrocompass::durable::write_file_atomic(&p, svg.as_bytes()).map_err(|e| {
             anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
         })?;
+    }
+    if let (Some(f), false) = (&checkpoint_failed, c.interrupted || c.failed.is_some()) {
+        return Err(anyhow!(OutputFailure(format!("the result is on stdout, but {f}"))));
     }
     if c.interrupted {
         return Err(anyhow!(Interrupted(
