@@ -169,6 +169,17 @@ impl Sequencer<'_> {
                 accel_b_g: ab,
                 repeats,
             };
+            tracing::debug!(
+                phase = label,
+                position,
+                start_s = phase.start_s,
+                duration_s = phase.duration_s,
+                samples = phase.samples,
+                rate_deg_h = phase.rate_deg_h,
+                accel_a_g = aa,
+                accel_b_g = ab,
+                "dwell accepted"
+            );
             return Ok(Acquired { dwell, phase });
         }
     }
@@ -236,6 +247,12 @@ impl Sequencer<'_> {
                         if live && done >= EARLY_MOTION_MIN_S && last.time_us >= next_live_us {
                             next_live_us = last.time_us + LIVE_EVERY_US;
                             if let Some((az, sigma)) = self.live_estimate(label, &out) {
+                                tracing::debug!(
+                                    azimuth_deg = az,
+                                    sigma_deg = sigma,
+                                    done_s = done,
+                                    "live estimate"
+                                );
                                 progress.estimate(az, sigma);
                             }
                         }

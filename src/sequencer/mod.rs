@@ -272,6 +272,13 @@ impl<'a> Sequencer<'a> {
         self.position = position;
         let nominal = position_deg(position);
         let off = wrap_rad_pi((st.encoder_deg - nominal).to_radians()).to_degrees();
+        tracing::debug!(
+            position,
+            encoder_deg = st.encoder_deg,
+            lock_at_s = lock_at,
+            off_deg = off,
+            "platform locked"
+        );
         if off.abs() > 0.5 {
             return Err(DeviceError::Faulted(format!(
                 "encoder reads {:.3}° at position {position} (nominal {nominal}°)",
