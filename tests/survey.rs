@@ -349,6 +349,22 @@ fn exports_of(dir: &std::path::Path) {
         assert_eq!(feat["geometry"]["coordinates"][1], s["position"]["lat_deg"]);
         assert_eq!(feat["properties"]["mean_azimuth_deg"], s["mean_azimuth_deg"]);
     }
+    // The lines as CSV: one row per line, the same grid azimuths.
+    let o = Command::new(bin())
+        .current_dir(dir)
+        .args(["survey", "report", "survey.jsonl", "--lines-csv"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let mut r = csv::Reader::from_reader(o.stdout.as_slice());
+    let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
+    let all_lines: usize =
+        stations.iter().map(|s| s["lines"].as_array().map_or(0, |l| l.len())).sum();
+    assert_eq!(rows.len(), all_lines);
+    for (row, w) in rows.iter().filter(|r| !r[3].is_empty()).zip(&want) {
+        assert_eq!(&row[1], w.0.as_str());
+        assert!((row[3].parse::<f64>().unwrap() - w.1).abs() < 1e-8);
+    }
     let svg = dir.join("plots").join("survey.svg");
     assert!(std::fs::read_to_string(&svg).unwrap().trim_end().ends_with("</svg>"));
     for file in [dir.join("net.xml"), svg] {

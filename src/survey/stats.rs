@@ -220,6 +220,38 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
     s.trim_end().to_string()
 }
 
+/// Every line's azimuths as CSV (RFC 4180, the `csv` crate): station, target, true
+/// and grid azimuth (degrees), grid and zone, 1σ (degrees).
+pub fn report_lines_csv(st: &[StationStats]) -> String {
+    let mut w = csv::Writer::from_writer(vec![]);
+    w.write_record([
+        "station",
+        "to",
+        "azimuth_deg",
+        "grid_azimuth_deg",
+        "grid",
+        "zone",
+        "sigma_deg",
+    ])
+    .expect("in memory");
+    for x in st {
+        for l in &x.lines {
+            let g = x.grid.as_ref();
+            w.write_record([
+                x.station.clone(),
+                l.to.clone(),
+                format!("{:.9}", l.azimuth_deg),
+                l.grid_azimuth_deg.map(|v| format!("{v:.9}")).unwrap_or_default(),
+                g.map(|g| g.grid.name().to_string()).unwrap_or_default(),
+                g.map(|g| g.zone.to_string()).unwrap_or_default(),
+                format!("{:.9}", l.sigma_deg),
+            ])
+            .expect("in memory");
+        }
+    }
+    String::from_utf8(w.into_inner().expect("in memory")).expect("UTF-8 in, UTF-8 out")
+}
+
 /// The statistics as CSV (RFC 4180, through the `csv` crate: a station id with a
 /// comma or a quote is quoted, never splits a row).
 pub fn report_csv(st: &[StationStats]) -> String {

@@ -56,8 +56,11 @@ pub enum SurveyCmd {
         #[arg(long, conflicts_with = "csv")]
         json: bool,
         /// CSV on stdout.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "lines_csv")]
         csv: bool,
+        /// The lines' azimuths as CSV on stdout (station, to, true and grid azimuth, σ).
+        #[arg(long, conflicts_with = "json")]
+        lines_csv: bool,
         /// Units.
         #[arg(long, value_delimiter = ',', default_values = ["deg", "dms"], value_parser = parse_unit)]
         units: Vec<AngleUnit>,
@@ -78,9 +81,10 @@ pub enum SurveyCmd {
 pub fn run(a: Args) -> anyhow::Result<()> {
     match a {
         Args {
-            report: Some(SurveyCmd::Report { journal, json, csv, units, gama, geojson, plot }),
+            report:
+                Some(SurveyCmd::Report { journal, json, csv, lines_csv, units, gama, geojson, plot }),
             ..
-        } => report(&journal, json, csv, &units, &Exports { gama, geojson, plot }),
+        } => report(&journal, json, csv, &units, &Exports { gama, geojson, plot, lines_csv }),
         Args { plan: None, .. } => {
             Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
         }
@@ -110,6 +114,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 /// What `survey report` writes beside stdout.
 struct Exports {
+    lines_csv: bool,
     gama: Option<PathBuf>,
     geojson: Option<PathBuf>,
     plot: Option<PathBuf>,
@@ -136,6 +141,8 @@ fn report(
         print_stdout(&serde_json::to_string_pretty(&serde_json::json!({"stations": st}))?);
     } else if csv {
         print!("{}", survey::report_csv(&st));
+    } else if ex.lines_csv {
+        print!("{}", survey::report_lines_csv(&st));
     } else {
         print_stdout(&survey::report_text(&st, units));
     }
