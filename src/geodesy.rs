@@ -43,6 +43,10 @@ pub enum Datum {
     Sk42,
     /// SK-95 (Pulkovo 1995): Krasovsky 1940.
     Sk95,
+    /// GSK-2011 (Russia's geodetic system since 2017, mandatory from 2021): its own
+    /// ellipsoid; from WGS-84 by EPSG's null transformation (EPSG:9773, "for many
+    /// purposes coincident with WGS 84", within the WGS 84 ensemble's 2 m).
+    Gsk2011,
 }
 
 impl Datum {
@@ -52,6 +56,7 @@ impl Datum {
             Datum::Wgs84 => "wgs84",
             Datum::Sk42 => "sk42",
             Datum::Sk95 => "sk95",
+            Datum::Gsk2011 => "gsk2011",
         }
     }
 }
@@ -80,10 +85,11 @@ impl GridSpec {
     /// a forced zone exists in the grid.
     pub fn validate(&self) -> Result<(), crate::error::InputError> {
         match (self.grid, self.datum) {
-            (Grid::Utm, Datum::Wgs84) | (Grid::Gk | Grid::Gk3, Datum::Sk42 | Datum::Sk95) => {}
+            (Grid::Utm, Datum::Wgs84)
+            | (Grid::Gk | Grid::Gk3, Datum::Sk42 | Datum::Sk95 | Datum::Gsk2011) => {}
             (g, d) => {
                 return Err(format!(
-                    "grid `{}` is not defined on datum `{}` (utm: wgs84; gk, gk3: sk42 or sk95)",
+                    "grid `{}` is not defined on datum `{}` (utm: wgs84; gk, gk3: sk42, sk95 or gsk2011)",
                     g.name(),
                     d.name()
                 )
@@ -136,6 +142,8 @@ struct Ellipsoid {
 
 const WGS84: Ellipsoid = Ellipsoid { a: 6_378_137.0, f: 1.0 / 298.257_223_563 };
 const KRASOVSKY: Ellipsoid = Ellipsoid { a: 6_378_245.0, f: 1.0 / 298.3 };
+/// GSK-2011's ellipsoid (EPSG:1025).
+const GSK2011: Ellipsoid = Ellipsoid { a: 6_378_136.5, f: 1.0 / 298.256_415_1 };
 
 /// Zone of a longitude (6° zones from 180° W, without UTM's exceptions).
 pub fn zone_of(lon_deg: f64) -> u32 {
@@ -179,7 +187,7 @@ pub fn to_grid_spec(
             (la, lo)
         }
     };
-    let mut p = project(spec.grid, lat, lon, spec.zone)?;
+    let mut p = project_on(spec.grid, spec.datum, lat, lon, spec.zone)?;
     p.datum = Some(spec.datum);
     Ok(p)
 }
@@ -207,14 +215,30 @@ pub fn to_grid(
     project(grid, lat_deg, lon_deg, None)
 }
 
-/// The projection alone, in the point's zone or `zone`.
+/// The projection alone, in the point's zone or `zone` (Gauss–Krüger on the
+/// Krasovsky ellipsoid, as SK-42 and SK-95 have it).
 pub fn project(
     grid: Grid,
     lat_deg: f64,
     lon_deg: f64,
     zone: Option<u32>,
 ) -> Result<GridPoint, crate::error::InputError> {
+    project_on(grid, Datum::Sk42, lat_deg, lon_deg, zone)
+}
+
+/// The projection of coordinates already in `datum`: Gauss–Krüger on GSK-2011's
+/// own ellipsoid, with its 3° zones' false easting of n·10⁶ + 250 km (EPSG's
+/// "GSK-2011 / GSK 3GK zone n"), or on Krasovsky's for SK-42 and SK-95.
+fn project_on(
+    grid: Grid,
+    datum: Datum,
+    lat_deg: f64,
+    lon_deg: f64,
+    zone: Option<u32>,
+) -> Result<GridPoint, crate::error::InputError> {
     check_position(lat_deg, lon_deg)?;
+    let (gk_ell, gk3_fe) =
+        if datum == Datum::Gsk2011 { (&GSK2011, 250_000.0) } else { (&KRASOVSKY, 500_000.0) };
     let wrap = |cm: f64| if cm > 180.0 { cm - 360.0 } else { cm };
     let (ell, k0, fe, fn_, zone, cm) = match grid {
         Grid::Utm => {
@@ -225,7 +249,7 @@ pub fn project(
         Grid::Gk => {
             // GK zone n has its central meridian at 6n − 3 degrees east.
             let z = zone.unwrap_or(((lon_deg.rem_euclid(360.0)) / 6.0).floor() as u32 + 1);
-            (&KRASOVSKY, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z, wrap(z as f64 * 6.0 - 3.0))
+            (gk_ell, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z, wrap(z as f64 * 6.0 - 3.0))
         }
         Grid::Gk3 => {
             // 3° zone n has its central meridian at 3n degrees east (zone 0 is 120).
@@ -237,7 +261,7 @@ pub fn project(
                     n
                 }
             });
-            (&KRASOVSKY, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z, wrap(z as f64 * 3.0))
+            (gk_ell, 1.0, z as f64 * 1e6 + gk3_fe, 0.0, z, wrap(z as f64 * 3.0))
         }
     };
     let mut dl = (lon_deg - cm + 540.0).rem_euclid(360.0) - 180.0;
@@ -359,6 +383,12 @@ pub fn wgs84_to_local(d: Datum, lat_deg: f64, lon_deg: f64, h_m: f64) -> (f64, f
         Datum::Wgs84 => return (lat_deg, lon_deg, h_m),
         Datum::Sk42 => &SK42_TO_PZ9011,
         Datum::Sk95 => &SK95_TO_PZ9011,
+        Datum::Gsk2011 => {
+            // EPSG:9773: the same geocentric coordinates, on GSK-2011's ellipsoid.
+            let x = to_ecef(&WGS84, lat_deg.to_radians(), lon_deg.to_radians(), h_m);
+            let (lat, lon, h) = from_ecef(&GSK2011, &x);
+            return (lat.to_degrees(), lon.to_degrees(), h);
+        }
     };
     let (m1, m2) = (local.matrix(), PZ9011_TO_WGS84.matrix());
     let a = m2 * m1;

@@ -54,11 +54,15 @@ fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
         "/fixtures/geodesy/datum_reference.csv"
     ))
     .unwrap();
-    let (mut same, mut epsg) = (0, 0);
-    let (mut worst_same, mut worst_epsg): (f64, f64) = (0.0, 0.0);
+    let (mut same, mut epsg, mut gsk) = (0, 0, 0);
+    let (mut worst_same, mut worst_epsg, mut worst_gsk): (f64, f64, f64) = (0.0, 0.0, 0.0);
     for line in text.lines().filter(|l| !l.starts_with('#') && !l.starts_with("kind")) {
         let f: Vec<&str> = line.split(',').collect();
-        let datum = if f[1] == "sk42" { Datum::Sk42 } else { Datum::Sk95 };
+        let datum = match f[1] {
+            "sk42" => Datum::Sk42,
+            "sk95" => Datum::Sk95,
+            _ => Datum::Gsk2011,
+        };
         let grid = if f[2] == "gk" { Grid::Gk } else { Grid::Gk3 };
         let (lat, lon): (f64, f64) = (f[3].parse().unwrap(), f[4].parse().unwrap());
         let zone: u32 = f[5].parse().unwrap();
@@ -66,7 +70,14 @@ fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
         let p = to_grid_spec(&GridSpec { grid, datum, zone: None }, lat, lon, 0.0).unwrap();
         assert_eq!(p.zone, zone, "{line}");
         let d = (p.easting_m - e).hypot(p.northing_m - n);
-        if f[0] == "same" {
+        if f[0] == "gsk" {
+            // EPSG's GSK-2011 grids from WGS 84 by EPSG:9773, as the program does.
+            assert!(d < 0.01, "{line}: {} {} is {d} m off", p.easting_m, p.northing_m);
+            let g: f64 = f[8].parse().unwrap();
+            assert!((p.convergence_deg - g).abs() < 1e-6, "{line}: γ {}", p.convergence_deg);
+            worst_gsk = worst_gsk.max(d);
+            gsk += 1;
+        } else if f[0] == "same" {
             // The same parameters: PROJ and this program agree to far below 0.1 m.
             assert!(d < 0.1, "{line}: {} {} is {d} m off", p.easting_m, p.northing_m);
             let g: f64 = f[8].parse().unwrap();
@@ -81,8 +92,8 @@ fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
             epsg += 1;
         }
     }
-    assert!(same >= 200 && epsg >= 100, "{same} and {epsg} points");
-    eprintln!("{same} points against the same parameters: worst {worst_same:.4} m; {epsg} against EPSG: worst {worst_epsg:.2} m");
+    assert!(same >= 200 && epsg >= 100 && gsk >= 100, "{same}, {epsg} and {gsk} points");
+    eprintln!("{same} points against the same parameters: worst {worst_same:.4} m; {epsg} against EPSG: worst {worst_epsg:.2} m; {gsk} GSK-2011 against EPSG: worst {worst_gsk:.4} m");
 }
 
 #[test]

@@ -101,7 +101,7 @@ pub struct Plan {
     /// Grid for bearings (default utm): `utm`, `gk` (6° zones) or `gk3` (3° zones).
     #[serde(default)]
     pub grid: Option<Grid>,
-    /// Datum of the grid's coordinates: `wgs84` for utm; `sk42` (default) or `sk95`
+    /// Datum of the grid's coordinates: `wgs84` for utm; `sk42` (default), `sk95` or `gsk2011`
     /// for gk and gk3. Station and GNSS coordinates are always WGS-84.
     #[serde(default)]
     pub datum: Option<crate::geodesy::Datum>,
