@@ -157,6 +157,12 @@ impl Capture {
                 "<" => Dir::ToHost,
                 _ => return Err(err(line, format!("bad direction `{d}` (expected > or <)"))),
             };
+            // The common case in one pass over the bytes; anything irregular goes
+            // through the token loop below, which names what is wrong.
+            if let Some(bytes) = hex_bytes(hex.as_bytes()).filter(|b| !b.is_empty()) {
+                c.records.push(Record { line, t_s, dir, bytes });
+                return Ok(());
+            }
             let mut bytes = Vec::with_capacity(hex.len() / 3 + 1);
             for tok in hex.split(' ').filter(|x| !x.is_empty()) {
                 if tok.len() != 2 {
@@ -317,6 +323,34 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
     out
 }
 
+/// Space-separated two-digit hex bytes (`00 1b ff`), or None if the text is not
+/// exactly that.
+fn hex_bytes(h: &[u8]) -> Option<Vec<u8>> {
+    fn nib(c: u8) -> Option<u8> {
+        match c {
+            b'0'..=b'9' => Some(c - b'0'),
+            b'a'..=b'f' => Some(c - b'a' + 10),
+            b'A'..=b'F' => Some(c - b'A' + 10),
+            _ => None,
+        }
+    }
+    let mut out = Vec::with_capacity(h.len() / 3 + 1);
+    let mut i = 0;
+    while i < h.len() {
+        if h[i] == b' ' {
+            i += 1;
+            continue;
+        }
+        let (a, b) = (nib(h[i])?, nib(*h.get(i + 1)?)?);
+        if h.get(i + 2).is_some_and(|c| *c != b' ') {
+            return None;
+        }
+        out.push(a << 4 | b);
+        i += 2;
+    }
+    Some(out)
+}
+
 /// A message's debug text for people: byte arrays that hold printable text
 /// (`model: [57, 65, 49, …]`) become the text (`model: "9A1…"`), trailing NULs dropped.
 fn readable(debug: &str) -> String {
@@ -352,6 +386,15 @@ fn readable(debug: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hex_bytes_in_one_pass_agree_with_the_token_parser() {
+        assert_eq!(hex_bytes(b"00 1b ff"), Some(vec![0, 0x1b, 0xff]));
+        assert_eq!(hex_bytes(b"00  1B "), Some(vec![0, 0x1b]));
+        for bad in [&b"0"[..], b"001", b"0g", b"00 1", b"+1"] {
+            assert_eq!(hex_bytes(bad), None, "{:?}", std::str::from_utf8(bad));
+        }
+    }
 
     #[test]
     fn byte_arrays_of_text_read_as_text() {
