@@ -349,6 +349,20 @@ fn exports_of(dir: &std::path::Path) {
         assert_eq!(feat["geometry"]["coordinates"][1], s["position"]["lat_deg"]);
         assert_eq!(feat["properties"]["mean_azimuth_deg"], s["mean_azimuth_deg"]);
     }
+    // The report takes the plan's units from the journal, and --units over them.
+    let text = |extra: &[&str]| {
+        let o = Command::new(bin())
+            .current_dir(dir)
+            .args(["survey", "report", "survey.jsonl"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    assert!(text(&[]).contains("mil (6000)"), "the plan's units (deg, dms, mil6000)");
+    let gon = text(&["--units", "gon"]);
+    assert!(gon.contains("gon") && !gon.contains("mil (6000)"), "{gon}");
     // The lines as CSV: one row per line, the same grid azimuths.
     let o = Command::new(bin())
         .current_dir(dir)

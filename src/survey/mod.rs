@@ -224,6 +224,9 @@ pub struct Entry {
     /// Lines read at the station (from the plan).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub lines: Vec<Line>,
+    /// The plan's units, for `survey report` (absent in older journals).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<Vec<crate::units::AngleUnit>>,
     /// The measurement.
     pub measurement: Measurement,
 }

@@ -285,7 +285,8 @@ fn measure_one(
         drop(progress);
         let e = match run {
             Ok(m) => {
-                let e = entry(st, r, position.clone(), s.grid, m);
+                let mut e = entry(st, r, position.clone(), s.grid, m);
+                e.units = s.plan.units.clone();
                 j.write(&e)?;
                 let (az, p90) = (e.measurement.azimuth.deg, e.measurement.azimuth.p90_deg);
                 j.entries.push(e);

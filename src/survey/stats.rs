@@ -321,6 +321,7 @@ pub fn entry(
         target: station.target.clone(),
         known_azimuth_deg: station.known_azimuth,
         lines: station.lines.clone(),
+        units: None,
         measurement: m,
     }
 }

@@ -61,9 +61,9 @@ pub enum SurveyCmd {
         /// The lines' azimuths as CSV on stdout (station, to, true and grid azimuth, σ).
         #[arg(long, conflicts_with = "json")]
         lines_csv: bool,
-        /// Units.
-        #[arg(long, value_delimiter = ',', default_values = ["deg", "dms"], value_parser = parse_unit)]
-        units: Vec<AngleUnit>,
+        /// Units (default: the plan's, as the journal recorded them, else deg,dms).
+        #[arg(long, value_delimiter = ',', value_parser = parse_unit)]
+        units: Option<Vec<AngleUnit>>,
         /// Also write the line azimuths as GNU Gama gama-local XML (grid azimuths,
         /// degrees d-m-s, σ in arcseconds) to this file, for a network adjustment.
         #[arg(long, value_name = "FILE")]
@@ -84,7 +84,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             report:
                 Some(SurveyCmd::Report { journal, json, csv, lines_csv, units, gama, geojson, plot }),
             ..
-        } => report(&journal, json, csv, &units, &Exports { gama, geojson, plot, lines_csv }),
+        } => report(&journal, json, csv, units, &Exports { gama, geojson, plot, lines_csv }),
         Args { plan: None, .. } => {
             Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
         }
@@ -124,7 +124,7 @@ fn report(
     journal: &std::path::Path,
     json: bool,
     csv: bool,
-    units: &[AngleUnit],
+    units: Option<Vec<AngleUnit>>,
     ex: &Exports,
 ) -> anyhow::Result<()> {
     use gyrocompass::survey;
@@ -144,7 +144,10 @@ fn report(
     } else if ex.lines_csv {
         print!("{}", survey::report_lines_csv(&st));
     } else {
-        print_stdout(&survey::report_text(&st, units));
+        let units = units
+            .or_else(|| j.entries.iter().find_map(|e| e.units.clone()))
+            .unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
+        print_stdout(&survey::report_text(&st, &units));
     }
     // The files after stdout; each written whole.
     let write = |p: &std::path::Path, text: &str| {
