@@ -32,8 +32,11 @@ pub struct AllanPoint {
     pub edf: f64,
 }
 
-/// Standard normal quantile of 0.95 (the two-sided p = 0.9 interval's ends).
-const Z95: f64 = 1.644_853_626_951_472_2;
+/// Standard normal quantile of 0.95 (the two-sided p = 0.9 interval's ends): the
+/// budget's p90 factor.
+const Z95: f64 = crate::solve::P90_FACTOR;
+/// Standard normal quantile of 0.975 (the two-sided p = 0.95 interval's ends).
+const Z975: f64 = 1.959_963_984_540_054;
 
 /// The p-quantile of χ²(ν) by Wilson and Hilferty's cube-root normal approximation
 /// (relative error below 1 % from ν = 3), for z the standard normal quantile of p.
@@ -294,11 +297,10 @@ pub fn fit_terms(points: &[AllanPoint], only: &[NoiseTerm]) -> Option<NoiseFit> 
                 // σ of c = v² scaled; δ(√v) = δv/(2√v), at p = 0.95 (1.96σ).
                 let sd = (inv[(j, j)] * inflate).sqrt();
                 let value = v.sqrt();
-                let unc = 1.959_964 * sd / (2.0 * value);
+                let unc = Z975 * sd / (2.0 * value);
                 // Where the interval reaches 0 the first-order form fails: the
                 // upper end is then √(v + 1.96 sd).
-                let unc =
-                    if 1.959_964 * sd >= v { (v + 1.959_964 * sd).sqrt() - value } else { unc };
+                let unc = if Z975 * sd >= v { (v + Z975 * sd).sqrt() - value } else { unc };
                 FittedTerm { term: t, value, uncertainty: unc }
             }
             None => {

@@ -375,7 +375,7 @@ fn record_into(
                     for s in b {
                         if s.index != from {
                             return Err(CharacteriseError::Config(format!(
-                                "sample index {} where {from} was asked",
+                                "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",
                                 s.index
                             )));
                         }

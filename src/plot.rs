@@ -6,8 +6,8 @@ use plotters::prelude::*;
 use crate::allan::{AllanPoint, NoiseFit};
 use crate::units::rad_s_to_deg_h;
 
-/// Size of every plot, px.
-pub const SIZE: (u32, u32) = (800, 560);
+/// Size of the Allan plot, px.
+pub const SIZE_PX: (u32, u32) = (800, 560);
 
 fn err(e: impl std::fmt::Display) -> String {
     format!("plot: {e}")
@@ -22,7 +22,7 @@ pub fn allan_svg(
 ) -> Result<String, String> {
     let mut out = String::new();
     {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        let root = SVGBackend::with_string(&mut out, SIZE_PX).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         if points.is_empty() {
             return Err("plot: no Allan deviation points".into());

@@ -20,6 +20,11 @@ pub struct AngleOut {
     pub p90_deg: Option<f64>,
 }
 
+/// Text made safe inside XML or HTML elements and attribute values.
+pub fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
 /// The program that wrote a result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Program {

@@ -153,7 +153,9 @@ impl Sequencer<'_> {
                 }
             }
             check_rate(label, &samples, &info)?;
-            progress.dwell_trace(&DwellTrace::from_samples(label, position, &samples, 1.0));
+            if progress.wants_traces() {
+                progress.dwell_trace(&DwellTrace::from_samples(label, position, &samples, 1.0));
+            }
             let t0 = samples[0].time_s();
             let dwell = dwell_of(label, position, encoder_deg, &samples, &info);
             let (aa, ab) = (dwell.accel_a_g, dwell.accel_b_g);

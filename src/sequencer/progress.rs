@@ -34,6 +34,11 @@ pub trait Progress {
     /// A dwell was accepted: its 1-s trace (for plots). A dwell measured again
     /// comes again with the same label.
     fn dwell_trace(&mut self, _trace: &DwellTrace) {}
+    /// Whether [`Progress::dwell_trace`] is wanted (building a trace costs a pass
+    /// over the dwell's samples; off for the benchmark).
+    fn wants_traces(&self) -> bool {
+        false
+    }
 }
 
 /// One accepted dwell in 1-s blocks of device time, for people to look at.

@@ -2,11 +2,8 @@
 //! azimuths as observations for a network adjustment) and GeoJSON (the stations).
 
 use super::StationStats;
+use crate::report::xml_escape as esc;
 use crate::units::wrap_deg_360;
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
 
 /// Degrees as gama-local's sexagesimal string `d-m-s.sss` (non-negative, < 360).
 pub fn gama_dms(deg: f64) -> String {

@@ -22,7 +22,7 @@ pub fn write_above(buf: &[u8]) -> std::io::Result<()> {
 /// Width the whole line keeps within, columns.
 pub const COLUMNS: usize = 80;
 /// Columns the template takes before the message: "⠋ 00:12:34 [" + 8 + "] 100% ~12m   ".
-const FIXED: usize = 2 + 9 + 1 + 8 + 2 + 5 + 7;
+const FIXED_COLUMNS: usize = 2 + 9 + 1 + 8 + 2 + 5 + 7;
 
 fn fit(s: &str, n: usize) -> String {
     if s.chars().count() <= n {
@@ -86,7 +86,7 @@ impl ProgressBar {
             } else {
                 format!("{} · {}", self.phase, self.estimate)
             };
-            b.set_message(fit(&msg, COLUMNS - FIXED));
+            b.set_message(fit(&msg, COLUMNS - FIXED_COLUMNS));
         }
     }
 
@@ -117,6 +117,10 @@ impl Progress for ProgressBar {
             Some(t) => *t = trace.clone(),
             None => self.traces.push(trace.clone()),
         }
+    }
+
+    fn wants_traces(&self) -> bool {
+        true
     }
 
     fn wants_live(&self) -> bool {
@@ -165,7 +169,10 @@ impl Progress for ProgressBar {
 
     fn estimate(&mut self, azimuth_deg: f64, sigma_deg: f64) {
         self.estimate = if sigma_deg.is_finite() {
-            format!("{azimuth_deg:.3}° ±{:.1}′ p90", sigma_deg * 60.0 * 1.644_853_6)
+            format!(
+                "{azimuth_deg:.3}° ±{:.1}′ p90",
+                sigma_deg * 60.0 * gyrocompass::solve::P90_FACTOR
+            )
         } else {
             format!("rough {azimuth_deg:.1}°")
         };

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
-use gyrocompass::report::Measurement;
+use gyrocompass::report::{xml_escape as esc, Measurement};
 use gyrocompass::sequencer::DwellTrace;
 use gyrocompass::units::AngleUnit;
 
@@ -205,11 +205,6 @@ fn close_page(h: &mut String) {
         ),
     ]));
     h.push_str("</table>\n</body></html>\n");
-}
-
-/// Text as HTML.
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 fn row(cells: &[String]) -> String {
