@@ -11,9 +11,10 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::profile::Profile;
-use crate::scheme::Scheme;
-use crate::sequencer::{measure_on, MeasureConfig, NoProgress};
+use crate::scheme::{Scheme, Timing};
+use crate::sequencer::{measure_on, MeasureConfig, NoProgress, StopRule};
 use crate::sim::Scenario;
+use crate::solve::target::expected_device_time_s;
 use crate::solve::{a_priori_budget, SolveOptions};
 use crate::transport::sim::SimTransport;
 use crate::units::{arcsec_to_rad, wrap_rad_pi};
@@ -121,8 +122,9 @@ pub struct ConfigResult {
     pub first_failure: Option<String>,
     /// The "+" dwell of this configuration, s (`--target` chooses it).
     pub dwell_s: f64,
-    /// Device time of a measurement, from power-up to the end of its last dwell, s:
-    /// the mean, the 90th percentile and the most.
+    /// Device time of a measurement, from its first dwell's start to its last one's
+    /// end (what the seed's "8 minutes" counts), s: the mean, the 90th percentile
+    /// and the most.
     pub device_time_s: f64,
     /// See `device_time_s`.
     pub device_time_p90_s: f64,
@@ -158,6 +160,9 @@ pub struct Plan {
     /// The host's a priori profile (`--profile-file`, e.g. from `characterise`)
     /// instead of the named one; the simulated units keep the named profile's physics.
     pub host_profile: Option<Profile>,
+    /// The preliminary dwells and the device time around the dwells (the seed's
+    /// by default; `measure --target` uses `Timing::fast`).
+    pub timing: Timing,
 }
 
 impl Plan {
@@ -169,12 +174,26 @@ impl Plan {
         }
     }
 
+    /// The timing of every run.
+    pub fn timing(&self) -> Timing {
+        self.timing.clone()
+    }
+
+    /// The stop rule of configuration `c` (with a target): at most twice the
+    /// expected device time of its planned dwell.
+    fn stop_for(&self, c: &Config, dwell_s: f64) -> Option<StopRule> {
+        let (target_deg, confidence) = self.target?;
+        let expected = expected_device_time_s(c.scheme, dwell_s, &self.timing());
+        Some(StopRule { target_deg, confidence, max_time_s: 2.0 * expected })
+    }
+
     /// The "+" dwell of configuration `c`, s: `dwell_s`, or the one its target asks.
     pub fn dwell_for(&self, c: &Config) -> Result<f64, crate::error::InputError> {
         let Some((t, conf)) = self.target else { return Ok(self.dwell_s) };
         let profile = self.host_profile(c)?;
         let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
-        crate::solve::target::dwell_for_target(&profile, c.lat_deg, c.scheme, t, conf, q)
+        let timing = self.timing();
+        crate::solve::target::dwell_for_target(&profile, c.lat_deg, c.scheme, t, conf, q, &timing)
             .map(|(d, _)| d)
             .map_err(|e| e.to_string().into())
     }
@@ -187,7 +206,7 @@ struct Run {
     sigma_deg: f64,
     p90_deg: f64,
     wall_s: f64,
-    /// Device time from power-up to the end of the last dwell, s.
+    /// Device time from the first dwell's start to the last one's end, s.
     device_s: f64,
 }
 
@@ -239,7 +258,8 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         lat_deg: cfg.lat_deg,
         lat_auto: plan.lat_auto,
         scheme: cfg.scheme,
-        preliminary_s: 10.0,
+        timing: plan.timing(),
+        stop: plan.stop_for(cfg, dwell_s),
         dwell_s,
         profile,
         solve: SolveOptions::default(),
@@ -266,7 +286,7 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         sigma_deg: m.azimuth.sigma_deg,
         p90_deg: m.azimuth.p90_deg.unwrap_or(f64::NAN),
         wall_s: t.elapsed().as_secs_f64(),
-        device_s: m.phases.iter().map(|p| p.start_s + p.duration_s).fold(0.0, f64::max),
+        device_s: m.duration_s,
     })
 }
 

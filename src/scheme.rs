@@ -124,6 +124,70 @@ pub fn plan(scheme: Scheme, plus_position: u8, dwell_s: f64) -> Vec<PlannedDwell
     }
 }
 
+/// Settling after a platform lock before a dwell may start, s of device time.
+pub const SETTLE_S: f64 = 0.2;
+
+/// How a measurement spends its device time around the scheme's dwells.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timing {
+    /// Positions of the two preliminary dwells (not opposite).
+    pub preliminary_positions: [u8; 2],
+    /// Each preliminary dwell, s of device time.
+    pub preliminary_s: f64,
+    /// Start each dwell on a whole second of device time (the seed's method, and
+    /// what captures made before the fast timing recorded); otherwise as soon as
+    /// the platform has settled.
+    pub whole_second_start: bool,
+    /// A classic measurement dwells first at whichever of "+" and "−" is the
+    /// shorter turn from the last preliminary dwell.
+    pub nearer_first: bool,
+}
+
+/// The fast timing's preliminary dwell, s: long enough that the rough azimuth is
+/// limited by the unknown zero drift (0.5 °/h, about 3.4° at 55.7°), not by the
+/// counter (about 1° in 3 s), and no longer, since its data count in the fine fit at
+/// about half the weight of a second at east–west.
+pub const FAST_PRELIMINARY_S: f64 = 3.0;
+
+impl Timing {
+    /// The seed's timing: 10-s preliminary dwells at positions 0 and 4, dwells on
+    /// whole seconds, "+" first.
+    pub fn seed(preliminary_s: f64) -> Timing {
+        Timing {
+            preliminary_positions: [0, 4],
+            preliminary_s,
+            whole_second_start: true,
+            nearer_first: false,
+        }
+    }
+
+    /// The timing of a measurement that stops at a target or a time: short
+    /// preliminary dwells one step apart, no idle time, the nearer fine position
+    /// first.
+    pub fn fast(preliminary_s: f64) -> Timing {
+        Timing {
+            preliminary_positions: [0, 1],
+            preliminary_s,
+            whole_second_start: false,
+            nearer_first: true,
+        }
+    }
+
+    /// The fine dwells of `scheme` in the order this timing takes them, from the
+    /// last preliminary position.
+    pub fn order(&self, scheme: Scheme, plus_position: u8, dwell_s: f64) -> Vec<PlannedDwell> {
+        let mut p = plan(scheme, plus_position, dwell_s);
+        let from = self.preliminary_positions[1];
+        if self.nearer_first
+            && scheme == Scheme::Classic
+            && steps_between(from, p[1].position) < steps_between(from, p[0].position)
+        {
+            p.swap(0, 1);
+        }
+        p
+    }
+}
+
 /// Platform angle of a position, degrees.
 pub fn position_deg(position: u8) -> f64 {
     position as f64 * STEP_DEG

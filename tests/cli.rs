@@ -255,9 +255,14 @@ fn self_test_runs_the_units_built_in_test() {
     assert_eq!(v["failed"].as_array().unwrap().len(), 0);
 }
 
+fn plan_device_time(v: &serde_json::Value) -> f64 {
+    v["schemes"][0]["device_time_s"].as_f64().unwrap()
+}
+
 #[test]
-fn a_target_chooses_the_dwell_before_measuring_and_plan_shows_it() {
-    // `plan` and `measure --target` agree on the dwell; the unit is mandatory.
+fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
+    // `plan` and `measure --target` agree on the plan; the last dwell ends when the
+    // measurement's own bound reaches the target.
     let o = run(&["plan", "--lat", "55.7", "--target", "10′", "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -268,9 +273,14 @@ fn a_target_chooses_the_dwell_before_measuring_and_plan_shows_it() {
     let o = run(&["measure", "--lat", "55.7", "--port", "sim", "--target", "10arcmin"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let plus = m["phases"].as_array().unwrap().iter().find(|p| p["name"] == "plus").unwrap();
-    assert!((plus["duration_s"].as_f64().unwrap() - d).abs() < 1.0, "{plus} vs {d}");
-    assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("dwell {d:.0} s chosen")));
+    let first = &m["phases"][2];
+    assert!((first["duration_s"].as_f64().unwrap() - d).abs() < 1.0, "{first} vs {d}");
+    assert!(m["azimuth"]["p90_deg"].as_f64().unwrap() <= 10.0 / 60.0, "{}", m["azimuth"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("plan: dwells of {d:.0} s")));
+    // The measurement takes about the time the plan says (the last dwell varies
+    // with the noise the data show).
+    let (took, planned) = (m["duration_s"].as_f64().unwrap(), plan_device_time(&v));
+    assert!(took > 0.75 * planned && took < 1.5 * planned, "{took} s vs {planned} s");
     for bad in [
         vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "10"],
         vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "1″"],

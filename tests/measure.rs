@@ -6,8 +6,11 @@ mod common;
 use gyrocompass::profile::Profile;
 use gyrocompass::report::Measurement;
 use gyrocompass::scheme::Scheme;
+use gyrocompass::scheme::Timing;
+use gyrocompass::sequencer::StopRule;
 use gyrocompass::sequencer::{measure_on, MeasureConfig, MeasureError, NoProgress};
 use gyrocompass::sim::Scenario;
+use gyrocompass::solve::target::Confidence;
 use gyrocompass::solve::SolveOptions;
 use gyrocompass::transport::sim::SimTransport;
 use gyrocompass::units::wrap_rad_pi;
@@ -17,13 +20,51 @@ fn cfg(scheme: Scheme) -> MeasureConfig {
         lat_deg: 55.7,
         lat_auto: false,
         scheme,
-        preliminary_s: 10.0,
+        timing: Timing::seed(10.0),
         dwell_s: 230.0,
         profile: Profile::named("dup4").unwrap(),
         solve: SolveOptions::default(),
         retry_on_motion: 0,
         return_home: true,
+        stop: None,
     }
+}
+
+#[test]
+fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out() {
+    let target = 10.0 / 60.0;
+    let rule =
+        |max_time_s| StopRule { target_deg: target, confidence: Confidence::P90, max_time_s };
+    let fast = MeasureConfig {
+        timing: Timing::fast(3.0),
+        dwell_s: 113.0,
+        stop: Some(rule(600.0)),
+        ..cfg(Scheme::Classic)
+    };
+    let mut lengths = vec![];
+    for (seed, az) in [(1, 37.5), (2, 200.0), (3, 300.0)] {
+        let m = run(&format!("azimuth={az},seed={seed}"), fast.clone()).unwrap();
+        let p90 = m.azimuth.p90_deg.unwrap();
+        // Reached: the bound the result reports is the one the rule stopped on.
+        assert!(p90 <= target, "seed {seed}: p90 {p90}");
+        assert!(err_deg(&m, az).abs() < 3.0 * m.azimuth.sigma_deg, "seed {seed}");
+        assert!(m.warnings.iter().all(|w| !w.contains("not reached")), "{:?}", m.warnings);
+        // Fast timing: 3-s preliminary dwells at 0 and 1, no wait for whole seconds.
+        let ph = &m.phases;
+        assert_eq!((ph[0].position, ph[1].position), (0, 1));
+        assert!((ph[0].duration_s - 3.0).abs() < 0.02);
+        assert!(ph.iter().any(|p| (p.start_s - p.start_s.round()).abs() > 0.01), "{ph:?}");
+        // The last dwell ends by the rule, not at the plan's 113 s.
+        lengths.push(ph[3].duration_s);
+        assert!((ph[2].duration_s - 113.0).abs() < 0.02);
+    }
+    assert!(lengths.iter().any(|l| (l - 113.0).abs() > 1.0), "{lengths:?}");
+    // The time runs out first: the result is given, and says so.
+    let short = MeasureConfig { stop: Some(rule(180.0)), ..fast };
+    let m = run("seed=4", short).unwrap();
+    assert!(m.duration_s <= 180.0 + 0.5, "{}", m.duration_s);
+    assert!(m.azimuth.p90_deg.unwrap() > target);
+    assert!(m.warnings.iter().any(|w| w.contains("not reached")), "{:?}", m.warnings);
 }
 
 fn run(spec: &str, c: MeasureConfig) -> Result<Measurement, MeasureError> {

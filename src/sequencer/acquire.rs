@@ -8,6 +8,10 @@ use super::*;
 pub(super) struct Window {
     lock_at_s: Option<f64>,
     dwell_us: u64,
+    whole_second: bool,
+    /// The latest end, µs of device uptime (a stop rule's time limit), if any; a
+    /// dwell keeps at least 2 s.
+    max_end_us: Option<u64>,
 }
 
 /// Take one batch of samples into a dwell: every sample's index must be the one
@@ -34,14 +38,17 @@ pub(super) fn take_batch(
             }
         }
         *from = from.wrapping_add(1);
-        // Dwells start on a whole second of device time at least SETTLE_S after the
-        // platform locked: the clutch's vibration has died down, and the windows do
-        // not depend on how long the link took (retries shift requests, never windows).
+        // Dwells start SETTLE_S after the platform locked (on the next whole second
+        // of device time in the seed's timing): the clutch's vibration has died down,
+        // and the windows do not depend on how long the link took (retries shift
+        // requests, never windows).
         let (start_us, end_us) = *window.get_or_insert_with(|| {
             let t0 = s.time_us as f64 * 1e-6;
             let t = w.lock_at_s.filter(|l| *l <= t0).unwrap_or(t0) + SETTLE_S;
-            let start = (t.ceil().max(t0) * 1e6) as u64;
-            (start, start + w.dwell_us)
+            let t = if w.whole_second { t.ceil() } else { t };
+            let start = (t.max(t0) * 1e6).round() as u64;
+            let end = start + w.dwell_us;
+            (start, w.max_end_us.map_or(end, |m| end.min(m.max(start + 2_000_000))))
         });
         if s.time_us < start_us {
             continue;
@@ -85,6 +92,12 @@ impl Sequencer<'_> {
     /// running, for a progress display that asks for it; None until the method's
     /// dwells can give one (from the first "−" data on in the classic scheme).
     fn live_estimate(&self, label: &str, samples: &[Reading]) -> Option<(f64, f64)> {
+        let sol = self.solve_so_far(label, samples)?;
+        Some((wrap_deg_360(sol.heading_rad.to_degrees()), sol.heading_sigma_rad.to_degrees()))
+    }
+
+    /// The solution from every dwell so far and the samples of the one running.
+    fn solve_so_far(&self, label: &str, samples: &[Reading]) -> Option<Solution> {
         if self.live_fine.is_empty() || samples.len() < 2 {
             return None;
         }
@@ -100,8 +113,61 @@ impl Sequencer<'_> {
             profile: self.cfg.profile.clone(),
             options: self.cfg.solve.clone(),
         };
-        let sol = solve::solve(&input).ok()?;
-        Some((wrap_deg_360(sol.heading_rad.to_degrees()), sol.heading_sigma_rad.to_degrees()))
+        solve::solve(&input).ok()
+    }
+
+    /// The stop rule's verdict at the end of a window: stop, or read on to this
+    /// device time (µs). Solves with what has been read; predicts the length the
+    /// target needs from the terms that fall as 1/√T (white noise and counter) and
+    /// those that do not.
+    fn stop_or_extend(&mut self, rule: &StopRule, label: &str, samples: &[Reading]) -> Option<u64> {
+        let last = samples.last()?;
+        let now_s = last.time_s();
+        let elapsed = now_s - self.started_s.unwrap_or(now_s);
+        let Some(sol) = self.solve_so_far(label, samples) else {
+            // No solution from the partial data (it would be rare): stop here, and
+            // the final solve says why.
+            return None;
+        };
+        let b = &sol.budget;
+        let bound = rule.confidence.of(b);
+        if bound <= rule.target_deg {
+            tracing::info!(bound_deg = bound, elapsed_s = elapsed, "target reached");
+            return None;
+        }
+        // (Within a sample of the limit: the window ends on the first sample at it.)
+        if elapsed >= rule.max_time_s - 0.02 {
+            let msg = format!(
+                "the target {:.2}′ was not reached within {:.1} min of device time: the bound is {:.2}′ ({})",
+                rule.target_deg * 60.0,
+                rule.max_time_s / 60.0,
+                bound * 60.0,
+                conf_word(rule.confidence)
+            );
+            tracing::warn!("{msg}");
+            self.warnings.push(msg);
+            return None;
+        }
+        use crate::solve::Term;
+        let falling: f64 = [Term::GyroNoise, Term::PulseQuantisation]
+            .iter()
+            .filter_map(|t| b.term(*t))
+            .map(|x| x * x)
+            .sum();
+        let fixed = (b.sigma_deg.powi(2) - falling).max(0.0);
+        let sigma_t = rule.target_deg * b.sigma_deg / bound;
+        let t_fine: f64 = self.live_fine.iter().map(|d| d.duration_s()).sum::<f64>()
+            + (now_s - samples[0].time_s());
+        let more_s = if sigma_t * sigma_t > fixed {
+            let need = t_fine * falling / (sigma_t * sigma_t - fixed);
+            ((need - t_fine) * 1.02 + 0.5).max(1.0)
+        } else {
+            // Out of reach whatever the time: read to the limit, then say so.
+            f64::INFINITY
+        };
+        let to_s = (now_s + more_s).min(self.started_s.unwrap_or(now_s) + rule.max_time_s);
+        tracing::debug!(bound_deg = bound, elapsed_s = elapsed, to_s, "dwell extended");
+        Some((to_s.max(now_s + 0.01) * 1e6).round() as u64)
     }
 
     pub(super) fn acquire(
@@ -109,6 +175,7 @@ impl Sequencer<'_> {
         kind: DwellKind,
         position: u8,
         dwell_s: f64,
+        stop: Option<&StopRule>,
         progress: &mut dyn Progress,
     ) -> Result<Acquired, MeasureError> {
         let label_owned = kind.to_string();
@@ -132,7 +199,7 @@ impl Sequencer<'_> {
                 dwell_s,
             );
             self.live_encoder_deg = encoder_deg;
-            let (samples, early) = self.samples(label, dwell_s, progress)?;
+            let (samples, early) = self.samples(label, dwell_s, stop, progress)?;
             let info = self.info().clone();
             // A counter at its limit or jumping is a fault of the unit, not motion.
             check_counter(label, &samples, &info, &self.cfg.profile)?;
@@ -192,6 +259,7 @@ impl Sequencer<'_> {
         &mut self,
         label: &str,
         dwell_s: f64,
+        stop: Option<&StopRule>,
         progress: &mut dyn Progress,
     ) -> Result<(Vec<Reading>, Option<Motion>), MeasureError> {
         let period = self.info().sample_period_s;
@@ -208,7 +276,10 @@ impl Sequencer<'_> {
         // (start, end) of the dwell, µs of device uptime.
         let mut window: Option<(u64, u64)> = None;
         let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
-        let dwell_us = (dwell_s * 1e6).round() as u64;
+        // With a stop rule the window first ends where the rule first looks.
+        let first_s = if stop.is_some() { dwell_s * STOP_FIRST_CHECK } else { dwell_s };
+        let dwell_us = (first_s * 1e6).round() as u64;
+        let whole_second = self.cfg.timing.whole_second_start;
         let info = self.info().clone();
         let mut next_check_us = 0u64;
         let mut next_live_us = 0u64;
@@ -239,9 +310,21 @@ impl Sequencer<'_> {
                 Ok(batch) => {
                     polls_empty = 0;
                     let short = batch.len() < self.dev.batch_max();
-                    let w = Window { lock_at_s: self.lock_at_s, dwell_us };
+                    let max_end_us = stop.map(|r| {
+                        let s = self.started_s.unwrap_or(0.0) + r.max_time_s;
+                        (s * 1e6).round() as u64
+                    });
+                    let w =
+                        Window { lock_at_s: self.lock_at_s, dwell_us, whole_second, max_end_us };
                     if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
-                        break 'read;
+                        match stop.and_then(|r| self.stop_or_extend(r, label, &out)) {
+                            Some(to_us) => {
+                                if let Some(w) = window.as_mut() {
+                                    w.1 = to_us;
+                                }
+                            }
+                            None => break 'read,
+                        }
                     }
                     if let (Some(first), Some(last)) = (out.first(), out.last()) {
                         let done = (last.time_us - first.time_us) as f64 * 1e-6;
@@ -285,7 +368,10 @@ impl Sequencer<'_> {
         }
         self.dev.stop_run(run).map_err(|e| self.explain(e))?;
         self.active_run = None;
-        self.total_left_s -= dwell_s;
+        self.total_left_s -= match (out.first(), out.last()) {
+            (Some(a), Some(b)) => (b.time_us - a.time_us) as f64 * 1e-6,
+            _ => dwell_s,
+        };
         if lost > 0 {
             let msg = format!(
                 "`{label}`: {lost} samples were overwritten in the unit before they were read (the host or the line too slow to carry them all); the cumulative counter keeps their angle, only time resolution is lost"

@@ -22,13 +22,13 @@ use crate::link::LinkError;
 use crate::profile::Profile;
 use crate::quality::{detect_motion, Motion};
 use crate::report::{DeviceOut, Measurement, PhaseOut, RunFacts};
-use crate::scheme::{plan, position_deg, DwellKind, Scheme, STEP_DEG};
+use crate::scheme::{position_deg, DwellKind, Scheme, Timing, STEP_DEG};
 use crate::solve::checks::Check;
+use crate::solve::target::Confidence;
 use crate::solve::{self, Dwell, Solution, SolveError, SolveInput, SolveOptions};
 use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
 
-/// Settling time after a turn before a dwell may start, s of device time.
-pub const SETTLE_S: f64 = 0.2;
+pub use crate::scheme::SETTLE_S;
 
 /// Device time a dwell must span before motion is looked for while it runs, s.
 pub const EARLY_MOTION_MIN_S: f64 = 10.0;
@@ -46,9 +46,10 @@ pub struct MeasureConfig {
     pub lat_auto: bool,
     /// Scheme.
     pub scheme: Scheme,
-    /// Each preliminary dwell, s of device time.
-    pub preliminary_s: f64,
-    /// The "+" dwell of the classic scheme (every scheme: total 2×), s.
+    /// The preliminary dwells, and how device time is spent around the dwells.
+    pub timing: Timing,
+    /// The "+" dwell of the classic scheme (every scheme: total 2×), s: with `stop`,
+    /// the plan the last dwell starts from.
     pub dwell_s: f64,
     /// A priori instrument figures.
     pub profile: Profile,
@@ -58,7 +59,37 @@ pub struct MeasureConfig {
     pub retry_on_motion: u32,
     /// Turn back to position 0 at the end.
     pub return_home: bool,
+    /// End the last fine dwell when the a posteriori bound reaches a target.
+    pub stop: Option<StopRule>,
 }
+
+/// When the last fine dwell ends: as soon as the measurement's own a posteriori
+/// bound (every dwell so far and the samples of this one, solved as at the end)
+/// reaches the target, or when the time runs out. The bound is a function of the
+/// design and of the noise level the data show, not of the azimuth they give, so
+/// stopping on it leaves the error bar's coverage as it is (shown by Monte Carlo,
+/// `docs/performance.md`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StopRule {
+    /// The target, degrees, at `confidence`.
+    pub target_deg: f64,
+    /// Which figure the target bounds.
+    pub confidence: Confidence,
+    /// Longest device time of the measurement, s from its first dwell's start: the
+    /// last dwell ends there, target reached or not (and the result says so).
+    pub max_time_s: f64,
+}
+
+fn conf_word(c: Confidence) -> &'static str {
+    match c {
+        Confidence::P90 => "p = 0.9",
+        Confidence::Sigma => "1σ",
+    }
+}
+
+/// Where the stop rule first looks, as a share of the last dwell's planned length:
+/// the a posteriori bound may reach the target before the a priori plan does.
+const STOP_FIRST_CHECK: f64 = 0.8;
 
 /// Why a measurement failed.
 #[derive(Debug, thiserror::Error)]
@@ -143,6 +174,8 @@ pub struct Sequencer<'a> {
     live_fine: Vec<Dwell>,
     /// Encoder angle of the dwell running, degrees.
     live_encoder_deg: f64,
+    /// Device time of the first dwell's start, s.
+    started_s: Option<f64>,
 }
 
 impl<'a> Sequencer<'a> {
@@ -163,7 +196,13 @@ impl<'a> Sequencer<'a> {
             live_pre: vec![],
             live_fine: vec![],
             live_encoder_deg: 0.0,
+            started_s: None,
         }
+    }
+
+    /// The dwells' planned device time, s.
+    fn planned_s(&self) -> f64 {
+        2.0 * self.cfg.timing.preliminary_s + 2.0 * self.cfg.dwell_s
     }
 
     /// Stop here if a stop was requested (a signal, or a replayed interruption).
@@ -300,8 +339,14 @@ impl<'a> Sequencer<'a> {
         let mut pre = vec![];
         self.live_pre.clear();
         self.live_fine.clear();
-        for p in solve::PRELIMINARY_POSITIONS {
-            pre.push(self.acquire(DwellKind::Preliminary, p, self.cfg.preliminary_s, progress)?);
+        let timing = self.cfg.timing.clone();
+        for p in timing.preliminary_positions {
+            let a =
+                self.acquire(DwellKind::Preliminary, p, timing.preliminary_s, None, progress)?;
+            if pre.is_empty() {
+                self.started_s = Some(a.phase.start_s);
+            }
+            pre.push(a);
         }
         self.live_pre = pre.iter().map(|a: &Acquired| a.dwell.clone()).collect();
         let pre_dwells: Vec<Dwell> = pre.iter().map(|a| a.dwell.clone()).collect();
@@ -324,9 +369,12 @@ impl<'a> Sequencer<'a> {
         tracing::info!(rough_deg = wrap_deg_360(rough.to_degrees()), plus, "preliminary done");
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
         let mut fine = vec![];
-        for d in plan(self.cfg.scheme, plus, self.cfg.dwell_s) {
-            let a = self.acquire(d.kind, d.position, d.dwell_s, progress)?;
-            if progress.wants_live() {
+        let order = timing.order(self.cfg.scheme, plus, self.cfg.dwell_s);
+        let last = order.len() - 1;
+        for (k, d) in order.into_iter().enumerate() {
+            let stop = self.cfg.stop.clone().filter(|_| k == last);
+            let a = self.acquire(d.kind, d.position, d.dwell_s, stop.as_ref(), progress)?;
+            if progress.wants_live() || self.cfg.stop.is_some() {
                 self.live_fine.push(a.dwell.clone());
             }
             fine.push(a);
@@ -385,7 +433,7 @@ impl<'a> Sequencer<'a> {
                 );
                 tracing::warn!("{msg}");
                 self.warnings.push(msg);
-                self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
+                self.total_left_s = self.planned_s();
                 continue;
             }
             return Err(MeasureError::Rejected(failed));
@@ -412,26 +460,42 @@ impl<'a> Sequencer<'a> {
         let wall = Instant::now();
         let started_utc = crate::report::utc_now();
         solve::check_latitude_deg(self.cfg.lat_deg)?;
-        if !(self.cfg.dwell_s >= 2.0 && self.cfg.preliminary_s >= 1.0) {
+        let t = &self.cfg.timing;
+        if !(self.cfg.dwell_s >= 2.0 && t.preliminary_s >= 1.0) {
             return Err(MeasureError::Config(format!(
                 "dwell {} s and preliminary {} s must be at least 2 s and 1 s",
-                self.cfg.dwell_s, self.cfg.preliminary_s
+                self.cfg.dwell_s, t.preliminary_s
             )));
+        }
+        let [p0, p1] = t.preliminary_positions;
+        if p0 >= 16 || p1 >= 16 || crate::scheme::steps_between(p0, p1).is_multiple_of(8) {
+            return Err(MeasureError::Config(format!(
+                "preliminary positions {p0} and {p1}: two positions 0–15, neither equal nor opposite"
+            )));
+        }
+        if let Some(r) = &self.cfg.stop {
+            if !(r.target_deg > 0.0 && r.max_time_s > 0.0) {
+                return Err(MeasureError::Config(format!(
+                    "a target of {}° within {} s",
+                    r.target_deg, r.max_time_s
+                )));
+            }
         }
         progress.phase(Phase::Identify, "identify", 0, 0.0);
         self.dev.mark("identify");
         self.identify()?;
         let stats0 = self.dev.link_stats();
-        self.total_left_s = 2.0 * self.cfg.preliminary_s + 2.0 * self.cfg.dwell_s;
+        self.total_left_s = self.planned_s();
 
         let (pre, fine, input, sol) = self.measure_checked(progress)?;
-        let a_priori = solve::a_priori_budget(
+        let a_priori = solve::a_priori_budget_timed(
             &input.profile,
             input.lat_rad.to_degrees(),
             self.cfg.scheme,
             self.cfg.dwell_s,
             input.pulse_rad,
             &self.cfg.solve,
+            &self.cfg.timing,
         )?;
         progress.estimate(
             wrap_deg_360(sol.heading_rad.to_degrees()),

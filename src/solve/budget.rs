@@ -12,7 +12,7 @@ use super::{
 };
 use crate::attitude::{sa_in_body, Attitude};
 use crate::profile::Profile;
-use crate::scheme::{plan, Scheme};
+use crate::scheme::{Scheme, Timing};
 use crate::units::{arcsec_to_rad, deg_h_to_rad_s, wrap_rad_pi};
 
 /// p = 0.9 two-sided quantile of the normal distribution: P(|X| ≤ 1.6449σ) = 0.9.
@@ -332,8 +332,8 @@ pub(super) fn tilt_sigmas(
     Ok((sp2.sqrt(), sr2.sqrt()))
 }
 
-/// The a priori budget of a scheme at a latitude: the sensitivity budget of a
-/// noise-free synthetic measurement, level, "+" SA pointing east.
+/// The a priori budget of a scheme at a latitude with the seed's timing (10-s
+/// preliminary dwells at 0 and 4): see [`a_priori_budget_timed`].
 pub fn a_priori_budget(
     profile: &Profile,
     lat_deg: f64,
@@ -342,13 +342,34 @@ pub fn a_priori_budget(
     pulse_rad: f64,
     options: &super::SolveOptions,
 ) -> Result<Budget, SolveError> {
+    let timing = Timing::seed(SynthOptions::default().preliminary_s);
+    a_priori_budget_timed(profile, lat_deg, scheme, dwell_s, pulse_rad, options, &timing)
+}
+
+/// The a priori budget of a scheme at a latitude: the sensitivity budget of a
+/// noise-free synthetic measurement, level, "+" SA pointing east, with the
+/// preliminary dwells and the order of `timing`.
+pub fn a_priori_budget_timed(
+    profile: &Profile,
+    lat_deg: f64,
+    scheme: Scheme,
+    dwell_s: f64,
+    pulse_rad: f64,
+    options: &super::SolveOptions,
+    timing: &Timing,
+) -> Result<Budget, SolveError> {
     super::check_latitude_deg(lat_deg)?;
     if !(dwell_s.is_finite() && dwell_s >= 2.0) {
         return Err(SolveError::TooFew(format!("dwell of {dwell_s} s")));
     }
     let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
     let lat = lat_deg.to_radians();
-    let (pre, fine) = synthesize(&truth, lat, &plan(scheme, 4, dwell_s), &SynthOptions::default());
+    let synth = SynthOptions {
+        preliminary_s: timing.preliminary_s,
+        preliminary_positions: timing.preliminary_positions,
+        ..SynthOptions::default()
+    };
+    let (pre, fine) = synthesize(&truth, lat, &timing.order(scheme, 4, dwell_s), &synth);
     let input = SolveInput {
         preliminary: pre,
         dwells: fine,

@@ -256,14 +256,18 @@ pub(super) fn core(
     let w_plus = accel_b_in_body(a0);
     let two_d = (0..p.n_fine).any(|i| (p.alpha[i] - a0).sin().abs() > 10f64.to_radians().sin());
 
-    let whole: Vec<Row> = (0..p.n_fine)
-        .map(|i| {
-            let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
-            let dy: f64 = inc.iter().map(|r| r.dy).sum();
-            Incr { dwell: i, t_a: inc[0].t_a, t_b: inc[inc.len() - 1].t_b, dy }
-        })
-        .collect();
-    let blocks: Vec<Row> = p.incr.clone();
+    // The preliminary dwells are rows of the fine fit too (every sample counts):
+    // with |Ω_h| known, a dwell at any position tells the Earth rate along the "+" SA
+    // through its own SA's share of it, the component across coming from the root.
+    let in_fit = |i: usize| i < p.n_fine || input.options.preliminary_in_fit;
+    let whole_of = |i: usize| {
+        let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
+        let dy: f64 = inc.iter().map(|r| r.dy).sum();
+        Incr { dwell: i, t_a: inc[0].t_a, t_b: inc[inc.len() - 1].t_b, dy }
+    };
+    let fine_whole: Vec<Row> = (0..p.n_fine).map(whole_of).collect();
+    let whole: Vec<Row> = (0..p.alpha.len()).filter(|&i| in_fit(i)).map(whole_of).collect();
+    let blocks: Vec<Row> = p.incr.iter().filter(|r| in_fit(r.dwell)).cloned().collect();
     let prior_a = deg_h_to_rad_s(input.profile.trend_deg_h_per_h) / 3600.0;
     let ncol_h = if two_d { 2 } else { 1 };
     let cross_rate = |x: f64| co * x + so * up.dot(&w_plus);
@@ -278,11 +282,25 @@ pub(super) fn core(
     // (symmetric, palindromic); otherwise, in Auto, blocks inside the dwells with the
     // profile's trend as a prior (a "+ −" run learns what its samples say of the trend,
     // and its budget carries only what remains); `samples`: blocks, no prior.
+    // The fine dwells alone must determine the Earth rate and the drift (a reversal):
+    // the preliminary rows refine that estimate, they do not stand in for it.
+    if fitter.fit(&fine_whole, false, None, 0.0).is_none() {
+        return Err(SolveError::Degenerate(
+            "the fine dwells' positions do not determine the Earth-rate components and the drift"
+                .into(),
+        ));
+    }
     let plans: Vec<(&[Row], bool, Option<f64>)> = match input.options.trend {
         TrendMode::Off => vec![(&whole, false, None)],
         TrendMode::Samples => vec![(&blocks, true, None)],
         TrendMode::Auto => {
-            let mut v: Vec<(&[Row], bool, Option<f64>)> = vec![(&whole, true, None)];
+            // "At no cost": the fine dwells' own means determine the trend (short
+            // preliminary dwells would, but poorly).
+            let means_do = fitter.fit(&fine_whole, true, None, 0.0).is_some();
+            let mut v: Vec<(&[Row], bool, Option<f64>)> = vec![];
+            if means_do {
+                v.push((&whole, true, None));
+            }
             if prior_a > 0.0 && blocks.len() > whole.len() {
                 v.push((&blocks, true, Some(prior_a)));
             }

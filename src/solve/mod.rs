@@ -27,7 +27,9 @@ mod synth;
 pub mod target;
 mod tilts;
 
-pub use budget::{a_priori_budget, paper_budget, Budget, BudgetTerm, Term, P90_FACTOR};
+pub use budget::{
+    a_priori_budget, a_priori_budget_timed, paper_budget, Budget, BudgetTerm, Term, P90_FACTOR,
+};
 pub use heading::preliminary_heading;
 pub use synth::{synthesize, SynthOptions, PRELIMINARY_POSITIONS};
 
@@ -144,6 +146,9 @@ pub struct SolveOptions {
     /// Prior weight of the profile's gyro noise, in degrees of freedom, against the
     /// noise seen in the data (see `docs/error-budget.md` §a posteriori).
     pub prior_dof: f64,
+    /// The preliminary dwells' gyro data are rows of the fine fit (not only of the
+    /// rough azimuth and the tilts).
+    pub preliminary_in_fit: bool,
 }
 
 impl Default for SolveOptions {
@@ -153,6 +158,7 @@ impl Default for SolveOptions {
             trend: TrendMode::Auto,
             block_s: 10.0,
             prior_dof: 50.0,
+            preliminary_in_fit: true,
         }
     }
 }
@@ -160,8 +166,8 @@ impl Default for SolveOptions {
 /// Everything the solver needs.
 #[derive(Debug, Clone)]
 pub struct SolveInput {
-    /// Rough dwells (preliminary): used for tilts and for the rough azimuth that
-    /// resolves the sign, not for the fine gyro estimate.
+    /// Rough dwells (preliminary): used for tilts, for the rough azimuth that
+    /// resolves the sign, and (`SolveOptions::preliminary_in_fit`) in the fine fit.
     pub preliminary: Vec<Dwell>,
     /// Fine dwells ("+", "−", …).
     pub dwells: Vec<Dwell>,

@@ -23,6 +23,7 @@ pub(super) struct Prepared {
     /// Dwell durations, s (fine dwells then preliminary).
     pub(super) dur: Vec<f64>,
     pub(super) n_fine: usize,
+    /// Angle increments over blocks of every dwell (fine dwells, then preliminary).
     pub(super) incr: Vec<Incr>,
     /// Mean rates of the preliminary dwells, rad/s.
     pub(super) pre_rate: Vec<f64>,
@@ -93,6 +94,10 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         p.dur.push(dur);
         if i < p.n_fine {
             p.fine_rate.push(d.mean_rate_rad_s());
+        } else {
+            p.pre_rate.push(d.mean_rate_rad_s());
+        }
+        {
             // Block boundaries about every `block` seconds; the last block is at
             // least half a block long.
             let mut bounds = vec![0usize];
@@ -114,8 +119,6 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
                 let (a, b) = (d.gyro[w[0]], d.gyro[w[1]]);
                 p.incr.push(Incr { dwell: i, t_a: a.0, t_b: b.0, dy: b.1 - a.1 });
             }
-        } else {
-            p.pre_rate.push(d.mean_rate_rad_s());
         }
     }
     Ok(p)

@@ -11,8 +11,10 @@ use nalgebra::Vector3;
 /// Timeline and drift of a synthetic measurement.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SynthOptions {
-    /// Each preliminary dwell (at positions 0 and 4), s.
+    /// Each preliminary dwell, s.
     pub preliminary_s: f64,
+    /// Positions of the preliminary dwells.
+    pub preliminary_positions: [u8; 2],
     /// Turn time per 22.5° step, s.
     pub turn_s_per_step: f64,
     /// Clutch lock time after a turn, s.
@@ -29,6 +31,7 @@ impl Default for SynthOptions {
     fn default() -> Self {
         SynthOptions {
             preliminary_s: 10.0,
+            preliminary_positions: PRELIMINARY_POSITIONS,
             turn_s_per_step: 1.0,
             lock_s: 0.3,
             sample_hz: 1.0,
@@ -38,7 +41,8 @@ impl Default for SynthOptions {
     }
 }
 
-/// Positions of the two preliminary dwells: the reference axis and 90° clockwise.
+/// Positions of the seed timing's two preliminary dwells: the reference axis and
+/// 90° clockwise (`crate::scheme::Timing`).
 pub const PRELIMINARY_POSITIONS: [u8; 2] = [0, 4];
 
 /// (preliminary dwells, fine dwells) for `plan`, noise-free.
@@ -88,7 +92,8 @@ pub fn synthesize(
             accel_noise_g_rthz: None,
         }
     };
-    let pre: Vec<Dwell> = PRELIMINARY_POSITIONS
+    let pre: Vec<Dwell> = opts
+        .preliminary_positions
         .iter()
         .map(|&p| dwell("preliminary", p, opts.preliminary_s, &mut t, &mut theta, &mut at))
         .collect();

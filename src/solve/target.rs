@@ -3,10 +3,9 @@
 //! the latitude and the scheme only, never at the data, so it cannot bias the error
 //! bar: the a posteriori bound of the measurement that follows keeps its coverage.
 
-use super::{a_priori_budget, Budget, SolveError, SolveOptions, P90_FACTOR};
+use super::{a_priori_budget_timed, Budget, SolveError, SolveOptions, P90_FACTOR};
 use crate::profile::Profile;
-use crate::scheme::{plan, steps_between, Scheme, POSITIONS};
-use crate::solve::synth::PRELIMINARY_POSITIONS;
+use crate::scheme::{steps_between, Scheme, Timing, POSITIONS};
 
 /// Which figure a target bounds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,33 +39,30 @@ impl Confidence {
 /// the DUP-4's nominal 0.82″.
 pub const NOMINAL_PULSE_ARCSEC: f64 = 0.82;
 
-/// Settling after a lock and the whole-second start of a dwell, s (on average).
-const SETTLE_S: f64 = 0.7;
-
-/// Expected device time of a whole measurement, s: the preliminary dwells, every
-/// turn (the "+" position averaged over the 16 it may be), every dwell and its
-/// settling. What the unit spends, not the host's wall time.
-pub fn expected_device_time_s(scheme: Scheme, dwell_s: f64, preliminary_s: f64) -> f64 {
-    // The turn and lock times of the synthetic timeline (the DUP-4's nominal).
+/// Expected device time of a whole measurement, s, from the first dwell's start to
+/// the last one's end (what the seed's "8 minutes" counts): the preliminary dwells,
+/// every turn and its lock, the settling, and every dwell, averaged over the 16
+/// positions "+" may be. What the unit spends, not the host's wall time.
+pub fn expected_device_time_s(scheme: Scheme, dwell_s: f64, timing: &Timing) -> f64 {
+    // The turn and lock times of the synthetic timeline (the DUP-4's nominal), and
+    // the settling after a lock (with the wait for a whole second, on average).
     let o = crate::solve::SynthOptions::default();
+    let settle = crate::scheme::SETTLE_S + if timing.whole_second_start { 0.5 } else { 0.0 };
     let turn = |a: u8, b: u8| {
         let s = steps_between(a, b) as f64;
         if s > 0.0 {
-            s * o.turn_s_per_step + o.lock_s
+            s * o.turn_s_per_step + o.lock_s + settle
         } else {
             0.0
         }
     };
     let mut total = 0.0;
     for plus in 0..POSITIONS {
-        let mut at = 0u8;
-        let mut t = 0.0;
-        for &p in PRELIMINARY_POSITIONS.iter() {
-            t += turn(at, p) + preliminary_s + SETTLE_S;
-            at = p;
-        }
-        for d in plan(scheme, plus, dwell_s) {
-            t += turn(at, d.position) + d.dwell_s + SETTLE_S;
+        let [p0, p1] = timing.preliminary_positions;
+        let mut t = timing.preliminary_s + turn(p0, p1) + timing.preliminary_s;
+        let mut at = p1;
+        for d in timing.order(scheme, plus, dwell_s) {
+            t += turn(at, d.position) + d.dwell_s;
             at = d.position;
         }
         total += t;
@@ -84,12 +80,13 @@ pub fn dwell_for_target(
     target_deg: f64,
     conf: Confidence,
     pulse_rad: f64,
+    timing: &Timing,
 ) -> Result<(f64, Budget), SolveError> {
     if !(target_deg.is_finite() && target_deg > 0.0) {
         return Err(SolveError::TooFew(format!("a target of {target_deg}°")));
     }
     let opts = SolveOptions::default();
-    let at = |d: f64| a_priori_budget(profile, lat_deg, scheme, d, pulse_rad, &opts);
+    let at = |d: f64| a_priori_budget_timed(profile, lat_deg, scheme, d, pulse_rad, &opts, timing);
     // A coarse scan (the bound need not fall monotonically: a walk and a trend grow
     // with time), then bisection between the last miss and the first hit.
     let (mut lo, mut best) = (None::<f64>, (f64::INFINITY, 0.0));
@@ -141,10 +138,10 @@ pub fn dwell_for_time(
     lat_deg: f64,
     scheme: Scheme,
     max_time_s: f64,
-    preliminary_s: f64,
+    timing: &Timing,
     pulse_rad: f64,
 ) -> Result<(f64, Budget), SolveError> {
-    let fixed = expected_device_time_s(scheme, 0.0, preliminary_s);
+    let fixed = expected_device_time_s(scheme, 0.0, timing);
     // Every scheme spends 2 × the "+" dwell in all.
     let d = ((max_time_s - fixed) / 2.0).floor();
     if d.is_nan() || d < 10.0 {
@@ -152,7 +149,8 @@ pub fn dwell_for_time(
             "{max_time_s:.0} s leaves no dwell: turns and preliminary dwells take {fixed:.0} s, and a dwell needs 10 s"
         )));
     }
-    let b = a_priori_budget(profile, lat_deg, scheme, d, pulse_rad, &SolveOptions::default())?;
+    let opts = SolveOptions::default();
+    let b = a_priori_budget_timed(profile, lat_deg, scheme, d, pulse_rad, &opts, timing)?;
     Ok((d, b))
 }
 
@@ -165,20 +163,22 @@ mod tests {
         let p = Profile::named("dup4").unwrap();
         let q = crate::units::arcsec_to_rad(0.82);
         let target = 10.0 / 60.0;
-        let (d, b) =
-            dwell_for_target(&p, 55.7, Scheme::Classic, target, Confidence::P90, q).unwrap();
+        let tm = Timing::fast(crate::scheme::FAST_PRELIMINARY_S);
+        let c = Scheme::Classic;
+        let (d, b) = dwell_for_target(&p, 55.7, c, target, Confidence::P90, q, &tm).unwrap();
         assert!(b.p90_deg <= target, "{} > {target}", b.p90_deg);
-        let shorter =
-            a_priori_budget(&p, 55.7, Scheme::Classic, d - 2.0, q, &SolveOptions::default())
-                .unwrap();
+        let o = SolveOptions::default();
+        let shorter = a_priori_budget_timed(&p, 55.7, c, d - 2.0, q, &o, &tm).unwrap();
         assert!(shorter.p90_deg > target, "{d} s is not the shortest");
-        assert!(
-            dwell_for_target(&p, 55.7, Scheme::Classic, 0.1 / 3600.0, Confidence::P90, q).is_err()
-        );
+        assert!(dwell_for_target(&p, 55.7, c, 0.1 / 3600.0, Confidence::P90, q, &tm).is_err());
         // The time budget: the measurement fits.
-        let (d, _) = dwell_for_time(&p, 55.7, Scheme::Classic, 300.0, 10.0, q).unwrap();
-        assert!(expected_device_time_s(Scheme::Classic, d, 10.0) <= 300.0);
-        assert!(expected_device_time_s(Scheme::Classic, d + 2.0, 10.0) > 300.0);
-        assert!(dwell_for_time(&p, 55.7, Scheme::Classic, 20.0, 10.0, q).is_err());
+        let (d, _) = dwell_for_time(&p, 55.7, c, 300.0, &tm, q).unwrap();
+        assert!(expected_device_time_s(c, d, &tm) <= 300.0);
+        assert!(expected_device_time_s(c, d + 2.0, &tm) > 300.0);
+        assert!(dwell_for_time(&p, 55.7, c, 20.0, &tm, q).is_err());
+        // The seed's timing: 10 + 4.3 + 10, the turn to "+" (4 steps on average, up
+        // to 8), 2 × 230 s and the reversal of 8.3 s, each turn with 0.7 s settling.
+        let seed = expected_device_time_s(c, 230.0, &Timing::seed(10.0));
+        assert!((seed - 498.0).abs() < 2.0, "{seed}");
     }
 }

@@ -128,6 +128,41 @@ fn paper_worked_example() {
 }
 
 #[test]
+fn the_preliminary_dwells_count_in_the_fine_fit() {
+    // A priori geometry: "+" at position 4 (SA east), preliminary dwells at 0 (SA
+    // north, no information on the east component) and 4 (the "+" SA itself): with
+    // them in the fit the white-noise limit is that of 2 × 230 s + 10 s.
+    let prof = Profile::named("dup4").unwrap();
+    let lat: f64 = 55.7;
+    let n = prof.arw_deg_rth().to_radians() / 60.0;
+    let limit = |t: f64| n / (crate::earth::OMEGA_E_RAD_S * lat.to_radians().cos() * t.sqrt());
+    for (in_fit, t) in [(false, 460.0), (true, 470.0)] {
+        let o = SolveOptions {
+            preliminary_in_fit: in_fit,
+            trend: TrendMode::Off,
+            ..Default::default()
+        };
+        for scheme in [Scheme::Classic, Scheme::Symmetric] {
+            let b = a_priori_budget(&prof, lat, scheme, 230.0, 0.0, &o).unwrap();
+            let g = b.term(crate::solve::Term::GyroNoise).unwrap().to_radians();
+            assert!(
+                (g / limit(t) - 1.0).abs() < 2e-3,
+                "{scheme:?} {in_fit}: {g:e} vs {:e}",
+                limit(t)
+            );
+        }
+    }
+    // Noise-free data with a zero drift: exact either way.
+    let att = Attitude { heading_rad: 0.7, pitch_rad: 0.01, roll_rad: -0.02 };
+    let synth = SynthOptions { drift_rad_s: 3e-6, ..SynthOptions::default() };
+    for in_fit in [false, true] {
+        let o = SolveOptions { preliminary_in_fit: in_fit, ..Default::default() };
+        let s = solve(&input_for(&att, lat, Scheme::Classic, &synth, o)).unwrap();
+        assert!(wrap_rad_pi(s.heading_rad - att.heading_rad).abs() < 1e-9, "{in_fit}");
+    }
+}
+
+#[test]
 fn a_priori_noise_term_is_the_statistical_limit() {
     let prof = Profile::named("dup4").unwrap();
     let lat: f64 = 55.7;

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use clap::{Args, ValueEnum};
 
+use gyrocompass::scheme::{Timing, FAST_PRELIMINARY_S};
+use gyrocompass::sequencer::StopRule;
 use gyrocompass::solve::{self, Method, TrendMode};
 use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
 use gyrocompass::units::AngleUnit;
@@ -173,21 +175,68 @@ pub struct UnitArgs {
 }
 
 /// How long to measure, when not by `--dwell`: to an accuracy, or within a time.
-/// The dwell follows from the a priori model before any data.
 #[derive(Args, Clone, Debug)]
 pub struct TargetArgs {
-    /// Stop at an accuracy instead of a fixed dwell: the shortest dwell whose a priori
-    /// bound meets it, e.g. 10′ (10arcmin), 30″ (30arcsec), 2mil, 0.1deg.
-    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with_all = ["dwell_s", "max_time_s"])]
+    /// Stop at an accuracy instead of a fixed dwell, e.g. 10′ (10arcmin), 30″
+    /// (30arcsec), 2mil, 0.1deg: the dwells start from the shortest plan whose a
+    /// priori bound meets it, and the last one ends when the measurement's own a
+    /// posteriori bound does (or at --max-time, by default twice the plan's time).
+    #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with = "dwell_s")]
     pub target: Option<f64>,
     /// What --target bounds: p90 (the two-sided p = 0.9 bound) or 1sigma.
     #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
     pub target_confidence: gyrocompass::solve::target::Confidence,
-    /// The best azimuth within this much device time, e.g. 5min: the longest dwell
-    /// that fits.
+    /// The best azimuth within this much device time, e.g. 5min (from the first
+    /// dwell's start to the last one's end): the longest dwell that fits. With
+    /// --target: the most the measurement may take.
     #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
     pub max_time_s: Option<f64>,
+    /// seed: 10-s preliminary dwells at positions 0 and 4, dwells on whole seconds,
+    /// "+" first; fast: 3-s preliminary dwells one step apart, no idle time, the
+    /// nearer of "+" and "−" first [default: fast with --target or --max-time, else
+    /// seed].
+    #[arg(long, value_enum)]
+    pub timing: Option<TimingName>,
 }
+
+/// `--timing`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimingName {
+    /// The seed's method.
+    Seed,
+    /// No idle device time.
+    Fast,
+}
+
+/// The timing named (or the default: fast when stopping at a target or a time),
+/// with its preliminary dwell (or the timing's own).
+pub fn timing_of(name: Option<TimingName>, stopping: bool, preliminary_s: Option<f64>) -> Timing {
+    match name.unwrap_or(if stopping { TimingName::Fast } else { TimingName::Seed }) {
+        TimingName::Fast => Timing::fast(preliminary_s.unwrap_or(FAST_PRELIMINARY_S)),
+        TimingName::Seed => Timing::seed(preliminary_s.unwrap_or(SEED_PRELIMINARY_S)),
+    }
+}
+
+impl TargetArgs {
+    /// The timing: `--timing`, by default the fast one when stopping at a target or
+    /// a time, else the seed's.
+    pub fn timing(&self, preliminary_s: Option<f64>) -> Timing {
+        let stopping = self.target.is_some() || self.max_time_s.is_some();
+        timing_of(self.timing, stopping, preliminary_s)
+    }
+
+    /// The stop rule of a measurement planned to take `planned_s` of device time.
+    pub fn stop(&self, planned_s: f64) -> Option<StopRule> {
+        Some(StopRule {
+            target_deg: self.target?,
+            confidence: self.target_confidence,
+            max_time_s: self.max_time_s.unwrap_or(2.0 * planned_s),
+        })
+    }
+}
+
+/// The seed's preliminary dwell, s (`--preliminary`'s default without a target).
+pub const SEED_PRELIMINARY_S: f64 = 10.0;
 
 /// An angle with its unit (`--target`).
 pub fn parse_angle(s: &str) -> Result<f64, gyrocompass::error::InputError> {

@@ -32,9 +32,10 @@ pub struct Args {
     /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
     #[arg(long, env = "GYROCOMPASS_SCHEME", default_value = "classic")]
     pub scheme: String,
-    /// Each preliminary dwell (device time), e.g. 10s.
-    #[arg(long = "preliminary", value_name = "DURATION", default_value = "10s", value_parser = parse_seconds)]
-    pub preliminary_s: f64,
+    /// Each preliminary dwell (device time), e.g. 10s [default: 10s; 3s with
+    /// --target or --max-time].
+    #[arg(long = "preliminary", value_name = "DURATION", value_parser = parse_seconds)]
+    pub preliminary_s: Option<f64>,
     /// The "+" dwell (device time), e.g. 230s or 4m; every scheme spends 2× this in total.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
     pub dwell_s: f64,
@@ -144,7 +145,8 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
             "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
         ));
     }
-    let preliminary_s = a.preliminary_s;
+    let timing = a.until.timing(a.preliminary_s);
+    let preliminary_s = timing.preliminary_s;
     #[cfg(feature = "sim")]
     let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
     #[cfg(not(feature = "sim"))]
@@ -156,27 +158,35 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
             .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?,
     };
     apply_profile_sets(&mut profile, &a.set)?;
-    // The dwell from the target or the time, chosen before any data: a rule that
-    // looked at the data could make the error bar dishonest.
+    // The plan from the target or the time, chosen before any data; with a target
+    // the last dwell then ends when the a posteriori bound reaches it.
     let q = gyrocompass::units::arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
     if (a.until.target.is_some() || a.until.max_time_s.is_some()) && a.lat.auto {
         return Err(usage(
             "--target and --max-time need a latitude (not auto): the bound depends on it",
         ));
     }
+    let conf = a.until.target_confidence;
     let dwell_s = if let Some(t) = a.until.target {
-        let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, a.until.target_confidence, q)
+        let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, conf, q, &timing)
             .map_err(|e| usage(format!("--target: {e}")))?;
+        let expected = expected_device_time_s(scheme, d, &timing);
+        if let Some(mt) = a.until.max_time_s.filter(|mt| *mt < expected) {
+            eprintln!(
+                "the plan for {} ≤ {:.2}′ takes {:.1} min, more than --max-time {:.1} min: the measurement stops at {:.1} min, and says so if the target is not reached by then",
+                conf_name(conf), t * 60.0, expected / 60.0, mt / 60.0, mt / 60.0
+            );
+        }
         eprintln!(
-            "dwell {d:.0} s chosen for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min)",
-            conf_name(a.until.target_confidence),
+            "plan: dwells of {d:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); the last dwell ends when the measurement's own bound reaches the target",
+            conf_name(conf),
             t * 60.0,
-            a.until.target_confidence.of(&b) * 60.0,
-            expected_device_time_s(scheme, d, preliminary_s) / 60.0
+            conf.of(&b) * 60.0,
+            expected / 60.0
         );
         d
     } else if let Some(mt) = a.until.max_time_s {
-        let (d, b) = dwell_for_time(&profile, a.lat.deg, scheme, mt, preliminary_s, q)
+        let (d, b) = dwell_for_time(&profile, a.lat.deg, scheme, mt, &timing, q)
             .map_err(|e| usage(format!("--max-time: {e}")))?;
         eprintln!(
             "dwell {d:.0} s fits {:.1} min of device time (a priori p90 {:.2}′)",
@@ -187,16 +197,18 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     } else {
         a.dwell_s
     };
+    let stop = a.until.stop(expected_device_time_s(scheme, dwell_s, &timing));
     let cfg = MeasureConfig {
         lat_deg: a.lat.deg,
         lat_auto: a.lat.auto,
         scheme,
-        preliminary_s,
+        timing,
         dwell_s,
         profile,
         solve: SolveOptions { method: a.method, trend: a.trend, ..SolveOptions::default() },
         retry_on_motion: a.retry_on_motion,
         return_home: !a.no_return,
+        stop,
     };
     // Every output is opened before the unit is touched: a bad path costs nothing.
     let out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;

@@ -66,6 +66,9 @@ pub struct Args {
     /// What --target bounds: p90 or 1sigma.
     #[arg(long, default_value = "p90", value_parser = parse_confidence, requires = "target")]
     pub target_confidence: gyrocompass::solve::target::Confidence,
+    /// As `measure --timing` [default: fast with --target, else seed].
+    #[arg(long, value_enum)]
+    pub timing: Option<TimingName>,
     #[command(flatten)]
     pub out: OutputArgs,
 }
@@ -89,6 +92,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         target,
         target_confidence,
         profile_file,
+        timing,
     } = a;
     let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
@@ -141,6 +145,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lat_auto,
         target: target.map(|t| (t, target_confidence)),
         host_profile,
+        timing: timing_of(timing, target.is_some(), None),
     };
     let bar = std::io::stderr()
         .is_terminal()

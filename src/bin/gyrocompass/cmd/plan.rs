@@ -5,11 +5,11 @@
 use clap::Args as ClapArgs;
 
 use gyrocompass::profile::{Profile, PROFILE_NAMES};
-use gyrocompass::scheme::{plan, Scheme};
+use gyrocompass::scheme::Scheme;
 use gyrocompass::solve::target::{
     dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
 };
-use gyrocompass::solve::{a_priori_budget, SolveOptions};
+use gyrocompass::solve::{a_priori_budget_timed, SolveOptions};
 use gyrocompass::units::arcsec_to_rad;
 
 use crate::args::*;
@@ -27,9 +27,9 @@ pub struct Args {
     /// The "+" dwell, when neither --target nor --max-time is given.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
     pub dwell_s: f64,
-    /// Each preliminary dwell.
-    #[arg(long = "preliminary", value_name = "DURATION", default_value = "10s", value_parser = parse_seconds)]
-    pub preliminary_s: f64,
+    /// Each preliminary dwell [default: 10s; 3s with --target or --max-time].
+    #[arg(long = "preliminary", value_name = "DURATION", value_parser = parse_seconds)]
+    pub preliminary_s: Option<f64>,
     /// Instrument profile.
     #[arg(long, env = "GYROCOMPASS_PROFILE", default_value = "dup4")]
     pub profile: String,
@@ -52,27 +52,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?,
     };
     let q = arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
+    let timing = a.until.timing(a.preliminary_s);
     let mut rows = vec![];
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let scheme = Scheme::parse(name).map_err(usage)?;
         let chosen = if let Some(t) = a.until.target {
-            dwell_for_target(&profile, a.lat, scheme, t, a.until.target_confidence, q)
+            dwell_for_target(&profile, a.lat, scheme, t, a.until.target_confidence, q, &timing)
         } else if let Some(mt) = a.until.max_time_s {
-            dwell_for_time(&profile, a.lat, scheme, mt, a.preliminary_s, q)
+            dwell_for_time(&profile, a.lat, scheme, mt, &timing, q)
         } else {
-            a_priori_budget(&profile, a.lat, scheme, a.dwell_s, q, &SolveOptions::default())
+            let o = SolveOptions::default();
+            a_priori_budget_timed(&profile, a.lat, scheme, a.dwell_s, q, &o, &timing)
                 .map(|b| (a.dwell_s, b))
         };
         let row = match chosen {
             Ok((d, b)) => serde_json::json!({
                 "scheme": scheme.name(),
                 "dwell_s": d,
-                "dwells": plan(scheme, 0, d).iter().map(|p| serde_json::json!({
+                "dwells": timing.order(scheme, 0, d).iter().map(|p| serde_json::json!({
                     "phase": p.kind.to_string(),
                     "position_from_plus": p.position,
                     "dwell_s": p.dwell_s,
                 })).collect::<Vec<_>>(),
-                "device_time_s": expected_device_time_s(scheme, d, a.preliminary_s),
+                "device_time_s": expected_device_time_s(scheme, d, &timing),
                 "sigma_deg": b.sigma_deg,
                 "p90_deg": b.p90_deg,
             }),
@@ -131,7 +133,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             dwells.join(", ")
         ));
     }
-    s.push_str("plus 2 preliminary dwells at positions 0 and 4; σ and p90 a priori (the profile's noise), device time with turns");
+    let [p0, p1] = timing.preliminary_positions;
+    s.push_str(&format!(
+        "plus 2 preliminary dwells of {:.0} s at positions {p0} and {p1}; σ and p90 a priori (the profile's noise); device time with turns, from the first dwell's start to the last one's end{}",
+        timing.preliminary_s,
+        if a.until.target.is_some() { "; with --target the last dwell ends when the measurement's own bound reaches it" } else { "" }
+    ));
     print_stdout(&s);
     Ok(())
 }

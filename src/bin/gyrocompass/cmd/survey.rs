@@ -233,7 +233,7 @@ impl survey::Hooks for Cli {
         let fine = gyrocompass::scheme::plan(cfg.scheme, 0, cfg.dwell_s).len();
         Box::new(crate::progress::ProgressBar::for_measurement(
             std::io::stderr().is_terminal(),
-            2.0 * cfg.preliminary_s + 2.0 * cfg.dwell_s,
+            2.0 * cfg.timing.preliminary_s + 2.0 * cfg.dwell_s,
             fine,
         ))
     }
