@@ -264,8 +264,11 @@ impl Link {
                     continue;
                 }
                 seen.bytes += got as u64;
-                for &b in &buf[..got] {
-                    match self.decoder.push(b) {
+                let mut rest = &buf[..got];
+                while !rest.is_empty() {
+                    let (used, frame) = self.decoder.push_slice(rest);
+                    rest = &rest[used..];
+                    match frame {
                         None => {}
                         Some(Err(e)) => {
                             seen.bad_frames += 1;

@@ -24,13 +24,17 @@ pub const ACCEL_FLOOR_G: f64 = 3e-4;
 /// Smallest gyro step reported, pulses.
 pub const GYRO_FLOOR_PULSES: f64 = 4.0;
 
+/// The median, by selection (linear time; the check runs every second).
 fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
     let n = v.len();
+    let (lower, mid, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let mid = *mid;
     if n % 2 == 1 {
-        v[n / 2]
+        mid
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        // The largest of the lower half is the other middle value.
+        let below = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (below + mid)
     }
 }
 
@@ -45,9 +49,9 @@ fn outlier(d: &[f64], floor: f64) -> Option<(usize, f64, f64)> {
     let m = median(&mut dd);
     let (imax, _) =
         d.iter().enumerate().max_by(|a, b| (a.1 - m).abs().total_cmp(&(b.1 - m).abs()))?;
-    let rest: Vec<f64> =
-        d.iter().enumerate().filter(|(i, _)| *i != imax).map(|(_, x)| (x - m).powi(2)).collect();
-    let sigma = (rest.iter().sum::<f64>() / rest.len() as f64).sqrt();
+    let rest: f64 =
+        d.iter().enumerate().filter(|(i, _)| *i != imax).map(|(_, x)| (x - m).powi(2)).sum();
+    let sigma = (rest / (d.len() - 1) as f64).sqrt();
     let thr = (MOTION_SIGMAS * sigma).max(floor);
     let dev = d[imax] - m;
     (dev.abs() > thr).then_some((imax, dev, thr))
@@ -176,4 +180,23 @@ fn judge_blocks(blocks: &[Block], info: &DeviceInfo) -> Option<Motion> {
         });
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn the_median_by_selection_is_the_median_of_the_sorted_values() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in 1..60 {
+            let v: Vec<f64> = (0..n).map(|_| rng.gen_range(-5.0..5.0_f64).round()).collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(f64::total_cmp);
+            let want =
+                if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) };
+            assert_eq!(median(&mut v.clone()), want, "{v:?}");
+        }
+    }
 }

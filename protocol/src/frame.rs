@@ -25,7 +25,10 @@ pub const MAX_WIRE: usize = MAX_ENCODED + 2;
 
 /// CRC-32C (Castagnoli): poly 0x1EDC6F41, reflected, init and xorout 0xFFFFFFFF,
 /// check value 0xE3069283 over ASCII "123456789".
-const CRC32C: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISCSI);
+/// Slice-by-16 tables (16 KiB, built at compile time): about 1.5 instructions a
+/// byte against 6 for the one-table form.
+static CRC32C: crc::Crc<u32, crc::Table<16>> =
+    crc::Crc::<u32, crc::Table<16>>::new(&crc::CRC_32_ISCSI);
 
 /// CRC-32C of `bytes`, as carried in the frame trailer.
 pub fn crc32c(bytes: &[u8]) -> u32 {
@@ -116,9 +119,75 @@ pub fn encode_frame(header: Header, payload: &[u8], out: &mut [u8]) -> Result<us
         return Err(EncodeError::BufferTooSmall { needed });
     }
     out[0] = 0;
-    let n = cobs::encode(&raw[..raw_len], &mut out[1..needed - 1]);
+    let n = cobs_encode(&raw[..raw_len], &mut out[1..needed - 1]);
     out[1 + n] = 0;
     Ok(n + 2)
+}
+
+/// COBS-encode `src` into `dst` (at least `src.len() + src.len().div_ceil(254)`
+/// bytes, and 1 for an empty `src`); returns the encoded length. One pass, each
+/// byte written once where it belongs (frames of samples have short runs between
+/// zeros, where a copy per run costs more than it saves). The `cobs` crate's
+/// encoder is this one's test oracle.
+pub fn cobs_encode(src: &[u8], dst: &mut [u8]) -> usize {
+    let n = src.len();
+    let (mut code_at, mut o, mut code) = (0usize, 1usize, 1u8);
+    for (i, &b) in src.iter().enumerate() {
+        if b == 0 {
+            dst[code_at] = code;
+            code_at = o;
+            o += 1;
+            code = 1;
+        } else {
+            dst[o] = b;
+            o += 1;
+            code += 1;
+            if code == 0xFF {
+                // A full group carries no zero; a new one starts only if bytes follow.
+                dst[code_at] = code;
+                if i + 1 == n {
+                    return o;
+                }
+                code_at = o;
+                o += 1;
+                code = 1;
+            }
+        }
+    }
+    dst[code_at] = code;
+    o
+}
+
+/// COBS-decode `src` (the bytes between two delimiters) into `dst` in one pass;
+/// `None` if it is empty, not valid COBS, or does not fit. The `cobs` crate's
+/// byte-at-a-time decoder is this one's test oracle.
+pub fn cobs_decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+    let n = src.len();
+    if n == 0 {
+        return None;
+    }
+    let (mut i, mut o) = (0usize, 0usize);
+    while i < n {
+        let code = src[i] as usize;
+        if code == 0 {
+            return None;
+        }
+        i += 1;
+        let end = i + code - 1;
+        if end > n || o + code - 1 > dst.len() {
+            return None;
+        }
+        while i < end {
+            dst[o] = src[i];
+            i += 1;
+            o += 1;
+        }
+        if code != 0xFF && i < n {
+            *dst.get_mut(o)? = 0;
+            o += 1;
+        }
+    }
+    Some(o)
 }
 
 /// Why bytes between two delimiters were not delivered as a frame.
@@ -203,6 +272,42 @@ impl Decoder {
         self.len
     }
 
+    /// Push bytes, up to and including the first delimiter that closes a non-empty
+    /// frame: returns how many were taken and that frame, if any. A caller loops
+    /// over what is left. Equivalent to [`Decoder::push`] byte by byte, a run of
+    /// bytes at a time.
+    pub fn push_slice(&mut self, bytes: &[u8]) -> (usize, Option<Result<RawFrame, DecodeError>>) {
+        let mut taken = 0;
+        loop {
+            let rest = &bytes[taken..];
+            let Some(z) = rest.iter().position(|&b| b == 0) else {
+                self.take_run(rest);
+                return (bytes.len(), None);
+            };
+            self.take_run(&rest[..z]);
+            taken += z + 1;
+            if let Some(r) = self.push(0) {
+                return (taken, Some(r));
+            }
+            if taken == bytes.len() {
+                return (taken, None);
+            }
+        }
+    }
+
+    /// Take non-zero bytes into the partial frame.
+    fn take_run(&mut self, run: &[u8]) {
+        let room = MAX_ENCODED - self.len;
+        if run.len() > room {
+            self.buf[self.len..].copy_from_slice(&run[..room]);
+            self.len = MAX_ENCODED;
+            self.overlong = true;
+        } else {
+            self.buf[self.len..self.len + run.len()].copy_from_slice(run);
+            self.len += run.len();
+        }
+    }
+
     /// Push one byte. Returns `Some` when a delimiter closes a non-empty frame.
     pub fn push(&mut self, byte: u8) -> Option<Result<RawFrame, DecodeError>> {
         if byte != 0 {
@@ -229,9 +334,8 @@ impl Decoder {
 /// Decode the COBS bytes found between two delimiters.
 fn decode_body(encoded: &[u8]) -> Result<RawFrame, DecodeError> {
     let mut raw = [0u8; MAX_ENCODED];
-    let n = match cobs::decode(encoded, &mut raw) {
-        Ok(report) => report.frame_size(),
-        Err(_) => return Err(DecodeError::Cobs),
+    let Some(n) = cobs_decode(encoded, &mut raw) else {
+        return Err(DecodeError::Cobs);
     };
     if n < HEADER_LEN + CRC_LEN {
         return Err(DecodeError::TooShort(n));

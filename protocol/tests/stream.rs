@@ -285,6 +285,24 @@ fn arb_message() -> impl Strategy<Value = Message> {
     ]
 }
 
+#[test]
+fn cobs_by_runs_at_the_254_byte_group_edges() {
+    // Runs of non-zero bytes around a full group (254), with and without zeros.
+    for len in [0, 1, 253, 254, 255, 256, 507, 508, 509, 510, 700] {
+        for tail in [vec![], vec![0u8], vec![0, 0], vec![0, 5]] {
+            let raw: Vec<u8> = (0..len).map(|i| (i % 255 + 1) as u8).chain(tail.clone()).collect();
+            let mut ours = vec![0u8; raw.len() + raw.len() / 254 + 2];
+            let mut theirs = ours.clone();
+            let n = cobs_encode(&raw, &mut ours);
+            let m = cobs::encode(&raw, &mut theirs);
+            assert_eq!(&ours[..n], &theirs[..m], "len {len} tail {tail:?}");
+            let mut back = vec![0u8; raw.len() + 2];
+            assert_eq!(cobs_decode(&ours[..n], &mut back), Some(raw.len()), "len {len}");
+            assert_eq!(&back[..raw.len()], &raw[..]);
+        }
+    }
+}
+
 proptest! {
     #[test]
     fn every_message_round_trips(msg in arb_message(), seq in any::<u8>(), addr in 1u8..=247) {
@@ -298,6 +316,66 @@ proptest! {
         prop_assert_eq!(f.header.seq, seq);
         prop_assert_eq!(f.header.address, addr);
         prop_assert_eq!(Message::from_frame(&f).unwrap(), msg);
+    }
+
+    #[test]
+    fn cobs_by_runs_is_the_cobs_crate_byte_by_byte(
+        raw in proptest::collection::vec(prop_oneof![1 => Just(0u8), 4 => 1u8..=255], 0..=700),
+        junk in proptest::collection::vec(any::<u8>(), 0..300),
+    ) {
+        // Encoding: the same bytes as the crate's encoder.
+        let mut ours = vec![0u8; raw.len() + raw.len() / 254 + 2];
+        let mut theirs = ours.clone();
+        let n = cobs_encode(&raw, &mut ours);
+        let m = cobs::encode(&raw, &mut theirs);
+        prop_assert_eq!(&ours[..n], &theirs[..m]);
+        // Decoding: the same frame, or a refusal where the crate refuses, on the
+        // encoding and on any bytes without a zero.
+        for src in [ours[..n].to_vec(), junk.iter().map(|&b| b.max(1)).collect()] {
+            let mut a = [0u8; 1024];
+            let mut b = [0u8; 1024];
+            let ra = cobs_decode(&src, &mut a);
+            let rb = cobs::decode(&src, &mut b).ok().map(|r| r.frame_size());
+            prop_assert_eq!(ra, rb);
+            if let Some(k) = ra {
+                prop_assert_eq!(&a[..k], &b[..k]);
+            }
+        }
+    }
+
+    #[test]
+    fn pushing_slices_is_pushing_bytes(
+        frames in proptest::collection::vec((arb_message(), any::<u8>()), 0..6),
+        junk in proptest::collection::vec(any::<u8>(), 0..600),
+        cuts in proptest::collection::vec(1usize..300, 1..20),
+    ) {
+        // Frames, garbage and overlong runs, cut into arbitrary chunks.
+        let mut stream = vec![];
+        for (i, (m, seq)) in frames.iter().enumerate() {
+            stream.extend(frame_of(*seq, m));
+            stream.extend(&junk[..(junk.len() * i / 6).min(junk.len())]);
+        }
+        stream.extend(std::iter::repeat_n(7u8, 300));
+        stream.push(0);
+        let mut d = Decoder::new();
+        let by_byte: Vec<_> = stream.iter().filter_map(|&b| d.push(b)).collect();
+        let mut d = Decoder::new();
+        let mut by_slice = vec![];
+        let mut at = 0;
+        let mut k = 0;
+        while at < stream.len() {
+            let end = (at + cuts[k % cuts.len()]).min(stream.len());
+            k += 1;
+            let mut rest = &stream[at..end];
+            while !rest.is_empty() {
+                let (n, r) = d.push_slice(rest);
+                prop_assert!(n >= 1 && n <= rest.len());
+                by_slice.extend(r);
+                rest = &rest[n..];
+            }
+            at = end;
+        }
+        prop_assert_eq!(by_byte, by_slice);
     }
 
     #[test]

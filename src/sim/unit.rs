@@ -79,6 +79,16 @@ struct Constants {
     serial: u32,
 }
 
+/// The SA in ENU and both accelerometer axes in the body at one platform angle.
+#[derive(Debug, Clone, Copy)]
+struct Geometry {
+    platform_rad: f64,
+    c_bn: Matrix3<f64>,
+    sa_enu: Vector3<f64>,
+    sa_b: Vector3<f64>,
+    sb_b: Vector3<f64>,
+}
+
 /// A simulated 9A184-class measurement unit.
 pub struct SimUnit {
     sc: Scenario,
@@ -99,6 +109,8 @@ pub struct SimUnit {
     off_until_us: u64,
     att: Attitude,
     c_bn: Matrix3<f64>,
+    /// The SA and accelerometer axes at the last platform angle (physics.rs).
+    geometry: Option<Geometry>,
     up_b: Vector3<f64>,
     platform_rad: f64,
     position: Option<u8>,
@@ -202,6 +214,7 @@ impl SimUnit {
             off_until_us: 0,
             att,
             c_bn: att.body_to_enu(),
+            geometry: None,
             up_b: att.up_in_body(),
             platform_rad: 0.0,
             position: None,

@@ -69,9 +69,11 @@ impl SimTransport {
             self.pending.extend(b);
         }
         let n = buf.len().min(self.pending.len());
-        for (i, b) in self.pending.drain(..n).enumerate() {
-            buf[i] = b;
-        }
+        let (a, b) = self.pending.as_slices();
+        let na = a.len().min(n);
+        buf[..na].copy_from_slice(&a[..na]);
+        buf[na..n].copy_from_slice(&b[..n - na]);
+        self.pending.drain(..n);
         n
     }
 }

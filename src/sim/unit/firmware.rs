@@ -10,8 +10,11 @@ impl SimUnit {
         if self.is_off() {
             return out;
         }
-        for &b in bytes {
-            match self.decoder.push(b) {
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            let (used, frame) = self.decoder.push_slice(rest);
+            rest = &rest[used..];
+            match frame {
                 None => {}
                 Some(Err(_)) => self.stats.rejected += 1,
                 Some(Ok(frame)) => {

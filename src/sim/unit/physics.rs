@@ -11,8 +11,25 @@ impl SimUnit {
         }
     }
 
-    fn sa_enu(&self, platform_rad: f64) -> Vector3<f64> {
-        self.c_bn * sa_in_body(platform_rad)
+    /// The SA in ENU and the accelerometers' axes in the body at a platform angle,
+    /// kept while the platform stands (the same numbers, computed once per angle
+    /// and attitude instead of every sample).
+    fn geometry(&mut self, platform_rad: f64) -> Geometry {
+        if let Some(g) =
+            self.geometry.filter(|g| g.platform_rad == platform_rad && g.c_bn == self.c_bn)
+        {
+            return g;
+        }
+        let sa_b = sa_in_body(platform_rad);
+        let g = Geometry {
+            platform_rad,
+            c_bn: self.c_bn,
+            sa_enu: self.c_bn * sa_b,
+            sa_b,
+            sb_b: accel_b_in_body(platform_rad),
+        };
+        self.geometry = Some(g);
+        g
     }
 
     fn step(&mut self) {
@@ -39,7 +56,7 @@ impl SimUnit {
         // Gyro: Earth rate + magnetic term (both along the SA, with the scale
         // error), zero drift + trend + walk, white rate noise; integrated exactly
         // and read as whole pulses, so no angle is lost to rounding.
-        let s = self.sa_enu(alpha_mid);
+        let Geometry { sa_enu: s, sa_b, sb_b, .. } = self.geometry(alpha_mid);
         let tt = t1 as f64 * 1e-6;
         let along =
             (1.0 + self.k.scale_err) * (self.omega_enu.dot(&s) + self.k.mag_rate_enu.dot(&s));
@@ -50,8 +67,6 @@ impl SimUnit {
             self.walk_bias += self.k.walk_rad_s_rts * dt.sqrt() * gauss(&mut self.rng);
         }
         // Accelerometers: mean specific force over the step, biases, white noise.
-        let sa_b = sa_in_body(alpha_mid);
-        let sb_b = accel_b_in_body(alpha_mid);
         let sig = self.k.accel_noise_g_rthz / dt.sqrt();
         let a = self.g_local * self.up_b.dot(&sa_b)
             + self.k.accel_bias0_g[0]
