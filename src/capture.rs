@@ -181,6 +181,52 @@ impl Capture {
         Ok(())
     }
 
+    /// Only the header of a capture file (its `# key: value` lines before the
+    /// first record), read no further: what `replay` needs to know which command to
+    /// run. The records are parsed once, by the replay transport.
+    pub fn read_header(path: &Path) -> Result<Vec<(String, String)>, CaptureError> {
+        use std::io::{BufRead, Read};
+        let io = |msg: String| CaptureError::Io { path: path.display().to_string(), msg };
+        let f = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+        if f.metadata().map(|m| m.is_dir()).unwrap_or(false) {
+            return Err(io("a directory, not a capture file".into()));
+        }
+        let mut c = Capture::default();
+        // Every line bounded: a header line is short, and a file without newlines
+        // is not read whole.
+        let mut r = std::io::BufReader::new(f).take(64 * MAX_LINE_BYTES as u64);
+        let mut buf = Vec::new();
+        let mut saw_magic = false;
+        for line in 1.. {
+            buf.clear();
+            let n = (&mut r)
+                .take(MAX_LINE_BYTES as u64 + 2)
+                .read_until(b'\n', &mut buf)
+                .map_err(|e| io(e.to_string()))?;
+            if n == 0 {
+                break;
+            }
+            let text = String::from_utf8_lossy(&buf);
+            let raw = text.trim_end_matches('\n').trim_end_matches('\r');
+            if line == 1 {
+                c.parse_line(1, if raw.is_empty() { "\u{0}" } else { raw })?;
+                saw_magic = true;
+                continue;
+            }
+            if !raw.is_empty() && !raw.starts_with("# ") {
+                break;
+            }
+            c.parse_line(line, raw)?;
+        }
+        if !saw_magic {
+            return Err(CaptureError::Line {
+                line: 1,
+                msg: format!("the file is empty: not a gyrocompass capture (expected `{MAGIC}`)"),
+            });
+        }
+        Ok(c.header)
+    }
+
     /// Read and parse a capture file, at most [`MAX_CAPTURE_BYTES`] of it.
     pub fn read(path: &Path) -> Result<Capture, CaptureError> {
         use std::io::Read;
@@ -326,16 +372,34 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
 /// Space-separated two-digit hex bytes (`00 1b ff`), or None if the text is not
 /// exactly that.
 fn hex_bytes(h: &[u8]) -> Option<Vec<u8>> {
-    fn nib(c: u8) -> Option<u8> {
-        match c {
-            b'0'..=b'9' => Some(c - b'0'),
-            b'a'..=b'f' => Some(c - b'a' + 10),
-            b'A'..=b'F' => Some(c - b'A' + 10),
-            _ => None,
+    /// Each byte's value as a hex digit, 0xFF for none.
+    const NIB: [u8; 256] = {
+        let mut t = [0xFFu8; 256];
+        let mut c = 0;
+        while c < 256 {
+            t[c] = match c as u8 {
+                b'0'..=b'9' => c as u8 - b'0',
+                b'a'..=b'f' => c as u8 - b'a' + 10,
+                b'A'..=b'F' => c as u8 - b'A' + 10,
+                _ => 0xFF,
+            };
+            c += 1;
         }
-    }
+        t
+    };
+    let nib = |c: u8| Some(NIB[c as usize]).filter(|v| *v < 16);
     let mut out = Vec::with_capacity(h.len() / 3 + 1);
     let mut i = 0;
+    // What the recorder writes: "hh " after "hh ", three bytes at a time.
+    for c in h.chunks_exact(3) {
+        let (a, b) = (NIB[c[0] as usize], NIB[c[1] as usize]);
+        if (a | b) >= 16 || c[2] != b' ' {
+            break;
+        }
+        out.push(a << 4 | b);
+        i += 3;
+    }
+    // The rest, and any other spacing.
     while i < h.len() {
         if h[i] == b' ' {
             i += 1;
@@ -391,7 +455,8 @@ mod tests {
     fn hex_bytes_in_one_pass_agree_with_the_token_parser() {
         assert_eq!(hex_bytes(b"00 1b ff"), Some(vec![0, 0x1b, 0xff]));
         assert_eq!(hex_bytes(b"00  1B "), Some(vec![0, 0x1b]));
-        for bad in [&b"0"[..], b"001", b"0g", b"00 1", b"+1"] {
+        assert_eq!(hex_bytes(b"0a 1B  c3 d4"), Some(vec![0x0a, 0x1b, 0xc3, 0xd4]));
+        for bad in [&b"0"[..], b"001", b"0g", b"00 1", b"+1", b"00 01 0g 02", b"00 01\t02"] {
             assert_eq!(hex_bytes(bad), None, "{:?}", std::str::from_utf8(bad));
         }
     }

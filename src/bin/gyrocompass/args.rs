@@ -272,6 +272,8 @@ pub fn open_transport(
     let t = port.at_latitude(lat_deg).open(&opts).map_err(|e| match e {
         OpenError::Scenario(s) | OpenError::Address(s) => usage(s),
         e @ OpenError::Rs485NotSerial(_) => usage(e.to_string()),
+        // A capture that cannot be replayed is the capture's failure, not a unit's.
+        e @ OpenError::Replay(_) => anyhow!(CaptureFailure(e.to_string())),
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
     let lat = (command == "measure").then_some(lat_deg);

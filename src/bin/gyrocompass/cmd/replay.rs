@@ -22,9 +22,11 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { file, plot } = a;
-    let cap = gyrocompass::capture::Capture::read(&file)
+    // The header only: the replay transport reads and checks the records.
+    let header = gyrocompass::capture::Capture::read_header(&file)
         .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
-    let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
+    let argv_line = header.iter().find(|(k, _)| k == "argv").map(|(_, v)| v.as_str());
+    let argv: Vec<String> = serde_json::from_str(argv_line.unwrap_or("")).map_err(|_| {
         anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))
     })?;
     let mut args = replay_args(argv, &file);
