@@ -199,8 +199,10 @@ impl Capture {
         let mut saw_magic = false;
         for line in 1.. {
             buf.clear();
+            // The first line is the magic or the file is not a capture.
+            let limit = if line == 1 { MAGIC.len() + 2 } else { MAX_LINE_BYTES + 2 };
             let n = (&mut r)
-                .take(MAX_LINE_BYTES as u64 + 2)
+                .take(limit as u64)
                 .read_until(b'\n', &mut buf)
                 .map_err(|e| io(e.to_string()))?;
             if n == 0 {
