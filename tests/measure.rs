@@ -59,6 +59,12 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
         assert!((ph[2].duration_s - 113.0).abs() < 0.02);
     }
     assert!(lengths.iter().any(|l| (l - 113.0).abs() > 1.0), "{lengths:?}");
+    // A symmetric scheme runs its plan as it is: lengthening its last dwell alone
+    // would break the symmetry that cancels the trend.
+    let sym = MeasureConfig { scheme: Scheme::Symmetric, ..fast.clone() };
+    let m = run("seed=5", sym).unwrap();
+    let last = m.phases.last().unwrap();
+    assert!((last.duration_s - 113.0 / 2.0).abs() < 0.02, "{last:?}");
     // The time runs out first: the result is given, and says so.
     let short = MeasureConfig { stop: Some(rule(180.0)), ..fast };
     let m = run("seed=4", short).unwrap();

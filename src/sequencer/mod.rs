@@ -87,6 +87,17 @@ fn conf_word(c: Confidence) -> &'static str {
     }
 }
 
+impl StopRule {
+    /// Whether the rule ends this scheme's last dwell. Only the classic scheme's:
+    /// lengthening the last dwell of a symmetric or palindromic scheme breaks the
+    /// symmetry that cancels a drift trend, so its bound falls slowly or not at all
+    /// (a Monte Carlo of symmetric runs ran to the time limit in over 10 % of runs).
+    /// Those schemes run the plan chosen for the target as it is.
+    pub fn applies_to(scheme: Scheme) -> bool {
+        scheme == Scheme::Classic
+    }
+}
+
 /// Where the stop rule first looks, as a share of the last dwell's planned length:
 /// the a posteriori bound may reach the target before the a priori plan does.
 const STOP_FIRST_CHECK: f64 = 0.8;
@@ -372,7 +383,11 @@ impl<'a> Sequencer<'a> {
         let order = timing.order(self.cfg.scheme, plus, self.cfg.dwell_s);
         let last = order.len() - 1;
         for (k, d) in order.into_iter().enumerate() {
-            let stop = self.cfg.stop.clone().filter(|_| k == last);
+            let stop = self
+                .cfg
+                .stop
+                .clone()
+                .filter(|_| k == last && StopRule::applies_to(self.cfg.scheme));
             let a = self.acquire(d.kind, d.position, d.dwell_s, stop.as_ref(), progress)?;
             if progress.wants_live() || self.cfg.stop.is_some() {
                 self.live_fine.push(a.dwell.clone());

@@ -177,8 +177,13 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
                 conf_name(conf), t * 60.0, expected / 60.0, mt / 60.0, mt / 60.0
             );
         }
+        let how = if gyrocompass::sequencer::StopRule::applies_to(scheme) {
+            "the last dwell ends when the measurement's own bound reaches the target"
+        } else {
+            "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
+        };
         eprintln!(
-            "plan: dwells of {d:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); the last dwell ends when the measurement's own bound reaches the target",
+            "plan: dwells of {d:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); {how}",
             conf_name(conf),
             t * 60.0,
             conf.of(&b) * 60.0,
