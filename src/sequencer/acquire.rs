@@ -61,6 +61,27 @@ pub(super) fn take_batch(
     Ok(false)
 }
 
+/// Device time between the gyro points a dwell keeps for the solver, µs.
+pub(super) const GYRO_POINT_US: u64 = 1_000_000;
+
+/// The gyro points the solver needs of a dwell's samples: the first, one at each
+/// whole second after it, and the last. The solver's blocks (10 s) start and end on
+/// whole seconds of the dwell, so it gets the same increments as from every sample,
+/// at a hundredth of the memory (a day-long dwell: 1.4 MB of points, not 140 MB).
+pub(super) fn gyro_points(samples: &[Reading]) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(samples.len() / 100 + 2);
+    let mut next_us = 0u64;
+    for (k, s) in samples.iter().enumerate() {
+        if k == 0 || s.time_us >= next_us || k + 1 == samples.len() {
+            out.push((s.time_s(), s.gyro_rad));
+            // The next whole second of the dwell after this point.
+            let t0 = samples[0].time_us;
+            next_us = t0 + (s.time_us - t0) / GYRO_POINT_US * GYRO_POINT_US + GYRO_POINT_US;
+        }
+    }
+    out
+}
+
 /// A dwell for the solver from its samples (at least two).
 fn dwell_of(
     label: &str,
@@ -69,7 +90,7 @@ fn dwell_of(
     samples: &[Reading],
     info: &DeviceInfo,
 ) -> Dwell {
-    let gyro: Vec<(f64, f64)> = samples.iter().map(|s| (s.time_s(), s.gyro_rad)).collect();
+    let gyro = gyro_points(samples);
     let mean = |f: &dyn Fn(&Reading) -> f64| {
         samples.iter().skip(1).map(f).sum::<f64>() / (samples.len() - 1).max(1) as f64
     };
@@ -383,5 +404,77 @@ impl Sequencer<'_> {
             return Err(bad("fewer than two samples".into()));
         }
         Ok((out, motion))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// 100-Hz readings from `t0_us` for `secs`, a quantised noisy gyro at `rate`.
+    fn readings(
+        rng: &mut rand_chacha::ChaCha8Rng,
+        t0_us: u64,
+        secs: u64,
+        rate: f64,
+    ) -> Vec<Reading> {
+        let q = crate::units::arcsec_to_rad(0.82);
+        let mut theta = rng.gen_range(0.0..1.0);
+        (0..=secs * 100)
+            .map(|k| {
+                theta += rate * 0.01 + 2e-6 * rng.gen_range(-1.0..1.0);
+                let count = (theta / q).floor() as i64;
+                Reading {
+                    index: k as u32,
+                    time_us: t0_us + k * 10_000,
+                    gyro_count: count,
+                    gyro_rad: count as f64 * q,
+                    accel_a_g: 0.01,
+                    accel_b_g: -0.005,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_gyro_points_kept_give_the_solution_every_sample_gives() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let dwell = |label: &str, pos: u8, s: &[Reading], thin: bool| Dwell {
+            label: label.into(),
+            position: pos,
+            platform_rad: (pos as f64 * 22.5).to_radians(),
+            gyro: if thin {
+                gyro_points(s)
+            } else {
+                s.iter().map(|r| (r.time_s(), r.gyro_rad)).collect()
+            },
+            accel_a_g: 0.01 * (pos as f64 * 22.5).to_radians().cos(),
+            accel_b_g: -0.01 * (pos as f64 * 22.5).to_radians().sin(),
+            accel_noise_g_rthz: None,
+        };
+        // Dwells that start off the whole second of uptime, with odd lengths.
+        let w = 4.1e-5;
+        let sets = [
+            ("preliminary", 0u8, readings(&mut rng, 3_010_000, 10, w * 0.6)),
+            ("preliminary", 4, readings(&mut rng, 17_730_000, 10, -w * 0.8)),
+            ("plus", 2, readings(&mut rng, 31_450_000, 117, 1e-6)),
+            ("minus", 10, readings(&mut rng, 157_070_000, 113, -1e-6)),
+        ];
+        let points: Vec<usize> = sets.iter().map(|s| gyro_points(&s.2).len()).collect();
+        assert_eq!(points, vec![11, 11, 118, 114]);
+        let input = |thin: bool| SolveInput {
+            preliminary: sets[..2].iter().map(|(l, p, s)| dwell(l, *p, s, thin)).collect(),
+            dwells: sets[2..].iter().map(|(l, p, s)| dwell(l, *p, s, thin)).collect(),
+            lat_rad: 55.7f64.to_radians(),
+            pulse_rad: crate::units::arcsec_to_rad(0.82),
+            profile: Profile::named("dup4").unwrap(),
+            options: solve::SolveOptions::default(),
+        };
+        let (all, kept) =
+            (solve::solve(&input(false)).unwrap(), solve::solve(&input(true)).unwrap());
+        assert_eq!(all.heading_rad, kept.heading_rad);
+        assert_eq!(all.budget, kept.budget);
+        assert_eq!(all.noise_ratio, kept.noise_ratio);
     }
 }

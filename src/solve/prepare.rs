@@ -102,7 +102,9 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
             // least half a block long.
             let mut bounds = vec![0usize];
             for (k, pt) in d.gyro.iter().enumerate().skip(1) {
-                if pt.0 - d.gyro[*bounds.last().unwrap()].0 >= block {
+                // (Within a nanosecond: device times are whole µs, and their f64
+                // seconds need not subtract to a whole 10.)
+                if pt.0 - d.gyro[*bounds.last().unwrap()].0 >= block - 1e-9 {
                     bounds.push(k);
                 }
             }
