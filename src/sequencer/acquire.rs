@@ -20,7 +20,7 @@ pub(super) struct Window {
 pub(super) fn take_batch(
     batch: Vec<Reading>,
     from: &mut u32,
-    out: &mut Vec<Reading>,
+    out: &mut DwellRecord,
     window: &mut Option<(u64, u64)>,
     w: Window,
     bad: &dyn Fn(String) -> MeasureError,
@@ -61,50 +61,6 @@ pub(super) fn take_batch(
     Ok(false)
 }
 
-/// Device time between the gyro points a dwell keeps for the solver, µs.
-pub(super) const GYRO_POINT_US: u64 = 1_000_000;
-
-/// The gyro points the solver needs of a dwell's samples: the first, one at each
-/// whole second after it, and the last. The solver's blocks (10 s) start and end on
-/// whole seconds of the dwell, so it gets the same increments as from every sample,
-/// at a hundredth of the memory (a day-long dwell: 1.4 MB of points, not 140 MB).
-pub(super) fn gyro_points(samples: &[Reading]) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(samples.len() / 100 + 2);
-    let mut next_us = 0u64;
-    for (k, s) in samples.iter().enumerate() {
-        if k == 0 || s.time_us >= next_us || k + 1 == samples.len() {
-            out.push((s.time_s(), s.gyro_rad));
-            // The next whole second of the dwell after this point.
-            let t0 = samples[0].time_us;
-            next_us = t0 + (s.time_us - t0) / GYRO_POINT_US * GYRO_POINT_US + GYRO_POINT_US;
-        }
-    }
-    out
-}
-
-/// A dwell for the solver from its samples (at least two).
-fn dwell_of(
-    label: &str,
-    position: u8,
-    encoder_deg: f64,
-    samples: &[Reading],
-    info: &DeviceInfo,
-) -> Dwell {
-    let gyro = gyro_points(samples);
-    let mean = |f: &dyn Fn(&Reading) -> f64| {
-        samples.iter().skip(1).map(f).sum::<f64>() / (samples.len() - 1).max(1) as f64
-    };
-    Dwell {
-        label: label.into(),
-        position,
-        platform_rad: encoder_deg.to_radians(),
-        gyro,
-        accel_a_g: mean(&|s| s.accel_a_g),
-        accel_b_g: mean(&|s| s.accel_b_g),
-        accel_noise_g_rthz: accel_noise(samples, info),
-    }
-}
-
 /// Device time between two live estimates while a dwell runs, µs.
 const LIVE_EVERY_US: u64 = 5_000_000;
 
@@ -112,18 +68,18 @@ impl Sequencer<'_> {
     /// A provisional azimuth from every dwell so far and the samples of the one
     /// running, for a progress display that asks for it; None until the method's
     /// dwells can give one (from the first "−" data on in the classic scheme).
-    fn live_estimate(&self, label: &str, samples: &[Reading]) -> Option<(f64, f64)> {
-        let sol = self.solve_so_far(label, samples)?;
+    fn live_estimate(&self, label: &str, rec: &DwellRecord) -> Option<(f64, f64)> {
+        let sol = self.solve_so_far(label, rec)?;
         Some((wrap_deg_360(sol.heading_rad.to_degrees()), sol.heading_sigma_rad.to_degrees()))
     }
 
     /// The solution from every dwell so far and the samples of the one running.
-    fn solve_so_far(&self, label: &str, samples: &[Reading]) -> Option<Solution> {
-        if self.live_fine.is_empty() || samples.len() < 2 {
+    fn solve_so_far(&self, label: &str, rec: &DwellRecord) -> Option<Solution> {
+        if self.live_fine.is_empty() || rec.len() < 2 {
             return None;
         }
         let info = self.info.as_ref()?;
-        let partial = dwell_of(label, self.position, self.live_encoder_deg, samples, info);
+        let partial = rec.dwell(label, self.position, self.live_encoder_deg, info);
         let mut dwells = self.live_fine.clone();
         dwells.push(partial);
         let input = SolveInput {
@@ -141,11 +97,10 @@ impl Sequencer<'_> {
     /// device time (µs). Solves with what has been read; predicts the length the
     /// target needs from the terms that fall as 1/√T (white noise and counter) and
     /// those that do not.
-    fn stop_or_extend(&mut self, rule: &StopRule, label: &str, samples: &[Reading]) -> Option<u64> {
-        let last = samples.last()?;
-        let now_s = last.time_s();
+    fn stop_or_extend(&mut self, rule: &StopRule, label: &str, rec: &DwellRecord) -> Option<u64> {
+        let (first_s, now_s) = (rec.first()?.time_s(), rec.last()?.time_s());
         let elapsed = now_s - self.started_s.unwrap_or(now_s);
-        let Some(sol) = self.solve_so_far(label, samples) else {
+        let Some(sol) = self.solve_so_far(label, rec) else {
             // No solution from the partial data (it would be rare): stop here, and
             // the final solve says why.
             return None;
@@ -177,8 +132,8 @@ impl Sequencer<'_> {
             .sum();
         let fixed = (b.sigma_deg.powi(2) - falling).max(0.0);
         let sigma_t = rule.target_deg * b.sigma_deg / bound;
-        let t_fine: f64 = self.live_fine.iter().map(|d| d.duration_s()).sum::<f64>()
-            + (now_s - samples[0].time_s());
+        let t_fine: f64 =
+            self.live_fine.iter().map(|d| d.duration_s()).sum::<f64>() + (now_s - first_s);
         let more_s = if sigma_t * sigma_t > fixed {
             let need = t_fine * falling / (sigma_t * sigma_t - fixed);
             ((need - t_fine) * 1.02 + 0.5).max(1.0)
@@ -220,11 +175,12 @@ impl Sequencer<'_> {
                 dwell_s,
             );
             self.live_encoder_deg = encoder_deg;
-            let (samples, early) = self.samples(label, dwell_s, stop, progress)?;
+            let (rec, early) = self.samples(label, dwell_s, stop, progress)?;
             let info = self.info().clone();
             // A counter at its limit or jumping is a fault of the unit, not motion.
-            check_counter(label, &samples, &info, &self.cfg.profile)?;
-            match early.or_else(|| detect_motion(&samples, &info)) {
+            check_counter(label, &rec, &info, &self.cfg.profile)?;
+            // The whole dwell judged once at its end.
+            match early.or_else(|| rec.blocks().judge(&info, 0)) {
                 None => {}
                 Some(Motion { time_s, what }) => {
                     if repeats < self.cfg.retry_on_motion {
@@ -240,12 +196,12 @@ impl Sequencer<'_> {
                     return Err(MeasureError::Motion { phase: label.into(), time_s, what });
                 }
             }
-            check_rate(label, &samples, &info)?;
-            if progress.wants_traces() {
-                progress.dwell_trace(&DwellTrace::from_samples(label, position, &samples, 1.0));
+            check_rate(label, &rec, &info)?;
+            if let Some(t) = rec.trace(label, position).filter(|_| progress.wants_traces()) {
+                progress.dwell_trace(&t);
             }
-            let t0 = samples[0].time_s();
-            let dwell = dwell_of(label, position, encoder_deg, &samples, &info);
+            let t0 = rec.first().map_or(0.0, |s| s.time_s());
+            let dwell = rec.dwell(label, position, encoder_deg, &info);
             let (aa, ab) = (dwell.accel_a_g, dwell.accel_b_g);
             let phase = PhaseOut {
                 name: label.into(),
@@ -253,7 +209,7 @@ impl Sequencer<'_> {
                 encoder_deg: wrap_deg_360(encoder_deg),
                 start_s: t0,
                 duration_s: dwell.duration_s(),
-                samples: samples.len(),
+                samples: rec.len(),
                 rate_deg_h: rad_s_to_deg_h(dwell.mean_rate_rad_s()),
                 accel_a_g: aa,
                 accel_b_g: ab,
@@ -282,15 +238,15 @@ impl Sequencer<'_> {
         dwell_s: f64,
         stop: Option<&StopRule>,
         progress: &mut dyn Progress,
-    ) -> Result<(Vec<Reading>, Option<Motion>), MeasureError> {
+    ) -> Result<(DwellRecord, Option<Motion>), MeasureError> {
         let period = self.info().sample_period_s;
         let ring = self.info().ring_capacity;
-        let nominal = (dwell_s / period).round() as usize + 1;
         self.run_id = self.run_id.wrapping_add(1).max(1);
         let run = self.run_id;
         let first = self.dev.start_run(run).map_err(|e| self.explain(e))?;
         self.active_run = Some(run);
-        let mut out: Vec<Reading> = Vec::with_capacity(nominal);
+        // The dwell's trace only for a display or plot that draws it.
+        let mut out = DwellRecord::new(self.info(), progress.wants_traces());
         let mut from = first;
         let mut polls_empty = 0u32;
         let mut lost = 0u64;
@@ -306,9 +262,6 @@ impl Sequencer<'_> {
         let mut next_live_us = 0u64;
         let live = progress.wants_live() && label != "preliminary";
         let mut motion = None;
-        // The dwell's 1-s blocks, fed as samples come, for the check while it runs.
-        let mut blocks = crate::quality::MotionBlocks::new(&info);
-        let mut fed = 0usize;
         'read: loop {
             self.poll_interrupt()?;
             let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
@@ -371,11 +324,7 @@ impl Sequencer<'_> {
                             // over the whole of a day-long dwell would cost its square.
                             // The whole dwell is judged once at its end.
                             let from_us = last.time_us.saturating_sub(EARLY_MOTION_WINDOW_US);
-                            for s in &out[fed..] {
-                                blocks.push(s);
-                            }
-                            fed = out.len();
-                            if let Some(m) = blocks.judge(&info, from_us) {
+                            if let Some(m) = out.blocks().judge(&info, from_us) {
                                 motion = Some(m);
                                 break 'read;
                             }
@@ -404,77 +353,5 @@ impl Sequencer<'_> {
             return Err(bad("fewer than two samples".into()));
         }
         Ok((out, motion))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{Rng, SeedableRng};
-
-    /// 100-Hz readings from `t0_us` for `secs`, a quantised noisy gyro at `rate`.
-    fn readings(
-        rng: &mut rand_chacha::ChaCha8Rng,
-        t0_us: u64,
-        secs: u64,
-        rate: f64,
-    ) -> Vec<Reading> {
-        let q = crate::units::arcsec_to_rad(0.82);
-        let mut theta = rng.gen_range(0.0..1.0);
-        (0..=secs * 100)
-            .map(|k| {
-                theta += rate * 0.01 + 2e-6 * rng.gen_range(-1.0..1.0);
-                let count = (theta / q).floor() as i64;
-                Reading {
-                    index: k as u32,
-                    time_us: t0_us + k * 10_000,
-                    gyro_count: count,
-                    gyro_rad: count as f64 * q,
-                    accel_a_g: 0.01,
-                    accel_b_g: -0.005,
-                }
-            })
-            .collect()
-    }
-
-    #[test]
-    fn the_gyro_points_kept_give_the_solution_every_sample_gives() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        let dwell = |label: &str, pos: u8, s: &[Reading], thin: bool| Dwell {
-            label: label.into(),
-            position: pos,
-            platform_rad: (pos as f64 * 22.5).to_radians(),
-            gyro: if thin {
-                gyro_points(s)
-            } else {
-                s.iter().map(|r| (r.time_s(), r.gyro_rad)).collect()
-            },
-            accel_a_g: 0.01 * (pos as f64 * 22.5).to_radians().cos(),
-            accel_b_g: -0.01 * (pos as f64 * 22.5).to_radians().sin(),
-            accel_noise_g_rthz: None,
-        };
-        // Dwells that start off the whole second of uptime, with odd lengths.
-        let w = 4.1e-5;
-        let sets = [
-            ("preliminary", 0u8, readings(&mut rng, 3_010_000, 10, w * 0.6)),
-            ("preliminary", 4, readings(&mut rng, 17_730_000, 10, -w * 0.8)),
-            ("plus", 2, readings(&mut rng, 31_450_000, 117, 1e-6)),
-            ("minus", 10, readings(&mut rng, 157_070_000, 113, -1e-6)),
-        ];
-        let points: Vec<usize> = sets.iter().map(|s| gyro_points(&s.2).len()).collect();
-        assert_eq!(points, vec![11, 11, 118, 114]);
-        let input = |thin: bool| SolveInput {
-            preliminary: sets[..2].iter().map(|(l, p, s)| dwell(l, *p, s, thin)).collect(),
-            dwells: sets[2..].iter().map(|(l, p, s)| dwell(l, *p, s, thin)).collect(),
-            lat_rad: 55.7f64.to_radians(),
-            pulse_rad: crate::units::arcsec_to_rad(0.82),
-            profile: Profile::named("dup4").unwrap(),
-            options: solve::SolveOptions::default(),
-        };
-        let (all, kept) =
-            (solve::solve(&input(false)).unwrap(), solve::solve(&input(true)).unwrap());
-        assert_eq!(all.heading_rad, kept.heading_rad);
-        assert_eq!(all.budget, kept.budget);
-        assert_eq!(all.noise_ratio, kept.noise_ratio);
     }
 }

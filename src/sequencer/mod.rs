@@ -9,9 +9,11 @@
 
 mod acquire;
 mod progress;
+mod record;
 mod unit_checks;
 
 pub use progress::{DwellTrace, NoProgress, Phase, Progress};
+use record::DwellRecord;
 use unit_checks::*;
 pub use unit_checks::{MAX_CREDIBLE_BIAS_DEG_H, STUCK_NOISE_PULSES};
 
@@ -20,7 +22,7 @@ use std::time::{Duration, Instant};
 use crate::device::{Device, DeviceError, DeviceInfo, Reading};
 use crate::link::LinkError;
 use crate::profile::Profile;
-use crate::quality::{detect_motion, Motion};
+use crate::quality::Motion;
 use crate::report::{DeviceOut, Measurement, PhaseOut, RunFacts};
 use crate::scheme::{position_deg, DwellKind, Scheme, Timing, STEP_DEG};
 use crate::solve::checks::Check;

@@ -55,13 +55,14 @@ pub(super) fn check_unit_config(info: &DeviceInfo) -> Result<(), MeasureError> {
 /// and give a rate a working gyro can give.
 pub(super) fn check_counter(
     label: &str,
-    samples: &[Reading],
+    rec: &DwellRecord,
     info: &DeviceInfo,
     profile: &Profile,
 ) -> Result<(), MeasureError> {
     let fail = |value, max, stat, detail| counter_failed(label, value, max, stat, detail);
     let limit = i64::MAX - 1;
-    if let Some(s) = samples.iter().find(|s| s.gyro_count >= limit || s.gyro_count <= -limit) {
+    let c = rec.counter();
+    if let Some(s) = c.at_limit {
         return fail(
             s.gyro_count as f64,
             limit as f64,
@@ -69,29 +70,24 @@ pub(super) fn check_counter(
             format!("the counter sits at its limit ({}) at sample {}", s.gyro_count, s.index),
         );
     }
-    let (first, last) = (samples[0], samples[samples.len() - 1]);
+    let (Some(first), Some(last)) = (rec.first(), rec.last()) else { return Ok(()) };
     let span_s = (last.time_us - first.time_us) as f64 * 1e-6;
     let q = info.pulse_rad();
     // A jump between two samples of more than a whole turn: a wrap or a corrupted
     // count (a bump turns the housing by degrees at most, and is motion's to judge).
     let max_step = (std::f64::consts::TAU / q).ceil();
-    for w in samples.windows(2) {
-        let step = w[1].gyro_count as f64 - w[0].gyro_count as f64;
-        if step.abs() > max_step {
-            return fail(
-                step.abs(),
-                max_step,
-                "gyro counter step between samples, pulses",
-                format!("the counter jumped {step:+.0} pulses at sample {}", w[1].index),
-            );
-        }
+    if let Some((step, index)) = c.big_step {
+        return fail(
+            step.abs(),
+            max_step,
+            "gyro counter step between samples, pulses",
+            format!("the counter jumped {step:+.0} pulses at sample {index}"),
+        );
     }
     // A counter that never moves is stuck only where the gyro's own noise would
     // have moved it by several pulses (a short dwell near east-west may not move).
     let noise_pulses = profile.arw_deg_rth().to_radians() / 60.0 * span_s.sqrt() / q;
-    if noise_pulses >= STUCK_NOISE_PULSES
-        && samples.iter().all(|s| s.gyro_count == first.gyro_count)
-    {
+    if noise_pulses >= STUCK_NOISE_PULSES && c.never_moved {
         return fail(
             0.0,
             0.0,
@@ -124,11 +120,11 @@ fn counter_failed(
 /// The rate of one undisturbed dwell must be one a working gyro can give.
 pub(super) fn check_rate(
     label: &str,
-    samples: &[Reading],
+    rec: &DwellRecord,
     info: &DeviceInfo,
 ) -> Result<(), MeasureError> {
     let fail = |value, max, stat, detail| counter_failed(label, value, max, stat, detail);
-    let (first, last) = (samples[0], samples[samples.len() - 1]);
+    let (Some(&first), Some(&last)) = (rec.first(), rec.last()) else { return Ok(()) };
     let span_s = (last.time_us - first.time_us) as f64 * 1e-6;
     let q = info.pulse_rad();
     let max_rate =
@@ -149,19 +145,4 @@ pub(super) fn check_rate(
         }
     }
     Ok(())
-}
-
-/// White noise density of the accelerometers in a dwell, g₀/√Hz (the larger axis),
-/// from successive differences so a slow drift does not count.
-pub(super) fn accel_noise(samples: &[Reading], info: &DeviceInfo) -> Option<f64> {
-    if samples.len() < 10 {
-        return None;
-    }
-    let sd = |f: fn(&Reading) -> f64| {
-        let n = (samples.len() - 1) as f64;
-        let v = samples.windows(2).map(|w| (f(&w[1]) - f(&w[0])).powi(2)).sum::<f64>() / (2.0 * n);
-        v.sqrt()
-    };
-    let d = sd(|s| s.accel_a_g).max(sd(|s| s.accel_b_g)) * info.sample_period_s.sqrt();
-    d.is_finite().then_some(d)
 }
