@@ -3,7 +3,6 @@
 //! one; a mismatch, a missing reply or anything left over is an error naming the
 //! capture line.
 
-use std::collections::VecDeque;
 use std::io;
 use std::path::Path;
 use std::time::Duration;
@@ -23,7 +22,8 @@ pub enum ReplayError {
 pub struct ReplayTransport {
     cap: Capture,
     next: usize,
-    pending: VecDeque<u8>,
+    /// The recorded reply being delivered: (record, bytes of it delivered so far).
+    pending: Option<(usize, usize)>,
     now: Duration,
     path: String,
 }
@@ -41,13 +41,7 @@ impl ReplayTransport {
 
     /// Replay a parsed capture.
     pub fn from_capture(cap: Capture, path: &str) -> ReplayTransport {
-        ReplayTransport {
-            cap,
-            next: 0,
-            pending: VecDeque::new(),
-            now: Duration::ZERO,
-            path: path.to_string(),
-        }
+        ReplayTransport { cap, next: 0, pending: None, now: Duration::ZERO, path: path.to_string() }
     }
 
     fn peek(&self) -> Option<&Record> {
@@ -63,7 +57,7 @@ impl Transport for ReplayTransport {
     }
 
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
-        if !self.pending.is_empty() {
+        if self.pending.is_some() {
             let line = self.cap.records.get(self.next.wrapping_sub(1)).map(|r| r.line).unwrap_or(0);
             return Err(mismatch(format!(
                 "{}: the host sent before reading all of the reply recorded at line {line}",
@@ -108,25 +102,22 @@ impl Transport for ReplayTransport {
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        if self.pending.is_empty() {
-            if let Some(r) = self.peek() {
-                if r.dir == Dir::ToHost {
-                    let r = r.clone();
-                    self.pending.extend(r.bytes);
-                    self.now = Duration::from_secs_f64(r.t_s.max(0.0)).max(self.now);
-                    self.next += 1;
-                }
+        if self.pending.is_none() {
+            if let Some(r) = self.peek().filter(|r| r.dir == Dir::ToHost) {
+                self.now = Duration::from_secs_f64(r.t_s.max(0.0)).max(self.now);
+                self.pending = Some((self.next, 0));
+                self.next += 1;
             }
         }
-        if self.pending.is_empty() {
+        let Some((k, off)) = self.pending else {
             // The recording has no reply here: the original waited out its timeout.
             self.now += timeout;
             return Ok(0);
-        }
-        let n = buf.len().min(self.pending.len());
-        for (i, b) in self.pending.drain(..n).enumerate() {
-            buf[i] = b;
-        }
+        };
+        let bytes = &self.cap.records[k].bytes[off..];
+        let n = buf.len().min(bytes.len());
+        buf[..n].copy_from_slice(&bytes[..n]);
+        self.pending = (n < bytes.len()).then_some((k, off + n));
         Ok(n)
     }
 
@@ -154,7 +145,7 @@ impl Transport for ReplayTransport {
     fn finish(&mut self, _outcome: &str) -> io::Result<()> {
         // A reply the host never read is left over too.
         match self.peek() {
-            None if self.pending.is_empty() => Ok(()),
+            None if self.pending.is_none() => Ok(()),
             Some(r) => Err(mismatch(format!(
                 "{} line {}: the host stopped, but the recording goes on ({} more chunks)",
                 self.path,
