@@ -420,12 +420,14 @@ fn summarise(
 
 /// The results as a table for people (angles in arcminutes).
 pub fn table(rs: &[ConfigResult]) -> String {
+    let target = rs.iter().any(|r| r.within_target.is_some());
     let mut s = String::from(
-        "profile   lat°   scheme     drift     n  fail  rej  bias′ (±se)     rms′   p90|e|′  σ̄′    p90̄′   cover  limit′  effic  ms/meas\n",
+        "profile   lat°   scheme     drift     n  fail  rej  bias′ (±se)     rms′   p90|e|′  σ̄′    p90̄′   cover  limit′  effic  ms/meas  device min (mean/p90/max)",
     );
+    s.push_str(if target { "  in target\n" } else { "\n" });
     for r in rs {
         s.push_str(&format!(
-            "{:<9} {:>5.1}  {:<9} {:<6} {:>5} {:>4} {:>4}  {:>+6.2} (±{:.2})  {:>6.2}  {:>6.2}  {:>5.2}  {:>6.2}  {:>5.3}  {:>6.2}  {:>5.2}  {:>7.1}\n",
+            "{:<9} {:>5.1}  {:<9} {:<6} {:>5} {:>4} {:>4}  {:>+6.2} (±{:.2})  {:>6.2}  {:>6.2}  {:>5.2}  {:>6.2}  {:>5.3}  {:>6.2}  {:>5.2}  {:>7.1}  {:>6.2} {:>6.2} {:>6.2}{}\n",
             r.profile,
             r.latitude_deg,
             r.scheme,
@@ -443,6 +445,10 @@ pub fn table(rs: &[ConfigResult]) -> String {
             r.limit_deg * 60.0,
             r.efficiency,
             r.wall_ms_per_measurement,
+            r.device_time_s / 60.0,
+            r.device_time_p90_s / 60.0,
+            r.device_time_max_s / 60.0,
+            r.within_target.map_or(String::new(), |w| format!("  {w:>9.3}")),
         ));
     }
     s.trim_end().to_string()
