@@ -61,16 +61,30 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
     assert!(lengths.iter().any(|l| (l - 113.0).abs() > 1.0), "{lengths:?}");
     // A symmetric scheme runs its plan as it is: lengthening its last dwell alone
     // would break the symmetry that cancels the trend.
+    // Its result says so when its bound misses the target (the tilts of these two
+    // units leave one over it and one under).
     let sym = MeasureConfig { scheme: Scheme::Symmetric, ..fast.clone() };
-    let m = run("seed=5", sym).unwrap();
-    let last = m.phases.last().unwrap();
-    assert!((last.duration_s - 113.0 / 2.0).abs() < 0.02, "{last:?}");
+    let mut missed = vec![];
+    for seed in [5, 6] {
+        let m = run(&format!("seed={seed}"), sym.clone()).unwrap();
+        let last = m.phases.last().unwrap();
+        assert!((last.duration_s - 113.0 / 2.0).abs() < 0.02, "{last:?}");
+        let over = m.azimuth.p90_deg.unwrap() > target;
+        assert_eq!(over, m.warnings.iter().any(|w| w.contains("not reached")), "{:?}", m.warnings);
+        missed.push(over);
+    }
+    assert_eq!(missed, vec![true, false]);
     // The time runs out first: the result is given, and says so.
     let short = MeasureConfig { stop: Some(rule(180.0)), ..fast };
     let m = run("seed=4", short).unwrap();
     assert!(m.duration_s <= 180.0 + 0.5, "{}", m.duration_s);
     assert!(m.azimuth.p90_deg.unwrap() > target);
-    assert!(m.warnings.iter().any(|w| w.contains("not reached")), "{:?}", m.warnings);
+    assert_eq!(
+        m.warnings.iter().filter(|w| w.contains("not reached")).count(),
+        1,
+        "{:?}",
+        m.warnings
+    );
 }
 
 fn run(spec: &str, c: MeasureConfig) -> Result<Measurement, MeasureError> {

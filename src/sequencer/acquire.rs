@@ -114,14 +114,15 @@ impl Sequencer<'_> {
         // (Within a sample of the limit: the window ends on the first sample at it.)
         if elapsed >= rule.max_time_s - 0.02 {
             let msg = format!(
-                "the target {:.2}′ was not reached within {:.1} min of device time: the bound is {:.2}′ ({})",
+                "the target {:.2}′ was not reached within {:.1} min of device time: the measured {} is {:.2}′",
                 rule.target_deg * 60.0,
                 rule.max_time_s / 60.0,
+                rule.confidence.name(),
                 bound * 60.0,
-                conf_word(rule.confidence)
             );
             tracing::warn!("{msg}");
             self.warnings.push(msg);
+            self.target_missed = true;
             return None;
         }
         use crate::solve::Term;

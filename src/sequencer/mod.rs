@@ -82,13 +82,6 @@ pub struct StopRule {
     pub max_time_s: f64,
 }
 
-fn conf_word(c: Confidence) -> &'static str {
-    match c {
-        Confidence::P90 => "p = 0.9",
-        Confidence::Sigma => "1σ",
-    }
-}
-
 impl StopRule {
     /// Whether the rule ends this scheme's last dwell. Only the classic scheme's:
     /// lengthening the last dwell of a symmetric or palindromic scheme breaks the
@@ -189,6 +182,8 @@ pub struct Sequencer<'a> {
     live_encoder_deg: f64,
     /// Device time of the first dwell's start, s.
     started_s: Option<f64>,
+    /// The stop rule said its target was not reached.
+    target_missed: bool,
 }
 
 impl<'a> Sequencer<'a> {
@@ -210,6 +205,7 @@ impl<'a> Sequencer<'a> {
             live_fine: vec![],
             live_encoder_deg: 0.0,
             started_s: None,
+            target_missed: false,
         }
     }
 
@@ -518,6 +514,19 @@ impl<'a> Sequencer<'a> {
             wrap_deg_360(sol.heading_rad.to_degrees()),
             sol.heading_sigma_rad.to_degrees(),
         );
+        if let Some(r) = self.cfg.stop.as_ref().filter(|_| !self.target_missed) {
+            // A scheme the rule does not end (or a stop without a partial solution):
+            // the plan ran, and its bound may still miss the target.
+            let got = r.confidence.of(&sol.budget);
+            if got > r.target_deg {
+                self.warnings.push(format!(
+                    "the target {:.2}′ was not reached: the measured {} is {:.2}′ (the a priori plan was optimistic for this unit; measure again or longer)",
+                    r.target_deg * 60.0,
+                    r.confidence.name(),
+                    got * 60.0
+                ));
+            }
+        }
 
         if self.cfg.return_home && self.position != 0 {
             let _s = tracing::info_span!("return").entered();

@@ -26,6 +26,14 @@ impl Confidence {
         }
     }
 
+    /// The figure's name in messages: `p90` or `1σ`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Confidence::P90 => "p90",
+            Confidence::Sigma => "1σ",
+        }
+    }
+
     /// The bound of `b` at this confidence, degrees.
     pub fn of(self, b: &Budget) -> f64 {
         match self {

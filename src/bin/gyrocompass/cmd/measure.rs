@@ -10,7 +10,7 @@ use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
 use gyrocompass::solve::target::{
-    dwell_for_target, dwell_for_time, expected_device_time_s, Confidence, NOMINAL_PULSE_ARCSEC,
+    dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
 };
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
 use gyrocompass::units::AngleUnit;
@@ -90,13 +90,6 @@ pub struct Done {
     out_file: Option<std::fs::File>,
 }
 
-fn conf_name(c: Confidence) -> &'static str {
-    match c {
-        Confidence::P90 => "p90",
-        Confidence::Sigma => "1σ",
-    }
-}
-
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Done { m, traces, capture_fault, mut out_file } = execute(&a)?;
@@ -174,7 +167,7 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         if let Some(mt) = a.until.max_time_s.filter(|mt| *mt < expected) {
             eprintln!(
                 "the plan for {} ≤ {:.2}′ takes {:.1} min, more than --max-time {:.1} min: the measurement stops at {:.1} min, and says so if the target is not reached by then",
-                conf_name(conf), t * 60.0, expected / 60.0, mt / 60.0, mt / 60.0
+                conf.name(), t * 60.0, expected / 60.0, mt / 60.0, mt / 60.0
             );
         }
         let how = if gyrocompass::sequencer::StopRule::applies_to(scheme) {
@@ -184,7 +177,7 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         };
         eprintln!(
             "plan: dwells of {d:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); {how}",
-            conf_name(conf),
+            conf.name(),
             t * 60.0,
             conf.of(&b) * 60.0,
             expected / 60.0
@@ -255,20 +248,6 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     })?;
     if let Some(f) = &capture_fault {
         m.warnings.push(f.clone());
-    }
-    if let Some(t) = a.until.target {
-        let got = match a.until.target_confidence {
-            Confidence::P90 => m.azimuth.p90_deg,
-            Confidence::Sigma => Some(m.azimuth.sigma_deg),
-        };
-        if let Some(g) = got.filter(|g| *g > t) {
-            m.warnings.push(format!(
-                "the target was not reached: the measured {} is {:.2}′ against {:.2}′ (the a priori model was optimistic for this unit; measure again or longer)",
-                conf_name(a.until.target_confidence),
-                g * 60.0,
-                t * 60.0
-            ));
-        }
     }
     Ok(Done { m, traces: std::mem::take(&mut bar.traces), capture_fault, out_file })
 }
