@@ -295,6 +295,13 @@ impl Sequencer<'_> {
                         match stop.and_then(|r| self.stop_or_extend(r, label, &out)) {
                             Some(to_us) => {
                                 if let Some(w) = window.as_mut() {
+                                    // Past the plan, the measurement grows.
+                                    let planned = w.0 + (dwell_s * 1e6).round() as u64;
+                                    let more = to_us.saturating_sub(w.1.max(planned));
+                                    if more > 0 {
+                                        self.total_left_s += more as f64 * 1e-6;
+                                        progress.extended(more as f64 * 1e-6);
+                                    }
                                     w.1 = to_us;
                                 }
                             }

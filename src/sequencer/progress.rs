@@ -23,6 +23,9 @@ pub trait Progress {
     fn phase(&mut self, _phase: Phase, _label: &str, _position: u8, _total_s: f64) {}
     /// Device time done in the present dwell, and device time left in the whole measurement.
     fn dwell(&mut self, _done_s: f64, _left_total_s: f64) {}
+    /// The measurement grew by this much device time, s (a stop rule read on past
+    /// its plan).
+    fn extended(&mut self, _more_s: f64) {}
     /// A provisional azimuth and its 1σ, degrees (NaN σ: the rough one): after the
     /// preliminary dwells, and while the dwells run if [`Progress::wants_live`].
     fn estimate(&mut self, _azimuth_deg: f64, _sigma_deg: f64) {}
@@ -34,8 +37,8 @@ pub trait Progress {
     /// A dwell was accepted: its 1-s trace (for plots). A dwell measured again
     /// comes again with the same label.
     fn dwell_trace(&mut self, _trace: &DwellTrace) {}
-    /// Whether [`Progress::dwell_trace`] is wanted (building a trace costs a pass
-    /// over the dwell's samples; off for the benchmark).
+    /// Whether [`Progress::dwell_trace`] is wanted (building a trace costs a little
+    /// for every sample; off for the benchmark).
     fn wants_traces(&self) -> bool {
         false
     }

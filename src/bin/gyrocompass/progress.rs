@@ -167,6 +167,13 @@ impl Progress for ProgressBar {
         }
     }
 
+    fn extended(&mut self, more_s: f64) {
+        self.total_s += more_s;
+        if let Some(b) = &self.bar {
+            b.set_length(((self.total_s * 10.0) as u64).max(1));
+        }
+    }
+
     fn estimate(&mut self, azimuth_deg: f64, sigma_deg: f64) {
         self.estimate = if sigma_deg.is_finite() {
             format!(
