@@ -179,8 +179,9 @@ pub struct UnitArgs {
 pub struct TargetArgs {
     /// Stop at an accuracy instead of a fixed dwell, e.g. 10′ (10arcmin), 30″
     /// (30arcsec), 2mil, 0.1deg: the dwells start from the shortest plan whose a
-    /// priori bound meets it, and the last one ends when the measurement's own a
-    /// posteriori bound does (or at --max-time, by default twice the plan's time).
+    /// priori bound meets it, and (classic scheme) the last one ends when the
+    /// measurement's own a posteriori bound does, or at --max-time (by default
+    /// twice the plan's time); other schemes run the plan.
     #[arg(long, value_name = "ANGLE", value_parser = parse_angle, conflicts_with = "dwell_s")]
     pub target: Option<f64>,
     /// What --target bounds: p90 (the two-sided p = 0.9 bound) or 1sigma.
