@@ -76,6 +76,22 @@ pub enum CaptureError {
     },
 }
 
+impl CaptureError {
+    fn empty_file() -> CaptureError {
+        CaptureError::Line {
+            line: 1,
+            msg: format!("the file is empty: not a gyrocompass capture (expected `{MAGIC}`)"),
+        }
+    }
+
+    fn not_magic() -> CaptureError {
+        CaptureError::Line {
+            line: 1,
+            msg: format!("not a gyrocompass capture (expected `{MAGIC}`)"),
+        }
+    }
+}
+
 impl Capture {
     /// A header value by key (the first).
     pub fn get(&self, key: &str) -> Option<&str> {
@@ -87,10 +103,7 @@ impl Capture {
     pub fn parse(text: &str) -> Result<Capture, CaptureError> {
         let mut c = Capture::default();
         if text.is_empty() {
-            return Err(CaptureError::Line {
-                line: 1,
-                msg: format!("the file is empty: not a gyrocompass capture (expected `{MAGIC}`)"),
-            });
+            return Err(CaptureError::empty_file());
         }
         let lines: Vec<&str> = text.split('\n').collect();
         let last = lines.len();
@@ -124,10 +137,7 @@ impl Capture {
             }
             if line == 1 {
                 if raw != MAGIC {
-                    return Err(err(
-                        line,
-                        format!("not a gyrocompass capture (expected `{MAGIC}`)"),
-                    ));
+                    return Err(CaptureError::not_magic());
                 }
                 return Ok(());
             }
@@ -181,10 +191,10 @@ impl Capture {
         Ok(())
     }
 
-    /// Only the header of a capture file (its `# key: value` lines before the
-    /// first record), read no further: what `replay` needs to know which command to
+    /// A capture file's header alone (its `# key: value` lines before the first
+    /// record; no records), read no further: what `replay` needs to know which command to
     /// run. The records are parsed once, by the replay transport.
-    pub fn read_header(path: &Path) -> Result<Vec<(String, String)>, CaptureError> {
+    pub fn read_header(path: &Path) -> Result<Capture, CaptureError> {
         use std::io::{BufRead, Read};
         let io = |msg: String| CaptureError::Io { path: path.display().to_string(), msg };
         let f = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
@@ -211,7 +221,9 @@ impl Capture {
             let text = String::from_utf8_lossy(&buf);
             let raw = text.trim_end_matches('\n').trim_end_matches('\r');
             if line == 1 {
-                c.parse_line(1, if raw.is_empty() { "\u{0}" } else { raw })?;
+                if raw != MAGIC {
+                    return Err(CaptureError::not_magic());
+                }
                 saw_magic = true;
                 continue;
             }
@@ -221,12 +233,9 @@ impl Capture {
             c.parse_line(line, raw)?;
         }
         if !saw_magic {
-            return Err(CaptureError::Line {
-                line: 1,
-                msg: format!("the file is empty: not a gyrocompass capture (expected `{MAGIC}`)"),
-            });
+            return Err(CaptureError::empty_file());
         }
-        Ok(c.header)
+        Ok(c)
     }
 
     /// Read and parse a capture file, at most [`MAX_CAPTURE_BYTES`] of it.

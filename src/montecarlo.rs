@@ -174,17 +174,11 @@ impl Plan {
         }
     }
 
-    /// The timing of every run.
-    pub fn timing(&self) -> Timing {
-        self.timing.clone()
-    }
-
-    /// The stop rule of configuration `c` (with a target): at most twice the
-    /// expected device time of its planned dwell.
+    /// The stop rule of configuration `c` (with a target), with the default limit.
     fn stop_for(&self, c: &Config, dwell_s: f64) -> Option<StopRule> {
         let (target_deg, confidence) = self.target?;
-        let expected = expected_device_time_s(c.scheme, dwell_s, &self.timing());
-        Some(StopRule { target_deg, confidence, max_time_s: 2.0 * expected })
+        let planned_s = expected_device_time_s(c.scheme, dwell_s, &self.timing);
+        Some(StopRule::new(target_deg, confidence, None, planned_s))
     }
 
     /// The "+" dwell of configuration `c`, s: `dwell_s`, or the one its target asks.
@@ -192,10 +186,17 @@ impl Plan {
         let Some((t, conf)) = self.target else { return Ok(self.dwell_s) };
         let profile = self.host_profile(c)?;
         let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
-        let timing = self.timing();
-        crate::solve::target::dwell_for_target(&profile, c.lat_deg, c.scheme, t, conf, q, &timing)
-            .map(|(d, _)| d)
-            .map_err(|e| e.to_string().into())
+        crate::solve::target::dwell_for_target(
+            &profile,
+            c.lat_deg,
+            c.scheme,
+            t,
+            conf,
+            q,
+            &self.timing,
+        )
+        .map(|(d, _)| d)
+        .map_err(|e| e.to_string().into())
     }
 }
 
@@ -258,7 +259,7 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         lat_deg: cfg.lat_deg,
         lat_auto: plan.lat_auto,
         scheme: cfg.scheme,
-        timing: plan.timing(),
+        timing: plan.timing.clone(),
         stop: plan.stop_for(cfg, dwell_s),
         dwell_s,
         profile,

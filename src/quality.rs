@@ -110,24 +110,15 @@ impl MotionBlocks {
         }
     }
 
-    /// Motion in the complete blocks that start at or after `from_us`.
+    /// Motion in the complete blocks that start at or after `from_us` (0: the whole
+    /// dwell). Only complete blocks count, and only steps between neighbouring
+    /// complete blocks (samples lost to a slow host leave gaps).
     pub fn judge(&self, info: &DeviceInfo, from_us: u64) -> Option<Motion> {
         let k = self.blocks.partition_point(|b| b.t_first_us < from_us);
         let blocks: Vec<Block> =
             self.blocks[k..].iter().filter(|bl| bl.n == self.per_block).copied().collect();
         judge_blocks(&blocks, info)
     }
-}
-
-/// Look for motion in a dwell's samples (blocks of about 1 s).
-pub fn detect_motion(samples: &[Reading], info: &DeviceInfo) -> Option<Motion> {
-    // Blocks of 1 s of device time; only complete blocks count, and only steps
-    // between neighbouring complete blocks (samples lost to a slow host leave gaps).
-    let mut mb = MotionBlocks::new(info);
-    for s in samples {
-        mb.push(s);
-    }
-    mb.judge(info, 0)
 }
 
 fn judge_blocks(blocks: &[Block], info: &DeviceInfo) -> Option<Motion> {

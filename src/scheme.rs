@@ -143,6 +143,9 @@ pub struct Timing {
     pub nearer_first: bool,
 }
 
+/// The seed's preliminary dwell, s (brief §2: 10 s at the initial position).
+pub const SEED_PRELIMINARY_S: f64 = 10.0;
+
 /// The fast timing's preliminary dwell, s: long enough that the rough azimuth is
 /// limited by the unknown zero drift (0.5 °/h, about 3.4° at 55.7°), not by the
 /// counter (about 1° in 3 s), and no longer, since its data count in the fine fit at

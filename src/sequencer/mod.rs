@@ -82,7 +82,23 @@ pub struct StopRule {
     pub max_time_s: f64,
 }
 
+/// The stop rule's time limit when none is given, as a multiple of the plan's
+/// expected device time.
+pub const DEFAULT_MAX_TIME_FACTOR: f64 = 2.0;
+
 impl StopRule {
+    /// A rule for `target_deg` at `confidence`, within `max_time_s` of device time or,
+    /// if none is given, [`DEFAULT_MAX_TIME_FACTOR`] × the plan's `planned_s`.
+    pub fn new(
+        target_deg: f64,
+        confidence: Confidence,
+        max_time_s: Option<f64>,
+        planned_s: f64,
+    ) -> StopRule {
+        let max_time_s = max_time_s.unwrap_or(DEFAULT_MAX_TIME_FACTOR * planned_s);
+        StopRule { target_deg, confidence, max_time_s }
+    }
+
     /// Whether the rule ends this scheme's last dwell. Only the classic scheme's:
     /// lengthening the last dwell of a symmetric or palindromic scheme breaks the
     /// symmetry that cancels a drift trend, so its bound falls slowly or not at all

@@ -66,7 +66,10 @@ pub struct DwellTrace {
 }
 
 impl DwellTrace {
-    /// The trace of `samples` (ascending in time), in blocks of `block_s`.
+    /// The trace of `samples` (ascending in time), in blocks of `block_s`: the
+    /// every-sample form of what `record::DwellRecord` builds as samples come, kept
+    /// as its test oracle.
+    #[cfg(test)]
     pub fn from_samples(
         label: &str,
         position: u8,

@@ -17,6 +17,9 @@ pub(super) struct CounterSummary {
     pub(super) big_step: Option<(f64, u32)>,
     /// Every count equal to the first.
     pub(super) never_moved: bool,
+    /// The largest step between two samples a working counter makes, pulses: a
+    /// whole turn of the gyro.
+    pub(super) max_step: f64,
 }
 
 /// A dwell's samples as they come.
@@ -35,7 +38,6 @@ pub(super) struct DwellRecord {
     dsq_a: f64,
     dsq_b: f64,
     counter: CounterSummary,
-    max_step: f64,
     blocks: MotionBlocks,
     /// The dwell's trace in 1-s blocks, for a display or plot that wants it.
     trace: Option<TraceAcc>,
@@ -120,8 +122,11 @@ impl DwellRecord {
             sum_b: 0.0,
             dsq_a: 0.0,
             dsq_b: 0.0,
-            counter: CounterSummary { never_moved: true, ..CounterSummary::default() },
-            max_step: (std::f64::consts::TAU / info.pulse_rad()).ceil(),
+            counter: CounterSummary {
+                never_moved: true,
+                max_step: (std::f64::consts::TAU / info.pulse_rad()).ceil(),
+                ..CounterSummary::default()
+            },
             blocks: MotionBlocks::new(info),
             trace: keep_trace.then(TraceAcc::default),
         }
@@ -140,7 +145,7 @@ impl DwellRecord {
                 self.dsq_a += (s.accel_a_g - prev.accel_a_g).powi(2);
                 self.dsq_b += (s.accel_b_g - prev.accel_b_g).powi(2);
                 let step = s.gyro_count as f64 - prev.gyro_count as f64;
-                if self.counter.big_step.is_none() && step.abs() > self.max_step {
+                if self.counter.big_step.is_none() && step.abs() > self.counter.max_step {
                     self.counter.big_step = Some((step, s.index));
                 }
                 if s.gyro_count != first.gyro_count {

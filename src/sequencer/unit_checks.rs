@@ -75,11 +75,10 @@ pub(super) fn check_counter(
     let q = info.pulse_rad();
     // A jump between two samples of more than a whole turn: a wrap or a corrupted
     // count (a bump turns the housing by degrees at most, and is motion's to judge).
-    let max_step = (std::f64::consts::TAU / q).ceil();
     if let Some((step, index)) = c.big_step {
         return fail(
             step.abs(),
-            max_step,
+            c.max_step,
             "gyro counter step between samples, pulses",
             format!("the counter jumped {step:+.0} pulses at sample {index}"),
         );

@@ -342,7 +342,7 @@ pub fn a_priori_budget(
     pulse_rad: f64,
     options: &super::SolveOptions,
 ) -> Result<Budget, SolveError> {
-    let timing = Timing::seed(SynthOptions::default().preliminary_s);
+    let timing = Timing::seed(crate::scheme::SEED_PRELIMINARY_S);
     a_priori_budget_timed(profile, lat_deg, scheme, dwell_s, pulse_rad, options, &timing)
 }
 

@@ -30,7 +30,7 @@ pub struct SynthOptions {
 impl Default for SynthOptions {
     fn default() -> Self {
         SynthOptions {
-            preliminary_s: 10.0,
+            preliminary_s: crate::scheme::SEED_PRELIMINARY_S,
             preliminary_positions: PRELIMINARY_POSITIONS,
             turn_s_per_step: 1.0,
             lock_s: 0.3,

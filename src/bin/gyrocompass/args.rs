@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use clap::{Args, ValueEnum};
 
-use gyrocompass::scheme::{Timing, FAST_PRELIMINARY_S};
+use gyrocompass::scheme::{Timing, FAST_PRELIMINARY_S, SEED_PRELIMINARY_S};
 use gyrocompass::sequencer::StopRule;
 use gyrocompass::solve::{self, Method, TrendMode};
 use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
@@ -228,16 +228,9 @@ impl TargetArgs {
 
     /// The stop rule of a measurement planned to take `planned_s` of device time.
     pub fn stop(&self, planned_s: f64) -> Option<StopRule> {
-        Some(StopRule {
-            target_deg: self.target?,
-            confidence: self.target_confidence,
-            max_time_s: self.max_time_s.unwrap_or(2.0 * planned_s),
-        })
+        Some(StopRule::new(self.target?, self.target_confidence, self.max_time_s, planned_s))
     }
 }
-
-/// The seed's preliminary dwell, s (`--preliminary`'s default without a target).
-pub const SEED_PRELIMINARY_S: f64 = 10.0;
 
 /// An angle with its unit (`--target`).
 pub fn parse_angle(s: &str) -> Result<f64, gyrocompass::error::InputError> {

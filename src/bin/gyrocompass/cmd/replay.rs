@@ -25,10 +25,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // The header only: the replay transport reads and checks the records.
     let header = gyrocompass::capture::Capture::read_header(&file)
         .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
-    let argv_line = header.iter().find(|(k, _)| k == "argv").map(|(_, v)| v.as_str());
-    let argv: Vec<String> = serde_json::from_str(argv_line.unwrap_or("")).map_err(|_| {
-        anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))
-    })?;
+    let argv: Vec<String> =
+        serde_json::from_str(header.get("argv").unwrap_or("")).map_err(|_| {
+            anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))
+        })?;
     let mut args = replay_args(argv, &file);
     let sub = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned().unwrap_or_default();
     let plots = matches!(sub.as_str(), "measure" | "characterise");
