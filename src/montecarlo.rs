@@ -15,7 +15,7 @@ use crate::scheme::{Scheme, Timing};
 use crate::sequencer::{measure_on, MeasureConfig, NoProgress, StopRule};
 use crate::sim::Scenario;
 use crate::solve::target::expected_device_time_s;
-use crate::solve::{a_priori_budget, SolveOptions};
+use crate::solve::{a_priori_budget_timed, SolveOptions};
 use crate::transport::sim::SimTransport;
 use crate::units::{arcsec_to_rad, wrap_rad_pi};
 
@@ -344,11 +344,13 @@ fn summarise(
     let profile = Profile::by_name(&c.profile)?;
     let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
     // The limit belongs to the scheme, not to an estimator: the white noise and the
-    // counter read through the dwells' means, no trend estimated.
+    // counter read through the dwells' means, no trend estimated; with the runs'
+    // own timing (its preliminary dwells count too).
     let white_only =
         SolveOptions { trend: crate::solve::TrendMode::Off, ..SolveOptions::default() };
-    let b = a_priori_budget(&profile, c.lat_deg, c.scheme, dwell_s, q, &white_only)
-        .map_err(|e| e.to_string())?;
+    let b =
+        a_priori_budget_timed(&profile, c.lat_deg, c.scheme, dwell_s, q, &white_only, &plan.timing)
+            .map_err(|e| e.to_string())?;
     let white = b.term(crate::solve::Term::GyroNoise).unwrap_or(f64::NAN);
     let quant = b.term(crate::solve::Term::PulseQuantisation).unwrap_or(0.0);
     let limit = (white * white + quant * quant).sqrt();
