@@ -13,6 +13,12 @@ pub(crate) struct Rd<'a>(pub(crate) &'a [u8]);
 
 impl Rd<'_> {
     pub(crate) fn take<const N: usize>(&mut self) -> [u8; N] {
+        // The usual case, a fixed-size load (a copy of a run-time length is a call
+        // to memcpy, per field).
+        if let Some((head, rest)) = self.0.split_first_chunk::<N>() {
+            self.0 = rest;
+            return *head;
+        }
         let mut a = [0u8; N];
         // Lengths are checked before any read; an empty remainder yields zeros, never a panic.
         let n = N.min(self.0.len());
@@ -33,6 +39,12 @@ impl Wr<'_> {
         self.buf[self.len..self.len + bytes.len()].copy_from_slice(bytes);
         self.len += bytes.len();
     }
+
+    /// [`Wr::put`] of a fixed-size field: a store, not a call to memcpy.
+    pub(crate) fn put_array<const N: usize>(&mut self, bytes: [u8; N]) {
+        self.buf[self.len..self.len + N].copy_from_slice(&bytes);
+        self.len += N;
+    }
 }
 
 /// A fixed-size field of a message on the wire.
@@ -50,7 +62,7 @@ macro_rules! le_field {
         impl Field for $t {
             const LEN: usize = core::mem::size_of::<$t>();
             fn put(&self, w: &mut Wr<'_>) {
-                w.put(&self.to_le_bytes())
+                w.put_array(self.to_le_bytes())
             }
             fn get(r: &mut Rd<'_>) -> Option<Self> {
                 Some(<$t>::from_le_bytes(r.take()))

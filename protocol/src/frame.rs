@@ -30,8 +30,23 @@ pub const MAX_WIRE: usize = MAX_ENCODED + 2;
 static CRC32C: crc::Crc<u32, crc::Table<16>> =
     crc::Crc::<u32, crc::Table<16>>::new(&crc::CRC_32_ISCSI);
 
-/// CRC-32C of `bytes`, as carried in the frame trailer.
+/// CRC-32C of `bytes`, as carried in the frame trailer. With the `std` feature, the
+/// `crc32c` crate: the CPU's own CRC-32C instruction where it has one (SSE 4.2 on
+/// x86-64, the CRC extension on AArch64), detected at run time, else its software
+/// tables. Without `std`, [`crc32c_table`].
 pub fn crc32c(bytes: &[u8]) -> u32 {
+    #[cfg(feature = "std")]
+    {
+        ::crc32c::crc32c(bytes)
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        crc32c_table(bytes)
+    }
+}
+
+/// CRC-32C by the `crc` crate's slice-by-16 table, on any target.
+pub fn crc32c_table(bytes: &[u8]) -> u32 {
     CRC32C.checksum(bytes)
 }
 
@@ -125,11 +140,59 @@ pub fn encode_frame(header: Header, payload: &[u8], out: &mut [u8]) -> Result<us
 }
 
 /// COBS-encode `src` into `dst` (at least `src.len() + src.len().div_ceil(254)`
-/// bytes, and 1 for an empty `src`); returns the encoded length. One pass, each
-/// byte written once where it belongs (frames of samples have short runs between
-/// zeros, where a copy per run costs more than it saves). The `cobs` crate's
+/// bytes, and 1 for an empty `src`); returns the encoded length. The `cobs` crate's
 /// encoder is this one's test oracle.
 pub fn cobs_encode(src: &[u8], dst: &mut [u8]) -> usize {
+    let n = src.len();
+    // Without a run of 254 non-zero bytes, the encoding is the source moved one
+    // place back with each zero (and the front) holding the distance to the next
+    // zero: one copy, then a store per zero.
+    if dst.len() > n {
+        dst[1..n + 1].copy_from_slice(src);
+        let mut code_at = 0usize;
+        let mut plain = true;
+        let mut at_zero = |i: usize| {
+            let d = i + 1 - code_at;
+            plain &= d < 0xFF;
+            dst[code_at] = d as u8;
+            code_at = i + 1;
+        };
+        // Eight bytes at a time: a word's zero bytes are found together.
+        let words = src.chunks_exact(8);
+        let tail = words.remainder();
+        for (w, word) in words.enumerate() {
+            let x = u64::from_le_bytes(word.try_into().expect("8 bytes"));
+            let mut z = zero_bytes(x);
+            while z != 0 {
+                at_zero(8 * w + (z.trailing_zeros() / 8) as usize);
+                z &= z - 1;
+            }
+        }
+        let base = n - tail.len();
+        for (i, &b) in tail.iter().enumerate() {
+            if b == 0 {
+                at_zero(base + i);
+            }
+        }
+        let d = n + 1 - code_at;
+        if plain && d < 0xFF {
+            dst[code_at] = d as u8;
+            return n + 1;
+        }
+    }
+    cobs_encode_groups(src, dst)
+}
+
+/// The high bit of each zero byte of `x`, and no other (exact: no borrow runs from
+/// one byte into the next).
+fn zero_bytes(x: u64) -> u64 {
+    const LOW7: u64 = 0x7F7F_7F7F_7F7F_7F7F;
+    !(((x & LOW7).wrapping_add(LOW7)) | x | LOW7)
+}
+
+/// The general encoder, for sources with runs of 254 non-zero bytes: a byte at a
+/// time, each written once where it belongs.
+fn cobs_encode_groups(src: &[u8], dst: &mut [u8]) -> usize {
     let n = src.len();
     let (mut code_at, mut o, mut code) = (0usize, 1usize, 1u8);
     for (i, &b) in src.iter().enumerate() {
@@ -158,8 +221,8 @@ pub fn cobs_encode(src: &[u8], dst: &mut [u8]) -> usize {
     o
 }
 
-/// COBS-decode `src` (the bytes between two delimiters) into `dst` in one pass;
-/// `None` if it is empty, not valid COBS, or does not fit. The `cobs` crate's
+/// COBS-decode `src` (the bytes between two delimiters) into `dst`, a group at a
+/// time; `None` if it is empty, not valid COBS, or does not fit. The `cobs` crate's
 /// byte-at-a-time decoder is this one's test oracle.
 pub fn cobs_decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     let n = src.len();
@@ -173,17 +236,76 @@ pub fn cobs_decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
             return None;
         }
         i += 1;
-        let end = i + code - 1;
-        if end > n || o + code - 1 > dst.len() {
+        let len = code - 1;
+        if i + len > n || o + len > dst.len() {
             return None;
         }
-        while i < end {
-            dst[o] = src[i];
-            i += 1;
-            o += 1;
-        }
+        dst[o..o + len].copy_from_slice(&src[i..i + len]);
+        i += len;
+        o += len;
         if code != 0xFF && i < n {
             *dst.get_mut(o)? = 0;
+            o += 1;
+        }
+    }
+    Some(o)
+}
+
+/// [`cobs_decode`] in place: the decoded bytes replace the encoded ones from the
+/// start of `buf`; the same result and the same `None`s (after a `None`, `buf` holds
+/// no meaning).
+///
+/// Without a full group (code 0xFF) before the last, decoding is the bytes moved one
+/// place to the front with each code byte but the first turned into the zero it
+/// stands for: one move, then a walk along the codes. Sample frames have a zero
+/// every few bytes, so this costs a few instructions a group instead of a call to
+/// memmove or a loop per group. A full group before the last needs 256 bytes or
+/// more, longer than any frame: those take the general path.
+pub fn cobs_decode_in_place(buf: &mut [u8]) -> Option<usize> {
+    let n = buf.len();
+    if n > 0xFF {
+        return cobs_decode_groups_in_place(buf);
+    }
+    let first = *buf.first()? as usize;
+    if first == 0 {
+        return None;
+    }
+    buf.copy_within(1..n, 0);
+    let mut c = first;
+    while c < n {
+        // The code at encoded index c now sits at c − 1. With n ≤ 255, a code of
+        // 0xFF here would end past the buffer, and is refused below.
+        let code = buf[c - 1] as usize;
+        if code == 0 {
+            return None;
+        }
+        buf[c - 1] = 0;
+        c += code;
+    }
+    (c == n).then_some(n - 1)
+}
+
+/// The general in-place decode, a group at a time (each group moves towards the
+/// front: a group's code byte is at least as long as the zero it stands for).
+fn cobs_decode_groups_in_place(buf: &mut [u8]) -> Option<usize> {
+    let n = buf.len();
+    let (mut i, mut o) = (0usize, 0usize);
+    while i < n {
+        let code = buf[i] as usize;
+        if code == 0 {
+            return None;
+        }
+        i += 1;
+        let len = code - 1;
+        if i + len > n {
+            return None;
+        }
+        buf.copy_within(i..i + len, o);
+        i += len;
+        o += len;
+        if code != 0xFF && i < n {
+            // o < i here: the zero lands on a byte already read.
+            buf[o] = 0;
             o += 1;
         }
     }
@@ -280,7 +402,7 @@ impl Decoder {
         let mut taken = 0;
         loop {
             let rest = &bytes[taken..];
-            let Some(z) = rest.iter().position(|&b| b == 0) else {
+            let Some(z) = memchr::memchr(0, rest) else {
                 self.take_run(rest);
                 return (bytes.len(), None);
             };
@@ -327,14 +449,13 @@ impl Decoder {
             // Two delimiters in a row: the gap between frames.
             return None;
         }
-        Some(decode_body(&self.buf[..len]))
+        Some(decode_body(&mut self.buf[..len]))
     }
 }
 
 /// Decode the COBS bytes found between two delimiters.
-fn decode_body(encoded: &[u8]) -> Result<RawFrame, DecodeError> {
-    let mut raw = [0u8; MAX_ENCODED];
-    let Some(n) = cobs_decode(encoded, &mut raw) else {
+fn decode_body(raw: &mut [u8]) -> Result<RawFrame, DecodeError> {
+    let Some(n) = cobs_decode_in_place(raw) else {
         return Err(DecodeError::Cobs);
     };
     if n < HEADER_LEN + CRC_LEN {

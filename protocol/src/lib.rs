@@ -28,8 +28,9 @@ pub mod frame;
 pub mod message;
 
 pub use frame::{
-    cobs_decode, cobs_encode, crc32c, encode_frame, DecodeError, Decoder, EncodeError, Header,
-    RawFrame, CRC_LEN, HEADER_LEN, MAX_ENCODED, MAX_PAYLOAD, MAX_RAW, MAX_WIRE, PROTOCOL_VERSION,
+    cobs_decode, cobs_decode_in_place, cobs_encode, crc32c, crc32c_table, encode_frame,
+    DecodeError, Decoder, EncodeError, Header, RawFrame, CRC_LEN, HEADER_LEN, MAX_ENCODED,
+    MAX_PAYLOAD, MAX_RAW, MAX_WIRE, PROTOCOL_VERSION,
 };
 pub use message::{
     encode_message, model_str, DeviceState, Faults, Message, MessageError, MsgType, NakReason,

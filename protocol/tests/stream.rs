@@ -299,6 +299,9 @@ fn cobs_by_runs_at_the_254_byte_group_edges() {
             let mut back = vec![0u8; raw.len() + 2];
             assert_eq!(cobs_decode(&ours[..n], &mut back), Some(raw.len()), "len {len}");
             assert_eq!(&back[..raw.len()], &raw[..]);
+            let mut inplace = ours[..n].to_vec();
+            assert_eq!(cobs_decode_in_place(&mut inplace), Some(raw.len()), "len {len}");
+            assert_eq!(&inplace[..raw.len()], &raw[..]);
         }
     }
 }
@@ -339,6 +342,12 @@ proptest! {
             prop_assert_eq!(ra, rb);
             if let Some(k) = ra {
                 prop_assert_eq!(&a[..k], &b[..k]);
+            }
+            let mut inplace = src.clone();
+            let rc = cobs_decode_in_place(&mut inplace);
+            prop_assert_eq!(rc, rb);
+            if let Some(k) = rc {
+                prop_assert_eq!(&inplace[..k], &b[..k]);
             }
         }
     }

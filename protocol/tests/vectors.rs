@@ -103,6 +103,7 @@ fn crc_matches_catalogue_check_value_and_reference() {
             })
             .collect();
         assert_eq!(crc32c(&data), crc32c_bitwise(&data), "length {len}");
+        assert_eq!(crc32c_table(&data), crc32c_bitwise(&data), "table, length {len}");
     }
 }
 
