@@ -115,16 +115,22 @@ impl MotionBlocks {
     /// complete blocks (samples lost to a slow host leave gaps).
     pub fn judge(&self, info: &DeviceInfo, from_us: u64) -> Option<Motion> {
         let k = self.blocks.partition_point(|b| b.t_first_us < from_us);
-        let blocks: Vec<Block> =
-            self.blocks[k..].iter().filter(|bl| bl.n == self.per_block).copied().collect();
-        judge_blocks(&blocks, info)
+        let window = &self.blocks[k..];
+        let per = self.per_block;
+        if window.iter().filter(|bl| bl.n == per).count() < 4 {
+            return None;
+        }
+        let gyro_floor = GYRO_FLOOR_PULSES * info.pulse_rad();
+        if quiet(window, per, gyro_floor) {
+            return None;
+        }
+        let blocks: Vec<Block> = window.iter().filter(|bl| bl.n == per).copied().collect();
+        judge_in_full(&blocks, gyro_floor)
     }
 }
 
-fn judge_blocks(blocks: &[Block], info: &DeviceInfo) -> Option<Motion> {
-    if blocks.len() < 4 {
-        return None;
-    }
+/// The judgement itself: a step looked for in each series by [`outlier`].
+fn judge_in_full(blocks: &[Block], gyro_floor: f64) -> Option<Motion> {
     // Runs of neighbouring blocks; a step is looked for within each run.
     let cap = blocks.len();
     let (mut a, mut b, mut g, mut at) = (
@@ -160,7 +166,7 @@ fn judge_blocks(blocks: &[Block], info: &DeviceInfo) -> Option<Motion> {
         });
     }
     // Increments, not their differences: an outlier increment is a rotation.
-    if let Some((i, x, thr)) = outlier(&g, GYRO_FLOOR_PULSES * info.pulse_rad()) {
+    if let Some((i, x, thr)) = outlier(&g, gyro_floor) {
         return Some(Motion {
             time_s: t(i),
             what: format!(
@@ -171,6 +177,33 @@ fn judge_blocks(blocks: &[Block], info: &DeviceInfo) -> Option<Motion> {
         });
     }
     None
+}
+
+/// True if no step can pass its floor: every value's distance from the median is at
+/// most the spread (max − min) of the values, so a spread within the floor rules
+/// out an outlier whatever the scatter. The same verdict as [`outlier`] on each of
+/// the three series, at a pass over the blocks with no copy and no median: a quiet
+/// dwell, the usual case, is judged every second at little cost.
+///
+/// `blocks` may hold incomplete blocks (fewer than `per` samples): like the full
+/// judgement, the screen takes steps only between neighbouring complete blocks.
+fn quiet(blocks: &[Block], per: usize, gyro_floor: f64) -> bool {
+    let mut range = [(f64::INFINITY, f64::NEG_INFINITY); 3];
+    for w in blocks.windows(2) {
+        if w[0].n != per || w[1].n != per || w[1].k != w[0].k + 1 {
+            continue;
+        }
+        let (n0, n1) = (w[0].n as f64, w[1].n as f64);
+        let d =
+            [w[1].a / n1 - w[0].a / n0, w[1].b / n1 - w[0].b / n0, w[1].gyro_end - w[0].gyro_end];
+        for (r, x) in range.iter_mut().zip(d) {
+            *r = (r.0.min(x), r.1.max(x));
+        }
+    }
+    let floors = [ACCEL_FLOOR_G, ACCEL_FLOOR_G, gyro_floor];
+    // (A margin of 1e-12 against rounding; an empty series, r.0 > r.1, has no
+    // outlier either; min and max skip a NaN, which is never an outlier there.)
+    range.iter().zip(floors).all(|(r, f)| r.1 - r.0 <= f * (1.0 - 1e-12) || r.0 > r.1)
 }
 
 #[cfg(test)]
@@ -189,5 +222,51 @@ mod tests {
                 if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) };
             assert_eq!(median(&mut v.clone()), want, "{v:?}");
         }
+    }
+
+    #[test]
+    fn a_dwell_the_screen_calls_quiet_has_no_step_in_full_either() {
+        // Noise from far below to far above the floors, with and without a step and
+        // gaps, so both verdicts and found steps all occur.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let floor_g = 4.0 * 4e-6;
+        let (mut quiet_n, mut loud_n, mut found) = (0, 0, 0);
+        for case in 0..3000 {
+            let n = rng.gen_range(4..40);
+            let scale = 10f64.powf(rng.gen_range(-6.0..-2.5));
+            let mut blocks = vec![];
+            let (mut a, mut b, mut g) = (0.0, 0.0, 0.0);
+            for k in 0..n as u64 {
+                if rng.gen_bool(0.05) {
+                    continue;
+                }
+                a += scale * rng.gen_range(-1.0..1.0);
+                b += scale * rng.gen_range(-1.0..1.0);
+                g += 1e-5 + scale * 0.1 * rng.gen_range(-1.0..1.0);
+                if case % 3 == 0 && k == n as u64 / 2 {
+                    a += 1e-3;
+                }
+                let m = if rng.gen_bool(0.9) { 100 } else { rng.gen_range(1..100) };
+                blocks.push(Block {
+                    k,
+                    n: m,
+                    a: a * m as f64,
+                    b: b * m as f64,
+                    gyro_end: g,
+                    t_first_us: k * 1_000_000,
+                });
+            }
+            let per = 100;
+            let complete: Vec<Block> = blocks.iter().filter(|b| b.n == per).copied().collect();
+            let full = (complete.len() >= 4).then(|| judge_in_full(&complete, floor_g)).flatten();
+            if quiet(&blocks, per, floor_g) {
+                quiet_n += 1;
+                assert_eq!(full, None, "case {case}");
+            } else {
+                loud_n += 1;
+                found += usize::from(full.is_some());
+            }
+        }
+        assert!(quiet_n > 300 && loud_n > 300 && found > 100, "{quiet_n} {loud_n} {found}");
     }
 }

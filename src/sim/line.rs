@@ -2,6 +2,7 @@
 //! and lost replies. Each draws from its own seeded generator, so a scenario's
 //! faults are the same run after run.
 
+use std::borrow::Cow;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -41,9 +42,9 @@ impl LineFaults {
     }
 
     /// Damage bytes in transit: bit flips, drops, insertions.
-    pub fn damage(&mut self, bytes: &[u8]) -> Vec<u8> {
-        if self.ber == 0.0 && self.drop == 0.0 && self.insert == 0.0 {
-            return bytes.to_vec();
+    pub fn damage<'a>(&mut self, bytes: &'a [u8]) -> Cow<'a, [u8]> {
+        if self.clean() {
+            return Cow::Borrowed(bytes);
         }
         let mut out = Vec::with_capacity(bytes.len() + 4);
         for &b in bytes {
@@ -63,16 +64,25 @@ impl LineFaults {
                 out.push(self.rng.gen());
             }
         }
-        out
+        Cow::Owned(out)
+    }
+
+    /// No bit flips, drops or insertions: bytes pass as they are.
+    fn clean(&self) -> bool {
+        self.ber == 0.0 && self.drop == 0.0 && self.insert == 0.0
     }
 
     /// What happens to a reply frame.
-    pub fn reply(&mut self, bytes: &[u8]) -> Fate {
+    pub fn reply(&mut self, bytes: Vec<u8>) -> Fate {
         if self.lose > 0.0 && self.rng.gen_bool(self.lose) {
             return Fate::Lost;
         }
         let delay = if self.late > 0.0 && self.rng.gen_bool(self.late) { self.late_us } else { 0 };
-        Fate::Deliver(delay, self.damage(bytes))
+        if self.clean() {
+            return Fate::Deliver(delay, bytes);
+        }
+        let damaged = self.damage(&bytes).into_owned();
+        Fate::Deliver(delay, damaged)
     }
 }
 
@@ -102,7 +112,7 @@ impl ReplyQueue {
         baud: u32,
     ) {
         for reply in replies {
-            if let Fate::Deliver(extra, b) = line.reply(&reply) {
+            if let Fate::Deliver(extra, b) = line.reply(reply) {
                 let at = now_us
                     + busy_us
                     + super::unit::PROCESSING_US

@@ -127,7 +127,7 @@ pub struct SimUnit {
     ring: VecDeque<Sample>,
     next_index: u32,
     served_to: u32,
-    cache: Option<(u8, u8, Vec<u8>, Vec<u8>)>,
+    cache: Option<Box<ReplyCache>>,
     decoder: Decoder,
     bumped: bool,
     /// The frozen counter value once `counter_stuck_at` has passed.
@@ -140,6 +140,16 @@ pub struct SimUnit {
 }
 
 /// Counters of what the unit saw on the line.
+/// The last request executed and the frame that answered it: a retry (the same
+/// type, sequence number and payload) is answered from here, not executed again.
+/// Its buffers are reused from request to request.
+pub(crate) struct ReplyCache {
+    pub(crate) msg_type: u8,
+    pub(crate) seq: u8,
+    pub(crate) request: Vec<u8>,
+    pub(crate) reply: Vec<u8>,
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct UnitStats {
     /// Requests executed.

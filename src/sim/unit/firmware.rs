@@ -22,11 +22,13 @@ impl SimUnit {
                         self.stats.other_address += 1;
                         continue;
                     }
-                    let key = (frame.header.msg_type, frame.header.seq, frame.payload().to_vec());
-                    if let Some((t, s, p, reply)) = &self.cache {
-                        if (*t, *s, p.as_slice()) == (key.0, key.1, key.2.as_slice()) {
+                    let (msg_type, seq) = (frame.header.msg_type, frame.header.seq);
+                    if let Some(c) = &self.cache {
+                        if (c.msg_type, c.seq, c.request.as_slice())
+                            == (msg_type, seq, frame.payload())
+                        {
                             self.stats.cached += 1;
-                            out.push(reply.clone());
+                            out.push(c.reply.clone());
                             continue;
                         }
                     }
@@ -36,9 +38,16 @@ impl SimUnit {
                     let mut buf = [0u8; MAX_WIRE];
                     let n = encode_message(self.sc.address, frame.header.seq, &reply, &mut buf)
                         .expect("replies fit a frame");
-                    let bytes = buf[..n].to_vec();
-                    self.cache = Some((key.0, key.1, key.2, bytes.clone()));
-                    out.push(bytes);
+                    // The cache's buffers are reused: no allocation per request.
+                    let c = self.cache.get_or_insert_with(|| {
+                        Box::new(ReplyCache { msg_type, seq, request: vec![], reply: vec![] })
+                    });
+                    (c.msg_type, c.seq) = (msg_type, seq);
+                    c.request.clear();
+                    c.request.extend_from_slice(frame.payload());
+                    c.reply.clear();
+                    c.reply.extend_from_slice(&buf[..n]);
+                    out.push(buf[..n].to_vec());
                     if self.pending_reset {
                         self.pending_reset = false;
                         let t = self.t_us + 100_000;
