@@ -25,8 +25,8 @@ pub struct Record {
     pub t_s: f64,
     /// Direction.
     pub dir: Dir,
-    /// The bytes.
-    pub bytes: Vec<u8>,
+    /// Where its bytes lie in the capture's [`Capture::data`]: `Capture::bytes`.
+    pub span: std::ops::Range<usize>,
 }
 
 /// A parsed capture.
@@ -36,6 +36,9 @@ pub struct Capture {
     pub header: Vec<(String, String)>,
     /// The chunks.
     pub records: Vec<Record>,
+    /// Every chunk's bytes, one after the other (one buffer for the whole file
+    /// instead of one allocation per line).
+    pub data: Vec<u8>,
     /// Phase marks: (line, text).
     pub marks: Vec<(usize, String)>,
     /// Whether the capture says how it ended (`# end: …`).
@@ -93,6 +96,11 @@ impl CaptureError {
 }
 
 impl Capture {
+    /// A record's bytes.
+    pub fn bytes(&self, r: &Record) -> &[u8] {
+        &self.data[r.span.clone()]
+    }
+
     /// A header value by key (the first).
     pub fn get(&self, key: &str) -> Option<&str> {
         self.header.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
@@ -105,7 +113,15 @@ impl Capture {
         if text.is_empty() {
             return Err(CaptureError::empty_file());
         }
-        let lines: Vec<&str> = text.split('\n').collect();
+        // (Lines found by memchr: the text's `split('\n')` goes a word at a time.)
+        let mut lines: Vec<&str> = Vec::with_capacity(text.len() / 64 + 1);
+        c.data.reserve(text.len() / 3);
+        let mut start = 0;
+        for nl in memchr::memchr_iter(b'\n', text.as_bytes()) {
+            lines.push(&text[start..nl]);
+            start = nl + 1;
+        }
+        lines.push(&text[start..]);
         let last = lines.len();
         let torn_ok = !text.ends_with('\n');
         for (i, raw) in lines.into_iter().enumerate() {
@@ -151,10 +167,7 @@ impl Capture {
                 }
                 return Ok(());
             }
-            let mut parts = raw.splitn(3, ' ');
-            let t = parts.next().unwrap_or("");
-            let d = parts.next().unwrap_or("");
-            let hex = parts.next().unwrap_or("");
+            let (t, d, hex) = split3(raw);
             let t_s: f64 = t
                 .parse()
                 .ok()
@@ -169,10 +182,12 @@ impl Capture {
             };
             // The common case in one pass over the bytes; anything irregular goes
             // through the token loop below, which names what is wrong.
-            if let Some(bytes) = hex_bytes(hex.as_bytes()).filter(|b| !b.is_empty()) {
-                c.records.push(Record { line, t_s, dir, bytes });
+            let at = c.data.len();
+            if hex_bytes(hex.as_bytes(), &mut c.data).is_some() && c.data.len() > at {
+                c.records.push(Record { line, t_s, dir, span: at..c.data.len() });
                 return Ok(());
             }
+            c.data.truncate(at);
             let mut bytes = Vec::with_capacity(hex.len() / 3 + 1);
             for tok in hex.split(' ').filter(|x| !x.is_empty()) {
                 if tok.len() != 2 {
@@ -186,7 +201,8 @@ impl Capture {
             if bytes.is_empty() {
                 return Err(err(line, "a chunk with no bytes (the line is cut short)".into()));
             }
-            c.records.push(Record { line, t_s, dir, bytes });
+            c.data.extend_from_slice(&bytes);
+            c.records.push(Record { line, t_s, dir, span: at..c.data.len() });
         }
         Ok(())
     }
@@ -266,6 +282,9 @@ impl Capture {
                 msg: format!("not a gyrocompass capture (expected `{MAGIC}`)"),
             });
         }
+        // Sized once from the file's length (bounded), not grown by doubling.
+        let len = f.metadata().map(|m| m.len().min(MAX_CAPTURE_BYTES + 1)).unwrap_or(0);
+        bytes.reserve(len as usize);
         f.take(MAX_CAPTURE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| io(e.to_string()))?;
         if bytes.len() as u64 > MAX_CAPTURE_BYTES {
             return Err(io(format!("larger than {MAX_CAPTURE_BYTES} bytes: not a capture")));
@@ -341,7 +360,7 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
             Dir::ToUnit => (0, ">"),
             Dir::ToHost => (1, "<"),
         };
-        for &b in &r.bytes {
+        for &b in cap.bytes(r) {
             let Some(res) = dec[k].push(b) else { continue };
             let (kind, text, seq) = match res {
                 Err(e) => ("rejected", e.to_string(), None),
@@ -380,9 +399,45 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
     out
 }
 
-/// Space-separated two-digit hex bytes (`00 1b ff`), or None if the text is not
-/// exactly that.
-fn hex_bytes(h: &[u8]) -> Option<Vec<u8>> {
+/// `raw.splitn(3, ' ')` as three parts ("" for those missing), found a byte at a
+/// time: a record's first two fields are a few characters long.
+fn split3(raw: &str) -> (&str, &str, &str) {
+    fn cut(s: &str) -> (&str, &str) {
+        match s.bytes().position(|b| b == b' ') {
+            // A space is one byte: both sides are whole characters.
+            Some(k) => (&s[..k], &s[k + 1..]),
+            None => (s, ""),
+        }
+    }
+    let (t, rest) = cut(raw);
+    let (d, hex) = cut(rest);
+    (t, d, hex)
+}
+
+/// The byte two hex digits make, indexed by the first digit's character × 256 plus
+/// the second's; 0x100 where either is no hex digit (128 KiB, built at compile time).
+static PAIR: [u16; 65536] = {
+    const fn digit(c: u8) -> u16 {
+        match c {
+            b'0'..=b'9' => (c - b'0') as u16,
+            b'a'..=b'f' => (c - b'a' + 10) as u16,
+            b'A'..=b'F' => (c - b'A' + 10) as u16,
+            _ => 0x100,
+        }
+    }
+    let mut t = [0u16; 65536];
+    let mut i = 0;
+    while i < 65536 {
+        let (a, b) = (digit((i >> 8) as u8), digit(i as u8));
+        t[i] = if a > 15 || b > 15 { 0x100 } else { a << 4 | b };
+        i += 1;
+    }
+    t
+};
+
+/// Space-separated two-digit hex bytes (`00 1b ff`), appended to `out`; None if the
+/// text is not exactly that (and then `out` holds some of them).
+fn hex_bytes(h: &[u8], out: &mut Vec<u8>) -> Option<()> {
     /// Each byte's value as a hex digit, 0xFF for none.
     const NIB: [u8; 256] = {
         let mut t = [0xFFu8; 256];
@@ -399,10 +454,29 @@ fn hex_bytes(h: &[u8]) -> Option<Vec<u8>> {
         t
     };
     let nib = |c: u8| Some(NIB[c as usize]).filter(|v| *v < 16);
-    let mut out = Vec::with_capacity(h.len() / 3 + 1);
-    let mut i = 0;
-    // What the recorder writes: "hh " after "hh ", three bytes at a time.
-    for c in h.chunks_exact(3) {
+    let base = out.len();
+    out.resize(base + h.len() / 3 + 1, 0);
+    let (mut i, mut o) = (0, base);
+    // What the recorder writes: "hh " after "hh ", eight bytes (24 characters) at a
+    // time: each pair of digits read at once through PAIR, judged once per eight.
+    for c in h.chunks_exact(24) {
+        let c: &[u8; 24] = c.try_into().expect("24 characters");
+        let (mut flags, mut gaps) = (0u16, 0u8);
+        let w: &mut [u8; 8] = (&mut out[o..o + 8]).try_into().expect("8 bytes");
+        for k in 0..8 {
+            let v = PAIR[usize::from(c[3 * k]) << 8 | usize::from(c[3 * k + 1])];
+            flags |= v;
+            gaps |= c[3 * k + 2] ^ b' ';
+            w[k] = v as u8;
+        }
+        if flags > 0xFF || gaps != 0 {
+            break;
+        }
+        i += 24;
+        o += 8;
+    }
+    out.truncate(o);
+    for c in h[i..].chunks_exact(3) {
         let (a, b) = (NIB[c[0] as usize], NIB[c[1] as usize]);
         if (a | b) >= 16 || c[2] != b' ' {
             break;
@@ -423,7 +497,7 @@ fn hex_bytes(h: &[u8]) -> Option<Vec<u8>> {
         out.push(a << 4 | b);
         i += 2;
     }
-    Some(out)
+    Some(())
 }
 
 /// A message's debug text for people: byte arrays that hold printable text
@@ -463,12 +537,52 @@ mod tests {
     use super::*;
 
     #[test]
+    fn split3_is_splitn_3() {
+        for raw in [
+            "",
+            "a",
+            "a ",
+            "a b",
+            "a b c d",
+            "a  b",
+            " a",
+            "12.5 < 00 01",
+            "x\u{e9} \u{e9} \u{e9}\u{e9} z",
+        ] {
+            let mut p = raw.splitn(3, ' ');
+            let want = (p.next().unwrap_or(""), p.next().unwrap_or(""), p.next().unwrap_or(""));
+            assert_eq!(split3(raw), want, "{raw:?}");
+        }
+    }
+
+    #[test]
     fn hex_bytes_in_one_pass_agree_with_the_token_parser() {
-        assert_eq!(hex_bytes(b"00 1b ff"), Some(vec![0, 0x1b, 0xff]));
-        assert_eq!(hex_bytes(b"00  1B "), Some(vec![0, 0x1b]));
-        assert_eq!(hex_bytes(b"0a 1B  c3 d4"), Some(vec![0x0a, 0x1b, 0xc3, 0xd4]));
+        let hex_of = |h: &[u8]| {
+            let mut v = vec![0xAA];
+            hex_bytes(h, &mut v).map(|_| v[1..].to_vec())
+        };
+        assert_eq!(hex_of(b"00 1b ff"), Some(vec![0, 0x1b, 0xff]));
+        assert_eq!(hex_of(b"00  1B "), Some(vec![0, 0x1b]));
+        assert_eq!(hex_of(b"0a 1B  c3 d4"), Some(vec![0x0a, 0x1b, 0xc3, 0xd4]));
         for bad in [&b"0"[..], b"001", b"0g", b"00 1", b"+1", b"00 01 0g 02", b"00 01\t02"] {
-            assert_eq!(hex_bytes(bad), None, "{:?}", std::str::from_utf8(bad));
+            assert_eq!(hex_of(bad), None, "{:?}", std::str::from_utf8(bad));
+        }
+        // Lines as the recorder writes them, across the eight-at-a-time path's
+        // edges, and each one with any one character made wrong.
+        for n in 0..40usize {
+            let bytes: Vec<u8> = (0..n).map(|k| (k * 37 + 11) as u8).collect();
+            let line: String =
+                bytes.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ");
+            assert_eq!(hex_of(line.as_bytes()), Some(bytes.clone()), "{line}");
+            let upper = line.to_uppercase();
+            assert_eq!(hex_of(upper.as_bytes()), Some(bytes.clone()), "{upper}");
+            for at in 0..line.len() {
+                for wrong in [b'g', b'\t', b'-'] {
+                    let mut l = line.clone().into_bytes();
+                    l[at] = wrong;
+                    assert_eq!(hex_of(&l), None, "{:?}", String::from_utf8_lossy(&l));
+                }
+            }
         }
     }
 

@@ -228,12 +228,12 @@ fn line_faults_damage_drop_insert_and_are_seeded() {
     let mut b = LineFaults::new(&sc);
     let da = a.damage(&bytes);
     assert_eq!(da, b.damage(&bytes), "same seed, same faults");
-    assert_ne!(da, bytes);
+    assert_ne!(*da, *bytes);
     let flipped = da.iter().zip(&bytes).filter(|(x, y)| x != y).count();
     assert!(flipped > 100);
     let (mut lost, mut late) = (0, 0);
     for _ in 0..1000 {
-        match a.reply(&bytes[..20]) {
+        match a.reply(bytes[..20].to_vec()) {
             Fate::Lost => lost += 1,
             Fate::Deliver(d, _) if d > 0 => late += 1,
             _ => {}

@@ -2,9 +2,9 @@
 //! and lost replies. Each draws from its own seeded generator, so a scenario's
 //! faults are the same run after run.
 
-use std::borrow::Cow;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::borrow::Cow;
 
 use super::Scenario;
 

@@ -65,7 +65,7 @@ impl Transport for ReplayTransport {
             )));
         }
         match self.peek() {
-            Some(r) if r.dir == Dir::ToUnit && r.bytes == bytes => {
+            Some(r) if r.dir == Dir::ToUnit && self.cap.bytes(r) == bytes => {
                 self.now = Duration::from_secs_f64(r.t_s.max(0.0)).max(self.now);
                 self.next += 1;
                 Ok(())
@@ -77,7 +77,7 @@ impl Transport for ReplayTransport {
                     self.path,
                     r.line,
                     hex(bytes),
-                    hex(&r.bytes),
+                    hex(self.cap.bytes(r)),
                     if torn {
                         " (the last line, and no `# end:`: the capture was cut short)"
                     } else {
@@ -114,7 +114,7 @@ impl Transport for ReplayTransport {
             self.now += timeout;
             return Ok(0);
         };
-        let bytes = &self.cap.records[k].bytes[off..];
+        let bytes = &self.cap.bytes(&self.cap.records[k])[off..];
         let n = buf.len().min(bytes.len());
         buf[..n].copy_from_slice(&bytes[..n]);
         self.pending = (n < bytes.len()).then_some((k, off + n));
