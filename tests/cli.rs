@@ -273,8 +273,9 @@ fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
     let o = run(&["measure", "--lat", "55.7", "--port", "sim", "--target", "10arcmin"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let first = &m["phases"][2];
-    assert!((first["duration_s"].as_f64().unwrap() - d).abs() < 1.0, "{first} vs {d}");
+    // The first fine dwell is the plan scaled by the noise it shows.
+    let first = m["phases"][2]["duration_s"].as_f64().unwrap();
+    assert!(first > 0.8 * d - 0.05 && first < 2.0 * d, "{first} vs {d}");
     assert!(m["azimuth"]["p90_deg"].as_f64().unwrap() <= 10.0 / 60.0, "{}", m["azimuth"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains(&format!("plan: dwells of {d:.0} s")));
     // The measurement takes about the time the plan says (the last dwell varies

@@ -54,9 +54,10 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
         assert_eq!((ph[0].position, ph[1].position), (0, 1));
         assert!((ph[0].duration_s - 3.0).abs() < 0.02);
         assert!(ph.iter().any(|p| (p.start_s - p.start_s.round()).abs() > 0.01), "{ph:?}");
-        // The last dwell ends by the rule, not at the plan's 113 s.
+        // The first fine dwell is the plan's 113 s scaled by the noise it shows (from
+        // 0.8 of it), and the last ends by the rule, not at the plan.
+        assert!((0.8 * 113.0 - 0.02..=2.0 * 113.0).contains(&ph[2].duration_s), "{ph:?}");
         lengths.push(ph[3].duration_s);
-        assert!((ph[2].duration_s - 113.0).abs() < 0.02);
     }
     assert!(lengths.iter().any(|l| (l - 113.0).abs() > 1.0), "{lengths:?}");
     // A symmetric scheme runs its plan as it is: lengthening its last dwell alone
@@ -96,6 +97,34 @@ fn err_deg(m: &Measurement, truth: f64) -> f64 {
     wrap_rad_pi((m.azimuth.deg - truth).to_radians()).to_degrees()
 }
 
+#[test]
+fn under_a_target_the_first_dwell_grows_with_the_noise_the_unit_shows() {
+    // The host believes the gyro quieter than it is (its profile's drift 0.007 °/h
+    // against the unit's 0.01): the first fine dwell reads on beyond the plan, so
+    // the last need not make up for it alone. With the right profile it stays
+    // near the plan.
+    let rule = StopRule { target_deg: 10.0 / 60.0, confidence: Confidence::P90, max_time_s: 900.0 };
+    let base = MeasureConfig {
+        timing: Timing::fast(3.0),
+        dwell_s: 113.0,
+        stop: Some(rule),
+        ..cfg(Scheme::Classic)
+    };
+    let mut quiet = base.clone();
+    quiet.profile.drift_resid_deg_h = 0.007;
+    let (mut right, mut wrong) = (vec![], vec![]);
+    for seed in 1..=3 {
+        let sc = format!("seed={seed},azimuth={}", 40 * seed);
+        right.push(run(&sc, base.clone()).unwrap().phases[2].duration_s / 113.0);
+        let m = run(&sc, quiet.clone()).unwrap();
+        wrong.push(m.phases[2].duration_s / 113.0);
+        assert!(m.azimuth.p90_deg.unwrap() <= 10.0 / 60.0, "seed {seed}");
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(wrong.iter().all(|r| *r > 1.08), "{wrong:?}");
+    assert!((0.85..1.15).contains(&mean(&right)), "{right:?}");
+    assert!(mean(&wrong) > mean(&right) + 0.08, "{wrong:?} vs {right:?}");
+}
 #[test]
 fn every_scheme_measures_within_its_bound_and_reports_the_schema() {
     for scheme in [Scheme::Classic, Scheme::Symmetric, Scheme::Multi(16)] {

@@ -93,6 +93,36 @@ impl Sequencer<'_> {
         solve::solve(&input).ok()
     }
 
+    /// The first dwell's length under a stop rule: the plan's, scaled by the noise
+    /// this dwell shows (pooled with the profile's as the budget pools it), so the
+    /// dwells stay balanced and the last one, which the rule ends, need not make up
+    /// alone for a noisier unit (a long last dwell adds little: its share of the
+    /// noise falls as 1/T² of its length). Stop, or read on to this device time (µs).
+    fn balance(
+        &mut self,
+        rule: &StopRule,
+        label: &str,
+        rec: &DwellRecord,
+        planned_s: f64,
+    ) -> Option<u64> {
+        let (first_s, now_s) = (rec.first()?.time_s(), rec.last()?.time_s());
+        let info = self.info.as_ref()?;
+        let d = rec.dwell(label, self.position, self.live_encoder_deg, info);
+        let opts = &self.cfg.solve;
+        let (r, dof) =
+            solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.cfg.profile, opts.block_s)?;
+        let scale2 = (opts.prior_dof + dof * r * r) / (opts.prior_dof + dof);
+        // Room for the other dwell of the same length within the rule's limit.
+        let started = self.started_s.unwrap_or(first_s);
+        let room = 0.5 * (rule.max_time_s - (first_s - started));
+        let want = (planned_s * scale2).min(room.max(planned_s));
+        let done = now_s - first_s;
+        if done + 0.05 >= want {
+            return None;
+        }
+        Some(((first_s + want) * 1e6).round() as u64)
+    }
+
     /// The stop rule's verdict at the end of a window: stop, or read on to this
     /// device time (µs). Solves with what has been read; predicts the length the
     /// target needs from the terms that fall as 1/√T (white noise and counter) and
@@ -133,11 +163,28 @@ impl Sequencer<'_> {
             .sum();
         let fixed = (b.sigma_deg.powi(2) - falling).max(0.0);
         let sigma_t = rule.target_deg * b.sigma_deg / bound;
-        let t_fine: f64 =
-            self.live_fine.iter().map(|d| d.duration_s()).sum::<f64>() + (now_s - first_s);
-        let more_s = if sigma_t * sigma_t > fixed {
-            let need = t_fine * falling / (sigma_t * sigma_t - fixed);
-            ((need - t_fine) * 1.02 + 0.5).max(1.0)
+        // Only this dwell grows. In "+ −" the noise's variance is Σ 1/Tᵢ over the fine
+        // dwells (each dwell's mean rate is read with N²/Tᵢ): scaling the whole as
+        // 1/ΣT would overshoot, by more the earlier the check.
+        let inv_done: f64 = self.live_fine.iter().map(|d| 1.0 / d.duration_s()).sum();
+        let t_now = now_s - first_s;
+        let want = sigma_t * sigma_t - fixed;
+        let more_s = if want > 0.0 && t_now > 0.0 {
+            // falling·(inv_done + 1/T)/(inv_done + 1/t_now) = want, for T.
+            let inv_t = want / falling * (inv_done + 1.0 / t_now) - inv_done;
+            if inv_t > 0.0 {
+                // Half-way at a time, then a second at a time: the noise estimate
+                // moves with every new block, and a run that overshoots the target
+                // has spent time the bound did not need.
+                let need = 1.0 / inv_t - t_now;
+                if need > 4.0 {
+                    0.5 * need
+                } else {
+                    need.max(0.0) + 0.5
+                }
+            } else {
+                f64::INFINITY
+            }
         } else {
             // Out of reach whatever the time: read to the limit, then say so.
             f64::INFINITY
@@ -152,7 +199,7 @@ impl Sequencer<'_> {
         kind: DwellKind,
         position: u8,
         dwell_s: f64,
-        stop: Option<&StopRule>,
+        end: DwellEnd<'_>,
         progress: &mut dyn Progress,
     ) -> Result<Acquired, MeasureError> {
         let label_owned = kind.to_string();
@@ -176,7 +223,7 @@ impl Sequencer<'_> {
                 dwell_s,
             );
             self.live_encoder_deg = encoder_deg;
-            let (rec, early) = self.samples(label, dwell_s, stop, progress)?;
+            let (rec, early) = self.samples(label, dwell_s, end, progress)?;
             let info = self.info().clone();
             // A counter at its limit or jumping is a fault of the unit, not motion.
             check_counter(label, &rec, &info, &self.cfg.profile)?;
@@ -237,9 +284,10 @@ impl Sequencer<'_> {
         &mut self,
         label: &str,
         dwell_s: f64,
-        stop: Option<&StopRule>,
+        end: DwellEnd<'_>,
         progress: &mut dyn Progress,
     ) -> Result<(DwellRecord, Option<Motion>), MeasureError> {
+        let stop = end.rule();
         let period = self.info().sample_period_s;
         let ring = self.info().ring_capacity;
         self.run_id = self.run_id.wrapping_add(1).max(1);
@@ -292,7 +340,12 @@ impl Sequencer<'_> {
                     let w =
                         Window { lock_at_s: self.lock_at_s, dwell_us, whole_second, max_end_us };
                     if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
-                        match stop.and_then(|r| self.stop_or_extend(r, label, &out)) {
+                        let verdict = match end {
+                            DwellEnd::Plan => None,
+                            DwellEnd::Balance(r) => self.balance(r, label, &out, dwell_s),
+                            DwellEnd::Target(r) => self.stop_or_extend(r, label, &out),
+                        };
+                        match verdict {
                             Some(to_us) => {
                                 if let Some(w) = window.as_mut() {
                                     // Past the plan, the measurement grows.

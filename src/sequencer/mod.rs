@@ -109,6 +109,26 @@ impl StopRule {
     }
 }
 
+/// How a dwell ends.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum DwellEnd<'a> {
+    /// At its planned length.
+    Plan,
+    /// The first fine dwell under a stop rule: its plan scaled by the noise it shows.
+    Balance(&'a StopRule),
+    /// The last: when the measurement's own bound meets the rule's target.
+    Target(&'a StopRule),
+}
+
+impl<'a> DwellEnd<'a> {
+    fn rule(self) -> Option<&'a StopRule> {
+        match self {
+            DwellEnd::Plan => None,
+            DwellEnd::Balance(r) | DwellEnd::Target(r) => Some(r),
+        }
+    }
+}
+
 /// Where the stop rule first looks, as a share of the last dwell's planned length:
 /// the a posteriori bound may reach the target before the a priori plan does.
 const STOP_FIRST_CHECK: f64 = 0.8;
@@ -366,8 +386,13 @@ impl<'a> Sequencer<'a> {
         self.live_fine.clear();
         let timing = self.cfg.timing.clone();
         for p in timing.preliminary_positions {
-            let a =
-                self.acquire(DwellKind::Preliminary, p, timing.preliminary_s, None, progress)?;
+            let a = self.acquire(
+                DwellKind::Preliminary,
+                p,
+                timing.preliminary_s,
+                DwellEnd::Plan,
+                progress,
+            )?;
             if pre.is_empty() {
                 self.started_s = Some(a.phase.start_s);
             }
@@ -394,15 +419,24 @@ impl<'a> Sequencer<'a> {
         tracing::info!(rough_deg = wrap_deg_360(rough.to_degrees()), plus, "preliminary done");
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
         let mut fine = vec![];
-        let order = timing.order(self.cfg.scheme, plus, self.cfg.dwell_s);
+        let mut order = timing.order(self.cfg.scheme, plus, self.cfg.dwell_s);
         let last = order.len() - 1;
-        for (k, d) in order.into_iter().enumerate() {
-            let stop = self
-                .cfg
-                .stop
-                .clone()
-                .filter(|_| k == last && StopRule::applies_to(self.cfg.scheme));
-            let a = self.acquire(d.kind, d.position, d.dwell_s, stop.as_ref(), progress)?;
+        let rule = self.cfg.stop.clone().filter(|_| StopRule::applies_to(self.cfg.scheme));
+        for k in 0..order.len() {
+            let d = order[k].clone();
+            let end = match &rule {
+                Some(r) if k == last => DwellEnd::Target(r),
+                Some(r) if k == 0 => DwellEnd::Balance(r),
+                _ => DwellEnd::Plan,
+            };
+            let a = self.acquire(d.kind, d.position, d.dwell_s, end, progress)?;
+            if let DwellEnd::Balance(_) = end {
+                // The dwells after it are planned as long as it turned out.
+                let len = a.dwell.duration_s();
+                for later in &mut order[k + 1..] {
+                    later.dwell_s = len;
+                }
+            }
             if progress.wants_live() || self.cfg.stop.is_some() {
                 self.live_fine.push(a.dwell.clone());
             }

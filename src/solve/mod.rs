@@ -31,6 +31,7 @@ pub use budget::{
     a_priori_budget, a_priori_budget_timed, paper_budget, Budget, BudgetTerm, Term, P90_FACTOR,
 };
 pub use heading::preliminary_heading;
+pub use noise::dwell_noise_ratio;
 pub use synth::{synthesize, SynthOptions, PRELIMINARY_POSITIONS};
 
 use fit::*;

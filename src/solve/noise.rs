@@ -8,8 +8,13 @@ use super::*;
 /// part, degrees of freedom).
 pub(super) fn noise_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64)> {
     let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
-    let ratio = ((obs - e_quant) / e_white).max(0.0);
-    Some((ratio.sqrt(), dof))
+    Some((white_ratio(obs, e_white, e_quant), dof))
+}
+
+/// √ of the white part's variance ratio: what is seen beyond quantisation, over
+/// what the profile's white noise leads one to expect.
+fn white_ratio(obs: f64, e_white: f64, e_quant: f64) -> f64 {
+    ((obs - e_quant) / e_white).max(0.0).sqrt()
 }
 
 /// The whole gyro noise seen (white and quantisation) over what the profile and the
@@ -23,11 +28,38 @@ pub(super) fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64
 /// Σ(r_b − r̄)² of the block rates of the fine dwells, its expectations under white
 /// noise and quantisation, and the degrees of freedom.
 pub(super) fn noise_sums(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64, f64)> {
-    let nw = arw_rad_rts(&input.profile);
-    let q2 = input.pulse_rad.powi(2) / 12.0;
+    noise_sums_of(&p.incr, p.n_fine, &input.profile, input.pulse_rad)
+}
+
+/// The gyro noise of one dwell read so far against its profile: (√ratio of the
+/// white part, degrees of freedom), as [`noise_ratio`] judges the fine dwells. The
+/// stop rule balances a scheme's dwells with it while the first one runs.
+pub fn dwell_noise_ratio(
+    d: &Dwell,
+    pulse_rad: f64,
+    profile: &Profile,
+    block_s: f64,
+) -> Option<(f64, f64)> {
+    if d.gyro.len() < 2 {
+        return None;
+    }
+    let mut incr = vec![];
+    blocks_of(d, 0, block_s, &mut incr);
+    let (obs, e_white, e_quant, dof) = noise_sums_of(&incr, 1, profile, pulse_rad)?;
+    Some((white_ratio(obs, e_white, e_quant), dof))
+}
+
+fn noise_sums_of(
+    incr: &[Incr],
+    n_fine: usize,
+    profile: &Profile,
+    pulse_rad: f64,
+) -> Option<(f64, f64, f64, f64)> {
+    let nw = arw_rad_rts(profile);
+    let q2 = pulse_rad.powi(2) / 12.0;
     let (mut obs, mut e_white, mut e_quant, mut dof) = (0.0, 0.0, 0.0, 0.0);
-    for i in 0..p.n_fine {
-        let blocks: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
+    for i in 0..n_fine {
+        let blocks: Vec<&Incr> = incr.iter().filter(|r| r.dwell == i).collect();
         let k = blocks.len();
         if k < 3 {
             continue;

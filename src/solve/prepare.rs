@@ -97,31 +97,31 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         } else {
             p.pre_rate.push(d.mean_rate_rad_s());
         }
-        {
-            // Block boundaries about every `block` seconds; the last block is at
-            // least half a block long.
-            let mut bounds = vec![0usize];
-            for (k, pt) in d.gyro.iter().enumerate().skip(1) {
-                // (Within a nanosecond: device times are whole µs, and their f64
-                // seconds need not subtract to a whole 10.)
-                if pt.0 - d.gyro[*bounds.last().unwrap()].0 >= block - 1e-9 {
-                    bounds.push(k);
-                }
-            }
-            let last = d.gyro.len() - 1;
-            if *bounds.last().unwrap() != last {
-                if bounds.len() > 1
-                    && d.gyro[last].0 - d.gyro[*bounds.last().unwrap()].0 < block / 2.0
-                {
-                    bounds.pop();
-                }
-                bounds.push(last);
-            }
-            for w in bounds.windows(2) {
-                let (a, b) = (d.gyro[w[0]], d.gyro[w[1]]);
-                p.incr.push(Incr { dwell: i, t_a: a.0, t_b: b.0, dy: b.1 - a.1 });
-            }
-        }
+        blocks_of(d, i, block, &mut p.incr);
     }
     Ok(p)
+}
+
+/// The angle increments of dwell `d` (number `i`) over blocks of about `block`
+/// seconds; the last block is at least half a block long.
+pub(super) fn blocks_of(d: &Dwell, i: usize, block: f64, out: &mut Vec<Incr>) {
+    let mut bounds = vec![0usize];
+    for (k, pt) in d.gyro.iter().enumerate().skip(1) {
+        // (Within a nanosecond: device times are whole µs, and their f64
+        // seconds need not subtract to a whole 10.)
+        if pt.0 - d.gyro[*bounds.last().unwrap()].0 >= block - 1e-9 {
+            bounds.push(k);
+        }
+    }
+    let last = d.gyro.len() - 1;
+    if *bounds.last().unwrap() != last {
+        if bounds.len() > 1 && d.gyro[last].0 - d.gyro[*bounds.last().unwrap()].0 < block / 2.0 {
+            bounds.pop();
+        }
+        bounds.push(last);
+    }
+    for w in bounds.windows(2) {
+        let (a, b) = (d.gyro[w[0]], d.gyro[w[1]]);
+        out.push(Incr { dwell: i, t_a: a.0, t_b: b.0, dy: b.1 - a.1 });
+    }
 }
