@@ -144,18 +144,18 @@ pub fn encode_frame(header: Header, payload: &[u8], out: &mut [u8]) -> Result<us
 /// encoder is this one's test oracle.
 pub fn cobs_encode(src: &[u8], dst: &mut [u8]) -> usize {
     let n = src.len();
-    // Without a run of 254 non-zero bytes, the encoding is the source moved one
-    // place back with each zero (and the front) holding the distance to the next
-    // zero: one copy, then a store per zero.
-    if dst.len() > n {
-        dst[1..n + 1].copy_from_slice(src);
-        let mut code_at = 0usize;
-        let mut plain = true;
+    // Up to 253 bytes (every frame: MAX_RAW is 252) no group can be full, and the
+    // encoding is the source moved one place back with each zero (and the front)
+    // holding the distance to the next zero: one copy, then a store per zero,
+    // into a 256-byte buffer indexed by u8 (no bounds to check).
+    if n <= 253 && dst.len() > n {
+        let mut buf = [0u8; 256];
+        buf[1..n + 1].copy_from_slice(src);
+        let mut code_at = 0u8;
         let mut at_zero = |i: usize| {
-            let d = i + 1 - code_at;
-            plain &= d < 0xFF;
-            dst[code_at] = d as u8;
-            code_at = i + 1;
+            let next = (i + 1) as u8;
+            buf[usize::from(code_at)] = next.wrapping_sub(code_at);
+            code_at = next;
         };
         // Eight bytes at a time: a word's zero bytes are found together.
         let words = src.chunks_exact(8);
@@ -174,11 +174,9 @@ pub fn cobs_encode(src: &[u8], dst: &mut [u8]) -> usize {
                 at_zero(base + i);
             }
         }
-        let d = n + 1 - code_at;
-        if plain && d < 0xFF {
-            dst[code_at] = d as u8;
-            return n + 1;
-        }
+        buf[usize::from(code_at)] = ((n + 1) as u8).wrapping_sub(code_at);
+        dst[..n + 1].copy_from_slice(&buf[..n + 1]);
+        return n + 1;
     }
     cobs_encode_groups(src, dst)
 }
