@@ -171,7 +171,7 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
             );
         }
         let how = if gyrocompass::sequencer::StopRule::applies_to(scheme) {
-            "the last dwell ends when the measurement's own bound reaches the target"
+            "the first fine dwell follows the noise it shows, and the last ends when the measurement's own bound reaches the target"
         } else {
             "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
         };

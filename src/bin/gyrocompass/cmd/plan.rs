@@ -137,7 +137,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     s.push_str(&format!(
         "plus 2 preliminary dwells of {:.0} s at positions {p0} and {p1}; σ and p90 a priori (the profile's noise); device time with turns, from the first dwell's start to the last one's end{}",
         timing.preliminary_s,
-        if a.until.target.is_some() { "; with --target the last dwell ends when the measurement's own bound reaches it" } else { "" }
+        if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic), and the last ends when the measurement's own bound reaches the target" } else { "" }
     ));
     print_stdout(&s);
     Ok(())
