@@ -83,7 +83,6 @@ struct Constants {
 #[derive(Debug, Clone, Copy)]
 struct Geometry {
     platform_rad: f64,
-    c_bn: Matrix3<f64>,
     sa_enu: Vector3<f64>,
     sa_b: Vector3<f64>,
     sb_b: Vector3<f64>,

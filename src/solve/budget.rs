@@ -358,6 +358,47 @@ pub fn a_priori_budget_timed(
     options: &super::SolveOptions,
     timing: &Timing,
 ) -> Result<Budget, SolveError> {
+    // A pure function of its inputs, asked again and again with the same ones (every
+    // measurement of a Monte Carlo configuration, every stop-rule plan): the last
+    // few answers are kept.
+    type Key = (Profile, u64, Scheme, u64, u64, super::SolveOptions, Timing);
+    static MEMO: std::sync::Mutex<Vec<(Key, Result<Budget, SolveError>)>> =
+        std::sync::Mutex::new(Vec::new());
+    const KEEP: usize = 64;
+    let key: Key = (
+        profile.clone(),
+        lat_deg.to_bits(),
+        scheme,
+        dwell_s.to_bits(),
+        pulse_rad.to_bits(),
+        options.clone(),
+        timing.clone(),
+    );
+    if let Some((_, r)) =
+        MEMO.lock().ok().as_ref().and_then(|m| m.iter().find(|(k, _)| *k == key).cloned())
+    {
+        return r;
+    }
+    let r = a_priori_budget_computed(profile, lat_deg, scheme, dwell_s, pulse_rad, options, timing);
+    if let Ok(mut m) = MEMO.lock() {
+        if m.len() >= KEEP {
+            drop(m.remove(0));
+        }
+        m.push((key, r.clone()));
+    }
+    r
+}
+
+/// [`a_priori_budget_timed`] itself, without the memo.
+fn a_priori_budget_computed(
+    profile: &Profile,
+    lat_deg: f64,
+    scheme: Scheme,
+    dwell_s: f64,
+    pulse_rad: f64,
+    options: &super::SolveOptions,
+    timing: &Timing,
+) -> Result<Budget, SolveError> {
     super::check_latitude_deg(lat_deg)?;
     if !(dwell_s.is_finite() && dwell_s >= 2.0) {
         return Err(SolveError::TooFew(format!("dwell of {dwell_s} s")));

@@ -15,15 +15,13 @@ impl SimUnit {
     /// kept while the platform stands (the same numbers, computed once per angle
     /// and attitude instead of every sample).
     fn geometry(&mut self, platform_rad: f64) -> Geometry {
-        if let Some(g) =
-            self.geometry.filter(|g| g.platform_rad == platform_rad && g.c_bn == self.c_bn)
-        {
-            return g;
+        // (The attitude changes only in a bump, which drops the cache.)
+        if let Some(g) = self.geometry.as_ref().filter(|g| g.platform_rad == platform_rad) {
+            return *g;
         }
         let sa_b = sa_in_body(platform_rad);
         let g = Geometry {
             platform_rad,
-            c_bn: self.c_bn,
             sa_enu: self.c_bn * sa_b,
             sa_b,
             sb_b: accel_b_in_body(platform_rad),
@@ -96,6 +94,7 @@ impl SimUnit {
                 self.att.pitch_rad += self.sc.bump_tilt.to_radians();
                 self.att.roll_rad -= self.sc.bump_tilt.to_radians();
                 self.c_bn = self.att.body_to_enu();
+                self.geometry = None;
                 self.up_b = self.att.up_in_body();
             }
         }
