@@ -142,7 +142,7 @@ impl SimUnit {
         if self.run.is_some() {
             let temp =
                 21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());
-            let mut gyro_pulses = (self.theta_rad / self.k.q_rad).floor() as i64;
+            let mut gyro_pulses = floor_i64(self.theta_rad / self.k.q_rad);
             if self.sc.counter_stuck_at.is_some_and(|t| tt >= t) {
                 gyro_pulses = *self.stuck_pulses.get_or_insert(gyro_pulses);
             }
@@ -153,9 +153,9 @@ impl SimUnit {
                 index: self.next_index,
                 time_us: t1 - self.boot_start_us,
                 gyro_pulses,
-                accel_a: (a * 1e9 / ACCEL_LSB_NG as f64).round() as i32,
-                accel_b: (b * 1e9 / ACCEL_LSB_NG as f64).round() as i32,
-                temp_cdeg: (temp * 100.0).round() as i16,
+                accel_a: round_i64(a * 1e9 / ACCEL_LSB_NG as f64) as i32,
+                accel_b: round_i64(b * 1e9 / ACCEL_LSB_NG as f64) as i32,
+                temp_cdeg: round_i64(temp * 100.0) as i16,
             };
             if self.ring.len() == RING_CAPACITY {
                 let dropped = self.ring.pop_front().expect("full");
@@ -178,5 +178,65 @@ impl SimUnit {
         let a = (self.platform_rad + err).rem_euclid(turn);
         let c = (a / turn * ENCODER_COUNTS as f64 + noise).round() as i64;
         c.rem_euclid(ENCODER_COUNTS as i64) as u32
+    }
+}
+
+/// Below 2⁵², an f64 and its integer part differ by an exact fraction: rounding by
+/// a conversion and a comparison gives `f64::round`'s and `f64::floor`'s integers
+/// without their software forms (a baseline x86-64 has no rounding instruction),
+/// three times for every simulated sample.
+const EXACT: f64 = 4_503_599_627_370_496.0;
+
+/// `x.round() as i64` (half away from zero), the same integer for every x.
+fn round_i64(x: f64) -> i64 {
+    if !(x.abs() < EXACT) {
+        return x.round() as i64;
+    }
+    let i = x as i64;
+    let frac = x - i as f64;
+    if frac >= 0.5 {
+        i + 1
+    } else if frac <= -0.5 {
+        i - 1
+    } else {
+        i
+    }
+}
+
+/// `x.floor() as i64`, the same integer for every x.
+fn floor_i64(x: f64) -> i64 {
+    if !(x.abs() < EXACT) {
+        return x.floor() as i64;
+    }
+    let i = x as i64;
+    if (i as f64) > x {
+        i - 1
+    } else {
+        i
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rounding_by_conversion_is_round_and_floor() {
+        let mut x = 0x2545_F491_4F6C_DD1Du64;
+        let mut cases = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994];
+        cases.extend([EXACT - 0.5, -EXACT + 0.5, EXACT, 1e300, -1e300, f64::NAN, f64::INFINITY]);
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let scale = 10f64.powi((x % 17) as i32 - 4);
+            let v = (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            cases.push(v * scale);
+            cases.push((v * 64.0).round() / 2.0);
+        }
+        for c in cases {
+            assert_eq!(round_i64(c), c.round() as i64, "round {c:e}");
+            assert_eq!(floor_i64(c), c.floor() as i64, "floor {c:e}");
+        }
     }
 }
