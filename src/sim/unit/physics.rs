@@ -189,7 +189,7 @@ const EXACT: f64 = 4_503_599_627_370_496.0;
 
 /// `x.round() as i64` (half away from zero), the same integer for every x.
 fn round_i64(x: f64) -> i64 {
-    if !(x.abs() < EXACT) {
+    if x.is_nan() || x.abs() >= EXACT {
         return x.round() as i64;
     }
     let i = x as i64;
@@ -205,7 +205,7 @@ fn round_i64(x: f64) -> i64 {
 
 /// `x.floor() as i64`, the same integer for every x.
 fn floor_i64(x: f64) -> i64 {
-    if !(x.abs() < EXACT) {
+    if x.is_nan() || x.abs() >= EXACT {
         return x.floor() as i64;
     }
     let i = x as i64;
