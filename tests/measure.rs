@@ -80,6 +80,11 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
     let m = run("seed=4", short).unwrap();
     assert!(m.duration_s <= 180.0 + 0.5, "{}", m.duration_s);
     assert!(m.azimuth.p90_deg.unwrap() > target);
+    // A limit shorter than the plan is shared evenly between the two dwells (about
+    // 81 s each, not the plan's 113 s and what is left), which gives the best bound
+    // the time allows.
+    let (first, last) = (m.phases[2].duration_s, m.phases[3].duration_s);
+    assert!(first < 100.0 && (first - last).abs() < 3.0, "{:?}", m.phases);
     assert_eq!(
         m.warnings.iter().filter(|w| w.contains("not reached")).count(),
         1,

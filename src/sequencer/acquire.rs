@@ -112,15 +112,24 @@ impl Sequencer<'_> {
         let (r, dof) =
             solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.cfg.profile, opts.block_s)?;
         let scale2 = (opts.prior_dof + dof * r * r) / (opts.prior_dof + dof);
-        // Room for the other dwell of the same length within the rule's limit.
-        let started = self.started_s.unwrap_or(first_s);
-        let room = 0.5 * (rule.max_time_s - (first_s - started));
-        let want = (planned_s * scale2).min(room.max(planned_s));
+        let room = self.balance_room(rule, first_s);
+        let want = (planned_s * scale2).min(room);
         let done = now_s - first_s;
         if done + 0.05 >= want {
             return None;
         }
         Some(((first_s + want) * 1e6).round() as u64)
+    }
+
+    /// The longest the first dwell may be, starting at `first_s`, with a reversal
+    /// and a second dwell as long within the rule's limit: what the limit leaves is
+    /// best split evenly (at least 2 s).
+    pub(super) fn balance_room(&self, rule: &StopRule, first_s: f64) -> f64 {
+        let o = crate::solve::SynthOptions::default();
+        let settle = SETTLE_S + if self.cfg.timing.whole_second_start { 0.5 } else { 0.0 };
+        let reversal = 8.0 * o.turn_s_per_step + o.lock_s + settle;
+        let started = self.started_s.unwrap_or(first_s);
+        (0.5 * (rule.max_time_s - (first_s - started) - reversal)).max(2.0)
     }
 
     /// The stop rule's verdict at the end of a window: stop, or read on to this
@@ -342,7 +351,7 @@ impl Sequencer<'_> {
                     if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
                         let verdict = match end {
                             DwellEnd::Plan => None,
-                            DwellEnd::Balance(r) => self.balance(r, label, &out, dwell_s),
+                            DwellEnd::Balance(r, plan_s) => self.balance(r, label, &out, plan_s),
                             DwellEnd::Target(r) => self.stop_or_extend(r, label, &out),
                         };
                         match verdict {

@@ -114,8 +114,9 @@ impl StopRule {
 pub(super) enum DwellEnd<'a> {
     /// At its planned length.
     Plan,
-    /// The first fine dwell under a stop rule: its plan scaled by the noise it shows.
-    Balance(&'a StopRule),
+    /// The first fine dwell under a stop rule: the plan's length (s) scaled by the
+    /// noise it shows, within what the rule's limit leaves.
+    Balance(&'a StopRule, f64),
     /// The last: when the measurement's own bound meets the rule's target.
     Target(&'a StopRule),
 }
@@ -124,7 +125,7 @@ impl<'a> DwellEnd<'a> {
     fn rule(self) -> Option<&'a StopRule> {
         match self {
             DwellEnd::Plan => None,
-            DwellEnd::Balance(r) | DwellEnd::Target(r) => Some(r),
+            DwellEnd::Balance(r, _) | DwellEnd::Target(r) => Some(r),
         }
     }
 }
@@ -423,14 +424,28 @@ impl<'a> Sequencer<'a> {
         let last = order.len() - 1;
         let rule = self.cfg.stop.clone().filter(|_| StopRule::applies_to(self.cfg.scheme));
         for k in 0..order.len() {
-            let d = order[k].clone();
+            let mut d = order[k].clone();
+            let plan_s = d.dwell_s;
+            if let (Some(r), 0) = (&rule, k) {
+                // Under a limit shorter than the plan the first dwell is shortened
+                // from the start, so the two share what the limit leaves.
+                let o = crate::solve::SynthOptions::default();
+                let from = self.cfg.timing.preliminary_positions[1];
+                let turn = crate::scheme::steps_between(from, d.position) as f64
+                    * o.turn_s_per_step
+                    + o.lock_s
+                    + crate::scheme::SETTLE_S;
+                let start =
+                    self.live_pre.last().map_or(0.0, |p| p.gyro.last().map_or(0.0, |g| g.0));
+                d.dwell_s = d.dwell_s.min(self.balance_room(r, start + turn));
+            }
             let end = match &rule {
                 Some(r) if k == last => DwellEnd::Target(r),
-                Some(r) if k == 0 => DwellEnd::Balance(r),
+                Some(r) if k == 0 => DwellEnd::Balance(r, plan_s),
                 _ => DwellEnd::Plan,
             };
             let a = self.acquire(d.kind, d.position, d.dwell_s, end, progress)?;
-            if let DwellEnd::Balance(_) = end {
+            if let DwellEnd::Balance(..) = end {
                 // The dwells after it are planned as long as it turned out.
                 let len = a.dwell.duration_s();
                 for later in &mut order[k + 1..] {
