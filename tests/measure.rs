@@ -403,3 +403,32 @@ fn a_wrong_latitude_is_refused_before_any_traffic() {
     c.lat_deg = 95.0;
     assert!(matches!(run("", c), Err(MeasureError::Solve(_))));
 }
+
+#[test]
+fn a_unit_noisier_than_its_profile_gets_the_bar_its_data_show_and_a_warning() {
+    // The host's profile says the gyro is half as noisy as it is (0.005 °/h against
+    // the unit's 0.01). Pooled with that profile, the bar would be some 1.4× too
+    // narrow; the data's 44 degrees of freedom contradict it, so the budget uses
+    // the noise the data show, and says so.
+    let mut c = cfg(Scheme::Classic);
+    c.profile.drift_resid_deg_h = 0.005;
+    for (seed, az) in [(1, 30.0), (2, 150.0), (3, 290.0)] {
+        let m = run(&format!("seed={seed},azimuth={az}"), c.clone()).unwrap();
+        let noise =
+            |b: &gyrocompass::solve::Budget| b.term(gyrocompass::solve::Term::GyroNoise).unwrap();
+        let widened = noise(&m.budget) / noise(&m.budget_a_priori);
+        assert!(widened > 1.7, "seed {seed}: the noise term is {widened:.2} × the profile's");
+        assert!(
+            m.warnings.iter().any(|w| w.contains("more than the profile allows")),
+            "{:?}",
+            m.warnings
+        );
+    }
+    // With the right profile, no such warning.
+    let m = run("seed=1,azimuth=30", cfg(Scheme::Classic)).unwrap();
+    assert!(
+        m.warnings.iter().all(|w| !w.contains("more than the profile allows")),
+        "{:?}",
+        m.warnings
+    );
+}

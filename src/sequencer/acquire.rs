@@ -111,7 +111,7 @@ impl Sequencer<'_> {
         let opts = &self.cfg.solve;
         let (r, dof) =
             solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.cfg.profile, opts.block_s)?;
-        let scale2 = (opts.prior_dof + dof * r * r) / (opts.prior_dof + dof);
+        let scale2 = solve::noise_scale(opts.prior_dof, r, dof).0.powi(2);
         let room = self.balance_room(rule, first_s);
         let want = (planned_s * scale2).min(room);
         let done = now_s - first_s;

@@ -223,6 +223,39 @@ fn delta(
     Ok(wrap_rad_pi(c.heading - nominal.heading))
 }
 
+/// Standard normal quantile at which the data's gyro noise contradicts the profile:
+/// p = 0.999, one-sided, the self-checks' false-alarm rate (at p = 0.99 a unit that
+/// fits its profile read on for minutes in one `--target` run of a hundred).
+pub const Z_NOISE_CONFLICT: f64 = super::checks::Z_FALSE_ALARM;
+
+/// The scale of the profile's gyro white noise the budget uses, from the data's
+/// ratio `r` (σ seen / σ of the profile) on `dof` degrees of freedom, and whether the
+/// data contradict the profile. The profile counts as `prior_dof` degrees of freedom
+/// and the two are pooled, as long as the data agree with it: `r²` within the
+/// F(dof, prior_dof) quantile at p = 0.999, the spread of one estimate against the
+/// other. Beyond it the profile does not fit this unit, and a bar pooled with it
+/// would be narrower than the truth: the data's own `r` is used (never less than
+/// the pooled figure).
+///
+/// A σ estimated from `dof` degrees of freedom alone spreads a bound as Student's t
+/// does, not the normal law: the data's `r` is widened by t₀.₉₅(dof)/z₀.₉₅, so the
+/// p = 0.9 bound keeps its promise (to first order: the factor widens the noise
+/// term, not the whole budget).
+pub fn noise_scale(prior_dof: f64, r: f64, dof: f64) -> (f64, bool) {
+    let pooled = (prior_dof + dof * r * r) / (prior_dof + dof);
+    let conflict =
+        dof >= 2.0 && r * r > super::checks::f_quantile(dof, prior_dof, Z_NOISE_CONFLICT);
+    if !conflict {
+        return (pooled.sqrt(), false);
+    }
+    // Student's t quantile by the Cornish–Fisher series in 1/dof.
+    let z = P90_FACTOR;
+    let t = z
+        + (z.powi(3) + z) / (4.0 * dof)
+        + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * dof * dof);
+    (pooled.max(r * r).sqrt() * t / z, true)
+}
+
 /// The a posteriori budget of a solved measurement.
 pub(super) fn sensitivity_budget(
     p: &Prepared,
@@ -238,13 +271,9 @@ pub(super) fn sensitivity_budget(
     let n = rows.len();
     let t0 = rows.iter().map(|r| r.t_a).fold(f64::INFINITY, f64::min);
 
-    // Gyro white noise, pooled with what the data show.
-    let scale = match noise_ratio {
-        Some((r, dof)) => {
-            ((input.options.prior_dof + dof * r * r) / (input.options.prior_dof + dof)).sqrt()
-        }
-        None => 1.0,
-    };
+    // Gyro white noise, pooled with what the data show (or the data's own, where
+    // they say the profile does not fit this unit).
+    let scale = noise_ratio.map_or(1.0, |(r, dof)| noise_scale(input.options.prior_dof, r, dof).0);
     let mut terms = vec![
         term(Term::GyroNoise, nominal.c_white.quad(&g) * scale),
         term(Term::PulseQuantisation, nominal.c_quant.quad(&g)),
@@ -509,5 +538,28 @@ mod linear_time {
             let (lin, dense) = (walk_quad(&rows, &g), quad(&g, &cw));
             assert!((lin - dense).abs() <= 1e-9 * dense, "n {n}: walk {lin} vs dense {dense}");
         }
+    }
+}
+
+#[cfg(test)]
+mod noise_pooling {
+    use super::*;
+
+    #[test]
+    fn the_profile_is_pooled_while_the_data_agree_with_it_and_dropped_when_they_do_not() {
+        // Agreeing data: pooled with the profile's 50 degrees of freedom.
+        let (s, c) = noise_scale(50.0, 1.2, 20.0);
+        assert!(!c);
+        assert!((s * s - (50.0 + 20.0 * 1.44) / 70.0).abs() < 1e-12);
+        // A unit twice as noisy on 40 degrees of freedom: the profile does not fit it,
+        // and the scale is the data's own, widened as Student's t (t₀.₉₅(40) = 1.684).
+        let (s, c) = noise_scale(50.0, 2.0, 40.0);
+        assert!(c);
+        assert!((s / 2.0 - 1.684 / P90_FACTOR).abs() < 2e-3, "{s}");
+        // The threshold is the F(ν, 50) quantile at p = 0.999: F(20, 50) ≈ 2.9.
+        assert!(!noise_scale(50.0, 2.8f64.sqrt(), 20.0).1);
+        assert!(noise_scale(50.0, 3.05f64.sqrt(), 20.0).1);
+        // A quieter unit keeps the pooled (wider) figure.
+        assert!(!noise_scale(50.0, 0.3, 40.0).1);
     }
 }

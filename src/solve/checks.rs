@@ -104,6 +104,24 @@ pub fn chi2_quantile(dof: f64, z: f64) -> f64 {
     }
 }
 
+/// Quantile of the F distribution with (`d1`, `d2`) degrees of freedom at the standard
+/// normal quantile `z` (Paulson's cube-root normal approximation, Wilson–Hilferty's
+/// for a ratio; within about 2 % for d1, d2 ≥ 5 in the upper tail).
+pub fn f_quantile(d1: f64, d2: f64, z: f64) -> f64 {
+    let (c1, c2) = (2.0 / (9.0 * d1), 2.0 / (9.0 * d2));
+    let (a, b) = (1.0 - c2, 1.0 - c1);
+    // a·x − b = z·√(c1 + c2·x²) for x = F^(1/3), the larger root.
+    let qa = a * a - z * z * c2;
+    let qb = -2.0 * a * b;
+    let qc = b * b - z * z * c1;
+    let disc = qb * qb - 4.0 * qa * qc;
+    if qa <= 0.0 || disc < 0.0 {
+        return f64::INFINITY;
+    }
+    let x = (-qb + disc.sqrt()) / (2.0 * qa);
+    x.max(0.0).powi(3)
+}
+
 /// The accelerometers must give one tilt for every dwell once the platform angle and
 /// both biases are fitted: χ² of the residuals of a fit over every dwell against
 /// each dwell's expected scatter (the per-turn bias, the measured or profile white
@@ -270,6 +288,22 @@ mod tests {
         let lo = chi2_quantile(44.0, -Z_FALSE_ALARM);
         assert!((lo / 20.576 - 1.0).abs() < 0.01, "{lo}");
         assert_eq!(chi2_quantile(1.0, -10.0), 0.0);
+    }
+
+    #[test]
+    fn f_quantiles_match_tables() {
+        // F(0.99; d1, d2) from the tables: (10, 50) 2.70, (20, 50) 2.27, (40, 60)
+        // 1.94, (5, 30) 3.70; F(0.95; 20, 50) 1.78.
+        for (d1, d2, z, exact) in [
+            (10.0, 50.0, 2.326, 2.70),
+            (20.0, 50.0, 2.326, 2.27),
+            (40.0, 60.0, 2.326, 1.94),
+            (5.0, 30.0, 2.326, 3.70),
+            (20.0, 50.0, 1.645, 1.78),
+        ] {
+            let q = f_quantile(d1, d2, z);
+            assert!((q / exact - 1.0).abs() < 0.03, "F({d1}, {d2}) at z {z}: {q} vs {exact}");
+        }
     }
 
     #[test]

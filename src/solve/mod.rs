@@ -28,7 +28,8 @@ pub mod target;
 mod tilts;
 
 pub use budget::{
-    a_priori_budget, a_priori_budget_timed, paper_budget, Budget, BudgetTerm, Term, P90_FACTOR,
+    a_priori_budget, a_priori_budget_timed, noise_scale, paper_budget, Budget, BudgetTerm, Term,
+    P90_FACTOR, Z_NOISE_CONFLICT,
 };
 pub use heading::preliminary_heading;
 pub use noise::dwell_noise_ratio;
@@ -310,6 +311,13 @@ pub fn solve(input: &SolveInput) -> Result<Solution, SolveError> {
     let mut warnings = nominal.warnings.clone();
 
     let noise_ratio = noise_ratio(&prep, input);
+    if let Some((r, dof)) = noise_ratio {
+        if noise_scale(input.options.prior_dof, r, dof).1 {
+            warnings.push(format!(
+                "the gyro's noise is {r:.2} × its profile's on {dof:.0} degrees of freedom, more than the profile allows (p = 0.999): the error budget uses the noise the data show, not the profile's; characterise this unit (`gyrocompass characterise`) and measure with its profile"
+            ));
+        }
+    }
     let mut checks = vec![];
     if let Some(c) = checks::tilt_consistency(&prep, &input.profile) {
         checks.push(c);
