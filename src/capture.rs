@@ -168,13 +168,11 @@ impl Capture {
                 return Ok(());
             }
             let (t, d, hex) = split3(raw);
-            let t_s: f64 = t
-                .parse()
-                .ok()
+            let t_s: f64 = parse_seconds(t)
                 .filter(|x: &f64| (0.0..=MAX_TIMESTAMP_S).contains(x))
                 .ok_or_else(|| {
-                    err(line, format!("bad timestamp `{t}` (seconds, 0 to {MAX_TIMESTAMP_S:e})"))
-                })?;
+                err(line, format!("bad timestamp `{t}` (seconds, 0 to {MAX_TIMESTAMP_S:e})"))
+            })?;
             let dir = match d {
                 ">" => Dir::ToUnit,
                 "<" => Dir::ToHost,
@@ -399,6 +397,35 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
     out
 }
 
+/// A timestamp as `str::parse::<f64>` reads it. The recorder's form, `123.456789`
+/// (at most 15 digits), takes Clinger's fast path: the digits as an integer (exact
+/// below 2⁵³) over a power of ten (exact up to 10²²) is one correctly rounded
+/// division, the very f64 the full parser gives. Anything else goes to the parser.
+fn parse_seconds(t: &str) -> Option<f64> {
+    const POW10: [f64; 16] =
+        [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15];
+    let b = t.as_bytes();
+    let (mut m, mut digits, mut frac, mut dot) = (0u64, 0usize, 0usize, false);
+    for &c in b {
+        match c {
+            b'0'..=b'9' => {
+                m = m * 10 + u64::from(c - b'0');
+                digits += 1;
+                frac += usize::from(dot);
+            }
+            b'.' if !dot => dot = true,
+            _ => return t.parse().ok(),
+        }
+        if digits > 15 {
+            return t.parse().ok();
+        }
+    }
+    if digits == 0 {
+        return t.parse().ok();
+    }
+    Some(m as f64 / POW10[frac])
+}
+
 /// `raw.splitn(3, ' ')` as three parts ("" for those missing), found a byte at a
 /// time: a record's first two fields are a few characters long.
 fn split3(raw: &str) -> (&str, &str, &str) {
@@ -535,6 +562,47 @@ fn readable(debug: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn seconds_are_read_as_the_parser_reads_them() {
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut cases: Vec<String> = [
+            "0",
+            "0.0",
+            "1.",
+            ".5",
+            "000.000100",
+            "123.456789",
+            "1e3",
+            "-1",
+            "",
+            ".",
+            "1.2.3",
+            "12345678901234567",
+            "9999999.99999999",
+            "0.000000000000001",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let int = x % 10u64.pow((x >> 40) as u32 % 10);
+            let places = (x >> 50) as usize % 10;
+            let frac = (x >> 20) % 10u64.pow(places as u32);
+            cases.push(if places == 0 {
+                format!("{int}")
+            } else {
+                format!("{int}.{frac:0places$}")
+            });
+        }
+        for c in &cases {
+            let want: Option<f64> = c.parse().ok();
+            assert_eq!(parse_seconds(c).map(f64::to_bits), want.map(f64::to_bits), "{c:?}");
+        }
+    }
 
     #[test]
     fn split3_is_splitn_3() {
