@@ -125,9 +125,7 @@ impl Sequencer<'_> {
     /// and a second dwell as long within the rule's limit: what the limit leaves is
     /// best split evenly (at least 2 s).
     pub(super) fn balance_room(&self, rule: &StopRule, first_s: f64) -> f64 {
-        let o = crate::solve::SynthOptions::default();
-        let settle = SETTLE_S + if self.cfg.timing.whole_second_start { 0.5 } else { 0.0 };
-        let reversal = 8.0 * o.turn_s_per_step + o.lock_s + settle;
+        let reversal = solve::target::expected_turn_s(8, &self.cfg.timing);
         let started = self.started_s.unwrap_or(first_s);
         (0.5 * (rule.max_time_s - (first_s - started) - reversal)).max(2.0)
     }

@@ -429,12 +429,11 @@ impl<'a> Sequencer<'a> {
             if let (Some(r), 0) = (&rule, k) {
                 // Under a limit shorter than the plan the first dwell is shortened
                 // from the start, so the two share what the limit leaves.
-                let o = crate::solve::SynthOptions::default();
                 let from = self.cfg.timing.preliminary_positions[1];
-                let turn = crate::scheme::steps_between(from, d.position) as f64
-                    * o.turn_s_per_step
-                    + o.lock_s
-                    + crate::scheme::SETTLE_S;
+                let turn = crate::solve::target::expected_turn_s(
+                    crate::scheme::steps_between(from, d.position),
+                    &self.cfg.timing,
+                );
                 let start =
                     self.live_pre.last().map_or(0.0, |p| p.gyro.last().map_or(0.0, |g| g.0));
                 d.dwell_s = d.dwell_s.min(self.balance_room(r, start + turn));

@@ -47,23 +47,25 @@ impl Confidence {
 /// the DUP-4's nominal 0.82″.
 pub const NOMINAL_PULSE_ARCSEC: f64 = 0.82;
 
+/// Expected device time from one dwell's end to the next one's start across a turn of
+/// `steps` positions, s: the turn and lock times of the synthetic timeline (the
+/// DUP-4's nominal) and the settling after the lock (with the wait for a whole
+/// second, on average, in the seed's timing). 0 for no turn.
+pub fn expected_turn_s(steps: u8, timing: &Timing) -> f64 {
+    if steps == 0 {
+        return 0.0;
+    }
+    let o = crate::solve::SynthOptions::default();
+    let settle = crate::scheme::SETTLE_S + if timing.whole_second_start { 0.5 } else { 0.0 };
+    steps as f64 * o.turn_s_per_step + o.lock_s + settle
+}
+
 /// Expected device time of a whole measurement, s, from the first dwell's start to
 /// the last one's end (what the seed's "8 minutes" counts): the preliminary dwells,
 /// every turn and its lock, the settling, and every dwell, averaged over the 16
 /// positions "+" may be. What the unit spends, not the host's wall time.
 pub fn expected_device_time_s(scheme: Scheme, dwell_s: f64, timing: &Timing) -> f64 {
-    // The turn and lock times of the synthetic timeline (the DUP-4's nominal), and
-    // the settling after a lock (with the wait for a whole second, on average).
-    let o = crate::solve::SynthOptions::default();
-    let settle = crate::scheme::SETTLE_S + if timing.whole_second_start { 0.5 } else { 0.0 };
-    let turn = |a: u8, b: u8| {
-        let s = steps_between(a, b) as f64;
-        if s > 0.0 {
-            s * o.turn_s_per_step + o.lock_s + settle
-        } else {
-            0.0
-        }
-    };
+    let turn = |a: u8, b: u8| expected_turn_s(steps_between(a, b), timing);
     let mut total = 0.0;
     for plus in 0..POSITIONS {
         let [p0, p1] = timing.preliminary_positions;
