@@ -465,22 +465,11 @@ static PAIR: [u16; 65536] = {
 /// Space-separated two-digit hex bytes (`00 1b ff`), appended to `out`; None if the
 /// text is not exactly that (and then `out` holds some of them).
 fn hex_bytes(h: &[u8], out: &mut Vec<u8>) -> Option<()> {
-    /// Each byte's value as a hex digit, 0xFF for none.
-    const NIB: [u8; 256] = {
-        let mut t = [0xFFu8; 256];
-        let mut c = 0;
-        while c < 256 {
-            t[c] = match c as u8 {
-                b'0'..=b'9' => c as u8 - b'0',
-                b'a'..=b'f' => c as u8 - b'a' + 10,
-                b'A'..=b'F' => c as u8 - b'A' + 10,
-                _ => 0xFF,
-            };
-            c += 1;
-        }
-        t
+    // The byte of the pair of digits at `i` and `i + 1`, if both are hex digits.
+    let pair = |i: usize| {
+        let v = PAIR[usize::from(*h.get(i)?) << 8 | usize::from(*h.get(i + 1)?)];
+        (v <= 0xFF).then_some(v as u8)
     };
-    let nib = |c: u8| Some(NIB[c as usize]).filter(|v| *v < 16);
     let base = out.len();
     out.resize(base + h.len() / 3 + 1, 0);
     let (mut i, mut o) = (0, base);
@@ -503,25 +492,16 @@ fn hex_bytes(h: &[u8], out: &mut Vec<u8>) -> Option<()> {
         o += 8;
     }
     out.truncate(o);
-    for c in h[i..].chunks_exact(3) {
-        let (a, b) = (NIB[c[0] as usize], NIB[c[1] as usize]);
-        if (a | b) >= 16 || c[2] != b' ' {
-            break;
-        }
-        out.push(a << 4 | b);
-        i += 3;
-    }
     // The rest, and any other spacing.
     while i < h.len() {
         if h[i] == b' ' {
             i += 1;
             continue;
         }
-        let (a, b) = (nib(h[i])?, nib(*h.get(i + 1)?)?);
+        out.push(pair(i)?);
         if h.get(i + 2).is_some_and(|c| *c != b' ') {
             return None;
         }
-        out.push(a << 4 | b);
         i += 2;
     }
     Some(())
