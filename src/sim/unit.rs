@@ -126,7 +126,7 @@ pub struct SimUnit {
     ring: VecDeque<Sample>,
     next_index: u32,
     served_to: u32,
-    cache: Option<Box<ReplyCache>>,
+    cache: Option<ReplyCache>,
     decoder: Decoder,
     bumped: bool,
     /// The frozen counter value once `counter_stuck_at` has passed.
@@ -138,7 +138,6 @@ pub struct SimUnit {
     pub stats: UnitStats,
 }
 
-/// Counters of what the unit saw on the line.
 /// The last request executed and the frame that answered it: a retry (the same
 /// type, sequence number and payload) is answered from here, not executed again.
 /// Its buffers are reused from request to request.
@@ -149,6 +148,7 @@ pub(crate) struct ReplyCache {
     pub(crate) reply: Vec<u8>,
 }
 
+/// Counters of what the unit saw on the line.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct UnitStats {
     /// Requests executed.

@@ -39,8 +39,11 @@ impl SimUnit {
                     let n = encode_message(self.sc.address, frame.header.seq, &reply, &mut buf)
                         .expect("replies fit a frame");
                     // The cache's buffers are reused: no allocation per request.
-                    let c = self.cache.get_or_insert_with(|| {
-                        Box::new(ReplyCache { msg_type, seq, request: vec![], reply: vec![] })
+                    let c = self.cache.get_or_insert_with(|| ReplyCache {
+                        msg_type,
+                        seq,
+                        request: vec![],
+                        reply: vec![],
                     });
                     (c.msg_type, c.seq) = (msg_type, seq);
                     c.request.clear();
