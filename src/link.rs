@@ -159,6 +159,8 @@ pub struct Link {
     rate: f64,
     /// Requests since the last damaged frame was seen (`u64::MAX`: never).
     since_damage: u64,
+    /// The transport takes messages whole ([`Transport::carries_messages`]).
+    messages: bool,
     /// Counters.
     pub stats: LinkStats,
 }
@@ -167,6 +169,7 @@ impl Link {
     /// A link to the unit at `address`.
     pub fn new(t: Box<dyn Transport>, address: u8) -> Link {
         let baud = t.baud();
+        let messages = t.carries_messages();
         Link {
             t,
             address,
@@ -175,6 +178,7 @@ impl Link {
             baud,
             rate: 1.0,
             since_damage: u64::MAX,
+            messages,
             stats: LinkStats::default(),
         }
     }
@@ -240,6 +244,28 @@ impl Link {
                 tracing::debug!(command, attempt, "retry");
             }
             self.t.turnaround();
+            if self.messages {
+                // The same request, reply and device time, without the bytes.
+                match self.t.exchange(self.address, msg, n, pol.timeout) {
+                    Ok(Some(m)) => match m {
+                        Message::Nak { request_type, .. } if request_type == t as u8 => {
+                            return Ok(m)
+                        }
+                        m if m.msg_type() as u8 == want => return Ok(m),
+                        _ => {
+                            seen.stale += 1;
+                            self.stats.stale += 1;
+                        }
+                    },
+                    Ok(None) => {}
+                    Err(source) => return Err(io_err(command, source)),
+                }
+                attempt += 1;
+                if attempt > pol.retries {
+                    break;
+                }
+                continue;
+            }
             self.t.send(&frame[..n]).map_err(|source| io_err(command, source))?;
             let mut buf = [0u8; 512];
             // The deadline is on the transport's own clock (wall time on a real

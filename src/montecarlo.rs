@@ -163,6 +163,10 @@ pub struct Plan {
     /// The preliminary dwells and the device time around the dwells (the seed's
     /// by default; `measure --target` uses `Timing::fast`).
     pub timing: Timing,
+    /// Every request and reply as bytes on the simulated line (frames, COBS,
+    /// CRC-32C), instead of handed over as messages where the line is clean: the
+    /// same results, slower.
+    pub bytes: bool,
 }
 
 impl Plan {
@@ -224,6 +228,9 @@ impl Config {
 /// Why a run gave no result: the check that rejected it (None: another failure), and the message.
 type Fail = (Option<String>, String);
 
+/// A run's slot: empty until a thread has done it.
+type Slot = Option<Result<Run, Fail>>;
+
 fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
     // Each run's truth and unit come from (seed, configuration, run) alone, so a
     // run is the same whatever thread does it and whatever else is run with it.
@@ -268,19 +275,19 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         return_home: false,
     };
     let t = Instant::now();
-    let m =
-        measure_on(Box::new(SimTransport::new(&sc, cfg.lat_deg)), 1, "sim", mc, &mut NoProgress)
-            .map_err(|e| {
-                let by = match &e {
-                    crate::sequencer::MeasureError::Rejected(c) => {
-                        Some(c.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join("+"))
-                    }
-                    crate::sequencer::MeasureError::Motion { .. } => Some("motion".into()),
-                    e if e.is_quality() => Some("quality".into()),
-                    _ => None,
-                };
-                (by, e.to_string())
-            })?;
+    let unit = SimTransport::new(&sc, cfg.lat_deg);
+    let unit = if plan.bytes { unit } else { unit.carrying_messages() };
+    let m = measure_on(Box::new(unit), 1, "sim", mc, &mut NoProgress).map_err(|e| {
+        let by = match &e {
+            crate::sequencer::MeasureError::Rejected(c) => {
+                Some(c.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join("+"))
+            }
+            crate::sequencer::MeasureError::Motion { .. } => Some("motion".into()),
+            e if e.is_quality() => Some("quality".into()),
+            _ => None,
+        };
+        (by, e.to_string())
+    })?;
     Ok(Run {
         lat: m.latitude_sigma_deg.map(|s| (m.latitude_deg - cfg.lat_deg - plan.lat_error_deg, s)),
         err_deg: wrap_rad_pi((m.azimuth.deg - az).to_radians()).to_degrees(),
@@ -301,8 +308,10 @@ pub fn run(
     let total = plan.configs.len() * plan.n;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Vec<Result<Run, Fail>>>> =
-        Mutex::new(plan.configs.iter().map(|_| Vec::with_capacity(plan.n)).collect());
+    // Each run in its own slot, so the sums are taken in the same order whatever
+    // thread finished first: the figures are the same on any number of threads.
+    let results: Mutex<Vec<Vec<Slot>>> =
+        Mutex::new(plan.configs.iter().map(|_| (0..plan.n).map(|_| None).collect()).collect());
     std::thread::scope(|s| {
         for _ in 0..plan.threads.max(1) {
             s.spawn(|| loop {
@@ -312,7 +321,7 @@ pub fn run(
                 }
                 let (ci, k) = (j / plan.n, j % plan.n);
                 let r = one(&plan.configs[ci], plan, dwells[ci], k);
-                results.lock().expect("no panics while held")[ci].push(r);
+                results.lock().expect("no panics while held")[ci][k] = Some(r);
                 tick(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             });
         }
@@ -322,7 +331,7 @@ pub fn run(
         .iter()
         .zip(results)
         .zip(dwells)
-        .map(|((c, runs), d)| summarise(c, plan, d, runs))
+        .map(|((c, runs), d)| summarise(c, plan, d, runs.into_iter().flatten().collect()))
         .collect()
 }
 
@@ -455,4 +464,90 @@ pub fn table(rs: &[ConfigResult]) -> String {
         ));
     }
     s.trim_end().to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plan(fault: &str, target: Option<f64>, bytes: bool) -> (Config, Plan) {
+        let cfg = Config {
+            profile: "dup4".into(),
+            lat_deg: 55.7,
+            scheme: Scheme::Classic,
+            drift: Drift::Walk,
+        };
+        let plan = Plan {
+            configs: vec![cfg.clone()],
+            n: 1,
+            seed: 7,
+            dwell_s: 40.0,
+            threads: 1,
+            fault: fault.into(),
+            lat_error_deg: 0.0,
+            lat_auto: false,
+            target: target.map(|t| (t, crate::solve::target::Confidence::P90)),
+            host_profile: None,
+            timing: Timing::fast(5.0),
+            bytes,
+        };
+        (cfg, plan)
+    }
+
+    /// What a run gave, bit for bit (its wall time aside), or why it failed.
+    fn outcome(fault: &str, target: Option<f64>, bytes: bool, k: usize) -> String {
+        let (cfg, plan) = plan(fault, target, bytes);
+        let dwell_s = plan.dwell_for(&cfg).expect("dwell");
+        match one(&cfg, &plan, dwell_s, k) {
+            Ok(r) => format!(
+                "{:?} {:?} {:?} {:?} {:?}",
+                r.lat,
+                r.err_deg.to_bits(),
+                r.sigma_deg.to_bits(),
+                r.p90_deg.to_bits(),
+                r.device_s.to_bits()
+            ),
+            Err(e) => format!("failed: {e:?}"),
+        }
+    }
+
+    #[test]
+    fn messages_give_the_results_bytes_give_bit_for_bit() {
+        // A plain run, a stop at a target (its dwells follow the data), a bump the
+        // motion check rejects, a unit that is off for a while (requests unanswered
+        // until it boots) and a stuck counter the self-checks reject.
+        let cases: [(&str, Option<f64>); 5] = [
+            ("", None),
+            ("", Some(0.5)),
+            ("bump_at=30,bump_az=0.05,bump_tilt=0.1", None),
+            ("power_cycle_at=25", None),
+            ("counter_stuck_at=20", None),
+        ];
+        let mut failed = 0;
+        for (fault, target) in cases {
+            for k in 0..2 {
+                let bytes = outcome(fault, target, true, k);
+                let messages = outcome(fault, target, false, k);
+                assert_eq!(bytes, messages, "{fault} {target:?} run {k}");
+                failed += usize::from(bytes.starts_with("failed"));
+            }
+        }
+        // The faults did take effect: both ways failed the same runs, and not all.
+        assert!((1..10).contains(&failed), "{failed} of 10 failed");
+    }
+
+    #[test]
+    fn a_faulty_line_is_carried_as_bytes() {
+        let line = |s: &str| {
+            let sc = Scenario::parse(s).expect("scenario");
+            SimTransport::new(&sc, 55.7).carrying_messages()
+        };
+        use crate::transport::Transport;
+        assert!(line("seed=1").carries_messages());
+        for faulty in
+            ["ber=1e-5", "drop=0.001", "insert=0.001", "late=0.1", "lose=0.01", "speed=10"]
+        {
+            assert!(!line(faulty).carries_messages(), "{faulty}");
+        }
+    }
 }

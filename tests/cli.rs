@@ -205,6 +205,29 @@ fn montecarlo_runs_and_reports_every_field() {
 }
 
 #[test]
+fn montecarlo_figures_are_the_same_on_any_threads_and_over_bytes() {
+    // Every figure but the wall times, as the JSON gives it.
+    let figures = |extra: &[&str]| {
+        let mut args = vec!["montecarlo", "-n", "80", "--dwell", "60s", "--seed", "5", "--json"];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for k in ["wall_s", "measurements_per_s", "threads"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        for c in v["configs"].as_array_mut().unwrap() {
+            c.as_object_mut().unwrap().remove("wall_ms_per_measurement");
+        }
+        v.to_string()
+    };
+    let one = figures(&["--threads", "1"]);
+    // The sums of many runs in the order they finished differed in the last bit.
+    assert_eq!(one, figures(&["--threads", "2"]));
+    assert_eq!(one, figures(&["--threads", "2", "--bytes"]));
+}
+
+#[test]
 fn unit_commands_record_and_replay_to_the_same_output() {
     let dir = std::env::temp_dir().join(format!("gc-units-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

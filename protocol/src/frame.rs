@@ -114,6 +114,14 @@ impl fmt::Display for EncodeError {
     }
 }
 
+/// Bytes on the wire of a frame with a payload of `payload_len` bytes, delimiters
+/// included: what [`encode_frame`] writes. No frame holds a run of 254 non-zero
+/// bytes ([`MAX_RAW`] is 252), so COBS adds exactly one byte.
+pub const fn frame_wire_len(payload_len: usize) -> usize {
+    let raw_len = HEADER_LEN + payload_len + CRC_LEN;
+    raw_len + raw_len.div_ceil(254) + 2
+}
+
 /// Encode one frame, delimiters included, into `out`; returns the bytes written.
 /// `out` of [`MAX_WIRE`] bytes is always enough.
 pub fn encode_frame(header: Header, payload: &[u8], out: &mut [u8]) -> Result<usize, EncodeError> {
@@ -129,7 +137,7 @@ pub fn encode_frame(header: Header, payload: &[u8], out: &mut [u8]) -> Result<us
     raw[HEADER_LEN..HEADER_LEN + payload.len()].copy_from_slice(payload);
     let crc = crc32c(&raw[..HEADER_LEN + payload.len()]);
     raw[HEADER_LEN + payload.len()..raw_len].copy_from_slice(&crc.to_le_bytes());
-    let needed = raw_len + raw_len.div_ceil(254) + 2;
+    let needed = frame_wire_len(payload.len());
     if out.len() < needed {
         return Err(EncodeError::BufferTooSmall { needed });
     }
@@ -487,6 +495,18 @@ mod tests {
         assert_eq!(MAX_RAW, 252);
         assert_eq!(MAX_ENCODED, 253);
         assert_eq!(MAX_WIRE, 255);
+    }
+
+    #[test]
+    fn the_wire_length_is_what_encode_frame_writes() {
+        let h = Header { version: 1, address: 1, msg_type: 0x86, seq: 0 };
+        for n in 0..=MAX_PAYLOAD {
+            for fill in [0x00u8, 0x5A] {
+                let mut out = [0u8; MAX_WIRE];
+                let got = encode_frame(h, &[fill; MAX_PAYLOAD][..n], &mut out).unwrap();
+                assert_eq!(frame_wire_len(n), got, "payload {n} of {fill:#04x}");
+            }
+        }
     }
 
     #[test]

@@ -29,8 +29,8 @@ pub mod message;
 
 pub use frame::{
     cobs_decode, cobs_decode_in_place, cobs_encode, crc32c, crc32c_table, encode_frame,
-    DecodeError, Decoder, EncodeError, Header, RawFrame, CRC_LEN, HEADER_LEN, MAX_ENCODED,
-    MAX_PAYLOAD, MAX_RAW, MAX_WIRE, PROTOCOL_VERSION,
+    frame_wire_len, DecodeError, Decoder, EncodeError, Header, RawFrame, CRC_LEN, HEADER_LEN,
+    MAX_ENCODED, MAX_PAYLOAD, MAX_RAW, MAX_WIRE, PROTOCOL_VERSION,
 };
 pub use message::{
     encode_message, model_str, DeviceState, Faults, Message, MessageError, MsgType, NakReason,

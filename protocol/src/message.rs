@@ -456,6 +456,15 @@ pub fn encode_message(
     encode_frame(header, &payload[..n], out)
 }
 
+impl Message {
+    /// Bytes of this message's frame on the wire, delimiters included: what
+    /// [`encode_message`] writes, without writing it.
+    pub fn wire_len(&self) -> usize {
+        let mut payload = [0u8; MAX_PAYLOAD];
+        crate::frame::frame_wire_len(self.encode_payload(&mut payload))
+    }
+}
+
 /// The model string of an IDENTIFY_REPLY: ASCII up to the first NUL.
 pub fn model_str(model: &[u8; 12]) -> &str {
     let end = model.iter().position(|&b| b == 0).unwrap_or(model.len());

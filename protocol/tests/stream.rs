@@ -312,6 +312,8 @@ proptest! {
         let mut out = [0u8; MAX_WIRE];
         let n = encode_message(addr, seq, &msg, &mut out).unwrap();
         prop_assert!(n <= MAX_WIRE);
+        // Its length is known without encoding it (the in-process exchange's line time).
+        prop_assert_eq!(msg.wire_len(), n);
         let mut d = Decoder::new();
         let frames: Vec<_> = out[..n].iter().filter_map(|&b| d.push(b)).collect();
         prop_assert_eq!(frames.len(), 1);

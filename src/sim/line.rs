@@ -67,6 +67,11 @@ impl LineFaults {
         Cow::Owned(out)
     }
 
+    /// No fault at all: every frame arrives whole and on time.
+    pub fn is_none(&self) -> bool {
+        self.clean() && self.late == 0.0 && self.lose == 0.0
+    }
+
     /// No bit flips, drops or insertions: bytes pass as they are.
     fn clean(&self) -> bool {
         self.ber == 0.0 && self.drop == 0.0 && self.insert == 0.0

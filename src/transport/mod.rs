@@ -63,6 +63,26 @@ pub trait Transport: Send {
     /// The unit's clock was measured to run at `rate` × this transport's clock: a
     /// real line times its quiet waits (given in device time) by it.
     fn set_unit_rate(&mut self, _rate: f64) {}
+    /// Whether this transport takes requests as messages ([`Transport::exchange`])
+    /// instead of bytes: only an in-process simulated unit asked to (the Monte
+    /// Carlo benchmark's), on its virtual clock with a clean line.
+    fn carries_messages(&self) -> bool {
+        false
+    }
+    /// One attempt of a request handed over whole, for a transport that
+    /// [carries messages](Transport::carries_messages): the device time passes as
+    /// if its frame of `request_wire` bytes had been sent and the reply's frame
+    /// read, with the same clock as bytes would give. `Ok(None)`: no reply within
+    /// `timeout` (the clock is then at its end, as after a silent wait).
+    fn exchange(
+        &mut self,
+        _address: u8,
+        _msg: &gyrocompass_protocol::Message,
+        _request_wire: usize,
+        _timeout: Duration,
+    ) -> io::Result<Option<gyrocompass_protocol::Message>> {
+        Err(io::Error::new(io::ErrorKind::Unsupported, "this transport carries bytes only"))
+    }
 }
 
 /// Least wall time between the end of a reply and the next request, with a margin

@@ -28,6 +28,8 @@ pub struct SimTransport {
     pending: VecDeque<u8>,
     baud: u32,
     spec: String,
+    /// Requests are handed over as messages ([`SimTransport::carrying_messages`]).
+    messages: bool,
 }
 
 impl SimTransport {
@@ -49,7 +51,18 @@ impl SimTransport {
             pending: VecDeque::new(),
             baud: sc.baud,
             spec,
+            messages: false,
         }
+    }
+
+    /// Requests and replies pass as messages, not bytes, where that gives the same
+    /// device time and the same replies: on the virtual clock, with no line fault
+    /// in the scenario. The unit is the same; only the frames, COBS and CRC-32C
+    /// are left out (the Monte Carlo benchmark's many runs). Elsewhere it carries
+    /// bytes as before.
+    pub fn carrying_messages(mut self) -> SimTransport {
+        self.messages = matches!(self.clock, Clock::Virtual) && self.line.is_none();
+        self
     }
 
     /// The unit (for tests: its truth and counters).
@@ -140,6 +153,51 @@ impl Transport for SimTransport {
 
     fn baud(&self) -> u32 {
         self.baud
+    }
+
+    fn carries_messages(&self) -> bool {
+        self.messages
+    }
+
+    fn exchange(
+        &mut self,
+        address: u8,
+        msg: &gyrocompass_protocol::Message,
+        request_wire: usize,
+        timeout: Duration,
+    ) -> io::Result<Option<gyrocompass_protocol::Message>> {
+        if !self.messages || !self.pending.is_empty() || self.queue.next_due().is_some() {
+            return Err(io::Error::other("the in-process exchange has bytes in flight"));
+        }
+        // As `send`: the request's frame on the line, then the unit handles it.
+        self.now_us += line_time_us(request_wire, self.baud);
+        self.unit.advance_to(self.now_us);
+        // As the link's reads: a reply due by the deadline moves the clock to when
+        // it is due; none moves it to the deadline (whole µs, rounded up).
+        let deadline = self.now_us + timeout.as_nanos().div_ceil(1000) as u64;
+        let reply = self.unit.receive_message(address, msg);
+        let busy = self.unit.take_reply_delay_us();
+        let due = reply.as_ref().map(|r| {
+            self.now_us
+                + busy
+                + crate::sim::unit::PROCESSING_US
+                + line_time_us(r.wire_len(), self.baud)
+        });
+        match (reply, due) {
+            (Some(r), Some(at)) if at <= deadline => {
+                self.now_us = at;
+                self.unit.advance_to(at);
+                Ok(Some(r))
+            }
+            (Some(_), _) => Err(io::Error::other(
+                "the in-process exchange's reply would be later than its timeout",
+            )),
+            _ => {
+                self.now_us = deadline;
+                self.unit.advance_to(deadline);
+                Ok(None)
+            }
+        }
     }
 
     fn describe(&self) -> String {

@@ -51,16 +51,48 @@ impl SimUnit {
                     c.reply.clear();
                     c.reply.extend_from_slice(&buf[..n]);
                     out.push(buf[..n].to_vec());
-                    if self.pending_reset {
-                        self.pending_reset = false;
-                        let t = self.t_us + 100_000;
-                        self.off_until_us = t;
-                        self.boot(t, 0);
-                    }
+                    self.after_reply();
                 }
             }
         }
         out
+    }
+
+    /// One request handed over whole as a message, with no bytes on a line (the
+    /// in-process exchange of [`crate::transport::sim::SimTransport`]): the rules of
+    /// [`SimUnit::receive`] for a frame that arrived intact. `None`: the unit does
+    /// not answer (it is off, or the request is for another address).
+    pub fn receive_message(&mut self, address: u8, msg: &Message) -> Option<Message> {
+        if self.is_off() {
+            return None;
+        }
+        if address != self.sc.address {
+            self.stats.other_address += 1;
+            return None;
+        }
+        self.stats.executed += 1;
+        self.reply_delay_us = 0;
+        // Over the exchange a request goes again only after silence, when the unit
+        // executed nothing: there is no reply to repeat.
+        self.cache = None;
+        let t = msg.msg_type();
+        let reply = if t.is_request() {
+            self.respond(t, msg.clone())
+        } else {
+            Message::Nak { request_type: t as u8, reason: NakReason::UnknownType, detail: 0 }
+        };
+        self.after_reply();
+        Some(reply)
+    }
+
+    /// After a reply is on its way: a RESET takes effect (off for 100 ms, then boot).
+    fn after_reply(&mut self) {
+        if self.pending_reset {
+            self.pending_reset = false;
+            let t = self.t_us + 100_000;
+            self.off_until_us = t;
+            self.boot(t, 0);
+        }
     }
 
     /// Device time the last executed request takes before its reply starts, beyond
@@ -84,10 +116,14 @@ impl SimUnit {
                 }
             }
         };
-        let msg = match Message::decode(msg_type, payload) {
-            Ok(m) => m,
-            Err(_) => return Self::nak(t, NakReason::BadLength, payload.len() as u32),
-        };
+        match Message::decode(msg_type, payload) {
+            Ok(m) => self.respond(t, m),
+            Err(_) => Self::nak(t, NakReason::BadLength, payload.len() as u32),
+        }
+    }
+
+    /// The reply to a request of type `t`, decoded.
+    fn respond(&mut self, t: MsgType, msg: Message) -> Message {
         let wrong = |s: DeviceState| Self::nak(t, NakReason::WrongState, s as u32);
         match msg {
             Message::Identify => {
@@ -229,12 +265,16 @@ impl SimUnit {
                     return Self::nak(t, NakReason::Overwritten, oldest);
                 }
                 let start = (from_index - oldest) as usize;
-                let v: Vec<Sample> =
-                    self.ring.iter().skip(start).take(max_count as usize).copied().collect();
-                if let Some(last) = v.last() {
+                let mut v = [Sample::default(); MAX_SAMPLES_PER_REPLY];
+                let mut n = 0;
+                for s in self.ring.range(start.min(self.ring.len())..).take(max_count as usize) {
+                    v[n] = *s;
+                    n += 1;
+                }
+                if let Some(last) = v[..n].last() {
                     self.served_to = self.served_to.max(last.index + 1);
                 }
-                Message::Samples(SampleBatch::from_slice(&v).expect("at most 8"))
+                Message::Samples(SampleBatch::from_slice(&v[..n]).expect("at most 8"))
             }
             Message::Reset { boot_id } => {
                 if boot_id != self.boot_id {

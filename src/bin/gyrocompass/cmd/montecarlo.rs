@@ -69,6 +69,11 @@ pub struct Args {
     /// As `measure --timing` [default: fast with --target, else seed].
     #[arg(long, value_enum)]
     pub timing: Option<TimingName>,
+    /// Carry every request and reply as bytes on the simulated line (frames, COBS,
+    /// CRC-32C). By default they are handed over as messages where the line is
+    /// clean, with the same results, about twice as fast.
+    #[arg(long)]
+    pub bytes: bool,
     #[command(flatten)]
     pub out: OutputArgs,
 }
@@ -93,6 +98,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         target_confidence,
         profile_file,
         timing,
+        bytes,
     } = a;
     let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
@@ -146,6 +152,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         target: target.map(|t| (t, target_confidence)),
         host_profile,
         timing: timing_of(timing, target.is_some(), None),
+        bytes,
     };
     let bar = std::io::stderr()
         .is_terminal()
