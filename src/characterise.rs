@@ -372,7 +372,7 @@ fn record_into(
                 Ok(b) => {
                     empty = 0;
                     let short = b.len() < dev.batch_max();
-                    for s in b {
+                    for &s in b.iter() {
                         if s.index != from {
                             return Err(CharacteriseError::Config(format!(
                                 "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",

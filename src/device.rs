@@ -149,6 +149,21 @@ pub struct Reading {
     pub accel_b_g: f64,
 }
 
+/// The readings of one SAMPLES reply (at most [`MAX_SAMPLES_PER_REPLY`]), without
+/// an allocation: a slice of them by `Deref`.
+#[derive(Debug, Clone, Copy)]
+pub struct Readings {
+    len: u8,
+    items: [Reading; MAX_SAMPLES_PER_REPLY],
+}
+
+impl std::ops::Deref for Readings {
+    type Target = [Reading];
+    fn deref(&self) -> &[Reading] {
+        &self.items[..usize::from(self.len)]
+    }
+}
+
 impl Reading {
     /// Device time, s.
     pub fn time_s(&self) -> f64 {
@@ -430,7 +445,7 @@ impl Device {
     /// The batch adapts to the line: halved when a request needed a retry (a long
     /// reply is the likeliest to be hit by a bit error), grown by one after
     /// [`BATCH_GROW_AFTER`] clean replies.
-    pub fn read_samples(&mut self, from: u32) -> Result<Result<Vec<Reading>, u32>, DeviceError> {
+    pub fn read_samples(&mut self, from: u32) -> Result<Result<Readings, u32>, DeviceError> {
         let r = loop {
             let m = Message::ReadSamples { from_index: from, max_count: self.batch };
             let retries0 = self.link.stats.retries;
@@ -462,7 +477,22 @@ impl Device {
             }
         };
         match r? {
-            Message::Samples(b) => Ok(Ok(b.as_slice().iter().map(|s| self.scale(s)).collect())),
+            Message::Samples(b) => {
+                let zero = Reading {
+                    index: 0,
+                    time_us: 0,
+                    gyro_count: 0,
+                    gyro_rad: 0.0,
+                    accel_a_g: 0.0,
+                    accel_b_g: 0.0,
+                };
+                let mut out = Readings { len: 0, items: [zero; MAX_SAMPLES_PER_REPLY] };
+                for (o, s) in out.items.iter_mut().zip(b.as_slice()) {
+                    *o = self.scale(s);
+                }
+                out.len = b.as_slice().len() as u8;
+                Ok(Ok(out))
+            }
             Message::Nak { reason: NakReason::Overwritten, detail, .. } => Ok(Err(detail)),
             Message::Nak { reason, detail, .. } => Err(nak_err("READ_SAMPLES", reason, detail)),
             r => Err(unexpected("READ_SAMPLES", &r)),

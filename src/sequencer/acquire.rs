@@ -18,14 +18,14 @@ pub(super) struct Window {
 /// asked and its time must go forward; the window is placed on the first sample;
 /// samples before it are dropped. True once the window is complete.
 pub(super) fn take_batch(
-    batch: Vec<Reading>,
+    batch: &[Reading],
     from: &mut u32,
     out: &mut DwellRecord,
     window: &mut Option<(u64, u64)>,
     w: Window,
     bad: &dyn Fn(String) -> MeasureError,
 ) -> Result<bool, MeasureError> {
-    for s in batch {
+    for &s in batch {
         if s.index != *from {
             return Err(bad(format!("sample index {} where {from} was asked", s.index)));
         }
@@ -346,7 +346,7 @@ impl Sequencer<'_> {
                     });
                     let w =
                         Window { lock_at_s: self.lock_at_s, dwell_us, whole_second, max_end_us };
-                    if take_batch(batch, &mut from, &mut out, &mut window, w, &bad)? {
+                    if take_batch(&batch, &mut from, &mut out, &mut window, w, &bad)? {
                         let verdict = match end {
                             DwellEnd::Plan => None,
                             DwellEnd::Balance(r, plan_s) => self.balance(r, label, &out, plan_s),

@@ -96,6 +96,37 @@ pub fn line_time_us(bytes: usize, baud: u32) -> u64 {
     (bytes as u64 * 10 * 1_000_000).div_ceil(baud as u64)
 }
 
+/// Reply frames in buffers that are used again: the unit appends its replies
+/// ([`Frames::push`]), the line takes them, and a frame's buffer comes back
+/// ([`Frames::recycle`]) once its bytes are delivered.
+#[derive(Default)]
+pub struct Frames {
+    ready: Vec<Vec<u8>>,
+    spare: Vec<Vec<u8>>,
+}
+
+impl Frames {
+    /// Append a copy of `frame`.
+    pub fn push(&mut self, frame: &[u8]) {
+        let mut v = self.spare.pop().unwrap_or_default();
+        v.clear();
+        v.extend_from_slice(frame);
+        self.ready.push(v);
+    }
+
+    /// The frames pushed since the last take, in order.
+    pub fn take(&mut self) -> std::vec::Drain<'_, Vec<u8>> {
+        self.ready.drain(..)
+    }
+
+    /// A spent frame's buffer, for a later frame.
+    pub fn recycle(&mut self, v: Vec<u8>) {
+        if self.spare.len() < 8 {
+            self.spare.push(v);
+        }
+    }
+}
+
 /// The unit's replies in flight: each due at the device time it would finish on
 /// the wire (request handled, reply serialised, any late delay of the line), in
 /// order. The in-process transport and the standalone server both schedule with it.
@@ -111,7 +142,7 @@ impl ReplyQueue {
     pub fn schedule(
         &mut self,
         now_us: u64,
-        replies: Vec<Vec<u8>>,
+        replies: impl IntoIterator<Item = Vec<u8>>,
         busy_us: u64,
         line: &mut LineFaults,
         baud: u32,

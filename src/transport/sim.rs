@@ -4,13 +4,12 @@
 //! delay. On the virtual clock, device time advances only as the host sends, waits
 //! for a reply or idles, so a whole measurement takes milliseconds of wall time.
 
-use std::collections::VecDeque;
 use std::io;
 use std::time::{Duration, Instant};
 
 use super::Transport;
-use crate::sim::line::ReplyQueue;
 use crate::sim::line::{line_time_us, LineFaults};
+use crate::sim::line::{Frames, ReplyQueue};
 use crate::sim::{Scenario, SimUnit};
 
 enum Clock {
@@ -25,7 +24,10 @@ pub struct SimTransport {
     clock: Clock,
     now_us: u64,
     queue: ReplyQueue,
-    pending: VecDeque<u8>,
+    /// The reply being delivered, and how much of it has been.
+    pending: Vec<u8>,
+    delivered: usize,
+    frames: Frames,
     baud: u32,
     spec: String,
     /// Requests are handed over as messages ([`SimTransport::carrying_messages`]).
@@ -48,7 +50,9 @@ impl SimTransport {
             clock,
             now_us: 0,
             queue: ReplyQueue::default(),
-            pending: VecDeque::new(),
+            pending: Vec::new(),
+            delivered: 0,
+            frames: Frames::default(),
             baud: sc.baud,
             spec,
             messages: false,
@@ -79,15 +83,29 @@ impl SimTransport {
 
     fn deliver_due(&mut self, now: u64, buf: &mut [u8]) -> usize {
         while let Some(b) = self.queue.pop_due(now) {
-            self.pending.extend(b);
+            if self.delivered == self.pending.len() {
+                // The usual case: nothing left of the last reply, so this one's
+                // buffer becomes the pending bytes as it is.
+                let spent = std::mem::replace(&mut self.pending, b);
+                self.frames.recycle(spent);
+                self.delivered = 0;
+            } else {
+                self.pending.drain(..self.delivered);
+                self.delivered = 0;
+                self.pending.extend_from_slice(&b);
+                self.frames.recycle(b);
+            }
         }
-        let n = buf.len().min(self.pending.len());
-        let (a, b) = self.pending.as_slices();
-        let na = a.len().min(n);
-        buf[..na].copy_from_slice(&a[..na]);
-        buf[na..n].copy_from_slice(&b[..n - na]);
-        self.pending.drain(..n);
+        let rest = &self.pending[self.delivered..];
+        let n = buf.len().min(rest.len());
+        buf[..n].copy_from_slice(&rest[..n]);
+        self.delivered += n;
         n
+    }
+
+    /// Bytes of a reply still to be delivered.
+    fn undelivered(&self) -> bool {
+        self.delivered < self.pending.len()
     }
 }
 
@@ -99,14 +117,14 @@ impl Transport for SimTransport {
         let now = self.now();
         self.unit.advance_to(now);
         let damaged = self.line.damage(bytes);
-        let replies = self.unit.receive(&damaged);
+        self.unit.receive_into(&damaged, &mut self.frames);
         let busy = self.unit.take_reply_delay_us();
-        self.queue.schedule(now, replies, busy, &mut self.line, self.baud);
+        self.queue.schedule(now, self.frames.take(), busy, &mut self.line, self.baud);
         Ok(())
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        if !self.pending.is_empty() {
+        if self.undelivered() {
             return Ok(self.deliver_due(self.now(), buf));
         }
         match self.clock {
@@ -166,7 +184,7 @@ impl Transport for SimTransport {
         request_wire: usize,
         timeout: Duration,
     ) -> io::Result<Option<gyrocompass_protocol::Message>> {
-        if !self.messages || !self.pending.is_empty() || self.queue.next_due().is_some() {
+        if !self.messages || self.undelivered() || self.queue.next_due().is_some() {
             return Err(io::Error::other("the in-process exchange has bytes in flight"));
         }
         // As `send`: the request's frame on the line, then the unit handles it.

@@ -1,14 +1,22 @@
 //! The simulated unit's firmware: frames in, the protocol's rules, replies out.
 
 use super::*;
+use crate::sim::line::Frames;
 
 impl SimUnit {
     /// Feed bytes received from the line at the present device time; returns the
     /// reply frames to send, in order.
     pub fn receive(&mut self, bytes: &[u8]) -> Vec<Vec<u8>> {
-        let mut out = vec![];
+        let mut out = Frames::default();
+        self.receive_into(bytes, &mut out);
+        out.take().collect()
+    }
+
+    /// [`SimUnit::receive`], the reply frames appended to `out` (whose buffers are
+    /// used again from request to request).
+    pub fn receive_into(&mut self, bytes: &[u8], out: &mut Frames) {
         if self.is_off() {
-            return out;
+            return;
         }
         let mut rest = bytes;
         while !rest.is_empty() {
@@ -28,7 +36,7 @@ impl SimUnit {
                             == (msg_type, seq, frame.payload())
                         {
                             self.stats.cached += 1;
-                            out.push(c.reply.clone());
+                            out.push(&c.reply);
                             continue;
                         }
                     }
@@ -50,12 +58,11 @@ impl SimUnit {
                     c.request.extend_from_slice(frame.payload());
                     c.reply.clear();
                     c.reply.extend_from_slice(&buf[..n]);
-                    out.push(buf[..n].to_vec());
+                    out.push(&buf[..n]);
                     self.after_reply();
                 }
             }
         }
-        out
     }
 
     /// One request handed over whole as a message, with no bytes on a line (the
