@@ -132,7 +132,7 @@ pub enum DeviceError {
 
 /// One sample, scaled: the unit's own index and time, the gyro's cumulative
 /// angle, the accelerometers in g₀.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Reading {
     /// The unit's sample index.
     pub index: u32,
@@ -478,15 +478,8 @@ impl Device {
         };
         match r? {
             Message::Samples(b) => {
-                let zero = Reading {
-                    index: 0,
-                    time_us: 0,
-                    gyro_count: 0,
-                    gyro_rad: 0.0,
-                    accel_a_g: 0.0,
-                    accel_b_g: 0.0,
-                };
-                let mut out = Readings { len: 0, items: [zero; MAX_SAMPLES_PER_REPLY] };
+                let mut out =
+                    Readings { len: 0, items: [Reading::default(); MAX_SAMPLES_PER_REPLY] };
                 for (o, s) in out.items.iter_mut().zip(b.as_slice()) {
                     *o = self.scale(s);
                 }

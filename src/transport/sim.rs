@@ -193,29 +193,25 @@ impl Transport for SimTransport {
         // As the link's reads: a reply due by the deadline moves the clock to when
         // it is due; none moves it to the deadline (whole µs, rounded up).
         let deadline = self.now_us + timeout.as_nanos().div_ceil(1000) as u64;
-        let reply = self.unit.receive_message(address, msg);
-        let busy = self.unit.take_reply_delay_us();
-        let due = reply.as_ref().map(|r| {
-            self.now_us
-                + busy
-                + crate::sim::unit::PROCESSING_US
-                + line_time_us(r.wire_len(), self.baud)
-        });
-        match (reply, due) {
-            (Some(r), Some(at)) if at <= deadline => {
-                self.now_us = at;
-                self.unit.advance_to(at);
-                Ok(Some(r))
-            }
-            (Some(_), _) => Err(io::Error::other(
-                "the in-process exchange's reply would be later than its timeout",
-            )),
-            _ => {
-                self.now_us = deadline;
-                self.unit.advance_to(deadline);
-                Ok(None)
-            }
+        let Some(reply) = self.unit.receive_message(address, msg) else {
+            self.now_us = deadline;
+            self.unit.advance_to(deadline);
+            return Ok(None);
+        };
+        let at = self.now_us
+            + self.unit.take_reply_delay_us()
+            + crate::sim::unit::PROCESSING_US
+            + line_time_us(reply.wire_len(), self.baud);
+        if at > deadline {
+            // Bytes would time out and ask again, and the unit would answer from its
+            // retry cache; no scenario without line faults comes near this.
+            return Err(io::Error::other(
+                "the in-process exchange's reply would come after its timeout",
+            ));
         }
+        self.now_us = at;
+        self.unit.advance_to(at);
+        Ok(Some(reply))
     }
 
     fn describe(&self) -> String {
