@@ -129,6 +129,26 @@ fn the_profile_file_it_writes_is_taken_by_budget_plan_measure_and_montecarlo() {
     let o = run(&["plan", "--lat", "55.7", "--profile-file", p, "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["profile"], "9a184-sim-184004");
+    // The environment's profile is a default: the file wins over it.
+    let o = Command::new(common::bin())
+        .args(["plan", "--lat", "55.7", "--profile-file", p, "--json"])
+        .env("GYROCOMPASS_PROFILE", "dup4m")
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["profile"], "9a184-sim-184004");
+    // A --profile typed beside the file is two answers: refused, where it once lost
+    // to the file without a word.
+    for cmd in ["budget", "plan", "measure"] {
+        let mut args = vec![cmd, "--lat", "55.7", "--profile", "dup4m", "--profile-file", p];
+        if cmd == "measure" {
+            args.extend(["--port", "sim", "--dwell", "30s"]);
+        }
+        let o = run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("name two profiles"), "{cmd}: {err}");
+    }
     // A damaged file is a usage error naming it, never a silent default.
     for (name, body) in [
         ("neg.toml", text.replace("drift_resid_deg_h = ", "drift_resid_deg_h = -")),

@@ -380,6 +380,26 @@ pub fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Res
 
 /// `--profile-file FILE`: a profile TOML (`[profile]`, optional `[provenance]`), as
 /// `characterise --profile-out` writes it.
+/// The host's a priori profile: the file's (`--profile-file`), or the one named
+/// (`--profile`, else `fallback`). A `--profile` typed beside `--profile-file` is
+/// refused, as two answers to one question; `GYROCOMPASS_PROFILE` is a default and
+/// yields to the file.
+pub fn host_profile(
+    name: Option<&str>,
+    fallback: &str,
+    file: Option<&Path>,
+) -> anyhow::Result<gyrocompass::profile::Profile> {
+    let from_env = std::env::var("GYROCOMPASS_PROFILE").ok();
+    match (file, name) {
+        (Some(f), Some(n)) if from_env.as_deref() != Some(n) => Err(usage(format!(
+            "--profile {n} and --profile-file {} name two profiles; give one",
+            f.display()
+        ))),
+        (Some(f), _) => profile_from_file(f),
+        (None, n) => gyrocompass::profile::Profile::by_name(n.unwrap_or(fallback)).map_err(usage),
+    }
+}
+
 pub fn profile_from_file(path: &Path) -> anyhow::Result<gyrocompass::profile::Profile> {
     gyrocompass::characterise::ProfileFile::read(path)
         .map(|f| f.profile)

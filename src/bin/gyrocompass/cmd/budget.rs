@@ -2,7 +2,6 @@
 
 use clap::Args as ClapArgs;
 
-use gyrocompass::profile::Profile;
 use gyrocompass::scheme::Scheme;
 use gyrocompass::solve::{self, SolveOptions, TrendMode};
 
@@ -20,9 +19,9 @@ pub struct Args {
     /// its value in the profile and its meaning, and exit.
     #[arg(long)]
     pub list_params: bool,
-    /// Instrument profile.
-    #[arg(long, env = "GYROCOMPASS_PROFILE", default_value = "dup4")]
-    pub profile: String,
+    /// Instrument profile [default: dup4].
+    #[arg(long, env = "GYROCOMPASS_PROFILE")]
+    pub profile: Option<String>,
     /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
     #[arg(long, value_name = "FILE")]
     pub profile_file: Option<std::path::PathBuf>,
@@ -88,10 +87,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         list_params,
     } = a;
     let json = out.json();
-    let mut prof = match &profile_file {
-        Some(f) => profile_from_file(f)?,
-        None => Profile::by_name(&profile).map_err(usage)?,
-    };
+    let mut prof = host_profile(profile.as_deref(), "dup4", profile_file.as_deref())?;
     apply_profile_sets(&mut prof, &set)?;
     if list_params {
         if json {

@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
-use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::sequencer::{MeasureConfig, MeasureError};
 use gyrocompass::solve::target::{
@@ -144,12 +143,8 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
     #[cfg(not(feature = "sim"))]
     let sim_profile: Option<String> = None;
-    let profile_name = a.profile.clone().or(sim_profile).unwrap_or_else(|| "dup4".into());
-    let mut profile = match &a.profile_file {
-        Some(f) => profile_from_file(f)?,
-        None => Profile::by_name(&profile_name)
-            .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?,
-    };
+    let fallback = sim_profile.unwrap_or_else(|| "dup4".into());
+    let mut profile = host_profile(a.profile.as_deref(), &fallback, a.profile_file.as_deref())?;
     apply_profile_sets(&mut profile, &a.set)?;
     // The plan from the target or the time, chosen before any data; with a target
     // the last dwell then ends when the a posteriori bound reaches it.

@@ -4,7 +4,6 @@
 
 use clap::Args as ClapArgs;
 
-use gyrocompass::profile::{Profile, PROFILE_NAMES};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::solve::target::{
     dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
@@ -30,9 +29,9 @@ pub struct Args {
     /// Each preliminary dwell [default: 10s; 3s with --target or --max-time].
     #[arg(long = "preliminary", value_name = "DURATION", value_parser = parse_seconds)]
     pub preliminary_s: Option<f64>,
-    /// Instrument profile.
-    #[arg(long, env = "GYROCOMPASS_PROFILE", default_value = "dup4")]
-    pub profile: String,
+    /// Instrument profile [default: dup4].
+    #[arg(long, env = "GYROCOMPASS_PROFILE")]
+    pub profile: Option<String>,
     /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
     #[arg(long, value_name = "FILE")]
     pub profile_file: Option<std::path::PathBuf>,
@@ -46,11 +45,7 @@ pub struct Args {
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     gyrocompass::solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
-    let profile = match &a.profile_file {
-        Some(f) => profile_from_file(f)?,
-        None => Profile::by_name(&a.profile)
-            .map_err(|e| usage(format!("{e} (profiles: {})", PROFILE_NAMES.join(", "))))?,
-    };
+    let profile = host_profile(a.profile.as_deref(), "dup4", a.profile_file.as_deref())?;
     let q = arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
     let timing = a.until.timing(a.preliminary_s);
     let mut rows = vec![];
