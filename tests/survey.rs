@@ -149,6 +149,14 @@ fn bad_plans_are_usage_errors() {
         ("port = \"sim\"\n[[station]]\nid = \"A\"\nlat = 95\n", "latitude"),
         ("port = \"sim\"\n[[station]]\nid = \"A\"\nlat = 50\nbogus = 1\n", "unknown field"),
         ("port = \"sim\"\n[[station]]\nid = \"A\"\n", "no lat"),
+        ("target_p90 = \"10\"\n[[station]]\nid = \"A\"\nlat = 50\n", "unit"),
+        ("target_p90 = \"10′\"\ndwell = \"30s\"\n[[station]]\nid = \"A\"\nlat = 50\n", "not both"),
+        ("max_time = \"5min\"\n[[station]]\nid = \"A\"\nlat = 50\n", "needs a `target_p90`"),
+        // Out of reach at 78°: found before the unit is touched.
+        (
+            "port = \"sim\"\ntarget_p90 = \"1′\"\n[[station]]\nid = \"P\"\nlat = 78\n",
+            "station `P`: target_p90",
+        ),
     ] {
         let p = dir.join("p.toml");
         std::fs::write(&p, text).unwrap();
@@ -160,6 +168,53 @@ fn bad_plans_are_usage_errors() {
         assert_eq!(o.status.code(), Some(2), "{text}: {err}");
         assert!(err.contains(needle), "{text}: {err}");
     }
+}
+
+#[test]
+fn a_survey_with_a_target_plans_each_station_for_its_latitude_and_stops_at_the_bound() {
+    let dir = tmp("target");
+    let p = dir.join("plan.toml");
+    std::fs::write(
+        &p,
+        r#"port = "sim:azimuth=100"
+target_p90 = "20′"
+max_time = "20min"
+journal = "survey.jsonl"
+
+[[station]]
+id = "S35"
+lat = 35.0
+repeats = 2
+
+[[station]]
+id = "S60"
+lat = 60.0
+repeats = 2
+"#,
+    )
+    .unwrap();
+    let o = Command::new(bin())
+        .args(["survey", p.to_str().unwrap(), "--non-interactive"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let journal = std::fs::read_to_string(dir.join("survey.jsonl")).unwrap();
+    let entries: Vec<serde_json::Value> =
+        journal.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(entries.len(), 4, "{journal}");
+    let mut time_at = std::collections::BTreeMap::<String, f64>::new();
+    for e in &entries {
+        let m = &e["measurement"];
+        // Each result's own bound met the target, from the fast timing's 3-s
+        // preliminary dwells.
+        let p90_arcmin = m["azimuth"]["p90_deg"].as_f64().unwrap() * 60.0;
+        assert!(p90_arcmin <= 20.0, "{p90_arcmin}′");
+        assert!((m["phases"][0]["duration_s"].as_f64().unwrap() - 3.0).abs() < 0.05);
+        *time_at.entry(e["station"].as_str().unwrap().into()).or_default() +=
+            m["duration_s"].as_f64().unwrap();
+    }
+    // Further north the Earth rate's horizontal part is smaller: longer dwells.
+    assert!(time_at["S60"] > 1.8 * time_at["S35"], "{time_at:?}");
 }
 
 /// A GGA line for (lat, lon) in degrees (north and east), with its checksum.

@@ -89,6 +89,16 @@ pub struct Plan {
     /// "+" dwell (default 230s).
     #[serde(default)]
     pub dwell: Option<String>,
+    /// Stop each measurement at this p90 bound instead of dwelling a fixed time,
+    /// as `measure --target` (e.g. "10′", "3arcmin"): each station's dwells are
+    /// planned for its latitude, and the last ends when the bound reaches it. (A
+    /// station's `target` is the mark its reference axis points at.)
+    #[serde(default)]
+    pub target_p90: Option<String>,
+    /// With `target_p90`: the longest device time of one measurement (as `measure
+    /// --max-time`; default twice the station's plan).
+    #[serde(default)]
+    pub max_time: Option<String>,
     /// Each preliminary dwell (default 10s).
     #[serde(default)]
     pub preliminary: Option<String>,

@@ -113,7 +113,22 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
     if plan.retry_on_motion.is_some_and(|r| r > 10) {
         return Err("retry_on_motion: at most 10".into());
     }
-    for (k, v) in [("dwell", &plan.dwell), ("preliminary", &plan.preliminary)] {
+    if let Some(t) = &plan.target_p90 {
+        let deg = crate::units::parse_angle_deg(t).map_err(|e| format!("target_p90: {e}"))?;
+        if !(deg.is_finite() && deg > 0.0 && deg < 180.0) {
+            return Err(format!("target_p90 = \"{t}\": a bound above 0 and below 180°").into());
+        }
+        if plan.dwell.is_some() {
+            return Err(
+                "give `dwell` or `target_p90`, not both: a target chooses the dwells".into()
+            );
+        }
+    } else if plan.max_time.is_some() {
+        return Err("`max_time` needs a `target_p90`".into());
+    }
+    for (k, v) in
+        [("dwell", &plan.dwell), ("preliminary", &plan.preliminary), ("max_time", &plan.max_time)]
+    {
         if let Some(v) = v {
             crate::units::parse_duration_s(v).map_err(|e| format!("{k}: {e}"))?;
         }

@@ -103,6 +103,9 @@ struct Setup {
     scheme: Scheme,
     dwell_s: f64,
     preliminary_s: f64,
+    /// The p90 bound to stop at, degrees, and the longest device time of one
+    /// measurement, s (the plan's `target_p90` and `max_time`).
+    target: Option<(f64, Option<f64>)>,
     profile: Profile,
     grid: crate::geodesy::GridSpec,
     on_failure: OnFailure,
@@ -130,8 +133,18 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     let port: PortAddress = port.parse().map_err(|e| u(format!("{from}: {e}")))?;
     let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(u)?;
     let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(u)?;
+    let target = match &plan.target_p90 {
+        Some(t) => Some((
+            crate::units::parse_angle_deg(t).map_err(u)?,
+            plan.max_time.as_deref().map(parse_duration_s).transpose().map_err(u)?,
+        )),
+        None => None,
+    };
+    // A measurement that stops at a target runs the fast timing (3-s preliminary
+    // dwells), as `measure --target` does.
+    let preliminary = if target.is_some() { "3s" } else { "10s" };
     let preliminary_s =
-        parse_duration_s(plan.preliminary.as_deref().unwrap_or("10s")).map_err(u)?;
+        parse_duration_s(plan.preliminary.as_deref().unwrap_or(preliminary)).map_err(u)?;
     let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
     let on_failure = OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(u)?;
     if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
@@ -143,7 +156,44 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     }
     grid.zone = plan.zone;
     grid.validate().map_err(|e| u(format!("plan: {e}")))?;
-    Ok(Setup { plan, port, scheme, dwell_s, preliminary_s, profile, grid, on_failure })
+    let s = Setup { plan, port, scheme, dwell_s, preliminary_s, target, profile, grid, on_failure };
+    // A target out of reach at a station whose latitude is known is found before
+    // the unit is touched.
+    for st in &s.plan.station {
+        if let Some(lat) = st.lat {
+            s.plan_at(lat).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
+        }
+    }
+    Ok(s)
+}
+
+impl Setup {
+    /// The timing, the dwell and the stop rule of a measurement at latitude `lat_deg`.
+    fn plan_at(
+        &self,
+        lat_deg: f64,
+    ) -> Result<(crate::scheme::Timing, f64, Option<crate::sequencer::StopRule>), String> {
+        use crate::solve::target::{self as tg, Confidence};
+        let Some((target_deg, max_time_s)) = self.target else {
+            return Ok((crate::scheme::Timing::seed(self.preliminary_s), self.dwell_s, None));
+        };
+        let timing = crate::scheme::Timing::fast(self.preliminary_s);
+        let q = crate::units::arcsec_to_rad(tg::NOMINAL_PULSE_ARCSEC);
+        let (dwell_s, _) = tg::dwell_for_target(
+            &self.profile,
+            lat_deg,
+            self.scheme,
+            target_deg,
+            Confidence::P90,
+            q,
+            &timing,
+        )
+        .map_err(|e| format!("target_p90: {e}"))?;
+        let planned_s = tg::expected_device_time_s(self.scheme, dwell_s, &timing);
+        let rule =
+            crate::sequencer::StopRule::new(target_deg, Confidence::P90, max_time_s, planned_s);
+        Ok((timing, dwell_s, Some(rule)))
+    }
 }
 
 /// Where the station is: from the plan, with what it lacks (or, with
@@ -265,19 +315,31 @@ fn measure_one(
     // gets its own noise.
     let port =
         s.port.reseeded(|seed| seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64));
+    let (timing, dwell_s, stop) = s
+        .plan_at(position.lat_deg)
+        .map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
     let cfg = MeasureConfig {
         lat_deg: position.lat_deg,
         lat_auto: false,
         scheme: s.scheme,
-        timing: crate::scheme::Timing::seed(s.preliminary_s),
-        stop: None,
-        dwell_s: s.dwell_s,
+        timing,
+        stop: stop.clone(),
+        dwell_s,
         profile,
         solve: SolveOptions::default(),
         retry_on_motion: s.plan.retry_on_motion.unwrap_or(0),
         return_home: true,
     };
-    hooks.say(&format!("station {} repeat {r} of {}: measuring", st.id, st.repeats));
+    let how = match &stop {
+        Some(rule) => format!(
+            " to p90 ≤ {:.2}′ (planned dwells {dwell_s:.0} s, about {:.1} min; at most {:.1} min)",
+            rule.target_deg * 60.0,
+            crate::solve::target::expected_device_time_s(s.scheme, dwell_s, &cfg.timing) / 60.0,
+            rule.max_time_s / 60.0
+        ),
+        None => String::new(),
+    };
+    hooks.say(&format!("station {} repeat {r} of {}: measuring{how}", st.id, st.repeats));
     let mut attempts = 0;
     loop {
         let mut dev = hooks.open(&port, position.lat_deg, s.plan.baud.unwrap_or(115_200))?;
