@@ -110,6 +110,8 @@ pub struct SimUnit {
     c_bn: Matrix3<f64>,
     /// The SA and accelerometer axes at the last platform angle (physics.rs).
     geometry: Option<Geometry>,
+    /// The gyro temperature's last centidegree (physics.rs).
+    temperature: physics::Temperature,
     up_b: Vector3<f64>,
     platform_rad: f64,
     position: Option<u8>,
@@ -224,6 +226,7 @@ impl SimUnit {
             att,
             c_bn: att.body_to_enu(),
             geometry: None,
+            temperature: Default::default(),
             up_b: att.up_in_body(),
             platform_rad: 0.0,
             position: None,

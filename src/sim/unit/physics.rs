@@ -140,8 +140,7 @@ impl SimUnit {
     /// Store a sample while a run is active.
     fn store(&mut self, t1: u64, tt: f64, a: f64, b: f64) {
         if self.run.is_some() {
-            let temp =
-                21.5 + 3.0 * (1.0 - (-(tt - self.boot_start_us as f64 * 1e-6) / 600.0).exp());
+            let temp_cdeg = self.temperature.cdeg(self.boot_start_us, tt);
             let mut gyro_pulses = floor_i64(self.theta_rad / self.k.q_rad);
             if self.sc.counter_stuck_at.is_some_and(|t| tt >= t) {
                 gyro_pulses = *self.stuck_pulses.get_or_insert(gyro_pulses);
@@ -155,7 +154,7 @@ impl SimUnit {
                 gyro_pulses,
                 accel_a: round_i64(a * 1e9 / ACCEL_LSB_NG as f64) as i32,
                 accel_b: round_i64(b * 1e9 / ACCEL_LSB_NG as f64) as i32,
-                temp_cdeg: round_i64(temp * 100.0) as i16,
+                temp_cdeg,
             };
             if self.ring.len() == RING_CAPACITY {
                 let dropped = self.ring.pop_front().expect("full");
@@ -178,6 +177,48 @@ impl SimUnit {
         let a = (self.platform_rad + err).rem_euclid(turn);
         let c = (a / turn * ENCODER_COUNTS as f64 + noise).round() as i64;
         c.rem_euclid(ENCODER_COUNTS as i64) as u32
+    }
+}
+
+/// The gyro's temperature from boot: 21.5 °C rising to 24.5 °C with a 600-s time
+/// constant, °C.
+fn temperature_c(since_boot_s: f64) -> f64 {
+    21.5 + 3.0 * (1.0 - (-since_boot_s / 600.0).exp())
+}
+
+/// The gyro's temperature in whole centidegrees, as each sample reports it. It
+/// changes every few seconds and then never, so its `exp` is worked out only near a
+/// change: between changes the last value is kept until 50 ms before the time the
+/// next one is due. The integers are those of working it out every sample (test).
+#[derive(Debug, Default, Clone, Copy)]
+pub(super) struct Temperature {
+    /// (boot, device µs; kept until, device s; centidegrees).
+    last: Option<(u64, f64, i16)>,
+}
+
+impl Temperature {
+    /// Centidegrees at device time `t_s` of a unit booted at `boot_us`.
+    pub(super) fn cdeg(&mut self, boot_us: u64, t_s: f64) -> i16 {
+        if let Some((b, until_s, c)) = self.last {
+            if b == boot_us && t_s < until_s {
+                return c;
+            }
+        }
+        let boot_s = boot_us as f64 * 1e-6;
+        let x = temperature_c(t_s - boot_s) * 100.0;
+        let c = round_i64(x);
+        // The temperature only rises: the next change is where it reaches c + ½.
+        let frac = 1.0 - ((c as f64 + 0.5) / 100.0 - 21.5) / 3.0;
+        let until_s = if x - (c as f64 - 0.5) < 1e-6 {
+            // Just past a change: no margin to keep it by.
+            t_s
+        } else if frac <= 0.0 {
+            f64::INFINITY
+        } else {
+            boot_s - 600.0 * frac.ln() - 0.05
+        };
+        self.last = Some((boot_us, until_s, c as i16));
+        c as i16
     }
 }
 
@@ -219,6 +260,30 @@ fn floor_i64(x: f64) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_kept_temperature_is_the_one_worked_out_every_sample() {
+        let mut kept = Temperature::default();
+        let direct = |boot_us: u64, t_s: f64| {
+            (temperature_c(t_s - boot_us as f64 * 1e-6) * 100.0).round() as i16
+        };
+        let mut changes = 0;
+        let mut last = None;
+        // Five hours of samples at 100 Hz, with a reboot at 7 min 0.003 s.
+        let reboot_us = 420_003_000u64;
+        for k in 1..=1_800_000u64 {
+            let t_us = k * 10_000;
+            let boot_us = if t_us >= reboot_us { reboot_us } else { 0 };
+            let t_s = t_us as f64 * 1e-6;
+            let c = kept.cdeg(boot_us, t_s);
+            assert_eq!(c, direct(boot_us, t_s), "at {t_s} s");
+            changes += usize::from(last.is_some_and(|l| l != c));
+            last = Some(c);
+        }
+        // It did change, across the whole rise (and back down at the reboot).
+        assert!(changes > 290, "{changes} changes");
+        assert_eq!(last, Some(2450));
+    }
 
     #[test]
     fn rounding_by_conversion_is_round_and_floor() {
