@@ -79,13 +79,14 @@ struct Constants {
     serial: u32,
 }
 
-/// The SA in ENU and both accelerometer axes in the body at one platform angle.
+/// What the gyro and the accelerometers see of the Earth at one platform angle.
 #[derive(Debug, Clone, Copy)]
 struct Geometry {
     platform_rad: f64,
-    sa_enu: Vector3<f64>,
-    sa_b: Vector3<f64>,
-    sb_b: Vector3<f64>,
+    /// The Earth rate and the magnetic term along the SA, with the scale error, rad/s.
+    along_rad_s: f64,
+    /// Accelerometers A and B: gravity along their axes plus their zero biases, g₀.
+    accel_static_g: [f64; 2],
 }
 
 /// A simulated 9A184-class measurement unit.

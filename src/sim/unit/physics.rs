@@ -11,20 +11,25 @@ impl SimUnit {
         }
     }
 
-    /// The SA in ENU and the accelerometers' axes in the body at a platform angle,
-    /// kept while the platform stands (the same numbers, computed once per angle
-    /// and attitude instead of every sample).
+    /// What the sensors see of the Earth at a platform angle, kept while the
+    /// platform stands (the same numbers, computed once per angle and attitude
+    /// instead of every sample, with the same operations in the same order).
     fn geometry(&mut self, platform_rad: f64) -> Geometry {
         // (The attitude changes only in a bump, which drops the cache.)
         if let Some(g) = self.geometry.as_ref().filter(|g| g.platform_rad == platform_rad) {
             return *g;
         }
         let sa_b = sa_in_body(platform_rad);
+        let sb_b = accel_b_in_body(platform_rad);
+        let s = self.c_bn * sa_b;
         let g = Geometry {
             platform_rad,
-            sa_enu: self.c_bn * sa_b,
-            sa_b,
-            sb_b: accel_b_in_body(platform_rad),
+            along_rad_s: (1.0 + self.k.scale_err)
+                * (self.omega_enu.dot(&s) + self.k.mag_rate_enu.dot(&s)),
+            accel_static_g: [
+                self.g_local * self.up_b.dot(&sa_b) + self.k.accel_bias0_g[0],
+                self.g_local * self.up_b.dot(&sb_b) + self.k.accel_bias0_g[1],
+            ],
         };
         self.geometry = Some(g);
         g
@@ -54,10 +59,9 @@ impl SimUnit {
         // Gyro: Earth rate + magnetic term (both along the SA, with the scale
         // error), zero drift + trend + walk, white rate noise; integrated exactly
         // and read as whole pulses, so no angle is lost to rounding.
-        let Geometry { sa_enu: s, sa_b, sb_b, .. } = self.geometry(alpha_mid);
+        let Geometry { along_rad_s: along, accel_static_g: [a0, b0], .. } =
+            self.geometry(alpha_mid);
         let tt = t1 as f64 * 1e-6;
-        let along =
-            (1.0 + self.k.scale_err) * (self.omega_enu.dot(&s) + self.k.mag_rate_enu.dot(&s));
         let bias = self.k.drift0_rad_s + self.k.trend_rad_s2 * tt + self.walk_bias;
         let noise = self.k.arw_rad_rts * dt.sqrt() * gauss(&mut self.rng);
         self.theta_rad += (along + bias) * dt + noise;
@@ -66,14 +70,8 @@ impl SimUnit {
         }
         // Accelerometers: mean specific force over the step, biases, white noise.
         let sig = self.k.accel_noise_g_rthz / dt.sqrt();
-        let a = self.g_local * self.up_b.dot(&sa_b)
-            + self.k.accel_bias0_g[0]
-            + self.accel_turn[0]
-            + sig * gauss(&mut self.rng);
-        let b = self.g_local * self.up_b.dot(&sb_b)
-            + self.k.accel_bias0_g[1]
-            + self.accel_turn[1]
-            + sig * gauss(&mut self.rng);
+        let a = a0 + self.accel_turn[0] + sig * gauss(&mut self.rng);
+        let b = b0 + self.accel_turn[1] + sig * gauss(&mut self.rng);
         self.t_us = t1;
         self.motion_update(t1, alpha_mid);
         self.store(t1, tt, a, b);
