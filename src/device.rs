@@ -446,7 +446,7 @@ impl Device {
     /// reply is the likeliest to be hit by a bit error), grown by one after
     /// [`BATCH_GROW_AFTER`] clean replies.
     pub fn read_samples(&mut self, from: u32) -> Result<Result<Readings, u32>, DeviceError> {
-        let r = loop {
+        loop {
             let m = Message::ReadSamples { from_index: from, max_count: self.batch };
             let retries0 = self.link.stats.retries;
             // Above one sample, a reply that keeps failing on a noisy line is asked
@@ -458,37 +458,37 @@ impl Device {
                 self.batch = (self.batch / 2).max(1);
                 self.clean = 0;
             }
-            match r {
+            // (The reply is looked at where it lies: a batch of samples is 264
+            // bytes, and every move of it is a copy.)
+            return match r {
                 Err(LinkError::NoReply { .. }) if limit.is_some() => continue,
-                Ok(Message::Samples(b))
-                    if !retried && b.as_slice().len() >= self.batch as usize =>
-                {
-                    // Only a full reply says that replies of this length get through.
-                    self.clean += 1;
-                    if self.clean >= BATCH_GROW_AFTER
-                        && (self.batch as usize) < MAX_SAMPLES_PER_REPLY
-                    {
-                        self.batch += 1;
-                        self.clean = 0;
+                Ok(Message::Samples(ref b)) => {
+                    let b = b.as_slice();
+                    if !retried && b.len() >= self.batch as usize {
+                        // Only a full reply says that replies of this length get through.
+                        self.clean += 1;
+                        if self.clean >= BATCH_GROW_AFTER
+                            && (self.batch as usize) < MAX_SAMPLES_PER_REPLY
+                        {
+                            self.batch += 1;
+                            self.clean = 0;
+                        }
                     }
-                    break Ok(Message::Samples(b));
+                    let mut out =
+                        Readings { len: 0, items: [Reading::default(); MAX_SAMPLES_PER_REPLY] };
+                    for (o, s) in out.items.iter_mut().zip(b) {
+                        *o = self.scale(s);
+                    }
+                    out.len = b.len() as u8;
+                    Ok(Ok(out))
                 }
-                r => break r,
-            }
-        };
-        match r? {
-            Message::Samples(b) => {
-                let mut out =
-                    Readings { len: 0, items: [Reading::default(); MAX_SAMPLES_PER_REPLY] };
-                for (o, s) in out.items.iter_mut().zip(b.as_slice()) {
-                    *o = self.scale(s);
+                Ok(Message::Nak { reason: NakReason::Overwritten, detail, .. }) => Ok(Err(detail)),
+                Ok(Message::Nak { reason, detail, .. }) => {
+                    Err(nak_err("READ_SAMPLES", reason, detail))
                 }
-                out.len = b.as_slice().len() as u8;
-                Ok(Ok(out))
-            }
-            Message::Nak { reason: NakReason::Overwritten, detail, .. } => Ok(Err(detail)),
-            Message::Nak { reason, detail, .. } => Err(nak_err("READ_SAMPLES", reason, detail)),
-            r => Err(unexpected("READ_SAMPLES", &r)),
+                Ok(ref r) => Err(unexpected("READ_SAMPLES", r)),
+                Err(e) => Err(e.into()),
+            };
         }
     }
 

@@ -308,19 +308,18 @@ impl Link {
                             let matches = h.seq == seq
                                 && h.address == self.address
                                 && (h.msg_type == want || h.msg_type == MsgType::Nak as u8);
-                            let decoded = if matches { Message::from_frame(&f).ok() } else { None };
-                            match decoded {
-                                Some(m @ Message::Nak { request_type, .. })
-                                    if request_type == t as u8 =>
-                                {
-                                    return Ok(m)
+                            // Returned as decoded, not moved through an Option: a
+                            // batch of samples is 264 bytes.
+                            if matches {
+                                match Message::from_frame(&f) {
+                                    Ok(Message::Nak { request_type, .. })
+                                        if request_type != t as u8 => {}
+                                    Ok(m) => return Ok(m),
+                                    Err(_) => {}
                                 }
-                                Some(Message::Nak { .. }) | None => {
-                                    seen.stale += 1;
-                                    self.stats.stale += 1;
-                                }
-                                Some(m) => return Ok(m),
                             }
+                            seen.stale += 1;
+                            self.stats.stale += 1;
                         }
                     }
                 }
