@@ -161,17 +161,30 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     // the unit is touched.
     for st in &s.plan.station {
         if let Some(lat) = st.lat {
-            s.plan_at(lat).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
+            let profile = s.profile_with(st.lat_sigma_arcsec).map_err(u)?;
+            s.plan_at(lat, &profile).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
         }
     }
     Ok(s)
 }
 
 impl Setup {
-    /// The timing, the dwell and the stop rule of a measurement at latitude `lat_deg`.
+    /// The plan's profile with a station's latitude σ, arcsec, where it has one.
+    fn profile_with(&self, lat_sigma_arcsec: Option<f64>) -> Result<Profile, String> {
+        let mut profile = self.profile.clone();
+        if let Some(sigma) = lat_sigma_arcsec {
+            profile.set("lat_sigma_arcsec", sigma).map_err(String::from)?;
+        }
+        Ok(profile)
+    }
+
+    /// The timing, the dwell and the stop rule of a measurement at latitude `lat_deg`
+    /// with the a priori figures of `profile` (the plan's, with the station's
+    /// latitude σ).
     fn plan_at(
         &self,
         lat_deg: f64,
+        profile: &Profile,
     ) -> Result<(crate::scheme::Timing, f64, Option<crate::sequencer::StopRule>), String> {
         use crate::solve::target::{self as tg, Confidence};
         let Some((target_deg, max_time_s)) = self.target else {
@@ -180,7 +193,7 @@ impl Setup {
         let timing = crate::scheme::Timing::fast(self.preliminary_s);
         let q = crate::units::arcsec_to_rad(tg::NOMINAL_PULSE_ARCSEC);
         let (dwell_s, _) = tg::dwell_for_target(
-            &self.profile,
+            profile,
             lat_deg,
             self.scheme,
             target_deg,
@@ -307,16 +320,13 @@ fn measure_one(
     (si, st, r): (usize, &Station, u32),
     position: &Position,
 ) -> Result<bool, RunError> {
-    let mut profile = s.profile.clone();
-    if let Some(sigma) = position.lat_sigma_arcsec {
-        profile.set("lat_sigma_arcsec", sigma).map_err(|e| RunError::Usage(e.into()))?;
-    }
+    let profile = s.profile_with(position.lat_sigma_arcsec).map_err(RunError::Usage)?;
     // A simulated unit gets its own seed per station and repeat, as a real setup
     // gets its own noise.
     let port =
         s.port.reseeded(|seed| seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64));
     let (timing, dwell_s, stop) = s
-        .plan_at(position.lat_deg)
+        .plan_at(position.lat_deg, &profile)
         .map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
     let cfg = MeasureConfig {
         lat_deg: position.lat_deg,

@@ -378,8 +378,6 @@ pub fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Res
     Ok(())
 }
 
-/// `--profile-file FILE`: a profile TOML (`[profile]`, optional `[provenance]`), as
-/// `characterise --profile-out` writes it.
 /// The host's a priori profile: the file's (`--profile-file`), or the one named
 /// (`--profile`, else `fallback`). A `--profile` typed beside `--profile-file` is
 /// refused, as two answers to one question; `GYROCOMPASS_PROFILE` is a default and
@@ -400,6 +398,8 @@ pub fn host_profile(
     }
 }
 
+/// `--profile-file FILE`: a profile TOML (`[profile]`, optional `[provenance]`), as
+/// `characterise --profile-out` writes it.
 pub fn profile_from_file(path: &Path) -> anyhow::Result<gyrocompass::profile::Profile> {
     gyrocompass::characterise::ProfileFile::read(path)
         .map(|f| f.profile)
