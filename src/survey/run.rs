@@ -103,9 +103,10 @@ struct Setup {
     scheme: Scheme,
     dwell_s: f64,
     preliminary_s: f64,
-    /// The p90 bound to stop at, degrees, and the longest device time of one
-    /// measurement, s (the plan's `target_p90` and `max_time`).
-    target: Option<(f64, Option<f64>)>,
+    /// The p90 bound to stop at, degrees (the plan's `target_p90`).
+    target_deg: Option<f64>,
+    /// With a target, the longest device time of one measurement, s (`max_time`).
+    max_time_s: Option<f64>,
     profile: Profile,
     grid: crate::geodesy::GridSpec,
     on_failure: OnFailure,
@@ -133,16 +134,12 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     let port: PortAddress = port.parse().map_err(|e| u(format!("{from}: {e}")))?;
     let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(u)?;
     let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(u)?;
-    let target = match &plan.target_p90 {
-        Some(t) => Some((
-            crate::units::parse_angle_deg(t).map_err(u)?,
-            plan.max_time.as_deref().map(parse_duration_s).transpose().map_err(u)?,
-        )),
-        None => None,
-    };
+    let target_deg = plan.target_p90.as_deref().map(crate::units::parse_angle_deg).transpose();
+    let target_deg = target_deg.map_err(u)?;
+    let max_time_s = plan.max_time.as_deref().map(parse_duration_s).transpose().map_err(u)?;
     // A measurement that stops at a target runs the fast timing (3-s preliminary
     // dwells), as `measure --target` does.
-    let preliminary = if target.is_some() { "3s" } else { "10s" };
+    let preliminary = if target_deg.is_some() { "3s" } else { "10s" };
     let preliminary_s =
         parse_duration_s(plan.preliminary.as_deref().unwrap_or(preliminary)).map_err(u)?;
     let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
@@ -156,7 +153,18 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     }
     grid.zone = plan.zone;
     grid.validate().map_err(|e| u(format!("plan: {e}")))?;
-    let s = Setup { plan, port, scheme, dwell_s, preliminary_s, target, profile, grid, on_failure };
+    let s = Setup {
+        plan,
+        port,
+        scheme,
+        dwell_s,
+        preliminary_s,
+        target_deg,
+        max_time_s,
+        profile,
+        grid,
+        on_failure,
+    };
     // A target out of reach at a station whose latitude is known is found before
     // the unit is touched.
     for st in &s.plan.station {
@@ -187,7 +195,7 @@ impl Setup {
         profile: &Profile,
     ) -> Result<(crate::scheme::Timing, f64, Option<crate::sequencer::StopRule>), String> {
         use crate::solve::target::{self as tg, Confidence};
-        let Some((target_deg, max_time_s)) = self.target else {
+        let Some(target_deg) = self.target_deg else {
             return Ok((crate::scheme::Timing::seed(self.preliminary_s), self.dwell_s, None));
         };
         let timing = crate::scheme::Timing::fast(self.preliminary_s);
@@ -203,8 +211,12 @@ impl Setup {
         )
         .map_err(|e| format!("target_p90: {e}"))?;
         let planned_s = tg::expected_device_time_s(self.scheme, dwell_s, &timing);
-        let rule =
-            crate::sequencer::StopRule::new(target_deg, Confidence::P90, max_time_s, planned_s);
+        let rule = crate::sequencer::StopRule::new(
+            target_deg,
+            Confidence::P90,
+            self.max_time_s,
+            planned_s,
+        );
         Ok((timing, dwell_s, Some(rule)))
     }
 }
