@@ -278,7 +278,13 @@ pub fn open_transport(
 /// `--port auto`: the one unit that answers IDENTIFY on this machine's serial
 /// ports; none or several is an error that lists what was found.
 fn auto_port(baud: u32) -> anyhow::Result<PortAddress> {
-    let found = crate::cmd::ports::probe_all(&[], baud)?;
+    choose_auto_port(&crate::cmd::ports::probe_all(&[], baud)?)
+}
+
+/// The port `--port auto` takes from what each port answered to IDENTIFY.
+type Probed = (gyrocompass::ports::PortInfo, Result<gyrocompass::device::DeviceInfo, String>);
+
+fn choose_auto_port(found: &[Probed]) -> anyhow::Result<PortAddress> {
     let units: Vec<_> = found.iter().filter(|(_, r)| r.is_ok()).collect();
     match units.as_slice() {
         [(p, Ok(d))] => {
@@ -404,4 +410,55 @@ pub fn profile_from_file(path: &Path) -> anyhow::Result<gyrocompass::profile::Pr
     gyrocompass::characterise::ProfileFile::read(path)
         .map(|f| f.profile)
         .map_err(|e| usage(format!("--profile-file {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gyrocompass::device::DeviceInfo;
+    use gyrocompass::ports::PortInfo;
+
+    fn probed(port: &str, serial: Option<u32>) -> Probed {
+        let info = PortInfo { port: port.into(), kind: "usb".into(), ..Default::default() };
+        let unit = serial.map(|serial| DeviceInfo {
+            model: "9A184".into(),
+            serial,
+            firmware: "1.0.0".into(),
+            protocol_version: 1,
+            pulse_arcsec: 0.8237,
+            accel_lsb_g: 1e-6,
+            encoder_counts_per_rev: 1 << 20,
+            sample_period_s: 0.01,
+            ring_capacity: 4096,
+            positions: 16,
+        });
+        (info, unit.ok_or_else(|| "IDENTIFY: no valid reply".to_string()))
+    }
+
+    #[test]
+    fn port_auto_takes_the_one_unit_that_answers_and_names_the_ports_otherwise() {
+        // One unit among silent ports: that one.
+        let found = [
+            probed("/dev/ttyS0", None),
+            probed("/dev/ttyUSB1", Some(7)),
+            probed("/dev/ttyS1", None),
+        ];
+        let p = choose_auto_port(&found).expect("one unit");
+        assert_eq!(p.to_string(), "/dev/ttyUSB1");
+        // None: a device failure (exit 3) naming every port tried.
+        let e = choose_auto_port(&[probed("/dev/ttyS0", None), probed("/dev/ttyS1", None)])
+            .expect_err("no unit");
+        assert!(e.downcast_ref::<DeviceFailure>().is_some(), "{e}");
+        assert!(e.to_string().contains("/dev/ttyS0, /dev/ttyS1"), "{e}");
+        let e = choose_auto_port(&[]).expect_err("no port");
+        assert!(e.to_string().contains("none was found"), "{e}");
+        // Two: a usage error (exit 2) naming both, never a guess.
+        let e =
+            choose_auto_port(&[probed("/dev/ttyUSB0", Some(1)), probed("/dev/ttyUSB1", Some(2))])
+                .expect_err("two units");
+        assert!(e.downcast_ref::<UsageError>().is_some(), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains("2 units") && msg.contains("/dev/ttyUSB0 serial 1"), "{msg}");
+        assert!(msg.contains("/dev/ttyUSB1 serial 2"), "{msg}");
+    }
 }
