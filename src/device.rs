@@ -193,8 +193,13 @@ const BATCH_GROW_AFTER: u32 = 8;
 /// Retries of a READ_SAMPLES of more than one sample on a noisy line before it is
 /// asked for again with half as many.
 const BATCH_NOISY_RETRIES: u32 = 3;
-/// Least transport time between two uptimes before their rate is trusted.
+/// Least transport time between two uptimes before their rate is trusted (and,
+/// for the samples' coarse check, least device time).
 const RATE_BASELINE: Duration = Duration::from_secs(2);
+/// How far above 1 a rate from the samples must be to be taken before STATUS
+/// measures it: far beyond what timing jitter can add to it (a reading from samples
+/// is otherwise only ever low).
+const SAMPLE_RATE_ADOPT: f64 = 0.05;
 
 fn nak_err(command: &'static str, reason: NakReason, detail: u32) -> DeviceError {
     DeviceError::Nak { command, reason: reason.name(), detail }
@@ -237,7 +242,10 @@ impl Device {
         match self.clock_anchor {
             Some((b, t0, u0)) if b == boot && uptime_us >= u0 => {
                 let dt = now.saturating_sub(t0);
-                if dt >= RATE_BASELINE {
+                // A baseline on either clock: a unit 40 × faster than the host passes
+                // its 2 s in 50 ms of the host's.
+                let du = Duration::from_micros(uptime_us - u0);
+                if (dt >= RATE_BASELINE || du >= RATE_BASELINE) && !dt.is_zero() {
                     let rate = (uptime_us - u0) as f64 * 1e-6 / dt.as_secs_f64();
                     let changed = self.rate.is_none_or(|r| (rate / r - 1.0).abs() > 0.01);
                     if rate > 0.0 && changed {
@@ -248,6 +256,29 @@ impl Device {
                 }
             }
             _ => self.clock_anchor = Some((boot, now, uptime_us)),
+        }
+    }
+
+    /// The newest sample of a SAMPLES reply: its time is the unit's uptime, or older
+    /// when the host is behind. While STATUS has not yet measured the unit's clock,
+    /// this is a coarse check of it, and it can only read low. It is taken when it
+    /// shows a unit clearly faster than the host (beyond 1 + [`SAMPLE_RATE_ADOPT`]):
+    /// a simulated unit run faster than real time, whose first turn would otherwise
+    /// be waited out in the host's time. Any other unit waits for STATUS, as before.
+    fn note_sample_time(&mut self, newest_us: u64) {
+        let Some((_, t0, u0)) = self.clock_anchor.filter(|_| self.rate.is_none()) else {
+            return;
+        };
+        let du = newest_us.saturating_sub(u0);
+        let dt = self.link.clock().saturating_sub(t0).as_secs_f64();
+        if du < RATE_BASELINE.as_micros() as u64 || dt <= 0.0 {
+            return;
+        }
+        let rate = du as f64 * 1e-6 / dt;
+        if rate.is_finite() && rate > 1.0 + SAMPLE_RATE_ADOPT {
+            tracing::debug!(rate, "the unit's clock rate against the host's, from its samples");
+            self.rate = Some(rate);
+            self.link.set_unit_rate(rate);
         }
     }
 
@@ -464,6 +495,9 @@ impl Device {
                 Err(LinkError::NoReply { .. }) if limit.is_some() => continue,
                 Ok(Message::Samples(ref b)) => {
                     let b = b.as_slice();
+                    if let Some(last) = b.last() {
+                        self.note_sample_time(last.time_us);
+                    }
                     if !retried && b.len() >= self.batch as usize {
                         // Only a full reply says that replies of this length get through.
                         self.clean += 1;

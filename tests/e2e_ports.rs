@@ -173,6 +173,14 @@ fn a_unit_whose_clock_runs_at_another_speed_than_the_host_was_told_still_measure
         );
         let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         check(&m, 210.0);
+        if told == "1" {
+            // Told nothing true, the host reads the unit's clock from its samples
+            // before the first turn: the measurement takes about the 46 s of device
+            // time it takes when told right. Before, the first turn was waited out in
+            // the host's time, 10 × too long: 85 s.
+            let d = m["duration_s"].as_f64().unwrap();
+            assert!(d < 60.0, "told 1× of a 10× unit: {d} s of device time");
+        }
     }
 }
 
