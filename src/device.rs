@@ -475,7 +475,7 @@ impl Device {
     ///
     /// The batch adapts to the line: halved when a request needed a retry (a long
     /// reply is the likeliest to be hit by a bit error), grown by one after
-    /// [`BATCH_GROW_AFTER`] clean replies.
+    /// `BATCH_GROW_AFTER` clean replies.
     pub fn read_samples(&mut self, from: u32) -> Result<Result<Readings, u32>, DeviceError> {
         loop {
             let m = Message::ReadSamples { from_index: from, max_count: self.batch };

@@ -1,5 +1,5 @@
-//! The simulated measurement unit: physics and firmware ([`unit`]), line faults
-//! ([`line`]), its scenario ([`scenario`]) and the standalone server ([`server`]).
+//! The simulated measurement unit: physics and firmware ([`unit`](mod@unit)), line faults
+//! ([`line`](mod@line)), its scenario ([`scenario`]) and the standalone server ([`server`]).
 //! It speaks `docs/protocol.md` exactly as firmware would; `docs/simulator.md` gives
 //! the model and where every number comes from. It is never chosen silently: only
 //! `--port sim…` or `gyrocompass sim` start it.

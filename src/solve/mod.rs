@@ -7,7 +7,7 @@
 //!
 //! Steps, for any set of positions:
 //! 1. Tilts: least squares over the two accelerometers of every dwell, with both
-//!    biases as unknowns wherever the positions allow ([`tilts`]).
+//!    biases as unknowns wherever the positions allow (`tilts`).
 //! 2. Gyro: generalised least squares over the angle increments of the dwells, with
 //!    the Earth-rate components in the platform plane, the zero drift and (where the
 //!    design allows, or on request from samples inside the dwells) its linear trend.

@@ -32,7 +32,7 @@ pub(super) fn noise_sums(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, 
 }
 
 /// The gyro noise of one dwell read so far against its profile: (√ratio of the
-/// white part, degrees of freedom), as [`noise_ratio`] judges the fine dwells. The
+/// white part, degrees of freedom), as `noise_ratio` judges the fine dwells. The
 /// stop rule balances a scheme's dwells with it while the first one runs.
 pub fn dwell_noise_ratio(
     d: &Dwell,
