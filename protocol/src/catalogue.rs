@@ -86,6 +86,8 @@ impl<const N: usize> Field for [u8; N] {
 pub(crate) trait Custom: Sized {
     /// The length the payload must have, from its first bytes.
     fn len(payload: &[u8]) -> usize;
+    /// The length of its payload as `put` writes it.
+    fn encoded_len(&self) -> usize;
     /// Write it.
     fn put(&self, w: &mut Wr<'_>);
     /// Read it; `Err(field)` names the field that holds an undefined value.
@@ -127,6 +129,12 @@ macro_rules! catalogue {
     (@len unit $p:ident () {$($t:ty),*}) => { 0 };
     (@len fields $p:ident () {$($t:ty),*}) => { 0 $(+ <$t as Field>::LEN)* };
     (@len custom $p:ident ($ct:ty) {$($t:ty),*}) => { <$ct as Custom>::len($p) };
+    (@sized unit $name:ident $v:ident) => { Message::$name };
+    (@sized fields $name:ident $v:ident) => { Message::$name { .. } };
+    (@sized custom $name:ident $v:ident) => { Message::$name($v) };
+    (@size unit $v:ident () {$($t:ty),*}) => { 0 };
+    (@size fields $v:ident () {$($t:ty),*}) => { 0 $(+ <$t as Field>::LEN)* };
+    (@size custom $v:ident ($ct:ty) {$($t:ty),*}) => { Custom::encoded_len($v) };
     (@put $w:ident $v:ident unit {$($f:ident),*}) => { {} };
     (@put $w:ident $v:ident fields {$($f:ident),*}) => { { $(Field::put($f, &mut $w);)* } };
     (@put $w:ident $v:ident custom {$($f:ident),*}) => { Custom::put($v, &mut $w) };
@@ -187,6 +195,14 @@ macro_rules! catalogue {
                     $(catalogue!(@bind $shape $name v {$($f),*}) => catalogue!(@put w v $shape {$($f),*}),)*
                 }
                 w.len
+            }
+
+            /// The payload's length as [`Message::encode_payload`] writes it, without
+            /// writing it.
+            pub fn payload_len(&self) -> usize {
+                match self {
+                    $(catalogue!(@sized $shape $name v) => catalogue!(@size $shape v ($($ct)?) {$($t),*}),)*
+                }
             }
 
             /// Decode a payload of the given type code.

@@ -158,6 +158,9 @@ impl Custom for SampleBatch {
     fn len(payload: &[u8]) -> usize {
         1 + payload.first().copied().unwrap_or(0) as usize * SAMPLE_RECORD_LEN
     }
+    fn encoded_len(&self) -> usize {
+        1 + self.as_slice().len() * SAMPLE_RECORD_LEN
+    }
     fn put(&self, w: &mut Wr<'_>) {
         w.put(&[self.len]);
         for s in self.as_slice() {
@@ -460,8 +463,7 @@ impl Message {
     /// Bytes of this message's frame on the wire, delimiters included: what
     /// [`encode_message`] writes, without writing it.
     pub fn wire_len(&self) -> usize {
-        let mut payload = [0u8; MAX_PAYLOAD];
-        crate::frame::frame_wire_len(self.encode_payload(&mut payload))
+        crate::frame::frame_wire_len(self.payload_len())
     }
 }
 
