@@ -140,6 +140,14 @@ fn io_err(command: &'static str, source: std::io::Error) -> LinkError {
     }
 }
 
+/// Whether `m` answers a request of type `t`: its reply type, or a NAK of it.
+fn answers(m: &Message, t: MsgType) -> bool {
+    match m {
+        Message::Nak { request_type, .. } => *request_type == t as u8,
+        m => m.msg_type() as u8 == t as u8 | 0x80,
+    }
+}
+
 /// Quiet time after a damaged frame before the request is sent again: the rest of
 /// a reply broken in two by a corrupted byte has arrived by then, so a retry never
 /// talks over the unit on the half-duplex bus.
@@ -246,17 +254,13 @@ impl Link {
             self.t.turnaround();
             if self.messages {
                 // The same request, reply and device time, without the bytes.
+                // (The exchange's line is clean: never noisy, so `retries` is the limit.)
                 match self.t.exchange(self.address, msg, n, pol.timeout) {
-                    Ok(Some(m)) => match m {
-                        Message::Nak { request_type, .. } if request_type == t as u8 => {
-                            return Ok(m)
-                        }
-                        m if m.msg_type() as u8 == want => return Ok(m),
-                        _ => {
-                            seen.stale += 1;
-                            self.stats.stale += 1;
-                        }
-                    },
+                    Ok(Some(m)) if answers(&m, t) => return Ok(m),
+                    Ok(Some(_)) => {
+                        seen.stale += 1;
+                        self.stats.stale += 1;
+                    }
                     Ok(None) => {}
                     Err(source) => return Err(io_err(command, source)),
                 }
@@ -312,10 +316,8 @@ impl Link {
                             // batch of samples is 264 bytes.
                             if matches {
                                 match Message::from_frame(&f) {
-                                    Ok(Message::Nak { request_type, .. })
-                                        if request_type != t as u8 => {}
-                                    Ok(m) => return Ok(m),
-                                    Err(_) => {}
+                                    Ok(m) if answers(&m, t) => return Ok(m),
+                                    _ => {}
                                 }
                             }
                             seen.stale += 1;
