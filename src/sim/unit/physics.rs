@@ -190,17 +190,24 @@ fn temperature_c(since_boot_s: f64) -> f64 {
 /// next one is due. The integers are those of working it out every sample (test).
 #[derive(Debug, Default, Clone, Copy)]
 pub(super) struct Temperature {
-    /// (boot, device µs; kept until, device s; centidegrees).
-    last: Option<(u64, f64, i16)>,
+    last: Option<KeptTemperature>,
+}
+
+/// The last centidegree worked out, and until when it holds.
+#[derive(Debug, Clone, Copy)]
+struct KeptTemperature {
+    /// The boot it belongs to, device µs.
+    boot_us: u64,
+    /// Kept before this device time, s.
+    until_s: f64,
+    cdeg: i16,
 }
 
 impl Temperature {
     /// Centidegrees at device time `t_s` of a unit booted at `boot_us`.
     pub(super) fn cdeg(&mut self, boot_us: u64, t_s: f64) -> i16 {
-        if let Some((b, until_s, c)) = self.last {
-            if b == boot_us && t_s < until_s {
-                return c;
-            }
+        if let Some(k) = self.last.filter(|k| k.boot_us == boot_us && t_s < k.until_s) {
+            return k.cdeg;
         }
         let boot_s = boot_us as f64 * 1e-6;
         let x = temperature_c(t_s - boot_s) * 100.0;
@@ -215,7 +222,7 @@ impl Temperature {
         } else {
             boot_s - 600.0 * frac.ln() - 0.05
         };
-        self.last = Some((boot_us, until_s, c as i16));
+        self.last = Some(KeptTemperature { boot_us, until_s, cdeg: c as i16 });
         c as i16
     }
 }
