@@ -109,12 +109,22 @@ impl BandChol {
 
 /// Generalised least squares with a tridiagonal covariance, in time and memory
 /// linear in the rows: p = G y with the gain G = (XᵀC⁻¹X)⁻¹XᵀC⁻¹. Returns (p, G),
-/// or `None` if X does not determine p.
+/// or `None` if X does not determine p. (The fit takes the gain once and applies
+/// it to each y: [`gls_gain`].)
+#[cfg(test)]
 pub(super) fn gls(
     x: &DMatrix<f64>,
     y: &DVector<f64>,
     c: &Tridiag,
 ) -> Option<(DVector<f64>, DMatrix<f64>)> {
+    let gain = gls_gain(x, c)?;
+    let p = &gain * y;
+    Some((p, gain))
+}
+
+/// The gain G of [`gls`] alone: it depends on the design and the covariance, not on
+/// the data, so one gain serves every y over the same rows.
+pub(super) fn gls_gain(x: &DMatrix<f64>, c: &Tridiag) -> Option<DMatrix<f64>> {
     let chol = BandChol::new(c)?;
     let xw = chol.solve_lower(x);
     if xw.nrows() < xw.ncols() {
@@ -127,9 +137,7 @@ pub(super) fn gls(
     let inv = (xw.transpose() * &xw).try_inverse()?;
     // C⁻¹X = L⁻ᵀ(L⁻¹X), so G = (XᵀC⁻¹X)⁻¹ (C⁻¹X)ᵀ.
     let cix = chol.solve_upper(&xw);
-    let gain = &inv * cix.transpose();
-    let p = &gain * y;
-    Some((p, gain))
+    Some(&inv * cix.transpose())
 }
 
 /// The dense GLS this module replaced, kept as the test oracle.
@@ -174,14 +182,20 @@ pub(super) struct Fitter<'a> {
     pub(super) ncol_h: usize,
 }
 
-/// A fit's parameters, gain, and the white and quantisation covariances of its rows.
-pub(super) type Fit = (DVector<f64>, DMatrix<f64>, Tridiag, Tridiag);
+/// A fit's design over its rows: all but the data, so one serves every y. The gain
+/// covers every row of the fit, the prior's own included (its datum is 0).
+pub(super) struct Design {
+    gain: DMatrix<f64>,
+    c_white: Tridiag,
+    c_quant: Tridiag,
+}
 
 impl Fitter<'_> {
-    /// One generalised least-squares fit over `rows`, the trend an unknown if asked,
-    /// with an optional prior N(0, prior²) on it as one more observation.
-    fn fit(&self, rows: &[Row], with_trend: bool, prior: Option<f64>, h_w: f64) -> Option<Fit> {
-        let Fitter { p, two_d, s_plus, w_plus, nwhite, q2, ncol_h } = *self;
+    /// The design of one generalised least-squares fit over `rows`, the trend an
+    /// unknown if asked, with an optional prior N(0, prior²) on it as one more
+    /// observation; `None` if the rows do not determine the parameters.
+    fn design(&self, rows: &[Row], with_trend: bool, prior: Option<f64>) -> Option<Design> {
+        let Fitter { two_d, s_plus, nwhite, q2, ncol_h, .. } = *self;
         let n = rows.len();
         let (sw, st) = rows.iter().fold((0.0, 0.0), |(sw, st), r| {
             let dt = r.t_b - r.t_a;
@@ -209,35 +223,47 @@ impl Fitter<'_> {
             }
         }
         let cols = ncol_h + 1 + usize::from(with_trend);
+        let sa = self.sa_of_dwells();
         let mut x = DMatrix::zeros(m, cols);
-        let mut y = DVector::zeros(m);
         for (k, r) in rows.iter().enumerate() {
             let dt = r.t_b - r.t_a;
-            let s = sa_in_body(p.alpha[r.dwell]);
-            let mut yk = r.dy;
+            let s = sa[r.dwell];
             if two_d {
                 x[(k, 0)] = dt * s.x;
                 x[(k, 1)] = dt * s.y;
             } else {
                 x[(k, 0)] = dt * s.dot(&s_plus);
-                // The small cross term of a reversal that is not exactly 180°.
-                yk -= dt * h_w * s.dot(&w_plus);
             }
             x[(k, ncol_h)] = dt;
             if with_trend {
                 x[(k, ncol_h + 1)] = dt * (0.5 * (r.t_a + r.t_b) - t_ref);
             }
-            y[k] = yk;
         }
         if let Some(pa) = prior {
             x[(n, ncol_h + 1)] = 1.0;
             c.d[n] = pa * pa;
         }
-        gls(&x, &y, &c).map(|(pp, gain)| {
-            // The prior's own column is not a measurement: its effect is the trend term.
-            let gain = gain.columns(0, n).into_owned();
-            (pp, gain, c_white, c_quant)
-        })
+        Some(Design { gain: gls_gain(&x, &c)?, c_white, c_quant })
+    }
+
+    /// Each dwell's SA in the body frame.
+    fn sa_of_dwells(&self) -> Vec<Vector3<f64>> {
+        self.p.alpha.iter().map(|&a| sa_in_body(a)).collect()
+    }
+
+    /// The parameters the design's rows give, with `h_w` the Earth rate across the
+    /// "+" SA (the small cross term of a reversal that is not exactly 180°).
+    fn params(&self, d: &Design, rows: &[Row], h_w: f64) -> DVector<f64> {
+        let sa = self.sa_of_dwells();
+        let mut y = DVector::zeros(d.gain.ncols());
+        for (k, r) in rows.iter().enumerate() {
+            let mut yk = r.dy;
+            if !self.two_d {
+                yk -= (r.t_b - r.t_a) * h_w * sa[r.dwell].dot(&self.w_plus);
+            }
+            y[k] = yk;
+        }
+        &d.gain * y
     }
 }
 
@@ -275,16 +301,13 @@ pub(super) fn core(
     let q2 = input.pulse_rad.powi(2) / 12.0;
 
     let fitter = Fitter { p, two_d, s_plus, w_plus, nwhite, q2, ncol_h };
-    let fit = |rows: &[Row], with_trend: bool, prior: Option<f64>, h_w: f64| {
-        fitter.fit(rows, with_trend, prior, h_w)
-    };
     // Which fit: the scheme's own means where they determine a trend at no cost
     // (symmetric, palindromic); otherwise, in Auto, blocks inside the dwells with the
     // profile's trend as a prior (a "+ −" run learns what its samples say of the trend,
     // and its budget carries only what remains); `samples`: blocks, no prior.
     // The fine dwells alone must determine the Earth rate and the drift (a reversal):
     // the preliminary rows refine that estimate, they do not stand in for it.
-    if fitter.fit(&fine_whole, false, None, 0.0).is_none() {
+    if fitter.design(&fine_whole, false, None).is_none() {
         return Err(SolveError::Degenerate(
             "the fine dwells' positions do not determine the Earth-rate components and the drift"
                 .into(),
@@ -296,7 +319,7 @@ pub(super) fn core(
         TrendMode::Auto => {
             // "At no cost": the fine dwells' own means determine the trend (short
             // preliminary dwells would, but poorly).
-            let means_do = fitter.fit(&fine_whole, true, None, 0.0).is_some();
+            let means_do = fitter.design(&fine_whole, true, None).is_some();
             let mut v: Vec<(&[Row], bool, Option<f64>)> = vec![];
             if means_do {
                 v.push((&whole, true, None));
@@ -308,18 +331,15 @@ pub(super) fn core(
             v
         }
     };
-    let mut x_cross = x_ref;
-    let mut result = None;
-    for _ in 0..if two_d { 1 } else { 3 } {
-        let h_w = x_cross.map(cross_rate).unwrap_or(0.0);
-        let mut chosen = None;
-        for (rows, with_trend, prior) in &plans {
-            if let Some(f) = fit(rows, *with_trend, *prior, h_w) {
-                chosen = Some((f, rows.to_vec(), with_trend.then_some(ncol_h + 1)));
-                break;
-            }
-        }
-        let ((pp, gain, c_white, c_quant), rows, trend_col) = chosen.ok_or_else(|| {
+    // The first plan whose rows determine the parameters; its design does not depend
+    // on the root chosen below, which moves the data alone.
+    let (design, rows, trend_col) = plans
+        .iter()
+        .find_map(|&(rows, with_trend, prior)| {
+            let d = fitter.design(rows, with_trend, prior)?;
+            Some((d, rows, with_trend.then_some(ncol_h + 1)))
+        })
+        .ok_or_else(|| {
             SolveError::Degenerate(if input.options.trend == TrendMode::Samples {
                 "the drift trend cannot be estimated from these dwells".into()
             } else {
@@ -327,6 +347,11 @@ pub(super) fn core(
                     .into()
             })
         })?;
+    let mut x_cross = x_ref;
+    let mut result = None;
+    for _ in 0..if two_d { 1 } else { 3 } {
+        let h_w = x_cross.map(cross_rate).unwrap_or(0.0);
+        let pp = fitter.params(&design, rows, h_w);
         let mut w = vec![];
         let (heading, xc) = heading_from_h(
             pp.as_slice(),
@@ -340,21 +365,24 @@ pub(super) fn core(
             &mut w,
         )?;
         x_cross = xc;
-        result = Some(Core {
-            heading: wrap_rad_pi(heading),
-            up,
-            p: pp,
-            gain,
-            two_d,
-            trend_col,
-            x_cross,
-            c_white,
-            c_quant,
-            rows,
-            warnings: w,
-        });
+        result = Some((heading, pp, w));
     }
-    let mut core = result.expect("at least one iteration");
+    let (heading, pp, w) = result.expect("at least one iteration");
+    // The prior's own column is not a measurement: its effect is the trend term.
+    let gain = design.gain.columns(0, rows.len()).into_owned();
+    let mut core = Core {
+        heading: wrap_rad_pi(heading),
+        up,
+        p: pp,
+        gain,
+        two_d,
+        trend_col,
+        x_cross,
+        c_white: design.c_white,
+        c_quant: design.c_quant,
+        rows: rows.to_vec(),
+        warnings: w,
+    };
     warnings.append(&mut core.warnings);
     core.warnings = warnings;
     Ok(core)
