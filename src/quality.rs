@@ -71,12 +71,21 @@ struct Block {
 
 /// A dwell's 1-s blocks, built as its samples come: the check while a dwell runs
 /// adds each sample once instead of going over the whole dwell every second.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct MotionBlocks {
     per_block: usize,
     t0: Option<u64>,
     blocks: Vec<Block>,
+    /// Of the closed blocks (all but the last, which may still grow): how many are
+    /// complete, and the range of each series' steps between neighbouring complete
+    /// ones. The quiet screen of a window that starts with the dwell then looks at
+    /// the newest block alone.
+    closed_complete: usize,
+    closed_range: [(f64, f64); 3],
 }
+
+/// The range of a series with no value yet.
+const NO_RANGE: (f64, f64) = (f64::INFINITY, f64::NEG_INFINITY);
 
 impl MotionBlocks {
     /// Empty, for a unit with `info`'s sample period.
@@ -85,6 +94,8 @@ impl MotionBlocks {
             per_block: ((1.0 / info.sample_period_s).round() as usize).max(1),
             t0: None,
             blocks: vec![],
+            closed_complete: 0,
+            closed_range: [NO_RANGE; 3],
         }
     }
 
@@ -99,15 +110,46 @@ impl MotionBlocks {
                 bl.b += s.accel_b_g;
                 bl.gyro_end = s.gyro_rad;
             }
-            _ => self.blocks.push(Block {
-                k,
-                n: 1,
-                a: s.accel_a_g,
-                b: s.accel_b_g,
-                gyro_end: s.gyro_rad,
-                t_first_us: s.time_us,
-            }),
+            _ => {
+                self.close_last();
+                self.blocks.push(Block {
+                    k,
+                    n: 1,
+                    a: s.accel_a_g,
+                    b: s.accel_b_g,
+                    gyro_end: s.gyro_rad,
+                    t_first_us: s.time_us,
+                })
+            }
         }
+    }
+
+    /// The last block is closed: no sample will join it.
+    fn close_last(&mut self) {
+        let per = self.per_block;
+        let Some(last) = self.blocks.last().filter(|b| b.n == per) else { return };
+        self.closed_complete += 1;
+        if let [.., prev, _] = self.blocks.as_slice() {
+            if let Some(d) = step(prev, last, per) {
+                widen(&mut self.closed_range, d);
+            }
+        }
+    }
+
+    /// [`screen`] of the whole dwell: what the closed blocks hold, and the newest block.
+    fn screen_whole(&self) -> (usize, [(f64, f64); 3]) {
+        let per = self.per_block;
+        let mut complete = self.closed_complete;
+        let mut range = self.closed_range;
+        if let Some(last) = self.blocks.last().filter(|b| b.n == per) {
+            complete += 1;
+            if let [.., prev, _] = self.blocks.as_slice() {
+                if let Some(d) = step(prev, last, per) {
+                    widen(&mut range, d);
+                }
+            }
+        }
+        (complete, range)
     }
 
     /// Motion in the complete blocks that start at or after `from_us` (0: the whole
@@ -117,11 +159,9 @@ impl MotionBlocks {
         let k = self.blocks.partition_point(|b| b.t_first_us < from_us);
         let window = &self.blocks[k..];
         let per = self.per_block;
-        if window.iter().filter(|bl| bl.n == per).count() < 4 {
-            return None;
-        }
         let gyro_floor = GYRO_FLOOR_PULSES * info.pulse_rad();
-        if quiet(window, per, gyro_floor) {
+        let (complete, range) = if k == 0 { self.screen_whole() } else { screen(window, per) };
+        if complete < 4 || within_floors(&range, gyro_floor) {
             return None;
         }
         let blocks: Vec<Block> = window.iter().filter(|bl| bl.n == per).copied().collect();
@@ -179,27 +219,47 @@ fn judge_in_full(blocks: &[Block], gyro_floor: f64) -> Option<Motion> {
     None
 }
 
-/// True if no step can pass its floor: every value's distance from the median is at
-/// most the spread (max − min) of the values, so a spread within the floor rules
-/// out an outlier whatever the scatter. The same verdict as [`outlier`] on each of
-/// the three series, at a pass over the blocks with no copy and no median: a quiet
+/// How many of `blocks` are complete (`per` samples), and the range of each series'
+/// steps between neighbouring complete ones: the quiet screen's figures.
+///
+/// The screen ([`within_floors`]) is true if no step can pass its floor: every value's
+/// distance from the median is at most the spread (max − min) of the values, so a
+/// spread within the floor rules out an outlier whatever the scatter. The same
+/// verdict as [`outlier`] on each of the three series, at a pass over the blocks
+/// with no copy and no median (and, for a window that starts with the dwell, the
+/// newest block alone: [`MotionBlocks`] keeps the closed blocks' figures): a quiet
 /// dwell, the usual case, is judged every second at little cost.
 ///
 /// `blocks` may hold incomplete blocks (fewer than `per` samples): like the full
 /// judgement, the screen takes steps only between neighbouring complete blocks.
-fn quiet(blocks: &[Block], per: usize, gyro_floor: f64) -> bool {
-    let mut range = [(f64::INFINITY, f64::NEG_INFINITY); 3];
+fn screen(blocks: &[Block], per: usize) -> (usize, [(f64, f64); 3]) {
+    let mut range = [NO_RANGE; 3];
     for w in blocks.windows(2) {
-        if w[0].n != per || w[1].n != per || w[1].k != w[0].k + 1 {
-            continue;
-        }
-        let (n0, n1) = (w[0].n as f64, w[1].n as f64);
-        let d =
-            [w[1].a / n1 - w[0].a / n0, w[1].b / n1 - w[0].b / n0, w[1].gyro_end - w[0].gyro_end];
-        for (r, x) in range.iter_mut().zip(d) {
-            *r = (r.0.min(x), r.1.max(x));
+        if let Some(d) = step(&w[0], &w[1], per) {
+            widen(&mut range, d);
         }
     }
+    (blocks.iter().filter(|bl| bl.n == per).count(), range)
+}
+
+/// The steps of A, B and the gyro increment from block `b0` to `b1`, if both are
+/// complete and neighbours.
+fn step(b0: &Block, b1: &Block, per: usize) -> Option<[f64; 3]> {
+    if b0.n != per || b1.n != per || b1.k != b0.k + 1 {
+        return None;
+    }
+    let (n0, n1) = (b0.n as f64, b1.n as f64);
+    Some([b1.a / n1 - b0.a / n0, b1.b / n1 - b0.b / n0, b1.gyro_end - b0.gyro_end])
+}
+
+fn widen(range: &mut [(f64, f64); 3], d: [f64; 3]) {
+    for (r, x) in range.iter_mut().zip(d) {
+        *r = (r.0.min(x), r.1.max(x));
+    }
+}
+
+/// True if each series' range is within its floor (see [`screen`]).
+fn within_floors(range: &[(f64, f64); 3], gyro_floor: f64) -> bool {
     let floors = [ACCEL_FLOOR_G, ACCEL_FLOOR_G, gyro_floor];
     // (A margin of 1e-12 against rounding; an empty series, r.0 > r.1, has no
     // outlier either; min and max skip a NaN, which is never an outlier there.)
@@ -259,7 +319,8 @@ mod tests {
             let per = 100;
             let complete: Vec<Block> = blocks.iter().filter(|b| b.n == per).copied().collect();
             let full = (complete.len() >= 4).then(|| judge_in_full(&complete, floor_g)).flatten();
-            if quiet(&blocks, per, floor_g) {
+            let (_, range) = screen(&blocks, per);
+            if within_floors(&range, floor_g) {
                 quiet_n += 1;
                 assert_eq!(full, None, "case {case}");
             } else {
@@ -268,5 +329,47 @@ mod tests {
             }
         }
         assert!(quiet_n > 300 && loud_n > 300 && found > 100, "{quiet_n} {loud_n} {found}");
+    }
+
+    /// The figures kept as the blocks close are the ones a pass over the whole dwell
+    /// gives, after every sample: with samples lost, blocks of more or fewer than a
+    /// second's samples (a unit's clock off), and steps.
+    #[test]
+    fn the_kept_screen_is_the_whole_dwells_after_every_sample() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        for case in 0..40 {
+            let mut mb = MotionBlocks {
+                per_block: 100,
+                t0: None,
+                blocks: vec![],
+                closed_complete: 0,
+                closed_range: [NO_RANGE; 3],
+            };
+            let (mut t_us, mut g) = (5_000_000u64 + case, 0.0);
+            for i in 0..rng.gen_range(50..3000) {
+                t_us += match rng.gen_range(0..100) {
+                    0 => rng.gen_range(20_000..3_000_000),
+                    1..=4 => 9_000,
+                    5..=8 => 11_000,
+                    _ => 10_000,
+                };
+                g += 1e-6 + 1e-7 * rng.gen_range(-1.0..1.0);
+                let step = if i % 997 == 500 { 1e-3 } else { 0.0 };
+                let s = Reading {
+                    time_us: t_us,
+                    accel_a_g: 1e-4 * rng.gen_range(-1.0..1.0) + step,
+                    accel_b_g: 1e-4 * rng.gen_range(-1.0..1.0),
+                    gyro_rad: g,
+                    ..Reading::default()
+                };
+                mb.push(&s);
+                let (n1, r1) = mb.screen_whole();
+                let (n2, r2) = screen(&mb.blocks, mb.per_block);
+                assert_eq!(n1, n2, "case {case}, sample {i}");
+                for (a, b) in r1.iter().zip(&r2) {
+                    assert_eq!((a.0.to_bits(), a.1.to_bits()), (b.0.to_bits(), b.1.to_bits()));
+                }
+            }
+        }
     }
 }
