@@ -164,12 +164,15 @@ impl Custom for SampleBatch {
     fn put(&self, w: &mut Wr<'_>) {
         w.put(&[self.len]);
         for s in self.as_slice() {
-            s.index.put(w);
-            s.time_us.put(w);
-            s.gyro_pulses.put(w);
-            s.accel_a.put(w);
-            s.accel_b.put(w);
-            s.temp_cdeg.put(w);
+            // A record at a time, in wire order: one store of 30 bytes.
+            let mut b = [0u8; SAMPLE_RECORD_LEN];
+            b[0..4].copy_from_slice(&s.index.to_le_bytes());
+            b[4..12].copy_from_slice(&s.time_us.to_le_bytes());
+            b[12..20].copy_from_slice(&s.gyro_pulses.to_le_bytes());
+            b[20..24].copy_from_slice(&s.accel_a.to_le_bytes());
+            b[24..28].copy_from_slice(&s.accel_b.to_le_bytes());
+            b[28..30].copy_from_slice(&s.temp_cdeg.to_le_bytes());
+            w.put_array(b);
         }
     }
     fn get(r: &mut Rd<'_>) -> Result<Self, &'static str> {
@@ -178,15 +181,17 @@ impl Custom for SampleBatch {
             return Err("count");
         }
         let mut batch = SampleBatch { len: n as u8, ..SampleBatch::default() };
-        let z = |x: Option<i64>| x.unwrap_or(0);
         for s in batch.items.iter_mut().take(n) {
+            // A record at a time: one length check, then loads at fixed offsets.
+            let b: [u8; SAMPLE_RECORD_LEN] = r.take();
+            let at = |i: usize| -> [u8; 8] { b[i..i + 8].try_into().expect("8 bytes") };
             *s = Sample {
-                index: u32::get(r).unwrap_or(0),
-                time_us: u64::get(r).unwrap_or(0),
-                gyro_pulses: z(i64::get(r)),
-                accel_a: i32::get(r).unwrap_or(0),
-                accel_b: i32::get(r).unwrap_or(0),
-                temp_cdeg: i16::get(r).unwrap_or(0),
+                index: u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+                time_us: u64::from_le_bytes(at(4)),
+                gyro_pulses: i64::from_le_bytes(at(12)),
+                accel_a: i32::from_le_bytes([b[20], b[21], b[22], b[23]]),
+                accel_b: i32::from_le_bytes([b[24], b[25], b[26], b[27]]),
+                temp_cdeg: i16::from_le_bytes([b[28], b[29]]),
             };
         }
         Ok(batch)
