@@ -286,11 +286,19 @@ pub(super) fn core(
     // with |Ω_h| known, a dwell at any position tells the Earth rate along the "+" SA
     // through its own SA's share of it, the component across coming from the root.
     let in_fit = |i: usize| i < p.n_fine || input.options.preliminary_in_fit;
-    let whole_of = |i: usize| {
-        let inc: Vec<&Incr> = p.incr.iter().filter(|r| r.dwell == i).collect();
-        let dy: f64 = inc.iter().map(|r| r.dy).sum();
-        Incr { dwell: i, t_a: inc[0].t_a, t_b: inc[inc.len() - 1].t_b, dy }
-    };
+    // Each dwell whole: its first block's start, its last one's end, the sum of its
+    // increments in order (one pass over the blocks).
+    let mut wholes: Vec<Option<Incr>> = vec![None; p.alpha.len()];
+    for r in &p.incr {
+        match &mut wholes[r.dwell] {
+            Some(w) => {
+                w.t_b = r.t_b;
+                w.dy += r.dy;
+            }
+            w @ None => *w = Some(Incr { dwell: r.dwell, t_a: r.t_a, t_b: r.t_b, dy: r.dy }),
+        }
+    }
+    let whole_of = |i: usize| wholes[i].clone().expect("every dwell has blocks");
     let fine_whole: Vec<Row> = (0..p.n_fine).map(whole_of).collect();
     let whole: Vec<Row> = (0..p.alpha.len()).filter(|&i| in_fit(i)).map(whole_of).collect();
     let blocks: Vec<Row> = p.incr.iter().filter(|r| in_fit(r.dwell)).cloned().collect();
