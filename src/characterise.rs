@@ -344,13 +344,14 @@ fn record_into(
         rec.segments.push(Vec::with_capacity((cfg.visit_s / period) as usize + 2));
         let (mut t0_us, mut last_us) = (None::<u64>, 0u64);
         let (mut first_rad, mut empty) = (f64::NAN, 0u32);
+        let mut batch = crate::device::Readings::default();
         'read: loop {
             if stop(dev) {
                 rec.interrupted = true;
                 let _ = dev.stop_run(run_id);
                 return Ok(());
             }
-            match dev.read_samples(from)? {
+            match dev.read_samples(from, &mut batch)? {
                 Err(oldest) => {
                     let to = oldest.wrapping_add(info.ring_capacity / 4);
                     let v = rec.visits.last_mut().expect("a visit");
@@ -359,7 +360,7 @@ fn record_into(
                     // A gap: the record goes on in a new segment.
                     rec.segments.push(vec![]);
                 }
-                Ok(b) if b.is_empty() => {
+                Ok(()) if batch.is_empty() => {
                     empty += 1;
                     if empty.is_multiple_of(50) {
                         let now = dev.status()?.boot_id;
@@ -369,10 +370,10 @@ fn record_into(
                     }
                     dev.idle(Duration::from_secs_f64(period * 8.0));
                 }
-                Ok(b) => {
+                Ok(()) => {
                     empty = 0;
-                    let short = b.len() < dev.batch_max();
-                    for &s in b.iter() {
+                    let short = batch.len() < dev.batch_max();
+                    for &s in batch.iter() {
                         if s.index != from {
                             return Err(CharacteriseError::Config(format!(
                                 "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",

@@ -157,6 +157,13 @@ pub struct Readings {
     items: [Reading; MAX_SAMPLES_PER_REPLY],
 }
 
+impl Default for Readings {
+    /// None yet.
+    fn default() -> Readings {
+        Readings { len: 0, items: [Reading::default(); MAX_SAMPLES_PER_REPLY] }
+    }
+}
+
 impl std::ops::Deref for Readings {
     type Target = [Reading];
     fn deref(&self) -> &[Reading] {
@@ -476,7 +483,14 @@ impl Device {
     /// The batch adapts to the line: halved when a request needed a retry (a long
     /// reply is the likeliest to be hit by a bit error), grown by one after
     /// `BATCH_GROW_AFTER` clean replies.
-    pub fn read_samples(&mut self, from: u32) -> Result<Result<Readings, u32>, DeviceError> {
+    ///
+    /// The samples go into `out` (a batch is some 400 bytes: filled where it lies,
+    /// not returned); `Ok(Err(oldest))` if `from` was already overwritten.
+    pub fn read_samples(
+        &mut self,
+        from: u32,
+        out: &mut Readings,
+    ) -> Result<Result<(), u32>, DeviceError> {
         loop {
             let m = Message::ReadSamples { from_index: from, max_count: self.batch };
             let retries0 = self.link.stats.retries;
@@ -508,13 +522,11 @@ impl Device {
                             self.clean = 0;
                         }
                     }
-                    let mut out =
-                        Readings { len: 0, items: [Reading::default(); MAX_SAMPLES_PER_REPLY] };
                     for (o, s) in out.items.iter_mut().zip(b) {
                         *o = self.scale(s);
                     }
                     out.len = b.len() as u8;
-                    Ok(Ok(out))
+                    Ok(Ok(()))
                 }
                 Ok(Message::Nak { reason: NakReason::Overwritten, detail, .. }) => Ok(Err(detail)),
                 Ok(Message::Nak { reason, detail, .. }) => {

@@ -37,8 +37,18 @@ fn longest_reply_wire(msg: &Message) -> usize {
 /// unit's processing allowance (5 ms of its clock) is stretched for a unit slower
 /// than wall time, and the wire time of both frames is added at the line's rate.
 pub fn policy_for(msg: &Message, request_wire: usize, baud: u32, rate: f64) -> Policy {
-    let ms = Duration::from_millis;
     let slow = if rate.is_finite() && rate > 0.0 && rate < 1.0 { 1.0 / rate } else { 1.0 };
+    // A unit's allowance on its own clock, in the host's (unchanged at the usual
+    // rate, without a round trip through f64).
+    let unit_ms = |n: u64| {
+        let d = Duration::from_millis(n);
+        if slow == 1.0 {
+            d
+        } else {
+            d.mul_f64(slow)
+        }
+    };
+    let ms = Duration::from_millis;
     // Whole µs, rounded up.
     let wire = |bytes: usize| {
         Duration::from_micros((bytes as u64 * 10 * 1_000_000).div_ceil(baud.max(1) as u64))
@@ -48,18 +58,18 @@ pub fn policy_for(msg: &Message, request_wire: usize, baud: u32, rate: f64) -> P
         // 5 ms processing + both frames on the wire + 10 ms margin: a lost reply costs
         // little, so a noisy line is retried quickly.
         Message::ReadSamples { .. } => Policy {
-            timeout: ms(5).mul_f64(slow) + wire(req + longest_reply_wire(msg)) + ms(10),
+            timeout: unit_ms(5) + wire(req + longest_reply_wire(msg)) + ms(10),
             retries: 20,
             noisy_retries: 40,
         },
         // 500 ms of the unit's clock for the test itself.
         Message::SelfTest => Policy {
-            timeout: ms(1000).mul_f64(slow) + wire(req + longest_reply_wire(msg)),
+            timeout: unit_ms(1000) + wire(req + longest_reply_wire(msg)),
             retries: 1,
             noisy_retries: 5,
         },
         _ => Policy {
-            timeout: (ms(50).mul_f64(slow)).max(ms(15) + wire(req + longest_reply_wire(msg))),
+            timeout: unit_ms(50).max(ms(15) + wire(req + longest_reply_wire(msg))),
             retries: 5,
             noisy_retries: 20,
         },
@@ -163,6 +173,8 @@ pub struct Link {
     address: u8,
     seq: u8,
     decoder: Decoder,
+    /// What the transport gave at one read (kept, not cleared for every request).
+    rx: [u8; 512],
     baud: u32,
     rate: f64,
     /// Requests since the last damaged frame was seen (`u64::MAX`: never).
@@ -183,6 +195,7 @@ impl Link {
             address,
             seq: 0,
             decoder: Decoder::new(),
+            rx: [0; 512],
             baud,
             rate: 1.0,
             since_damage: u64::MAX,
@@ -271,7 +284,6 @@ impl Link {
                 continue;
             }
             self.t.send(&frame[..n]).map_err(|source| io_err(command, source))?;
-            let mut buf = [0u8; 512];
             // The deadline is on the transport's own clock (wall time on a real
             // line, device time on the virtual one), so a stream of garbage cannot
             // hold the link forever.
@@ -286,7 +298,8 @@ impl Link {
                 }
                 let wait = if damaged { QUIET_AFTER_DAMAGE } else { Duration::from_millis(10) };
                 let slice = (deadline - now).min(wait);
-                let got = self.t.recv(&mut buf, slice).map_err(|source| io_err(command, source))?;
+                let got =
+                    self.t.recv(&mut self.rx, slice).map_err(|source| io_err(command, source))?;
                 if got == 0 {
                     if damaged {
                         break;
@@ -294,7 +307,7 @@ impl Link {
                     continue;
                 }
                 seen.bytes += got as u64;
-                let mut rest = &buf[..got];
+                let mut rest = &self.rx[..got];
                 while !rest.is_empty() {
                     let (used, frame) = self.decoder.push_slice(rest);
                     rest = &rest[used..];

@@ -295,7 +295,8 @@ impl Sequencer<'_> {
         progress: &mut dyn Progress,
     ) -> Result<(DwellRecord, Option<Motion>), MeasureError> {
         let stop = end.rule();
-        let period = self.info().sample_period_s;
+        // With nothing (more) to read, the line rests for 8 sample periods.
+        let rest = Duration::from_secs_f64(self.info().sample_period_s * 8.0);
         let ring = self.info().ring_capacity;
         self.run_id = self.run_id.wrapping_add(1).max(1);
         let run = self.run_id;
@@ -318,9 +319,10 @@ impl Sequencer<'_> {
         let mut next_live_us = 0u64;
         let live = progress.wants_live() && label != "preliminary";
         let mut motion = None;
+        let mut batch = crate::device::Readings::default();
         'read: loop {
             self.poll_interrupt()?;
-            let got = self.dev.read_samples(from).map_err(|e| self.explain(e))?;
+            let got = self.dev.read_samples(from, &mut batch).map_err(|e| self.explain(e))?;
             match got {
                 Err(oldest) => {
                     // The host fell a whole ring behind. Jump well inside what the
@@ -329,15 +331,15 @@ impl Sequencer<'_> {
                     lost += to.wrapping_sub(from) as u64;
                     from = to;
                 }
-                Ok(batch) if batch.is_empty() => {
+                Ok(()) if batch.is_empty() => {
                     polls_empty += 1;
                     if polls_empty.is_multiple_of(50) {
                         // Nothing for 4 s of device time: is the unit still this boot?
                         self.check_boot()?;
                     }
-                    self.dev.idle(Duration::from_secs_f64(period * 8.0));
+                    self.dev.idle(rest);
                 }
-                Ok(batch) => {
+                Ok(()) => {
                     polls_empty = 0;
                     let short = batch.len() < self.dev.batch_max();
                     let max_end_us = stop.map(|r| {
@@ -399,7 +401,7 @@ impl Sequencer<'_> {
                         }
                     }
                     if short {
-                        self.dev.idle(Duration::from_secs_f64(period * 8.0));
+                        self.dev.idle(rest);
                     }
                 }
             }
