@@ -126,14 +126,7 @@ impl MotionBlocks {
 
     /// The last block is closed: no sample will join it.
     fn close_last(&mut self) {
-        let per = self.per_block;
-        let Some(last) = self.blocks.last().filter(|b| b.n == per) else { return };
-        self.closed_complete += 1;
-        if let [.., prev, _] = self.blocks.as_slice() {
-            if let Some(d) = step(prev, last, per) {
-                widen(&mut self.closed_range, d);
-            }
-        }
+        (self.closed_complete, self.closed_range) = self.screen_whole();
     }
 
     /// [`screen`] of the whole dwell: what the closed blocks hold, and the newest block.
