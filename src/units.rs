@@ -234,6 +234,16 @@ pub fn parse_duration_s(s: &str) -> Result<f64, crate::error::InputError> {
     Ok(v)
 }
 
+/// A duration for a message: whole seconds under 90 s (`45 s`), else minutes to
+/// 0.1 (`4.1 min`), so a short limit never reads as `0.0 min`.
+pub fn format_duration(seconds: f64) -> String {
+    if seconds < 89.5 {
+        format!("{seconds:.0} s")
+    } else {
+        format!("{:.1} min", seconds / 60.0)
+    }
+}
+
 /// Degrees as `d° m′ s.s″`, rounded to 0.1″ with carries done right (never 60″).
 pub fn format_dms(deg: f64) -> String {
     let sign = if deg < 0.0 { "-" } else { "" };
@@ -246,6 +256,15 @@ pub fn format_dms(deg: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn short_durations_read_in_seconds_long_ones_in_minutes() {
+        assert_eq!(format_duration(1.0), "1 s");
+        assert_eq!(format_duration(45.4), "45 s");
+        assert_eq!(format_duration(89.4), "89 s");
+        assert_eq!(format_duration(89.6), "1.5 min");
+        assert_eq!(format_duration(246.0), "4.1 min");
+    }
 
     #[test]
     fn latitudes_as_people_write_them() {

@@ -310,11 +310,25 @@ fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
         vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "1″"],
         vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "10′", "--dwell", "60s"],
         vec!["measure", "--lat", "55.7", "--port", "sim", "--max-time", "20s"],
+        // A limit no measurement keeps to, beside a target too (it ran 20 s anyway).
+        vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "10′", "--max-time", "30s"],
         vec!["plan", "--lat", "95", "--target", "10′"],
     ] {
         let (code, err) = code_and_err(&bad);
         assert_eq!(code, 2, "{bad:?}: {err}");
     }
+    let (_, err) = code_and_err(&[
+        "measure",
+        "--lat",
+        "55.7",
+        "--port",
+        "sim",
+        "--target",
+        "10′",
+        "--max-time",
+        "1s",
+    ]);
+    assert!(err.contains("--max-time") && err.contains("allow at least"), "{err}");
 }
 
 #[test]

@@ -152,6 +152,11 @@ fn bad_plans_are_usage_errors() {
         ("target_p90 = \"10\"\n[[station]]\nid = \"A\"\nlat = 50\n", "unit"),
         ("target_p90 = \"10′\"\ndwell = \"30s\"\n[[station]]\nid = \"A\"\nlat = 50\n", "not both"),
         ("max_time = \"5min\"\n[[station]]\nid = \"A\"\nlat = 50\n", "needs a `target_p90`"),
+        // A limit no measurement keeps to.
+        (
+            "port = \"sim\"\ntarget_p90 = \"10′\"\nmax_time = \"20s\"\n[[station]]\nid = \"A\"\nlat = 50\n",
+            "max_time",
+        ),
         // Out of reach at 78°: found before the unit is touched.
         (
             "port = \"sim\"\ntarget_p90 = \"1′\"\n[[station]]\nid = \"P\"\nlat = 78\n",

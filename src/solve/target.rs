@@ -141,6 +141,31 @@ pub fn dwell_for_target(
     )))
 }
 
+/// Shortest "+" dwell a time limit may leave, s.
+const MIN_DWELL_S: f64 = 10.0;
+
+/// The longest "+" dwell, s (whole seconds), that `max_time_s` of device time leaves
+/// after the scheme's turns and preliminary dwells; an error if that is under
+/// [`MIN_DWELL_S`]: no measurement keeps to such a limit, with a target or without.
+pub fn longest_dwell_within(
+    scheme: Scheme,
+    max_time_s: f64,
+    timing: &Timing,
+) -> Result<f64, SolveError> {
+    let fixed = expected_device_time_s(scheme, 0.0, timing);
+    // Every scheme spends 2 × the "+" dwell in all.
+    let d = ((max_time_s - fixed) / 2.0).floor();
+    if d.is_nan() || d < MIN_DWELL_S {
+        return Err(SolveError::TooFew(format!(
+            "{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {MIN_DWELL_S:.0} s; allow at least {}",
+            crate::units::format_duration(max_time_s),
+            crate::units::format_duration(fixed),
+            crate::units::format_duration((fixed + 2.0 * MIN_DWELL_S).ceil())
+        )));
+    }
+    Ok(d)
+}
+
 /// The longest "+" dwell, s, whose whole measurement fits `max_time_s` of device
 /// time (at least 10 s), and that budget.
 pub fn dwell_for_time(
@@ -151,14 +176,7 @@ pub fn dwell_for_time(
     timing: &Timing,
     pulse_rad: f64,
 ) -> Result<(f64, Budget), SolveError> {
-    let fixed = expected_device_time_s(scheme, 0.0, timing);
-    // Every scheme spends 2 × the "+" dwell in all.
-    let d = ((max_time_s - fixed) / 2.0).floor();
-    if d.is_nan() || d < 10.0 {
-        return Err(SolveError::TooFew(format!(
-            "{max_time_s:.0} s leaves no dwell: turns and preliminary dwells take {fixed:.0} s, and a dwell needs 10 s"
-        )));
-    }
+    let d = longest_dwell_within(scheme, max_time_s, timing)?;
     let opts = SolveOptions::default();
     let b = a_priori_budget_timed(profile, lat_deg, scheme, d, pulse_rad, &opts, timing)?;
     Ok((d, b))

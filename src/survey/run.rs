@@ -142,6 +142,12 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     let preliminary = if target_deg.is_some() { "3s" } else { "10s" };
     let preliminary_s =
         parse_duration_s(plan.preliminary.as_deref().unwrap_or(preliminary)).map_err(u)?;
+    if let Some(mt) = max_time_s {
+        // A limit no measurement keeps to, whatever the station.
+        let timing = crate::scheme::Timing::fast(preliminary_s);
+        crate::solve::target::longest_dwell_within(scheme, mt, &timing)
+            .map_err(|e| u(format!("max_time: {e}")))?;
+    }
     let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
     let on_failure = OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(u)?;
     if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
@@ -354,10 +360,14 @@ fn measure_one(
     };
     let how = match &stop {
         Some(rule) => format!(
-            " to p90 ≤ {:.2}′ (planned dwells {dwell_s:.0} s, about {:.1} min; at most {:.1} min)",
+            " to p90 ≤ {:.2}′ (planned dwells {dwell_s:.0} s, about {}; at most {})",
             rule.target_deg * 60.0,
-            crate::solve::target::expected_device_time_s(s.scheme, dwell_s, &cfg.timing) / 60.0,
-            rule.max_time_s / 60.0
+            crate::units::format_duration(crate::solve::target::expected_device_time_s(
+                s.scheme,
+                dwell_s,
+                &cfg.timing
+            )),
+            crate::units::format_duration(rule.max_time_s)
         ),
         None => String::new(),
     };

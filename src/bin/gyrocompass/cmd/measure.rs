@@ -12,7 +12,7 @@ use gyrocompass::solve::target::{
     dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
 };
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
-use gyrocompass::units::AngleUnit;
+use gyrocompass::units::{format_duration, AngleUnit};
 
 use crate::args::*;
 use crate::exit::*;
@@ -159,10 +159,14 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, conf, q, &timing)
             .map_err(|e| usage(format!("--target: {e}")))?;
         let expected = expected_device_time_s(scheme, d, &timing);
+        if let Some(mt) = a.until.max_time_s {
+            gyrocompass::solve::target::longest_dwell_within(scheme, mt, &timing)
+                .map_err(|e| usage(format!("--max-time: {e}")))?;
+        }
         if let Some(mt) = a.until.max_time_s.filter(|mt| *mt < expected) {
             eprintln!(
-                "the plan for {} ≤ {:.2}′ takes {:.1} min, more than --max-time {:.1} min: the measurement stops at {:.1} min, and says so if the target is not reached by then",
-                conf.name(), t * 60.0, expected / 60.0, mt / 60.0, mt / 60.0
+                "the plan for {} ≤ {:.2}′ takes {}, more than --max-time {mt}: the measurement stops there, and says so if the target is not reached by then",
+                conf.name(), t * 60.0, format_duration(expected), mt = format_duration(mt)
             );
         }
         let how = if gyrocompass::sequencer::StopRule::applies_to(scheme) {
@@ -182,8 +186,8 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         let (d, b) = dwell_for_time(&profile, a.lat.deg, scheme, mt, &timing, q)
             .map_err(|e| usage(format!("--max-time: {e}")))?;
         eprintln!(
-            "dwell {d:.0} s fits {:.1} min of device time (a priori p90 {:.2}′)",
-            mt / 60.0,
+            "dwell {d:.0} s fits {} of device time (a priori p90 {:.2}′)",
+            format_duration(mt),
             b.p90_deg * 60.0
         );
         d
