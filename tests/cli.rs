@@ -329,6 +329,9 @@ fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
         "1s",
     ]);
     assert!(err.contains("--max-time") && err.contains("allow at least"), "{err}");
+    let (code, err) = code_and_err(&["measure", "--lat", "55.7", "--port", "sim", "--dwell", "1s"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("a dwell of 1 s is too short: give at least 2 s"), "{err}");
 }
 
 #[test]

@@ -538,10 +538,16 @@ impl<'a> Sequencer<'a> {
         let started_utc = crate::report::utc_now();
         solve::check_latitude_deg(self.cfg.lat_deg)?;
         let t = &self.cfg.timing;
-        if !(self.cfg.dwell_s >= 2.0 && t.preliminary_s >= 1.0) {
+        if self.cfg.dwell_s.is_nan() || self.cfg.dwell_s < 2.0 {
             return Err(MeasureError::Config(format!(
-                "dwell {} s and preliminary {} s must be at least 2 s and 1 s",
-                self.cfg.dwell_s, t.preliminary_s
+                "a dwell of {} s is too short: give at least 2 s",
+                self.cfg.dwell_s
+            )));
+        }
+        if t.preliminary_s.is_nan() || t.preliminary_s < 1.0 {
+            return Err(MeasureError::Config(format!(
+                "a preliminary dwell of {} s is too short: give at least 1 s",
+                t.preliminary_s
             )));
         }
         let [p0, p1] = t.preliminary_positions;
