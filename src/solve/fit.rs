@@ -172,8 +172,9 @@ pub(super) fn arw_rad_rts(profile: &Profile) -> f64 {
 pub(super) type Row = Incr;
 
 /// What one gyro fit needs of the measurement.
-pub(super) struct Fitter<'a> {
-    pub(super) p: &'a Prepared,
+pub(super) struct Fitter {
+    /// Each dwell's SA in the body frame.
+    pub(super) sa: Vec<Vector3<f64>>,
     pub(super) two_d: bool,
     pub(super) s_plus: Vector3<f64>,
     pub(super) w_plus: Vector3<f64>,
@@ -190,7 +191,7 @@ pub(super) struct Design {
     c_quant: Tridiag,
 }
 
-impl Fitter<'_> {
+impl Fitter {
     /// The design of one generalised least-squares fit over `rows`, the trend an
     /// unknown if asked, with an optional prior N(0, prior²) on it as one more
     /// observation; `None` if the rows do not determine the parameters.
@@ -223,11 +224,10 @@ impl Fitter<'_> {
             }
         }
         let cols = ncol_h + 1 + usize::from(with_trend);
-        let sa = self.sa_of_dwells();
         let mut x = DMatrix::zeros(m, cols);
         for (k, r) in rows.iter().enumerate() {
             let dt = r.t_b - r.t_a;
-            let s = sa[r.dwell];
+            let s = self.sa[r.dwell];
             if two_d {
                 x[(k, 0)] = dt * s.x;
                 x[(k, 1)] = dt * s.y;
@@ -246,20 +246,14 @@ impl Fitter<'_> {
         Some(Design { gain: gls_gain(&x, &c)?, c_white, c_quant })
     }
 
-    /// Each dwell's SA in the body frame.
-    fn sa_of_dwells(&self) -> Vec<Vector3<f64>> {
-        self.p.alpha.iter().map(|&a| sa_in_body(a)).collect()
-    }
-
     /// The parameters the design's rows give, with `h_w` the Earth rate across the
     /// "+" SA (the small cross term of a reversal that is not exactly 180°).
     fn params(&self, d: &Design, rows: &[Row], h_w: f64) -> DVector<f64> {
-        let sa = self.sa_of_dwells();
         let mut y = DVector::zeros(d.gain.ncols());
         for (k, r) in rows.iter().enumerate() {
             let mut yk = r.dy;
             if !self.two_d {
-                yk -= (r.t_b - r.t_a) * h_w * sa[r.dwell].dot(&self.w_plus);
+                yk -= (r.t_b - r.t_a) * h_w * self.sa[r.dwell].dot(&self.w_plus);
             }
             y[k] = yk;
         }
@@ -308,7 +302,8 @@ pub(super) fn core(
     let nwhite = arw_rad_rts(&input.profile);
     let q2 = input.pulse_rad.powi(2) / 12.0;
 
-    let fitter = Fitter { p, two_d, s_plus, w_plus, nwhite, q2, ncol_h };
+    let sa = p.alpha.iter().map(|&a| sa_in_body(a)).collect();
+    let fitter = Fitter { sa, two_d, s_plus, w_plus, nwhite, q2, ncol_h };
     // Which fit: the scheme's own means where they determine a trend at no cost
     // (symmetric, palindromic); otherwise, in Auto, blocks inside the dwells with the
     // profile's trend as a prior (a "+ −" run learns what its samples say of the trend,
