@@ -538,10 +538,11 @@ impl<'a> Sequencer<'a> {
         let started_utc = crate::report::utc_now();
         solve::check_latitude_deg(self.cfg.lat_deg)?;
         let t = &self.cfg.timing;
-        if self.cfg.dwell_s.is_nan() || self.cfg.dwell_s < 2.0 {
+        if self.cfg.dwell_s.is_nan() || self.cfg.dwell_s < solve::MIN_DWELL_S {
             return Err(MeasureError::Config(format!(
-                "a dwell of {} s is too short: give at least 2 s",
-                self.cfg.dwell_s
+                "a dwell of {} s is too short: give at least {} s",
+                self.cfg.dwell_s,
+                solve::MIN_DWELL_S
             )));
         }
         if t.preliminary_s.is_nan() || t.preliminary_s < 1.0 {

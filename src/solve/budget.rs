@@ -429,8 +429,11 @@ fn a_priori_budget_computed(
     timing: &Timing,
 ) -> Result<Budget, SolveError> {
     super::check_latitude_deg(lat_deg)?;
-    if !(dwell_s.is_finite() && dwell_s >= 2.0) {
-        return Err(SolveError::TooFew(format!("a dwell of {dwell_s} s: give at least 2 s")));
+    if !(dwell_s.is_finite() && dwell_s >= super::MIN_DWELL_S) {
+        return Err(SolveError::TooFew(format!(
+            "a dwell of {dwell_s} s: give at least {} s",
+            super::MIN_DWELL_S
+        )));
     }
     let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
     let lat = lat_deg.to_radians();

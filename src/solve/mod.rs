@@ -50,6 +50,9 @@ use crate::units::wrap_rad_pi;
 /// horizontal Earth rate too small for a meaningful azimuth.
 pub const MAX_LATITUDE_DEG: f64 = 80.0;
 
+/// Shortest fine dwell a measurement or a budget takes, s.
+pub const MIN_DWELL_S: f64 = 2.0;
+
 /// One accumulation at a locked platform position.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dwell {

@@ -142,11 +142,11 @@ pub fn dwell_for_target(
 }
 
 /// Shortest "+" dwell a time limit may leave, s.
-const MIN_DWELL_S: f64 = 10.0;
+const MIN_DWELL_WITHIN_LIMIT_S: f64 = 10.0;
 
 /// The longest "+" dwell, s (whole seconds), that `max_time_s` of device time leaves
 /// after the scheme's turns and preliminary dwells; an error if that is under
-/// [`MIN_DWELL_S`]: no measurement keeps to such a limit, with a target or without.
+/// [`MIN_DWELL_WITHIN_LIMIT_S`]: no measurement keeps to such a limit, with a target or without.
 pub fn longest_dwell_within(
     scheme: Scheme,
     max_time_s: f64,
@@ -155,12 +155,12 @@ pub fn longest_dwell_within(
     let fixed = expected_device_time_s(scheme, 0.0, timing);
     // Every scheme spends 2 × the "+" dwell in all.
     let d = ((max_time_s - fixed) / 2.0).floor();
-    if d.is_nan() || d < MIN_DWELL_S {
+    if d.is_nan() || d < MIN_DWELL_WITHIN_LIMIT_S {
         return Err(SolveError::TooFew(format!(
-            "{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {MIN_DWELL_S:.0} s; allow at least {}",
+            "{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {MIN_DWELL_WITHIN_LIMIT_S:.0} s; allow at least {}",
             crate::units::format_duration(max_time_s),
             crate::units::format_duration(fixed),
-            crate::units::format_duration((fixed + 2.0 * MIN_DWELL_S).ceil())
+            crate::units::format_duration((fixed + 2.0 * MIN_DWELL_WITHIN_LIMIT_S).ceil())
         )));
     }
     Ok(d)

@@ -160,14 +160,16 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
             .map_err(|e| usage(format!("--target: {e}")))?;
         let expected = expected_device_time_s(scheme, d, &timing);
         if let Some(mt) = a.until.max_time_s {
+            // A limit no measurement keeps to is refused; a shorter one than the plan's
+            // is taken, and said.
             gyrocompass::solve::target::longest_dwell_within(scheme, mt, &timing)
                 .map_err(|e| usage(format!("--max-time: {e}")))?;
-        }
-        if let Some(mt) = a.until.max_time_s.filter(|mt| *mt < expected) {
-            eprintln!(
-                "the plan for {} ≤ {:.2}′ takes {}, more than --max-time {mt}: the measurement stops there, and says so if the target is not reached by then",
-                conf.name(), t * 60.0, format_duration(expected), mt = format_duration(mt)
-            );
+            if mt < expected {
+                eprintln!(
+                    "the plan for {} ≤ {:.2}′ takes {}, more than --max-time {mt}: the measurement stops there, and says so if the target is not reached by then",
+                    conf.name(), t * 60.0, format_duration(expected), mt = format_duration(mt)
+                );
+            }
         }
         let how = if gyrocompass::sequencer::StopRule::applies_to(scheme) {
             "the first fine dwell follows the noise it shows, and the last ends when the measurement's own bound reaches the target"
