@@ -56,6 +56,12 @@ pub trait Transport: Send {
     /// has passed since the last byte of the unit's reply (the bus is half duplex;
     /// `docs/protocol.md` §1). Wall time whatever the unit's clock speed.
     fn turnaround(&mut self) {}
+    /// When the last bytes arrived, on this transport's clock (a real line; `None`
+    /// elsewhere): the instant the turnaround counts from, so a recorder stamps
+    /// received bytes with it and its capture shows the gap the bus had.
+    fn rx_clock(&self) -> Option<Duration> {
+        None
+    }
     /// The line's baud rate (for the link's timeouts: the wire time of a frame).
     fn baud(&self) -> u32 {
         115_200
@@ -110,6 +116,10 @@ impl WallClock {
         if n > 0 {
             self.last_rx = Some(std::time::Instant::now());
         }
+    }
+    /// When the last bytes arrived, since opening.
+    pub(crate) fn rx_clock(&self) -> Option<Duration> {
+        self.last_rx.map(|t| t - self.opened)
     }
     /// Wait out the rest of [`HOST_TURNAROUND`] since the last bytes arrived.
     pub(crate) fn turnaround(&self) {

@@ -66,11 +66,12 @@ impl Recorder {
         }
     }
 
-    fn line(&mut self, dir: char, bytes: &[u8]) {
+    /// A record of `bytes` at `t` of the transport's clock.
+    fn line(&mut self, t: Duration, dir: char, bytes: &[u8]) {
         if self.failed.is_some() {
             return;
         }
-        let t = self.inner.clock().as_secs_f64();
+        let t = t.as_secs_f64();
         let r = writeln!(self.out, "{t:.6} {dir} {}", hex(bytes));
         self.check(r);
     }
@@ -78,14 +79,19 @@ impl Recorder {
 
 impl Transport for Recorder {
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.line('>', bytes);
+        let t = self.inner.clock();
+        self.line(t, '>', bytes);
         self.inner.send(bytes)
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
         let n = self.inner.recv(buf, timeout)?;
         if n > 0 {
-            self.line('<', &buf[..n]);
+            // Stamped when the bytes arrived, the instant the turnaround counts from
+            // (not after this call returned: a busy host would shorten the gap
+            // the capture shows).
+            let t = self.inner.rx_clock().unwrap_or_else(|| self.inner.clock());
+            self.line(t, '<', &buf[..n]);
             if !self.identified {
                 for &b in &buf[..n] {
                     if let Some(Ok(f)) = self.from_unit.push(b) {
@@ -122,6 +128,10 @@ impl Transport for Recorder {
 
     fn turnaround(&mut self) {
         self.inner.turnaround()
+    }
+
+    fn rx_clock(&self) -> Option<Duration> {
+        self.inner.rx_clock()
     }
 
     fn baud(&self) -> u32 {

@@ -75,6 +75,10 @@ impl Transport for SerialTransport {
         self.wall.turnaround()
     }
 
+    fn rx_clock(&self) -> Option<Duration> {
+        self.wall.rx_clock()
+    }
+
     fn baud(&self) -> u32 {
         self.baud
     }

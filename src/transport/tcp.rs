@@ -65,6 +65,10 @@ impl Transport for TcpTransport {
         self.wall.turnaround()
     }
 
+    fn rx_clock(&self) -> Option<Duration> {
+        self.wall.rx_clock()
+    }
+
     fn clock(&self) -> Duration {
         self.wall.clock()
     }
