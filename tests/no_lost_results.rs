@@ -164,10 +164,11 @@ fn record_refuses_to_overwrite_without_force() {
     assert!(measure(&["--port", "sim:seed=9", "--record", c, "--force"]).status.success());
 }
 
-/// A standalone simulated unit on TCP at `speed`; returns the child and `tcp:ADDR`.
-fn standalone(speed: u32) -> (std::process::Child, String) {
+/// A standalone simulated unit on TCP with `scenario` (its speed factor among the
+/// keys); returns the child and `tcp:ADDR`.
+fn standalone(scenario: &str) -> (std::process::Child, String) {
     let mut child = Command::new(bin())
-        .args(["sim", "--tcp", "127.0.0.1:0", "--scenario", &format!("speed={speed}")])
+        .args(["sim", "--tcp", "127.0.0.1:0", "--scenario", scenario])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -189,7 +190,7 @@ fn interrupt(pid: u32) {
 #[test]
 fn ctrl_c_stops_the_unit_returns_the_platform_and_closes_the_capture() {
     let d = tmp("sigint");
-    let (mut unit, port) = standalone(50);
+    let (mut unit, port) = standalone("speed=50");
     let cap = d.join("int.capture");
     let child = Command::new(bin())
         .args(["measure", "--lat", "55.7", "--port", &port, "--device-speed", "50", "--record"])
@@ -219,6 +220,38 @@ fn ctrl_c_stops_the_unit_returns_the_platform_and_closes_the_capture() {
     // The replay reproduces the interruption, byte for byte.
     let o = Command::new(bin()).arg("replay").arg(&cap).output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+}
+
+/// The unit's state and platform position, as `gyrocompass status` reads them.
+fn unit_state(port: &str) -> (String, u64) {
+    let st = Command::new(bin()).args(["status", "--json", "--port", port]).output().unwrap();
+    let st: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    (st["state"].as_str().unwrap_or("?").to_string(), st["position"].as_u64().unwrap_or(99))
+}
+
+#[test]
+fn a_failed_measurement_leaves_the_unit_idle_at_position_0() {
+    // A self-check after the last dwell (the latitude typed wrong: the unit is at
+    // 55.7°), and a bump 24 s of device time after the unit started: in a dwell or a
+    // turn, as the host's connection takes its time (motion or a tilt change), each
+    // on a unit of its own.
+    for (scenario, lat, what) in [
+        ("speed=100", "35", "check `latitude` failed"),
+        ("speed=10,bump_at=24", "55.7", "set it steady"),
+    ] {
+        let (mut unit, port) = standalone(scenario);
+        let speed = &scenario[6..scenario.find(',').unwrap_or(scenario.len())];
+        let o = Command::new(bin())
+            .args(["measure", "--lat", lat, "--port", &port, "--device-speed", speed])
+            .args(["--dwell", "20s", "--preliminary", "3s"])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(4), "{scenario}: {}", stderr(&o));
+        assert!(stderr(&o).contains(what), "{scenario}: {}", stderr(&o));
+        assert_eq!(unit_state(&port), ("idle".to_string(), 0), "{scenario}");
+        unit.kill().unwrap();
+        let _ = unit.wait();
+    }
 }
 
 fn plan(dir: &Path, port: &str, extra: &str) -> PathBuf {

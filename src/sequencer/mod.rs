@@ -185,6 +185,23 @@ impl MeasureError {
         )
     }
 
+    /// True if the unit was still answering when this happened, so it can be left
+    /// idle at position 0: not after the link failed, a fault, a platform that did
+    /// not lock, or a bad configuration (nothing was started); nor after a restart,
+    /// which leaves the unit idle at position 0 by itself (`docs/protocol.md` §6).
+    pub fn unit_answers(&self) -> bool {
+        match self {
+            MeasureError::Device(d) => {
+                matches!(d, DeviceError::Nak { .. } | DeviceError::Unexpected { .. })
+            }
+            MeasureError::Solve(_)
+            | MeasureError::Motion { .. }
+            | MeasureError::Samples { .. }
+            | MeasureError::Rejected(_) => true,
+            MeasureError::Config(_) | MeasureError::Interrupted(_) => false,
+        }
+    }
+
     /// True if a replayed capture did not match.
     pub fn is_replay_mismatch(&self) -> bool {
         matches!(self, MeasureError::Device(DeviceError::Link(LinkError::Replay(_))))
@@ -260,17 +277,22 @@ impl<'a> Sequencer<'a> {
         Ok(())
     }
 
-    /// After an interruption: stop the unit's run and return the platform to
-    /// position 0, each bounded by the link's own timeouts and retries.
+    /// After an interruption or a failure: stop the unit's run and return the
+    /// platform to position 0, each bounded by the link's own timeouts and retries
+    /// (no turn once the unit did not answer the stop).
     fn leave_idle(&mut self) -> String {
         let mut done = vec![];
+        let mut answers = true;
         if let Some(run) = self.active_run.take() {
             match self.dev.stop_run(run) {
                 Ok(_) => done.push(format!("run {run} stopped")),
-                Err(e) => done.push(format!("run {run} could not be stopped: {e}")),
+                Err(e) => {
+                    answers = !matches!(e, DeviceError::Link(_));
+                    done.push(format!("run {run} could not be stopped: {e}"));
+                }
             }
         }
-        if self.cfg.return_home && self.position != 0 && self.info.is_some() {
+        if answers && self.cfg.return_home && self.position != 0 && self.info.is_some() {
             match self.dev.rotate_and_wait(0) {
                 Ok(_) => done.push("platform returned to position 0".into()),
                 Err(e) => done.push(format!("platform not returned: {e}")),
@@ -517,7 +539,9 @@ impl<'a> Sequencer<'a> {
         }
     }
 
-    /// Run the whole method. Interrupted, it leaves the unit idle at position 0.
+    /// Run the whole method. Interrupted, or failed while the unit still answers (a
+    /// self-check, motion, a bad sample stream, a refusal), it leaves the
+    /// unit idle at position 0, as a measurement that succeeds does.
     pub fn run(
         &mut self,
         port: &str,
@@ -525,6 +549,15 @@ impl<'a> Sequencer<'a> {
     ) -> Result<Measurement, MeasureError> {
         match self.run_inner(port, progress) {
             Err(MeasureError::Interrupted(_)) => Err(MeasureError::Interrupted(self.leave_idle())),
+            Err(e) if e.unit_answers() => {
+                let _s = tracing::info_span!("return").entered();
+                self.dev.mark("return");
+                let done = self.leave_idle();
+                if !done.is_empty() {
+                    tracing::info!("after the failure{done}");
+                }
+                Err(e)
+            }
             r => r,
         }
     }
