@@ -313,6 +313,9 @@ fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
         // A limit no measurement keeps to, beside a target too (it ran 20 s anyway).
         vec!["measure", "--lat", "55.7", "--port", "sim", "--target", "10′", "--max-time", "30s"],
         vec!["plan", "--lat", "95", "--target", "10′"],
+        // No scheme reaches it (one that does is a row; see below).
+        vec!["plan", "--lat", "55.7", "--target", "1″"],
+        vec!["plan", "--lat", "55.7", "--max-time", "30s"],
     ] {
         let (code, err) = code_and_err(&bad);
         assert_eq!(code, 2, "{bad:?}: {err}");
@@ -329,6 +332,15 @@ fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
         "1s",
     ]);
     assert!(err.contains("--max-time") && err.contains("allow at least"), "{err}");
+    let (_, err) = code_and_err(&["plan", "--lat", "55.7", "--target", "1″"]);
+    assert!(err.contains("a target of 1.0″ (p90) is out of reach for dup4 at 55.7°"), "{err}");
+    // Out of reach for one scheme, in reach for another: a plan, and the reason.
+    let o = run(&["plan", "--lat", "70", "--profile", "dup4m", "--target", "3′", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = v["schemes"].as_array().unwrap();
+    assert!(rows[0]["error"].as_str().unwrap().contains("out of reach"), "{v}");
+    assert!(rows[1]["dwell_s"].as_f64().is_some(), "{v}");
     let (code, err) = code_and_err(&["measure", "--lat", "55.7", "--port", "sim", "--dwell", "1s"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("a dwell of 1 s is too short: give at least 2 s"), "{err}");

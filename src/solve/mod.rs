@@ -234,6 +234,9 @@ pub enum SolveError {
     /// Not enough dwells, or dwells too short.
     #[error("too few dwells: {0}")]
     TooFew(String),
+    /// A target or a time limit no plan meets (the message says what would).
+    #[error("{0}")]
+    Unreachable(String),
     /// The positions do not determine the unknowns.
     #[error("degenerate positions: {0}")]
     Degenerate(String),

@@ -93,7 +93,9 @@ pub fn dwell_for_target(
     timing: &Timing,
 ) -> Result<(f64, Budget), SolveError> {
     if !(target_deg.is_finite() && target_deg > 0.0) {
-        return Err(SolveError::TooFew(format!("a target of {target_deg}°")));
+        return Err(SolveError::Unreachable(format!(
+            "a target of {target_deg}°: give a positive angle"
+        )));
     }
     let opts = SolveOptions::default();
     let at = |d: f64| a_priori_budget_timed(profile, lat_deg, scheme, d, pulse_rad, &opts, timing);
@@ -133,12 +135,29 @@ pub fn dwell_for_target(
         lo = Some(d);
         d *= 1.15;
     }
-    Err(SolveError::TooFew(format!(
-        "a target of {:.2}′ is out of reach: the best a priori bound is {:.2}′ at a dwell of {:.0} s",
-        target_deg * 60.0,
-        best.0 * 60.0,
-        best.1
+    Err(SolveError::Unreachable(format!(
+        "a target of {} ({}) is out of reach for {} at {lat_deg}° with the {} scheme: the best a priori {} is {} at a dwell of {}",
+        small_angle(target_deg),
+        conf.name(),
+        profile.name,
+        scheme.name(),
+        conf.name(),
+        small_angle(best.0),
+        crate::units::format_duration(best.1)
     )))
+}
+
+/// An angle of a target's size, degrees, as a surveyor reads it: arcseconds under
+/// an arcminute, arcminutes to a degree, then degrees.
+fn small_angle(deg: f64) -> String {
+    let a = deg.abs();
+    if a < 1.0 / 60.0 {
+        format!("{:.1}″", deg * 3600.0)
+    } else if a < 1.0 {
+        format!("{:.2}′", deg * 60.0)
+    } else {
+        format!("{deg:.3}°")
+    }
 }
 
 /// Shortest "+" dwell a time limit may leave, s.
@@ -156,7 +175,7 @@ pub fn longest_dwell_within(
     // Every scheme spends 2 × the "+" dwell in all.
     let d = ((max_time_s - fixed) / 2.0).floor();
     if d.is_nan() || d < MIN_DWELL_WITHIN_LIMIT_S {
-        return Err(SolveError::TooFew(format!(
+        return Err(SolveError::Unreachable(format!(
             "{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {MIN_DWELL_WITHIN_LIMIT_S:.0} s; allow at least {}",
             crate::units::format_duration(max_time_s),
             crate::units::format_duration(fixed),
