@@ -109,7 +109,7 @@ pub struct ConfigResult {
     pub mean_p90_deg: f64,
     /// Share of runs with |error| ≤ the reported p90.
     pub coverage_p90: f64,
-    /// Statistical limit: white-noise bound and counter quantisation, degrees.
+    /// Statistical limit: white-noise bound and the counter read in whole pulses, degrees.
     pub limit_deg: f64,
     /// The white-noise bound alone, degrees.
     pub limit_white_deg: f64,

@@ -31,6 +31,8 @@ pub(super) struct DwellRecord {
     /// dwell after it (the last appended when the dwell is taken).
     points: Vec<(f64, f64)>,
     next_point_us: u64,
+    /// The first and the latest one-pulse step of the counter.
+    edges: [Option<crate::solve::PulseEdge>; 2],
     /// Σ of each accelerometer over the samples after the first.
     sum_a: f64,
     sum_b: f64,
@@ -118,6 +120,7 @@ impl DwellRecord {
             n: 0,
             points: vec![],
             next_point_us: 0,
+            edges: [None; 2],
             sum_a: 0.0,
             sum_b: 0.0,
             dsq_a: 0.0,
@@ -144,6 +147,11 @@ impl DwellRecord {
                 self.sum_b += s.accel_b_g;
                 self.dsq_a += (s.accel_a_g - prev.accel_a_g).powi(2);
                 self.dsq_b += (s.accel_b_g - prev.accel_b_g).powi(2);
+                let at = |r: &Reading| (r.time_s(), r.gyro_count, r.gyro_rad);
+                if let Some(e) = crate::solve::PulseEdge::between(at(&prev), at(&s)) {
+                    self.edges[0].get_or_insert(e);
+                    self.edges[1] = Some(e);
+                }
                 let step = s.gyro_count as f64 - prev.gyro_count as f64;
                 if self.counter.big_step.is_none() && step.abs() > self.counter.max_step {
                     self.counter.big_step = Some((step, s.index));
@@ -252,6 +260,7 @@ impl DwellRecord {
             accel_a_g: self.sum_a / k,
             accel_b_g: self.sum_b / k,
             accel_noise_g_rthz: self.accel_noise(info),
+            edges: self.edges,
         }
     }
 
@@ -271,6 +280,7 @@ impl DwellRecord {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solve::PulseEdge;
     use rand::{Rng, SeedableRng};
 
     fn info() -> DeviceInfo {
@@ -332,6 +342,12 @@ mod tests {
             accel_noise_g_rthz: Some(
                 sd(|r| r.accel_a_g).max(sd(|r| r.accel_b_g)) * info.sample_period_s.sqrt(),
             ),
+            edges: {
+                let at = |r: &Reading| (r.time_s(), r.gyro_count, r.gyro_rad);
+                let e: Vec<_> =
+                    s.windows(2).filter_map(|w| PulseEdge::between(at(&w[0]), at(&w[1]))).collect();
+                [e.first().copied(), e.last().copied()]
+            },
         }
     }
 

@@ -500,7 +500,14 @@ mod linear_time {
                     t += 5.0;
                 }
                 let len = rng.gen_range(3.0..12.0);
-                let r = Row { dwell: k / 8, t_a: t, t_b: t + len, dy: rng.gen_range(-1e-3..1e-3) };
+                let r = Row {
+                    dwell: k / 8,
+                    t_a: t,
+                    t_b: t + len,
+                    dy: rng.gen_range(-1e-3..1e-3),
+                    qa: 0.0,
+                    qb: 0.0,
+                };
                 t += len;
                 r
             })

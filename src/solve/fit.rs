@@ -207,10 +207,22 @@ impl Fitter {
             d: rows.iter().map(|r| nwhite * nwhite * (r.t_b - r.t_a)).collect(),
             e: vec![0.0; n.saturating_sub(1)],
         };
-        let c_quant = Tridiag {
-            d: vec![2.0 * q2; n],
-            e: rows.windows(2).map(|w| if w[0].dwell == w[1].dwell { -q2 } else { 0.0 }).collect(),
-        };
+        // The counter's reading errors at the rows' ends: one boundary is shared by
+        // the rows on either side of it inside a dwell.
+        let c_quant =
+            Tridiag {
+                d: rows.iter().map(|r| r.qa + r.qb).collect(),
+                e: rows
+                    .windows(2)
+                    .map(|w| {
+                        if w[0].dwell == w[1].dwell && w[0].t_b == w[1].t_a {
+                            -w[0].qb
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect(),
+            };
         let extra = usize::from(prior.is_some());
         let m = n + extra;
         // A floor keeps C positive definite for noise-free profiles.
@@ -288,8 +300,9 @@ pub(super) fn core(
             Some(w) => {
                 w.t_b = r.t_b;
                 w.dy += r.dy;
+                w.qb = r.qb;
             }
-            w @ None => *w = Some(Incr { dwell: r.dwell, t_a: r.t_a, t_b: r.t_b, dy: r.dy }),
+            w @ None => *w = Some(r.clone()),
         }
     }
     let whole_of = |i: usize| wholes[i].clone().expect("every dwell has blocks");

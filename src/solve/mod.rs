@@ -73,6 +73,39 @@ pub struct Dwell {
     /// larger of the two axes), if measured. The tilt consistency check uses the
     /// larger of this and the profile's figure.
     pub accel_noise_g_rthz: Option<f64>,
+    /// The dwell's first and last one-pulse steps of the counter, where its samples
+    /// show them: there the angle is known to a fraction of a pulse, not to a
+    /// whole one (`docs/error-budget.md`, pulse quantisation).
+    pub edges: [Option<PulseEdge>; 2],
+}
+
+/// A step of the gyro counter by one pulse between two successive samples: the
+/// angle crossed a whole pulse in between, so at the later sample it is that whole
+/// pulse plus what the rate adds in part of one sample period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PulseEdge {
+    /// Device time of the later sample, s.
+    pub t_s: f64,
+    /// The cumulative gyro angle it read (whole pulses), rad.
+    pub angle_rad: f64,
+    /// The count went up (true) or down.
+    pub rising: bool,
+    /// Device time since the sample before, s.
+    pub gap_s: f64,
+}
+
+impl PulseEdge {
+    /// The edge between samples `prev` and `next` (time s, count, angle rad), if
+    /// the count stepped by exactly one pulse.
+    pub fn between(prev: (f64, i64, f64), next: (f64, i64, f64)) -> Option<PulseEdge> {
+        let step = next.1.checked_sub(prev.1)?;
+        (step.abs() == 1 && next.0 > prev.0).then_some(PulseEdge {
+            t_s: next.0,
+            angle_rad: next.2,
+            rising: step > 0,
+            gap_s: next.0 - prev.0,
+        })
+    }
 }
 
 impl Dwell {

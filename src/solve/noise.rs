@@ -28,7 +28,7 @@ pub(super) fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64
 /// Σ(r_b − r̄)² of the block rates of the fine dwells, its expectations under white
 /// noise and quantisation, and the degrees of freedom.
 pub(super) fn noise_sums(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64, f64)> {
-    noise_sums_of(&p.incr, p.n_fine, &input.profile, input.pulse_rad)
+    noise_sums_of(&p.noise_incr, p.n_fine, &input.profile, input.pulse_rad)
 }
 
 /// The gyro noise of one dwell read so far against its profile: (√ratio of the
@@ -44,7 +44,8 @@ pub fn dwell_noise_ratio(
         return None;
     }
     let mut incr = vec![];
-    blocks_of(d, 0, block_s, &mut incr);
+    let pulse = Pulse { q: pulse_rad, nwhite: arw_rad_rts(profile) };
+    blocks_of(d, 0, block_s, pulse, false, &mut incr);
     let (obs, e_white, e_quant, dof) = noise_sums_of(&incr, 1, profile, pulse_rad)?;
     Some((white_ratio(obs, e_white, e_quant), dof))
 }

@@ -9,6 +9,10 @@ pub(super) struct Incr {
     pub(super) t_a: f64,
     pub(super) t_b: f64,
     pub(super) dy: f64,
+    /// Variance of the counter's reading of the angle at `t_a` and at `t_b`, rad²:
+    /// a whole pulse's q²/12, or far less where the counter stepped by one pulse.
+    pub(super) qa: f64,
+    pub(super) qb: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -23,8 +27,11 @@ pub(super) struct Prepared {
     /// Dwell durations, s (fine dwells then preliminary).
     pub(super) dur: Vec<f64>,
     pub(super) n_fine: usize,
-    /// Angle increments over blocks of every dwell (fine dwells, then preliminary).
+    /// Angle increments over blocks of every dwell (fine dwells, then preliminary),
+    /// with the counter's one-pulse steps at the dwells' ends as block boundaries.
     pub(super) incr: Vec<Incr>,
+    /// The same blocks without those steps, for the noise the data show.
+    pub(super) noise_incr: Vec<Incr>,
     /// Mean rates of the preliminary dwells, rad/s.
     pub(super) pre_rate: Vec<f64>,
     /// Mean rates of the fine dwells, rad/s.
@@ -59,6 +66,7 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         dur: vec![],
         n_fine: input.dwells.len(),
         incr: vec![],
+        noise_incr: vec![],
         pre_rate: vec![],
         fine_rate: vec![],
         lat: input.lat_rad,
@@ -97,14 +105,59 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         } else {
             p.pre_rate.push(d.mean_rate_rad_s());
         }
-        blocks_of(d, i, block, &mut p.incr);
+        let pulse = Pulse { q: input.pulse_rad, nwhite: super::fit::arw_rad_rts(&input.profile) };
+        blocks_of(d, i, block, pulse, true, &mut p.incr);
+        if i < p.n_fine {
+            blocks_of(d, i, block, pulse, false, &mut p.noise_incr);
+        }
     }
     Ok(p)
 }
 
+/// What the counter's one-pulse steps need: the pulse weight, rad, and the gyro's
+/// white noise, rad/√s.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Pulse {
+    pub(super) q: f64,
+    pub(super) nwhite: f64,
+}
+
+/// A block boundary: device time s, the angle there, rad (whole pulses, as read,
+/// or at an edge the crossed pulse in the same convention), and its variance, rad².
+#[derive(Debug, Clone, Copy)]
+struct Bound {
+    t: f64,
+    angle: f64,
+    var: f64,
+}
+
+/// An edge as a block boundary. The angle read at a whole-pulse reading lies
+/// within a pulse above it (q/2 above on average, q²/12 around that); at an edge
+/// it lies within what the rate adds in part of the gap above the crossed pulse
+/// (below it if the count fell), to which the gyro's own noise over the gap adds.
+/// So the boundary takes the crossed pulse less q/2, in the readings' convention,
+/// and that small variance.
+fn edge_bound(e: &PulseEdge, rate: f64, pulse: Pulse) -> Bound {
+    let part = rate.abs() * e.gap_s;
+    let shift = 0.5 * (part - pulse.q);
+    Bound {
+        t: e.t_s,
+        angle: e.angle_rad + if e.rising { shift } else { -shift },
+        var: part * part / 12.0 + pulse.nwhite * pulse.nwhite * e.gap_s,
+    }
+}
+
 /// The angle increments of dwell `d` (number `i`) over blocks of about `block`
-/// seconds; the last block is at least half a block long.
-pub(super) fn blocks_of(d: &Dwell, i: usize, block: f64, out: &mut Vec<Incr>) {
+/// seconds; the last block is at least half a block long. With `at_edges`, the
+/// counter's first and last one-pulse steps are block boundaries too.
+pub(super) fn blocks_of(
+    d: &Dwell,
+    i: usize,
+    block: f64,
+    pulse: Pulse,
+    at_edges: bool,
+    out: &mut Vec<Incr>,
+) {
     let mut bounds = vec![0usize];
     for (k, pt) in d.gyro.iter().enumerate().skip(1) {
         // (Within a nanosecond: device times are whole µs, and their f64
@@ -120,8 +173,41 @@ pub(super) fn blocks_of(d: &Dwell, i: usize, block: f64, out: &mut Vec<Incr>) {
         }
         bounds.push(last);
     }
-    for w in bounds.windows(2) {
-        let (a, b) = (d.gyro[w[0]], d.gyro[w[1]]);
-        out.push(Incr { dwell: i, t_a: a.0, t_b: b.0, dy: b.1 - a.1 });
+    let whole = pulse.q * pulse.q / 12.0;
+    let mut at: Vec<Bound> =
+        bounds.iter().map(|&k| Bound { t: d.gyro[k].0, angle: d.gyro[k].1, var: whole }).collect();
+    if at_edges && pulse.q > 0.0 {
+        let p = pulse;
+        // The first and the last one-pulse steps become boundaries: the dwell's
+        // mean rate is known from its ends to one pulse, and from these to a
+        // fraction of one. A whole-pulse boundary within EDGE_CLEAR_S of one
+        // inside the dwell gives way to it, so that no short block has a reading
+        // whose pulse the edge already tells.
+        let rate = d.mean_rate_rad_s();
+        let (t0, t1) = (at[0].t, at[at.len() - 1].t);
+        let mut edges: Vec<PulseEdge> = d.edges.iter().flatten().copied().collect();
+        edges.dedup_by(|a, b| a.t_s == b.t_s);
+        for e in edges.iter().filter(|e| e.t_s > t0 && e.t_s < t1 && rate.is_finite()) {
+            let b = edge_bound(e, rate, p);
+            let n = at.len();
+            at.retain(|x| x.t == t0 || x.t == t1 || (x.t - b.t).abs() >= EDGE_CLEAR_S);
+            debug_assert!(at.len() <= n);
+            let k = at.partition_point(|x| x.t < b.t);
+            at.insert(k, b);
+        }
+    }
+    for w in at.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        out.push(Incr {
+            dwell: i,
+            t_a: a.t,
+            t_b: b.t,
+            dy: b.angle - a.angle,
+            qa: a.var,
+            qb: b.var,
+        });
     }
 }
+
+/// How close to an edge a whole-pulse block boundary inside the dwell may stay, s.
+const EDGE_CLEAR_S: f64 = 2.0;

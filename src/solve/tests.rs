@@ -235,3 +235,76 @@ fn paper_method_is_first_order_in_tilt() {
     let e = wrap_rad_pi(s.heading_rad - tilted.heading_rad).abs();
     assert!(e > 1e-5, "the small-angle formula should show its tilt error, got {e:e}");
 }
+
+/// Noise-free dwells read as whole pulses at 100 Hz, the counter's phase at the
+/// start `phase` (in pulses); the dwells keep a point a second, as the sequencer's
+/// record does, and their first and last one-pulse steps if `edges`.
+fn quantised(att: &Attitude, lat_deg: f64, dwell_s: f64, phase: f64, edges: bool) -> SolveInput {
+    let q = crate::units::arcsec_to_rad(0.8237);
+    let synth = SynthOptions { sample_hz: 100.0, preliminary_s: 3.0, ..SynthOptions::default() };
+    let plus = plus_position_for(att.heading_rad);
+    let lat = lat_deg.to_radians();
+    let (pre, fine) = synthesize(att, lat, &plan(Scheme::Classic, plus, dwell_s), &synth);
+    let read = |d: Dwell| {
+        let pts: Vec<(f64, i64, f64)> = d
+            .gyro
+            .iter()
+            .map(|&(t, a)| {
+                let c = (a / q + phase).floor() as i64;
+                (t, c, c as f64 * q)
+            })
+            .collect();
+        let e: Vec<PulseEdge> =
+            pts.windows(2).filter_map(|w| PulseEdge::between(w[0], w[1])).collect();
+        let mut gyro: Vec<(f64, f64)> = pts.iter().step_by(100).map(|p| (p.0, p.2)).collect();
+        let end = pts[pts.len() - 1];
+        if gyro.last().is_some_and(|g| g.0 < end.0) {
+            gyro.push((end.0, end.2));
+        }
+        Dwell {
+            gyro,
+            edges: if edges { [e.first().copied(), e.last().copied()] } else { [None; 2] },
+            ..d
+        }
+    };
+    SolveInput {
+        preliminary: pre.into_iter().map(read).collect(),
+        dwells: fine.into_iter().map(read).collect(),
+        lat_rad: lat,
+        pulse_rad: q,
+        profile: Profile::named("dup4").unwrap(),
+        options: SolveOptions::default(),
+    }
+}
+
+#[test]
+fn the_counters_one_pulse_steps_read_the_angle_to_a_fraction_of_a_pulse() {
+    // 30-s dwells at 35°, noise-free: the whole pulses are the only error. Read at
+    // its first and last steps the counter gives the azimuth over twice as close
+    // (rms over 24 headings and phases; 3.3′ against 1.3′), and the budget's
+    // quantisation term says so.
+    let (mut ss_whole, mut ss_edges) = (0.0, 0.0);
+    let (mut q_whole, mut q_edges) = (0.0, 0.0);
+    for k in 0..24 {
+        let att = Attitude {
+            heading_rad: (17.0 + 14.3 * k as f64).to_radians(),
+            pitch_rad: 0.01,
+            roll_rad: -0.005,
+        };
+        let phase = (k as f64 * 0.618_034).fract();
+        for (edges, ss, qt) in
+            [(false, &mut ss_whole, &mut q_whole), (true, &mut ss_edges, &mut q_edges)]
+        {
+            let input = quantised(&att, 35.0, 30.0, phase, edges);
+            assert!(input.dwells.iter().all(|d| d.edges[0].is_some() == edges));
+            let sol = solve(&input).unwrap();
+            let err = rad_to_arcmin(wrap_rad_pi(sol.heading_rad - att.heading_rad)).abs();
+            *ss += err * err;
+            *qt += sol.budget.term(Term::PulseQuantisation).unwrap() / 24.0;
+        }
+    }
+    let (rms_whole, rms_edges) = ((ss_whole / 24.0).sqrt(), (ss_edges / 24.0).sqrt());
+    assert!(rms_whole > 1.0, "whole pulses: rms {rms_whole}′");
+    assert!(rms_edges < 0.5 * rms_whole, "edges rms {rms_edges}′ vs whole {rms_whole}′");
+    assert!(q_edges < 0.4 * q_whole, "quantisation term {q_edges}° vs {q_whole}°");
+}
