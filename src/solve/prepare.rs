@@ -177,7 +177,6 @@ pub(super) fn blocks_of(
     let mut at: Vec<Bound> =
         bounds.iter().map(|&k| Bound { t: d.gyro[k].0, angle: d.gyro[k].1, var: whole }).collect();
     if at_edges && pulse.q > 0.0 {
-        let p = pulse;
         // The first and the last one-pulse steps become boundaries: the dwell's
         // mean rate is known from its ends to one pulse, and from these to a
         // fraction of one. A whole-pulse boundary within EDGE_CLEAR_S of one
@@ -188,10 +187,8 @@ pub(super) fn blocks_of(
         let mut edges: Vec<PulseEdge> = d.edges.iter().flatten().copied().collect();
         edges.dedup_by(|a, b| a.t_s == b.t_s);
         for e in edges.iter().filter(|e| e.t_s > t0 && e.t_s < t1 && rate.is_finite()) {
-            let b = edge_bound(e, rate, p);
-            let n = at.len();
+            let b = edge_bound(e, rate, pulse);
             at.retain(|x| x.t == t0 || x.t == t1 || (x.t - b.t).abs() >= EDGE_CLEAR_S);
-            debug_assert!(at.len() <= n);
             let k = at.partition_point(|x| x.t < b.t);
             at.insert(k, b);
         }
