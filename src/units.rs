@@ -253,9 +253,31 @@ pub fn format_dms(deg: f64) -> String {
     format!("{sign}{d}° {m:02}′ {:02}.{}″", s10 / 10, s10 % 10)
 }
 
+/// A latitude for people, its hemisphere spelt out (a sign is easily lost, and the
+/// gyro cannot check it): `55.7° N`, `33.9° S`, `0°`; to 4 decimals, trailing zeros
+/// dropped.
+pub fn format_latitude(deg: f64) -> String {
+    let digits = format!("{:.4}", deg.abs());
+    let digits = digits.trim_end_matches('0').trim_end_matches('.');
+    match deg {
+        d if d > 0.0 && digits != "0" => format!("{digits}° N"),
+        d if d < 0.0 && digits != "0" => format!("{digits}° S"),
+        _ => "0°".to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn latitudes_read_with_their_hemisphere() {
+        assert_eq!(format_latitude(55.7), "55.7° N");
+        assert_eq!(format_latitude(-42.065345), "42.0653° S");
+        assert_eq!(format_latitude(35.0), "35° N");
+        assert_eq!(format_latitude(0.0), "0°");
+        assert_eq!(format_latitude(-0.00001), "0°");
+    }
 
     #[test]
     fn short_durations_read_in_seconds_long_ones_in_minutes() {

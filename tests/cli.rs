@@ -371,6 +371,12 @@ fn text_for_people_json_in_a_pipe_and_error_bars_in_the_units_asked() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains(" gon") && text.contains("mgon") && text.contains(" mil (1σ)"), "{text}");
     assert!(!text.contains('′'), "no arcmin when gon and mils are asked: {text}");
+    // The hemisphere spelt out: the gyro cannot check a latitude's sign.
+    assert!(text.contains("latitude  55.7° N  "), "{text}");
+    let o =
+        run(&["measure", "--lat", "-33.9", "--port", "sim", "--dwell", "20s", "--format", "text"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("latitude  33.9° S  "), "{text}");
     let (code, _) =
         code_and_err(&["measure", "--lat", "55.7", "--port", "sim", "--json", "--format", "text"]);
     assert_eq!(code, 2);

@@ -94,7 +94,7 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
         v.join("  ")
     };
     let mut s = format!(
-        "azimuth   {}\n          {} (1σ);  {} (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}°  scheme {}  profile {}  device {} {}{}\n",
+        "azimuth   {}\n          {} (1σ);  {} (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}  scheme {}  profile {}  device {} {}{}\n",
         az.join("   "),
         bar(m.azimuth.sigma_deg),
         bar(m.azimuth.p90_deg.unwrap_or(f64::NAN)),
@@ -102,7 +102,14 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
         m.pitch.sigma_deg * 3600.0,
         m.roll.deg,
         m.roll.sigma_deg * 3600.0,
-        m.latitude_deg,
+        match m.latitude_sigma_deg {
+            Some(sd) => format!(
+                "{} ± {:.2}° (1σ, from the gyro)",
+                gyrocompass::units::format_latitude(m.latitude_deg),
+                sd
+            ),
+            None => gyrocompass::units::format_latitude(m.latitude_deg),
+        },
         m.scheme,
         m.profile,
         m.device.model,
