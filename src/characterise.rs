@@ -612,8 +612,33 @@ pub fn analyse(
     } else {
         warnings.push("no angle random walk found: the base profile's noise is kept".into());
     }
-    profile.walk_deg_h_rth = get(NoiseTerm::RateRandomWalk).unwrap_or(0.0);
-    profile.trend_deg_h_per_h = get(NoiseTerm::RateRamp).unwrap_or(0.0);
+    // A term the record resolves (its p = 0.95 interval clear of 0) takes its
+    // estimate. One it cannot resolve keeps the base profile's figure, or the
+    // interval's upper end where that is lower: a record too short to see a walk is
+    // no evidence that there is none, and a bar without it would be too narrow.
+    let mut resolved_or_base = |n: NoiseTerm, base: f64, key: &str| -> f64 {
+        let Some(t) = terms.iter().find(|t| t.term == n) else { return base };
+        if t.value - t.uncertainty_p95 > 0.0 {
+            return t.value;
+        }
+        let upper = t.value + t.uncertainty_p95;
+        let (u, b) = (t.unit, &cfg.base.name);
+        let kept = upper.min(base);
+        let how = if upper < base {
+            format!("the upper end of its p = 0.95 interval, {kept:.4} {u} (under {b}'s {base:.4})")
+        } else {
+            format!("{b}'s {base:.4} {u}")
+        };
+        warnings.push(format!(
+            "{key}: this record does not resolve it ({:.3e} ± {:.1e} {u}); the profile takes {how}",
+            t.value, t.uncertainty_p95
+        ));
+        kept
+    };
+    profile.walk_deg_h_rth =
+        resolved_or_base(NoiseTerm::RateRandomWalk, cfg.base.walk_deg_h_rth, "walk_deg_h_rth");
+    profile.trend_deg_h_per_h =
+        resolved_or_base(NoiseTerm::RateRamp, cfg.base.trend_deg_h_per_h, "trend_deg_h_per_h");
     if let Some(b) = get(NoiseTerm::BiasInstability).filter(|b| *b > 0.0) {
         warnings.push(format!(
             "a bias instability of {b:.4} °/h was found; the budget has no such term, and its walk and trend figures may not cover it"

@@ -66,6 +66,30 @@ fn a_day_recovers_the_known_noise_terms_within_their_intervals() {
     }
 }
 
+/// Half an hour on a unit with white noise only: too short to see a walk or a
+/// trend. The profile keeps the base's figures for what the record does not resolve
+/// (or the record's upper bound, where lower), not a zero that would narrow every bar.
+#[test]
+fn a_term_the_record_does_not_resolve_keeps_the_base_profiles_figure() {
+    let base = Profile::named("dup4").unwrap();
+    let sc = Scenario::parse("seed=4").unwrap();
+    let mut dev = Device::new(Link::new(Box::new(SimTransport::new(&sc, 55.7)), 1));
+    let cfg = CharacteriseConfig { positions: vec![0, 8], visit_s: 900.0, base: base.clone() };
+    let rec = record(&mut dev, &cfg, None, &mut |_, _| {}, &mut |_| {}).unwrap();
+    let c = analyse(&rec, &cfg, provenance()).unwrap();
+    let p = &c.profile.profile;
+    for (term, got, base_fig, key) in [
+        (NoiseTerm::RateRandomWalk, p.walk_deg_h_rth, base.walk_deg_h_rth, "walk_deg_h_rth"),
+        (NoiseTerm::RateRamp, p.trend_deg_h_per_h, base.trend_deg_h_per_h, "trend_deg_h_per_h"),
+    ] {
+        let t = c.terms.iter().find(|t| t.term == term).unwrap();
+        assert!(t.value - t.uncertainty_p95 <= 0.0, "{term:?} resolved in 30 min: {t:?}");
+        assert_eq!(got, base_fig.min(t.value + t.uncertainty_p95), "{term:?}");
+        assert!(got > 0.0, "{term:?}");
+        assert!(c.warnings.iter().any(|w| w.starts_with(key)), "{:?}", c.warnings);
+    }
+}
+
 fn run(args: &[&str]) -> std::process::Output {
     Command::new(common::bin()).args(args).output().unwrap()
 }
