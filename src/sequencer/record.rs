@@ -32,7 +32,7 @@ pub(super) struct DwellRecord {
     points: Vec<(f64, f64)>,
     next_point_us: u64,
     /// The first and the latest one-pulse step of the counter.
-    edges: [Option<crate::solve::PulseEdge>; 2],
+    edges: crate::solve::EdgeKeeper,
     /// Σ of each accelerometer over the samples after the first.
     sum_a: f64,
     sum_b: f64,
@@ -120,7 +120,7 @@ impl DwellRecord {
             n: 0,
             points: vec![],
             next_point_us: 0,
-            edges: [None; 2],
+            edges: Default::default(),
             sum_a: 0.0,
             sum_b: 0.0,
             dsq_a: 0.0,
@@ -148,10 +148,7 @@ impl DwellRecord {
                 self.dsq_a += (s.accel_a_g - prev.accel_a_g).powi(2);
                 self.dsq_b += (s.accel_b_g - prev.accel_b_g).powi(2);
                 let at = |r: &Reading| (r.time_s(), r.gyro_count, r.gyro_rad);
-                if let Some(e) = crate::solve::PulseEdge::between(at(&prev), at(&s)) {
-                    self.edges[0].get_or_insert(e);
-                    self.edges[1] = Some(e);
-                }
+                self.edges.push(at(&prev), at(&s));
                 let step = s.gyro_count as f64 - prev.gyro_count as f64;
                 if self.counter.big_step.is_none() && step.abs() > self.counter.max_step {
                     self.counter.big_step = Some((step, s.index));
@@ -260,7 +257,7 @@ impl DwellRecord {
             accel_a_g: self.sum_a / k,
             accel_b_g: self.sum_b / k,
             accel_noise_g_rthz: self.accel_noise(info),
-            edges: self.edges,
+            edges: self.edges.edges(),
         }
     }
 
@@ -280,7 +277,7 @@ impl DwellRecord {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solve::PulseEdge;
+    use crate::solve::EdgeKeeper;
     use rand::{Rng, SeedableRng};
 
     fn info() -> DeviceInfo {
@@ -344,9 +341,9 @@ mod tests {
             ),
             edges: {
                 let at = |r: &Reading| (r.time_s(), r.gyro_count, r.gyro_rad);
-                let e: Vec<_> =
-                    s.windows(2).filter_map(|w| PulseEdge::between(at(&w[0]), at(&w[1]))).collect();
-                [e.first().copied(), e.last().copied()]
+                let mut k = EdgeKeeper::default();
+                s.windows(2).for_each(|w| k.push(at(&w[0]), at(&w[1])));
+                k.edges()
             },
         }
     }

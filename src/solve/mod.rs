@@ -73,10 +73,11 @@ pub struct Dwell {
     /// larger of the two axes), if measured. The tilt consistency check uses the
     /// larger of this and the profile's figure.
     pub accel_noise_g_rthz: Option<f64>,
-    /// The dwell's first and last one-pulse steps of the counter, where its samples
-    /// show them: there the angle is known to a fraction of a pulse, not to a
-    /// whole one (`docs/error-budget.md`, pulse quantisation).
-    pub edges: [Option<PulseEdge>; 2],
+    /// One-pulse steps of the counter, ascending in time, where the samples show
+    /// them: the first in each whole second of device time, and the dwell's last.
+    /// There the angle is known to a fraction of a pulse, not to a whole one
+    /// (`docs/error-budget.md`, reading the counter at its one-pulse steps).
+    pub edges: Vec<PulseEdge>,
 }
 
 /// A step of the gyro counter by one pulse between two successive samples: the
@@ -92,6 +93,40 @@ pub struct PulseEdge {
     pub rising: bool,
     /// Device time since the sample before, s.
     pub gap_s: f64,
+}
+
+/// The one-pulse steps a dwell keeps as its samples come: the first in each whole
+/// second of device time, and the latest (memory of one per second).
+#[derive(Debug, Clone, Default)]
+pub struct EdgeKeeper {
+    kept: Vec<PulseEdge>,
+    latest: Option<PulseEdge>,
+}
+
+impl EdgeKeeper {
+    /// Take the step between two successive samples (time s, count, angle rad), if
+    /// it is one.
+    #[inline]
+    pub fn push(&mut self, prev: (f64, i64, f64), next: (f64, i64, f64)) {
+        // Most samples of a dwell read the count of the one before.
+        if next.1 == prev.1 {
+            return;
+        }
+        let Some(e) = PulseEdge::between(prev, next) else { return };
+        if self.kept.last().is_none_or(|k| e.t_s.floor() > k.t_s.floor()) {
+            self.kept.push(e);
+        }
+        self.latest = Some(e);
+    }
+
+    /// The steps kept, the latest one last.
+    pub fn edges(&self) -> Vec<PulseEdge> {
+        let mut v = self.kept.clone();
+        if let Some(l) = self.latest.filter(|l| v.last().is_none_or(|k| k.t_s < l.t_s)) {
+            v.push(l);
+        }
+        v
+    }
 }
 
 impl PulseEdge {

@@ -28,7 +28,7 @@ pub(super) fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64
 /// Σ(r_b − r̄)² of the block rates of the fine dwells, its expectations under white
 /// noise and quantisation, and the degrees of freedom.
 pub(super) fn noise_sums(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64, f64)> {
-    noise_sums_of(&p.noise_incr, p.n_fine, &input.profile, input.pulse_rad)
+    noise_sums_of(&p.noise_incr, p.n_fine, &input.profile)
 }
 
 /// The gyro noise of one dwell read so far against its profile: (√ratio of the
@@ -45,19 +45,13 @@ pub fn dwell_noise_ratio(
     }
     let mut incr = vec![];
     let pulse = Pulse { q: pulse_rad, nwhite: arw_rad_rts(profile) };
-    blocks_of(d, 0, block_s, pulse, false, &mut incr);
-    let (obs, e_white, e_quant, dof) = noise_sums_of(&incr, 1, profile, pulse_rad)?;
+    noise_blocks_of(d, 0, block_s, pulse, &mut incr);
+    let (obs, e_white, e_quant, dof) = noise_sums_of(&incr, 1, profile)?;
     Some((white_ratio(obs, e_white, e_quant), dof))
 }
 
-fn noise_sums_of(
-    incr: &[Incr],
-    n_fine: usize,
-    profile: &Profile,
-    pulse_rad: f64,
-) -> Option<(f64, f64, f64, f64)> {
+fn noise_sums_of(incr: &[Incr], n_fine: usize, profile: &Profile) -> Option<(f64, f64, f64, f64)> {
     let nw = arw_rad_rts(profile);
-    let q2 = pulse_rad.powi(2) / 12.0;
     let (mut obs, mut e_white, mut e_quant, mut dof) = (0.0, 0.0, 0.0, 0.0);
     for i in 0..n_fine {
         let blocks: Vec<&Incr> = incr.iter().filter(|r| r.dwell == i).collect();
@@ -73,16 +67,23 @@ fn noise_sums_of(
         // the block boundaries, with r̄ the dwell's mean rate: tr(M C_r M ᵀ).
         let dts: Vec<f64> = blocks.iter().map(|b| b.t_b - b.t_a).collect();
         let tot: f64 = dts.iter().sum();
+        // The reading variance of boundary b (0..=k): the blocks are contiguous.
+        let var = |b: usize| if b == 0 { blocks[0].qa } else { blocks[b - 1].qb };
         for (j, dt) in dts.iter().enumerate() {
             // White: Var(r_j − r̄) = N²/dt − N²/T.
             e_white += nw * nw * (1.0 / dt - 1.0 / tot);
-            // Quantisation: r_j − r̄ = (e_{j+1} − e_j)/dt − (e_K − e_0)/T.
-            let mut coef = vec![0.0; k + 1];
-            coef[j + 1] += 1.0 / dt;
-            coef[j] -= 1.0 / dt;
-            coef[k] -= 1.0 / tot;
-            coef[0] += 1.0 / tot;
-            e_quant += q2 * coef.iter().map(|c| c * c).sum::<f64>();
+            // Quantisation: r_j − r̄ = (e_{j+1} − e_j)/dt − (e_K − e_0)/T, each
+            // boundary's error independent with its own variance.
+            let (first, last) = (j == 0, j + 1 == k);
+            let c0 = 1.0 / tot - if first { 1.0 / dt } else { 0.0 };
+            let ck = if last { 1.0 / dt } else { 0.0 } - 1.0 / tot;
+            e_quant += var(0) * c0 * c0 + var(k) * ck * ck;
+            if !first {
+                e_quant += var(j) / (dt * dt);
+            }
+            if !last {
+                e_quant += var(j + 1) / (dt * dt);
+            }
         }
         dof += (k - 1) as f64;
     }

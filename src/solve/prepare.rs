@@ -108,7 +108,7 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         let pulse = Pulse { q: input.pulse_rad, nwhite: super::fit::arw_rad_rts(&input.profile) };
         blocks_of(d, i, block, pulse, true, &mut p.incr);
         if i < p.n_fine {
-            blocks_of(d, i, block, pulse, false, &mut p.noise_incr);
+            noise_blocks_of(d, i, block, pulse, &mut p.noise_incr);
         }
     }
     Ok(p)
@@ -184,8 +184,8 @@ pub(super) fn blocks_of(
         // whose pulse the edge already tells.
         let rate = d.mean_rate_rad_s();
         let (t0, t1) = (at[0].t, at[at.len() - 1].t);
-        let mut edges: Vec<PulseEdge> = d.edges.iter().flatten().copied().collect();
-        edges.dedup_by(|a, b| a.t_s == b.t_s);
+        let mut edges: Vec<PulseEdge> = d.edges.first().into_iter().copied().collect();
+        edges.extend(d.edges.last().filter(|_| d.edges.len() > 1));
         for e in edges.iter().filter(|e| e.t_s > t0 && e.t_s < t1 && rate.is_finite()) {
             let b = edge_bound(e, rate, pulse);
             at.retain(|x| x.t == t0 || x.t == t1 || (x.t - b.t).abs() >= EDGE_CLEAR_S);
@@ -208,3 +208,40 @@ pub(super) fn blocks_of(
 
 /// How close to an edge a whole-pulse block boundary inside the dwell may stay, s.
 const EDGE_CLEAR_S: f64 = 2.0;
+
+/// Shortest block between two one-pulse steps that the noise estimate takes, s.
+pub(super) const NOISE_BLOCK_S: f64 = 2.0;
+
+/// The blocks the noise the data show is judged over, for dwell `d`: blocks of at
+/// least [`NOISE_BLOCK_S`] from one kept one-pulse step to another, where the dwell
+/// has more of them than of `block`-second blocks (a counter read at its steps has
+/// no quantisation to speak of, so short blocks are clean white noise: five times
+/// the degrees of freedom of 10-s blocks); else the `block`-second ones.
+pub(super) fn noise_blocks_of(d: &Dwell, i: usize, block: f64, pulse: Pulse, out: &mut Vec<Incr>) {
+    let mut whole = vec![];
+    blocks_of(d, i, block, pulse, false, &mut whole);
+    let rate = d.mean_rate_rad_s();
+    let mut clean: Vec<Incr> = vec![];
+    if pulse.q > 0.0 && rate.is_finite() {
+        let mut from: Option<Bound> = None;
+        for e in &d.edges {
+            let b = edge_bound(e, rate, pulse);
+            match from {
+                Some(a) if b.t - a.t < NOISE_BLOCK_S => {}
+                Some(a) => {
+                    clean.push(Incr {
+                        dwell: i,
+                        t_a: a.t,
+                        t_b: b.t,
+                        dy: b.angle - a.angle,
+                        qa: a.var,
+                        qb: b.var,
+                    });
+                    from = Some(b);
+                }
+                None => from = Some(b),
+            }
+        }
+    }
+    out.extend(if clean.len() > whole.len() { clean } else { whole });
+}

@@ -90,7 +90,7 @@ pub fn synthesize(
             accel_a_g: gl * up.dot(&s),
             accel_b_g: gl * up.dot(&accel_b_in_body(alpha)),
             accel_noise_g_rthz: None,
-            edges: [None; 2],
+            edges: vec![],
         }
     };
     let pre: Vec<Dwell> = opts

@@ -254,18 +254,14 @@ fn quantised(att: &Attitude, lat_deg: f64, dwell_s: f64, phase: f64, edges: bool
                 (t, c, c as f64 * q)
             })
             .collect();
-        let e: Vec<PulseEdge> =
-            pts.windows(2).filter_map(|w| PulseEdge::between(w[0], w[1])).collect();
+        let mut k = EdgeKeeper::default();
+        pts.windows(2).for_each(|w| k.push(w[0], w[1]));
         let mut gyro: Vec<(f64, f64)> = pts.iter().step_by(100).map(|p| (p.0, p.2)).collect();
         let end = pts[pts.len() - 1];
         if gyro.last().is_some_and(|g| g.0 < end.0) {
             gyro.push((end.0, end.2));
         }
-        Dwell {
-            gyro,
-            edges: if edges { [e.first().copied(), e.last().copied()] } else { [None; 2] },
-            ..d
-        }
+        Dwell { gyro, edges: if edges { k.edges() } else { vec![] }, ..d }
     };
     SolveInput {
         preliminary: pre.into_iter().map(read).collect(),
@@ -296,7 +292,7 @@ fn the_counters_one_pulse_steps_read_the_angle_to_a_fraction_of_a_pulse() {
             [(false, &mut ss_whole, &mut q_whole), (true, &mut ss_edges, &mut q_edges)]
         {
             let input = quantised(&att, 35.0, 30.0, phase, edges);
-            assert!(input.dwells.iter().all(|d| d.edges[0].is_some() == edges));
+            assert!(input.dwells.iter().all(|d| d.edges.is_empty() != edges));
             let sol = solve(&input).unwrap();
             let err = rad_to_arcmin(wrap_rad_pi(sol.heading_rad - att.heading_rad)).abs();
             *ss += err * err;
