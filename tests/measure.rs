@@ -458,3 +458,21 @@ fn a_unit_noisier_than_its_profile_gets_the_bar_its_data_show() {
         assert!(noise > 1.6 * profile_noise, "seed {seed}: {noise} vs {profile_noise}");
     }
 }
+
+/// The other way round: a unit ten times quieter than the host's profile (a
+/// precision gyro measured with the dup4 profile). Its noise shows clean in the
+/// blocks between one-pulse steps, but a unit better than its profile is measured
+/// with a bar on the safe side, not refused: the noise check's lower limit is for a
+/// counter that whole pulses cannot hide, as it was with 10-s blocks.
+#[test]
+fn a_unit_quieter_than_its_profile_is_measured_not_refused() {
+    for seed in 1..=3 {
+        let m = run(&format!("profile=precision,seed={seed}"), cfg(Scheme::Classic))
+            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let r = m.quality.noise_ratio.unwrap();
+        assert!(r < 0.3, "seed {seed}: noise ratio {r}");
+        let noise = m.budget.term(Term::GyroNoise).unwrap();
+        let profile_noise = m.budget_a_priori.term(Term::GyroNoise).unwrap();
+        assert!(noise < profile_noise && noise > 3.0 * r * profile_noise, "seed {seed}");
+    }
+}

@@ -20,9 +20,15 @@ fn white_ratio(obs: f64, e_white: f64, e_quant: f64) -> f64 {
 /// The whole gyro noise seen (white and quantisation) over what the profile and the
 /// pulse weight lead one to expect, √ of the variance ratio, and its dof.
 /// Also the share of quantisation in the expectation.
+/// The share is that of whole-pulse 10-s blocks, whichever blocks the ratio comes
+/// from: it says whether the counter's whole pulses could hide the white noise, which
+/// is what the noise check's lower limit turns on (`checks::gyro_noise`).
 pub(super) fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64)> {
     let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
-    Some(((obs / (e_white + e_quant)).sqrt(), dof, e_quant / (e_white + e_quant)))
+    // Dwells too short for 10-s blocks: no lower limit.
+    let share = noise_sums_of(&p.whole_incr, p.n_fine, &input.profile)
+        .map_or(1.0, |(_, w, q, _)| q / (w + q));
+    Some(((obs / (e_white + e_quant)).sqrt(), dof, share))
 }
 
 /// Σ(r_b − r̄)² of the block rates of the fine dwells, its expectations under white

@@ -30,8 +30,10 @@ pub(super) struct Prepared {
     /// Angle increments over blocks of every dwell (fine dwells, then preliminary),
     /// with the counter's one-pulse steps at the dwells' ends as block boundaries.
     pub(super) incr: Vec<Incr>,
-    /// The same blocks without those steps, for the noise the data show.
+    /// The blocks the noise the data show is judged over (`noise_blocks_of`).
     pub(super) noise_incr: Vec<Incr>,
+    /// The fine dwells' blocks with whole-pulse ends only.
+    pub(super) whole_incr: Vec<Incr>,
     /// Mean rates of the preliminary dwells, rad/s.
     pub(super) pre_rate: Vec<f64>,
     /// Mean rates of the fine dwells, rad/s.
@@ -67,6 +69,7 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         n_fine: input.dwells.len(),
         incr: vec![],
         noise_incr: vec![],
+        whole_incr: vec![],
         pre_rate: vec![],
         fine_rate: vec![],
         lat: input.lat_rad,
@@ -108,7 +111,8 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         let pulse = Pulse { q: input.pulse_rad, nwhite: super::fit::arw_rad_rts(&input.profile) };
         blocks_of(d, i, block, pulse, true, &mut p.incr);
         if i < p.n_fine {
-            noise_blocks_of(d, i, block, pulse, &mut p.noise_incr);
+            let whole = noise_blocks_of(d, i, block, pulse, &mut p.noise_incr);
+            p.whole_incr.extend(whole);
         }
     }
     Ok(p)
@@ -216,8 +220,15 @@ pub(super) const NOISE_BLOCK_S: f64 = 2.0;
 /// least [`NOISE_BLOCK_S`] from one kept one-pulse step to another, where the dwell
 /// has more of them than of `block`-second blocks (a counter read at its steps has
 /// no quantisation to speak of, so short blocks are clean white noise: five times
-/// the degrees of freedom of 10-s blocks); else the `block`-second ones.
-pub(super) fn noise_blocks_of(d: &Dwell, i: usize, block: f64, pulse: Pulse, out: &mut Vec<Incr>) {
+/// the degrees of freedom of 10-s blocks); else the `block`-second ones. Returns the
+/// `block`-second ones.
+pub(super) fn noise_blocks_of(
+    d: &Dwell,
+    i: usize,
+    block: f64,
+    pulse: Pulse,
+    out: &mut Vec<Incr>,
+) -> Vec<Incr> {
     let mut whole = vec![];
     blocks_of(d, i, block, pulse, false, &mut whole);
     let rate = d.mean_rate_rad_s();
@@ -243,5 +254,6 @@ pub(super) fn noise_blocks_of(d: &Dwell, i: usize, block: f64, pulse: Pulse, out
             }
         }
     }
-    out.extend(if clean.len() > whole.len() { clean } else { whole });
+    out.extend(if clean.len() > whole.len() { clean } else { whole.clone() });
+    whole
 }
