@@ -197,16 +197,13 @@ pub(super) fn blocks_of(
             at.insert(k, b);
         }
     }
-    for w in at.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        out.push(Incr {
-            dwell: i,
-            t_a: a.t,
-            t_b: b.t,
-            dy: b.angle - a.angle,
-            qa: a.var,
-            qb: b.var,
-        });
+    out.extend(at.windows(2).map(|w| Incr::between(i, w[0], w[1])));
+}
+
+impl Incr {
+    /// The increment of dwell `i` from boundary `a` to boundary `b`.
+    fn between(i: usize, a: Bound, b: Bound) -> Incr {
+        Incr { dwell: i, t_a: a.t, t_b: b.t, dy: b.angle - a.angle, qa: a.var, qb: b.var }
     }
 }
 
@@ -240,14 +237,7 @@ pub(super) fn noise_blocks_of(
             match from {
                 Some(a) if b.t - a.t < NOISE_BLOCK_S => {}
                 Some(a) => {
-                    clean.push(Incr {
-                        dwell: i,
-                        t_a: a.t,
-                        t_b: b.t,
-                        dy: b.angle - a.angle,
-                        qa: a.var,
-                        qb: b.var,
-                    });
+                    clean.push(Incr::between(i, a, b));
                     from = Some(b);
                 }
                 None => from = Some(b),
