@@ -31,7 +31,7 @@ pub(super) struct DwellRecord {
     /// dwell after it (the last appended when the dwell is taken).
     points: Vec<(f64, f64)>,
     next_point_us: u64,
-    /// The first and the latest one-pulse step of the counter.
+    /// The counter's one-pulse steps: the first in each second, and the latest.
     edges: crate::solve::EdgeKeeper,
     /// Σ of each accelerometer over the samples after the first.
     sum_a: f64,

@@ -209,20 +209,11 @@ impl Fitter {
         };
         // The counter's reading errors at the rows' ends: one boundary is shared by
         // the rows on either side of it inside a dwell.
-        let c_quant =
-            Tridiag {
-                d: rows.iter().map(|r| r.qa + r.qb).collect(),
-                e: rows
-                    .windows(2)
-                    .map(|w| {
-                        if w[0].dwell == w[1].dwell && w[0].t_b == w[1].t_a {
-                            -w[0].qb
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect(),
-            };
+        let shared = |a: &Row, b: &Row| a.dwell == b.dwell && a.t_b == b.t_a;
+        let c_quant = Tridiag {
+            d: rows.iter().map(|r| r.qa + r.qb).collect(),
+            e: rows.windows(2).map(|w| if shared(&w[0], &w[1]) { -w[0].qb } else { 0.0 }).collect(),
+        };
         let extra = usize::from(prior.is_some());
         let m = n + extra;
         // A floor keeps C positive definite for noise-free profiles.

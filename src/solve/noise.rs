@@ -18,11 +18,11 @@ fn white_ratio(obs: f64, e_white: f64, e_quant: f64) -> f64 {
 }
 
 /// The whole gyro noise seen (white and quantisation) over what the profile and the
-/// pulse weight lead one to expect, √ of the variance ratio, and its dof.
-/// Also the share of quantisation in the expectation.
-/// The share is that of whole-pulse 10-s blocks, whichever blocks the ratio comes
-/// from: it says whether the counter's whole pulses could hide the white noise, which
-/// is what the noise check's lower limit turns on (`checks::gyro_noise`).
+/// pulse weight lead one to expect, √ of the variance ratio, and its dof; and the
+/// share of quantisation in the expectation of whole-pulse 10-s blocks, whichever
+/// blocks the ratio comes from: whether the counter's whole pulses could hide the
+/// white noise, which is what the noise check's lower limit turns on
+/// (`checks::gyro_noise`).
 pub(super) fn noise_total_ratio(p: &Prepared, input: &SolveInput) -> Option<(f64, f64, f64)> {
     let (obs, e_white, e_quant, dof) = noise_sums(p, input)?;
     // Dwells too short for 10-s blocks: no lower limit.
