@@ -149,12 +149,14 @@ pub enum GnssError {
         msg: String,
     },
     /// No sentence met the policy in time.
-    #[error("GNSS receiver {source_name}: no fix of the required quality in {waited_s:.0} s ({lines} lines; rejected: {rejected})")]
+    #[error("GNSS receiver {source_name}: no fix of the required quality {} ({lines} lines; rejected: {rejected})", if *.ended { "before its data ended".to_string() } else { format!("in {waited_s:.0} s") })]
     NoFix {
         /// Port.
         source_name: String,
         /// Wait, s.
         waited_s: f64,
+        /// The source had no more data (a log read to its end) before the wait was up.
+        ended: bool,
         /// Lines read.
         lines: usize,
         /// Rejections by reason.
@@ -188,9 +190,13 @@ pub fn wait_for_fix(
     // One byte at a time (the receivers are buffered): a fix ends the read at its
     // line's end, and what follows stays in the reader for the next station.
     let mut chunk = [0u8; 1];
+    let mut ended = false;
     'read: while start.elapsed() < timeout {
         let n = match r.read(&mut chunk) {
-            Ok(0) => break,
+            Ok(0) => {
+                ended = true;
+                break;
+            }
             Ok(n) => n,
             Err(e)
                 if matches!(
@@ -257,6 +263,7 @@ pub fn wait_for_fix(
     Err(GnssError::NoFix {
         source_name: source.into(),
         waited_s: start.elapsed().as_secs_f64(),
+        ended,
         lines,
         rejected: if rej.is_empty() { "none".into() } else { rej.join("; ") },
     })
@@ -358,6 +365,8 @@ mod tests {
             wait_for_fix(&mut bad.as_bytes(), "log", &FixPolicy::default(), Duration::from_secs(1))
                 .unwrap_err();
         assert!(e.to_string().contains("1× GGA: no fix"), "{e}");
+        // A log read to its end says so, not "in 0 s".
+        assert!(e.to_string().contains("before its data ended"), "{e}");
     }
 
     #[test]
