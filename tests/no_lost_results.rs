@@ -352,6 +352,35 @@ fn a_plan_whose_simulated_unit_names_its_seed_runs() {
 }
 
 #[test]
+fn a_survey_runs_on_a_standalone_unit_faster_than_real_time() {
+    // `sim --tcp` at 50 × real time, as `measure --device-speed 50` drives it: four
+    // 20-s measurements in seconds of wall time, the unit left at 0.
+    let d = tmp("speed");
+    let (mut unit, port) = standalone("speed=50");
+    // One unit, one site: both stations at its latitude.
+    let p = d.join("plan.toml");
+    let station = |id: &str| format!("[[station]]\nid = \"{id}\"\nlat = 55.7\nrepeats = 2\n\n");
+    std::fs::write(
+        &p,
+        format!(
+            "port = \"{port}\"\ndwell = \"20s\"\npreliminary = \"3s\"\njournal = \"survey.jsonl\"\n\n{}{}",
+            station("A1"),
+            station("B2")
+        ),
+    )
+    .unwrap();
+    let o = survey(&[p.to_str().unwrap(), "--device-speed", "50"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, v) = report(&d.join("survey.jsonl"));
+    assert_eq!(v["stations"].as_array().map(|s| s.len()), Some(2), "{v}");
+    assert_eq!(unit_state(&port), ("idle".to_string(), 0));
+    let o = survey(&[p.to_str().unwrap(), "--device-speed", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    unit.kill().unwrap();
+    let _ = unit.wait();
+}
+
+#[test]
 fn a_journal_that_is_the_plan_or_in_use_is_refused() {
     let d = tmp("jplan");
     let p = plan(&d, "sim", "");

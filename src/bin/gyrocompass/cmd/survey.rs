@@ -41,6 +41,11 @@ pub struct Args {
     /// config file's, where neither is given).
     #[arg(long, value_name = "PORT")]
     pub port: Option<String>,
+    /// Device time per wall time of the unit, as `measure --device-speed`: 1 for
+    /// hardware; for a standalone simulated unit running faster than real time, its
+    /// speed factor.
+    #[arg(long, default_value_t = 1.0, hide_short_help = true)]
+    pub device_speed: f64,
     #[command(subcommand)]
     pub report: Option<SurveyCmd>,
 }
@@ -96,8 +101,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             gnss_timeout,
             gnss_override,
             port,
+            device_speed,
             report: None,
         } => {
+            if !(device_speed.is_finite() && device_speed > 0.0) {
+                return Err(usage(format!("--device-speed {device_speed}: must be > 0")));
+            }
             let opts = RunOptions {
                 gnss,
                 gnss_baud,
@@ -107,7 +116,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 port,
                 default_port: std::env::var("GYROCOMPASS_PORT").ok().filter(|p| !p.is_empty()),
             };
-            survey_run(&plan, &opts)
+            survey_run(&plan, &opts, device_speed)
         }
     }
 }
@@ -184,7 +193,9 @@ fn report(
 
 /// The command line's side of a survey: the unit opened with its port arguments,
 /// the crew prompted on the terminal, progress on stderr.
-struct Cli;
+struct Cli {
+    device_speed: f64,
+}
 
 impl survey::Hooks for Cli {
     fn open(
@@ -197,7 +208,7 @@ impl survey::Hooks for Cli {
             port: port.clone(),
             baud,
             address: 1,
-            device_speed: 1.0,
+            device_speed: self.device_speed,
             record: None,
             force: false,
             rs485: false,
@@ -239,21 +250,26 @@ impl survey::Hooks for Cli {
     }
 }
 
-fn survey_run(plan_path: &std::path::Path, opts: &RunOptions) -> anyhow::Result<()> {
-    let out = survey::run::run(plan_path, opts, &mut Cli).map_err(|e| match e {
-        RunError::Usage(m) => usage(m),
-        RunError::Device(m) => anyhow!(DeviceFailure(m)),
-        RunError::Quality(m) => anyhow!(QualityFailure(m)),
-        RunError::Journal(m) => anyhow!(CaptureFailure(m)),
-        RunError::Interrupted(m) => anyhow!(Interrupted(m)),
-        RunError::Output { msg, line } => {
-            // The record is not lost: it goes to stdout.
-            if let Some(l) = line {
-                print_stdout(&l);
+fn survey_run(
+    plan_path: &std::path::Path,
+    opts: &RunOptions,
+    device_speed: f64,
+) -> anyhow::Result<()> {
+    let out =
+        survey::run::run(plan_path, opts, &mut Cli { device_speed }).map_err(|e| match e {
+            RunError::Usage(m) => usage(m),
+            RunError::Device(m) => anyhow!(DeviceFailure(m)),
+            RunError::Quality(m) => anyhow!(QualityFailure(m)),
+            RunError::Journal(m) => anyhow!(CaptureFailure(m)),
+            RunError::Interrupted(m) => anyhow!(Interrupted(m)),
+            RunError::Output { msg, line } => {
+                // The record is not lost: it goes to stdout.
+                if let Some(l) = line {
+                    print_stdout(&l);
+                }
+                anyhow!(OutputFailure(format!("{msg}; the record is on stdout")))
             }
-            anyhow!(OutputFailure(format!("{msg}; the record is on stdout")))
-        }
-    })?;
+        })?;
     let plan = survey::load_plan(plan_path).map_err(usage)?;
     let units = plan.units.unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
     print_stdout(&survey::report_text(&survey::stats(&out.journal.entries), &units));
