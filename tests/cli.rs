@@ -332,6 +332,13 @@ fn a_target_plans_the_dwells_and_the_measurement_stops_at_it() {
         "1s",
     ]);
     assert!(err.contains("--max-time") && err.contains("allow at least"), "{err}");
+    // The flag that was given is named, and one reason shared by every scheme once.
+    let (code, err) = code_and_err(&["plan", "--lat", "55.7", "--dwell", "1s"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--dwell: no scheme has a plan") && err.matches("give at least").count() == 1,
+        "{err}"
+    );
     let (_, err) = code_and_err(&["plan", "--lat", "55.7", "--target", "1″"]);
     assert!(err.contains("a target of 1.0″ (p90) is out of reach for dup4 at 55.7°"), "{err}");
     // Out of reach for one scheme, in reach for another: a plan, and the reason.

@@ -80,8 +80,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // Nothing to plan is an error, as `measure --target` makes it: a script that
     // asks `plan` first learns it from the exit code.
     if !rows.is_empty() && rows.iter().all(|r| r["error"].is_string()) {
-        let why: Vec<&str> = rows.iter().filter_map(|r| r["error"].as_str()).collect();
-        let flag = if a.until.target.is_some() { "--target" } else { "--max-time" };
+        let mut why: Vec<&str> = rows.iter().filter_map(|r| r["error"].as_str()).collect();
+        why.dedup();
+        let flag = match (a.until.target, a.until.max_time_s) {
+            (Some(_), _) => "--target",
+            (None, Some(_)) => "--max-time",
+            (None, None) => "--dwell",
+        };
         return Err(usage(format!("{flag}: no scheme has a plan: {}", why.join("; "))));
     }
     if a.out.json() {
