@@ -211,7 +211,7 @@ impl Incr {
 const EDGE_CLEAR_S: f64 = 2.0;
 
 /// Shortest block between two one-pulse steps that the noise estimate takes, s.
-pub(super) const NOISE_BLOCK_S: f64 = 2.0;
+const NOISE_BLOCK_S: f64 = 2.0;
 
 /// The blocks the noise the data show is judged over, for dwell `d`: blocks of at
 /// least [`NOISE_BLOCK_S`] from one kept one-pulse step to another, where the dwell
