@@ -235,12 +235,12 @@ fn a_failed_measurement_leaves_the_unit_idle_at_position_0() {
     // 55.7°), and a bump 24 s of device time after the unit started: in a dwell or a
     // turn, as the host's connection takes its time (motion or a tilt change), each
     // on a unit of its own.
-    for (scenario, lat, what) in [
-        ("speed=100", "35", "check `latitude` failed"),
-        ("speed=10,bump_at=24", "55.7", "set it steady"),
+    for (speed, fault, lat, what) in [
+        ("100", "", "35", "check `latitude` failed"),
+        ("10", ",bump_at=24", "55.7", "set it steady"),
     ] {
-        let (mut unit, port) = standalone(scenario);
-        let speed = &scenario[6..scenario.find(',').unwrap_or(scenario.len())];
+        let scenario = format!("speed={speed}{fault}");
+        let (mut unit, port) = standalone(&scenario);
         let o = Command::new(bin())
             .args(["measure", "--lat", lat, "--port", &port, "--device-speed", speed])
             .args(["--dwell", "20s", "--preliminary", "3s"])
