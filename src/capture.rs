@@ -77,9 +77,30 @@ pub enum CaptureError {
         /// What is wrong.
         msg: String,
     },
+    /// A stop was requested while a pipe was being read.
+    #[error("capture {path}: interrupted while waiting for data")]
+    Interrupted {
+        /// Path.
+        path: String,
+    },
 }
 
 impl CaptureError {
+    fn from_file(e: crate::files::FileError) -> CaptureError {
+        use crate::files::FileError;
+        match e {
+            FileError::Interrupted { path } => CaptureError::Interrupted { path },
+            FileError::Io { path, source } => CaptureError::Io { path, msg: source.to_string() },
+            FileError::Kind { path, kind, hint } => {
+                CaptureError::Io { path, msg: format!("{kind}, not a regular file{hint}") }
+            }
+            FileError::Idle { path, secs } => {
+                CaptureError::Io { path, msg: format!("no data for {secs} s from the pipe") }
+            }
+            e => CaptureError::Io { path: String::new(), msg: e.to_string() },
+        }
+    }
+
     fn empty_file() -> CaptureError {
         CaptureError::Line {
             line: 1,
@@ -211,9 +232,14 @@ impl Capture {
     pub fn read_header(path: &Path) -> Result<Capture, CaptureError> {
         use std::io::{BufRead, Read};
         let io = |msg: String| CaptureError::Io { path: path.display().to_string(), msg };
-        let f = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
-        if f.metadata().map(|m| m.is_dir()).unwrap_or(false) {
-            return Err(io("a directory, not a capture file".into()));
+        if let Some(c) = piped(path) {
+            return Ok(c);
+        }
+        let f = crate::files::open(path, crate::files::Accept::RegularOrPipe)
+            .map_err(CaptureError::from_file)?;
+        if f.is_pipe() {
+            // A pipe is read once: whole, and kept for the replay that follows.
+            return Capture::read_input(path, f);
         }
         let mut c = Capture::default();
         // Every line bounded: a header line is short, and a file without newlines
@@ -253,13 +279,24 @@ impl Capture {
     }
 
     /// Read and parse a capture file, at most [`MAX_CAPTURE_BYTES`] of it.
+    /// A regular file or a pipe (`<(zcat run.capture.gz)`); a pipe is read once
+    /// and what it gave is kept for the rest of the process, so a command that
+    /// reads its capture twice (`replay`, `report`) reads the pipe once.
     pub fn read(path: &Path) -> Result<Capture, CaptureError> {
-        use std::io::Read;
-        let io = |msg: String| CaptureError::Io { path: path.display().to_string(), msg };
-        let f = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
-        if f.metadata().map(|m| m.is_dir()).unwrap_or(false) {
-            return Err(io("a directory, not a capture file".into()));
+        if let Some(c) = piped(path) {
+            return Ok(c);
         }
+        let f = crate::files::open(path, crate::files::Accept::RegularOrPipe)
+            .map_err(CaptureError::from_file)?;
+        Capture::read_input(path, f)
+    }
+
+    /// Read and parse a capture from an input already open (see [`Capture::read`]).
+    pub fn read_input(path: &Path, f: crate::files::Input) -> Result<Capture, CaptureError> {
+        use std::io::Read;
+        let io =
+            |e: std::io::Error| CaptureError::from_file(crate::files::FileError::from_io(path, e));
+        let pipe = f.is_pipe();
         let mut f = f;
         let mut bytes = vec![0u8; MAGIC.len()];
         let mut got = 0;
@@ -267,7 +304,7 @@ impl Capture {
             match f.read(&mut bytes[got..]) {
                 Ok(0) => break,
                 Ok(k) => got += k,
-                Err(e) => return Err(io(e.to_string())),
+                Err(e) => return Err(io(e)),
             }
         }
         bytes.truncate(got);
@@ -281,11 +318,14 @@ impl Capture {
             });
         }
         // Sized once from the file's length (bounded), not grown by doubling.
-        let len = f.metadata().map(|m| m.len().min(MAX_CAPTURE_BYTES + 1)).unwrap_or(0);
+        let len = f.size_hint().min(MAX_CAPTURE_BYTES + 1);
         bytes.reserve(len as usize);
-        f.take(MAX_CAPTURE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| io(e.to_string()))?;
+        (&mut f).take(MAX_CAPTURE_BYTES + 1).read_to_end(&mut bytes).map_err(io)?;
         if bytes.len() as u64 > MAX_CAPTURE_BYTES {
-            return Err(io(format!("larger than {MAX_CAPTURE_BYTES} bytes: not a capture")));
+            return Err(CaptureError::Io {
+                path: path.display().to_string(),
+                msg: format!("larger than {MAX_CAPTURE_BYTES} bytes: not a capture"),
+            });
         }
         let text = match std::str::from_utf8(&bytes) {
             Ok(t) => t,
@@ -298,8 +338,21 @@ impl Capture {
                 });
             }
         };
-        Capture::parse(text)
+        let c = Capture::parse(text)?;
+        if pipe {
+            PIPED.lock().unwrap_or_else(|e| e.into_inner()).push((path.to_path_buf(), c.clone()));
+        }
+        Ok(c)
     }
+}
+
+/// The captures read from pipes in this process, by path.
+static PIPED: std::sync::Mutex<Vec<(std::path::PathBuf, Capture)>> = std::sync::Mutex::new(vec![]);
+
+/// A capture this process already read from the pipe at `path`.
+fn piped(path: &Path) -> Option<Capture> {
+    let v = PIPED.lock().unwrap_or_else(|e| e.into_inner());
+    v.iter().find(|(p, _)| p == path).map(|(_, c)| c.clone())
 }
 
 /// The provenance lines of a new capture: the program and its version, the

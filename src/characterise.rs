@@ -103,11 +103,7 @@ pub struct ProfileFile {
 impl ProfileFile {
     /// Read and check a profile file.
     pub fn read(path: &std::path::Path) -> Result<ProfileFile, crate::error::InputError> {
-        let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        if meta.len() > 1 << 20 {
-            return Err(format!("{}: larger than 1 MiB; not a profile", path.display()).into());
-        }
-        let s = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let s = crate::files::read_text(path, 1 << 20).map_err(|e| e.to_string())?;
         let f: ProfileFile =
             toml::from_str(&s).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
         // Every figure through the same check as `--set`.
@@ -434,7 +430,7 @@ fn record_into(
 
 /// The header of a checkpoint file: what recorded it, its visits, and the length
 /// of each angle segment that follows it as little-endian f64.
-#[derive(Debug, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CheckpointHeader {
     schema: String,
@@ -445,9 +441,28 @@ struct CheckpointHeader {
     temp_c: Option<(f64, f64)>,
     visits: Vec<Visit>,
     segments: Vec<usize>,
+    /// SHA-256 (hex) of this header with this field empty, its newline and the
+    /// angles: one flipped bit anywhere is found on --resume.
+    #[serde(default)]
+    sha256: String,
 }
 
-const CHECKPOINT_SCHEMA: &str = "gyrocompass/characterise-checkpoint/v1";
+const CHECKPOINT_SCHEMA: &str = "gyrocompass/characterise-checkpoint/v2";
+/// The largest checkpoint read back, bytes (7 days of 100-Hz angles is 484 MB).
+pub const MAX_CHECKPOINT_BYTES: u64 = 1 << 30;
+
+impl CheckpointHeader {
+    /// The digest of this header (with an empty digest field) and `data`.
+    fn digest(&self, data: &[u8]) -> String {
+        use sha2::Digest;
+        let h = CheckpointHeader { sha256: String::new(), ..self.clone() };
+        let mut d = sha2::Sha256::new();
+        d.update(serde_json::to_vec(&h).expect("a header serialises"));
+        d.update(b"\n");
+        d.update(data);
+        d.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+}
 
 /// A record on disk, to resume from: one JSON header line, then the angles.
 pub struct Checkpoint;
@@ -469,14 +484,18 @@ impl Checkpoint {
             temp_c: rec.temp_c,
             visits: rec.visits.iter().filter(|v| v.samples > 1).cloned().collect(),
             segments: rec.segments.iter().filter(|s| s.len() > 1).map(|s| s.len()).collect(),
+            sha256: String::new(),
         };
-        let mut bytes = serde_json::to_vec(&h).map_err(std::io::Error::other)?;
-        bytes.push(b'\n');
+        let mut data = vec![];
         for s in rec.segments.iter().filter(|s| s.len() > 1) {
             for x in s {
-                bytes.extend_from_slice(&x.to_le_bytes());
+                data.extend_from_slice(&x.to_le_bytes());
             }
         }
+        let h = CheckpointHeader { sha256: h.digest(&data), ..h };
+        let mut bytes = serde_json::to_vec(&h).map_err(std::io::Error::other)?;
+        bytes.push(b'\n');
+        bytes.extend_from_slice(&data);
         crate::durable::write_file_atomic(path, &bytes)
     }
 
@@ -487,7 +506,8 @@ impl Checkpoint {
         cfg: &CharacteriseConfig,
         serial: u32,
     ) -> Result<Record, crate::error::InputError> {
-        let bytes = std::fs::read(path).map_err(|e| format!("--resume {}: {e}", path.display()))?;
+        let bytes = crate::files::read(path, crate::files::Accept::Regular, MAX_CHECKPOINT_BYTES)
+            .map_err(|e| format!("--resume {e}"))?;
         let nl = bytes.iter().take(1 << 20).position(|b| *b == b'\n').ok_or_else(|| {
             format!("--resume {}: not a characterise checkpoint (no header line)", path.display())
         })?;
@@ -498,7 +518,15 @@ impl Checkpoint {
             format!("--resume {}: {what}", path.display()).into()
         };
         if h.schema != CHECKPOINT_SCHEMA {
-            return Err(bad(format!("schema `{}`", h.schema)));
+            return Err(bad(format!(
+                "schema `{}`, not `{CHECKPOINT_SCHEMA}` (a checkpoint of another version, without the digest this one checks)",
+                h.schema
+            )));
+        }
+        if h.digest(&bytes[nl + 1..]) != h.sha256 {
+            return Err(bad(
+                "its SHA-256 does not match its contents: the file was changed or damaged after it was written".into(),
+            ));
         }
         if h.serial != serial {
             return Err(bad(format!("recorded on unit {}, this is unit {serial}", h.serial)));
@@ -509,9 +537,20 @@ impl Checkpoint {
                 h.positions, h.visit_s
             )));
         }
+        if h.visits.len() > cfg.positions.len() {
+            return Err(bad(format!(
+                "{} visits recorded, more than the {} of --positions {:?}",
+                h.visits.len(),
+                cfg.positions.len(),
+                cfg.positions
+            )));
+        }
+        if !(h.period_s.is_finite() && h.period_s > 0.0) {
+            return Err(bad(format!("a sample period of {} s (it must be > 0)", h.period_s)));
+        }
         let data = &bytes[nl + 1..];
         let n: usize = h.segments.iter().sum();
-        if data.len() != n * 8 || h.period_s.is_nan() || h.period_s <= 0.0 {
+        if data.len() != n * 8 {
             return Err(bad(format!(
                 "{} bytes of angles where the header says {}",
                 data.len(),

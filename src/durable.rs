@@ -10,7 +10,8 @@ use std::io::Write;
 
 /// Append one record as a single `write` (the line and its newline together, so
 /// concurrent appenders never interleave), under an exclusive lock, then sync.
-pub fn append_record(f: &mut File, line: &str) -> std::io::Result<()> {
+/// Returns whether a last line without its newline was closed first.
+pub fn append_record(f: &mut File, line: &str) -> std::io::Result<bool> {
     f.lock()?;
     let r = write_record(f, line);
     let _ = f.unlock();
@@ -18,12 +19,33 @@ pub fn append_record(f: &mut File, line: &str) -> std::io::Result<()> {
 }
 
 /// Write one record and its newline in a single `write`, then sync (the caller
-/// holds the file's lock).
-pub fn write_record(f: &mut File, line: &str) -> std::io::Result<()> {
-    let mut buf = Vec::with_capacity(line.len() + 1);
+/// holds the file's lock). A write that fails part way (a full disk, a file-size
+/// limit) is undone: the file is cut back to its length before, so the next
+/// record does not join a partial line. A file whose last line has no newline
+/// (left so by something else) gets one first, so this record stands on its own
+/// line. Returns whether that repair was made.
+pub fn write_record(f: &mut File, line: &str) -> std::io::Result<bool> {
+    use std::io::{Seek, SeekFrom};
+    let before = f.metadata().ok().filter(|m| m.is_file()).map(|m| m.len());
+    let mut repaired = false;
+    let mut buf = Vec::with_capacity(line.len() + 2);
+    if let Some(len) = before.filter(|&l| l > 0) {
+        let mut last = [0u8; 1];
+        if std::os::unix::fs::FileExt::read_at(f, &mut last, len - 1).ok() == Some(1)
+            && last[0] != b'\n'
+        {
+            buf.push(b'\n');
+            repaired = true;
+        }
+    }
     buf.extend_from_slice(line.as_bytes());
     buf.push(b'\n');
-    f.write_all(&buf).and_then(|_| f.sync_data())
+    let r = f.write_all(&buf).and_then(|_| f.sync_data());
+    if let (Err(_), Some(len)) = (&r, before) {
+        let _ = f.set_len(len);
+        let _ = f.seek(SeekFrom::Start(len));
+    }
+    r.map(|_| repaired)
 }
 
 /// Write a whole file so that a reader (or a crash) sees the old file or the new

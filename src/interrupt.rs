@@ -25,8 +25,15 @@ pub fn request() {
 }
 
 /// Install the handlers: the first SIGINT, SIGTERM or SIGHUP sets the flag, a
-/// second one exits with 130 at once.
+/// second one exits with 130 at once. SIGXFSZ is ignored, so a write past a
+/// file-size limit (`ulimit -f`) fails as a full disk does, after the result was
+/// printed, instead of killing the process.
 pub fn install() -> std::io::Result<()> {
+    // SAFETY: setting a signal's disposition to SIG_IGN installs no handler code.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
     for sig in [SIGINT, SIGTERM, SIGHUP] {
         // Order matters: the shutdown condition is checked before the flag is set.

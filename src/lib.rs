@@ -11,6 +11,7 @@ pub mod device;
 pub mod durable;
 pub mod earth;
 pub mod error;
+pub mod files;
 pub mod geodesy;
 pub mod gnss;
 pub mod interrupt;

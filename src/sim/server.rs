@@ -10,7 +10,40 @@ use std::time::{Duration, Instant};
 use super::line::LineFaults;
 use super::{Scenario, SimUnit};
 
-/// Serve one byte stream until it closes (TCP) or forever (pty).
+/// Why a standalone unit stopped serving.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// It could not start or its stream failed.
+    #[error("{0}")]
+    Failed(String),
+    /// A stop was requested (SIGINT, SIGTERM, SIGHUP).
+    #[error("the simulated unit was stopped")]
+    Stopped,
+}
+
+impl From<crate::error::InputError> for ServeError {
+    fn from(e: crate::error::InputError) -> ServeError {
+        ServeError::Failed(e.0)
+    }
+}
+
+impl From<String> for ServeError {
+    fn from(e: String) -> ServeError {
+        ServeError::Failed(e)
+    }
+}
+
+/// The stop flag, seen inside a stream's loop.
+#[derive(Debug, thiserror::Error)]
+#[error("stopped")]
+struct Stop;
+
+fn is_stop(e: &io::Error) -> bool {
+    e.get_ref().is_some_and(|e| e.is::<Stop>())
+}
+
+/// Serve one byte stream until it closes (TCP), a stop is requested, or forever
+/// (pty). `between` runs once a loop (a TCP server turns other hosts away there).
 fn serve_stream<S: Read + Write>(
     unit: &mut SimUnit,
     line: &mut LineFaults,
@@ -18,10 +51,15 @@ fn serve_stream<S: Read + Write>(
     speed: f64,
     baud: u32,
     io: &mut S,
+    between: &mut dyn FnMut(),
 ) -> io::Result<()> {
     let mut queue = ReplyQueue::default();
     let mut buf = [0u8; 1024];
     loop {
+        if crate::interrupt::requested() {
+            return Err(io::Error::other(Stop));
+        }
+        between();
         let n = match io.read(&mut buf) {
             Ok(0) => return Ok(()),
             Ok(n) => n,
@@ -79,7 +117,7 @@ pub fn serve_pty(
     sc: &Scenario,
     host_lat_deg: f64,
     ready: impl FnOnce(&str),
-) -> Result<(), crate::error::InputError> {
+) -> Result<(), ServeError> {
     let speed = check_speed(sc)?;
     let (mut master, slave) =
         serialport::TTYPort::pair().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
@@ -94,8 +132,9 @@ pub fn serve_pty(
     let _slave = slave;
     let start = Instant::now();
     loop {
-        match serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut master) {
+        match serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut master, &mut || {}) {
             Ok(()) => {}
+            Err(e) if is_stop(&e) => return Err(ServeError::Stopped),
             Err(e) if e.raw_os_error() == Some(5) => std::thread::sleep(Duration::from_millis(5)),
             Err(e) => return Err(format!("pseudo-terminal: {e}").into()),
         }
@@ -103,29 +142,48 @@ pub fn serve_pty(
 }
 
 /// Listen on `addr`, call `ready` with the bound address, serve one connection at
-/// a time, forever. The unit keeps running between connections.
+/// a time until a stop is requested. The unit keeps running between connections.
+/// A host that connects while another is served is turned away at once (the
+/// connection is closed), as a one-port device server does, so it hears "busy"
+/// and not silence.
 pub fn serve_tcp(
     sc: &Scenario,
     host_lat_deg: f64,
     addr: &str,
     ready: impl FnOnce(&str),
-) -> Result<(), crate::error::InputError> {
+) -> Result<(), ServeError> {
     let speed = check_speed(sc)?;
     let listener = TcpListener::bind(addr).map_err(|e| format!("cannot listen on {addr}: {e}"))?;
     let bound = listener.local_addr().map_err(|e| e.to_string())?.to_string();
+    listener.set_nonblocking(true).map_err(|e| e.to_string())?;
     let mut unit = SimUnit::new(sc, host_lat_deg);
     let mut line = LineFaults::new(sc);
     ready(&bound);
     let start = Instant::now();
-    for conn in listener.incoming() {
-        let mut s = match conn {
-            Ok(s) => s,
+    loop {
+        if crate::interrupt::requested() {
+            return Err(ServeError::Stopped);
+        }
+        let mut s = match listener.accept() {
+            Ok((s, _)) => s,
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(10));
+                continue;
+            }
             Err(_) => continue,
         };
+        let _ = s.set_nonblocking(false);
         let _ = s.set_nodelay(true);
         let _ = s.set_read_timeout(Some(Duration::from_millis(1)));
         unit.reset_line();
-        let _ = serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut s);
+        let mut turn_away = || {
+            while let Ok((other, _)) = listener.accept() {
+                let _ = other.shutdown(std::net::Shutdown::Both);
+            }
+        };
+        match serve_stream(&mut unit, &mut line, start, speed, sc.baud, &mut s, &mut turn_away) {
+            Err(e) if is_stop(&e) => return Err(ServeError::Stopped),
+            _ => {}
+        }
     }
-    Ok(())
 }

@@ -25,26 +25,15 @@ pub struct Journal {
 /// Read a journal; a torn last line (no newline) is moved to `JOURNAL.torn` and cut
 /// off so that appending goes on cleanly. Nothing is deleted.
 pub fn read_journal(path: &Path, repair: bool) -> Result<Journal, crate::error::InputError> {
-    use std::io::Read;
+    use crate::files::{self, Accept, FileError};
     let mut j = Journal::default();
-    let f = match std::fs::File::open(path) {
-        Ok(f) => f,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(j),
-        Err(e) => return Err(format!("cannot read journal {}: {e}", path.display()).into()),
+    let bytes = match files::read(path, Accept::Regular, MAX_JOURNAL_BYTES) {
+        Ok(b) => b,
+        Err(FileError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            return Ok(j)
+        }
+        Err(e) => return Err(format!("journal {e}").into()),
     };
-    match f.metadata() {
-        Ok(m) if m.is_file() => {}
-        _ => return Err(format!("journal {}: not a regular file", path.display()).into()),
-    }
-    let mut bytes = vec![];
-    f.take(MAX_JOURNAL_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot read journal {}: {e}", path.display()))?;
-    if bytes.len() as u64 > MAX_JOURNAL_BYTES {
-        return Err(
-            format!("journal {}: larger than {MAX_JOURNAL_BYTES} bytes", path.display()).into()
-        );
-    }
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(i) => i + 1,
         None => 0,
@@ -160,8 +149,11 @@ pub fn append<T: Serialize>(
     record: &T,
 ) -> Result<String, crate::error::InputError> {
     let line = serde_json::to_string(record).map_err(|e| e.to_string())?;
-    crate::durable::write_record(journal, &line)
-        .map_err(|err| format!("cannot append to journal {}: {err}", path.display()))?;
+    if crate::durable::write_record(journal, &line)
+        .map_err(|err| format!("cannot append to journal {}: {err}", path.display()))?
+    {
+        tracing::warn!(journal = %path.display(), "the journal's last line had no newline: closed it before this entry");
+    }
     Ok(line)
 }
 
@@ -187,6 +179,7 @@ pub fn open_journal(
     }
     let f = OpenOptions::new()
         .create(true)
+        .read(true)
         .append(true)
         .open(path)
         .map_err(|e| format!("journal {}: {e}", path.display()))?;

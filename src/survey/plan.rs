@@ -9,19 +9,7 @@ pub const MAX_PLAN_BYTES: u64 = 1 << 20;
 
 /// Read a plan (at most [`MAX_PLAN_BYTES`]).
 pub fn load_plan(path: &Path) -> Result<Plan, crate::error::InputError> {
-    use std::io::Read;
-    let f = std::fs::File::open(path)
-        .map_err(|e| format!("cannot read plan {}: {e}", path.display()))?;
-    if !f.metadata().map(|m| m.is_file()).unwrap_or(false) {
-        return Err(format!("plan {}: not a regular file", path.display()).into());
-    }
-    let mut text = String::new();
-    f.take(MAX_PLAN_BYTES + 1)
-        .read_to_string(&mut text)
-        .map_err(|e| format!("cannot read plan {}: {e}", path.display()))?;
-    if text.len() as u64 > MAX_PLAN_BYTES {
-        return Err(format!("plan {}: larger than {MAX_PLAN_BYTES} bytes", path.display()).into());
-    }
+    let text = crate::files::read_text(path, MAX_PLAN_BYTES).map_err(|e| format!("plan {e}"))?;
     parse_plan(&text).map_err(|e| format!("plan {}: {e}", path.display()).into())
 }
 

@@ -24,13 +24,16 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Record `inner` to `path` (created or truncated), with provenance lines.
+    /// Record `inner` to `path`, with provenance lines: a new file, created
+    /// exclusively (two recorders cannot both get one name), or with `replace`
+    /// an existing one truncated.
     pub fn create(
         inner: Box<dyn Transport>,
         path: &Path,
+        replace: bool,
         provenance: &[(&str, String)],
     ) -> io::Result<Recorder> {
-        let f = File::create(path)?;
+        let f = if replace { File::create(path)? } else { crate::files::create_new(path)? };
         let mut out = BufWriter::new(f);
         writeln!(out, "{MAGIC}")?;
         for (k, v) in provenance {

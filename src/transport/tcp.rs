@@ -43,7 +43,7 @@ impl Transport for TcpTransport {
         match self.stream.read(buf) {
             Ok(0) => Err(io::Error::new(
                 io::ErrorKind::UnexpectedEof,
-                "the device server closed the connection: check that it is running and serving this unit",
+                "the device server closed the connection: it may be busy with another host (it serves one at a time), or not running",
             )),
             r => {
                 let n = super::timeout_is_empty(r)?;

@@ -34,8 +34,9 @@ pub struct PortArgs {
     /// Record every byte on the wire to this capture file (`docs/capture.md`).
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
-    /// Overwrite an existing --record file.
-    #[arg(long, requires = "record")]
+    /// Replace an existing file this command writes whole: --record, and
+    /// characterise's --profile-out.
+    #[arg(long)]
     pub force: bool,
     /// Put the serial port in the kernel's RS-485 mode (RTS high while sending),
     /// for a UART that drives the transceiver from RTS; not needed with an adapter
@@ -267,7 +268,9 @@ pub fn open_transport(
         OpenError::Scenario(s) | OpenError::Address(s) => usage(s),
         e @ OpenError::Rs485NotSerial(_) => usage(e.to_string()),
         // A capture that cannot be replayed is the capture's failure, not a unit's.
-        e @ OpenError::Replay(_) => anyhow!(CaptureFailure(e.to_string())),
+        OpenError::Replay(gyrocompass::transport::replay::ReplayError::Capture(c)) => {
+            capture_err(c)
+        }
         other => anyhow!(DeviceFailure(other.to_string())),
     })?;
     let lat = (command == "measure").then_some(lat_deg);
@@ -334,16 +337,19 @@ pub fn wrap_recorder(
     if path.is_dir() {
         return Err(usage(format!("--record {}: a directory, not a file", path.display())));
     }
-    if path.exists() && !force {
-        return Err(usage(format!(
-            "--record {}: the file exists; give another name, or --force to overwrite it",
-            path.display()
-        )));
-    }
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let prov = gyrocompass::capture::provenance(command, &argv, lat_deg);
-    let r = gyrocompass::transport::record::Recorder::create(t, path, &prov)
-        .map_err(|e| usage(format!("--record {}: {e}", path.display())))?;
+    let r =
+        gyrocompass::transport::record::Recorder::create(t, path, force, &prov).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::AlreadyExists {
+                usage(format!(
+                    "--record {}: the file exists; give another name, or --force to replace it",
+                    path.display()
+                ))
+            } else {
+                usage(format!("--record {}: {e}", path.display()))
+            }
+        })?;
     Ok(Box::new(r))
 }
 

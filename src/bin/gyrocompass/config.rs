@@ -67,13 +67,15 @@ pub fn path(args: &[String]) -> Option<(PathBuf, bool)> {
 /// command line is parsed and before any thread starts.
 pub fn apply(args: &[String]) -> Result<Option<PathBuf>, String> {
     let Some((p, named)) = path(args) else { return Ok(None) };
-    let text = match std::fs::metadata(&p) {
-        Ok(m) if m.len() > 1 << 20 => {
-            return Err(format!("config {}: larger than 1 MiB", p.display()))
+    use gyrocompass::files::{read_text, FileError};
+    let text = match read_text(&p, 1 << 20) {
+        Ok(t) => t,
+        Err(FileError::Io { source, .. })
+            if !named && source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            return Ok(None)
         }
-        Ok(_) => std::fs::read_to_string(&p).map_err(|e| format!("config {}: {e}", p.display()))?,
-        Err(_) if !named => return Ok(None),
-        Err(e) => return Err(format!("config {}: {e}", p.display())),
+        Err(e) => return Err(format!("config {e}")),
     };
     let c: Config = toml::from_str(&text).map_err(|e| {
         format!(

@@ -59,6 +59,16 @@ pub fn device_err(e: gyrocompass::device::DeviceError) -> anyhow::Error {
     }
 }
 
+/// A capture that cannot be read: exit 5, or 130 when a stop ended the wait for it.
+pub fn capture_err(e: gyrocompass::capture::CaptureError) -> anyhow::Error {
+    match e {
+        e @ gyrocompass::capture::CaptureError::Interrupted { .. } => {
+            anyhow::Error::new(Interrupted(e.to_string()))
+        }
+        e => anyhow::Error::new(CaptureFailure(e.to_string())),
+    }
+}
+
 /// The exit code of an error.
 pub fn exit_code(e: &anyhow::Error) -> u8 {
     if e.downcast_ref::<UsageError>().is_some() {

@@ -114,6 +114,14 @@ pub enum Cmd {
     Manpage(cmd::completions::ManArgs),
 }
 
+impl Cmd {
+    /// Whether the command takes the site's defaults (port, lat, units, profile,
+    /// scheme), so that a broken config must stop it.
+    fn takes_site_defaults(&self) -> bool {
+        !matches!(self, Cmd::Ports(_) | Cmd::Completions(_) | Cmd::Manpage(_) | Cmd::Decode(_))
+    }
+}
+
 /// Run one parsed command.
 pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
     match cmd {
@@ -142,25 +150,40 @@ pub fn dispatch(cmd: Cmd) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    let argv: Vec<String> = std::env::args().collect();
-    if let Err(e) = config::apply(&argv[1..]) {
-        eprintln!("error: {e}");
-        return ExitCode::from(EXIT_USAGE);
+    // First of all, so that a signal at any moment is a request to stop (exit 130),
+    // and a file-size limit is a failed write (exit 6), not a killed process.
+    if let Err(e) = gyrocompass::interrupt::install() {
+        eprintln!("warning: Ctrl-C will not stop the unit cleanly: {e}");
     }
+    let argv: Vec<String> = std::env::args().collect();
+    // A broken site config fails the commands that take its defaults, not
+    // `--help`, `ports` or the ones that need no site.
+    let config_failed = config::apply(&argv[1..]).err();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
             let code = if e.use_stderr() { EXIT_USAGE } else { 0 };
+            if let (Some(c), true) = (&config_failed, e.use_stderr()) {
+                eprintln!("error: {c}");
+            }
             let _ = e.print();
             return ExitCode::from(code);
         }
     };
+    if let Some(e) = config_failed {
+        if cli.cmd.takes_site_defaults() {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_USAGE);
+        }
+        eprintln!("warning: {e} (not needed by this command)");
+    }
+    if gyrocompass::interrupt::requested() {
+        eprintln!("error: interrupted before anything was done");
+        return ExitCode::from(EXIT_INTERRUPTED);
+    }
     if let Err(e) = logging::init_logging(cli.verbose, cli.log_json.as_deref()) {
         eprintln!("error: {e:#}");
         return ExitCode::from(EXIT_USAGE);
-    }
-    if let Err(e) = gyrocompass::interrupt::install() {
-        eprintln!("warning: Ctrl-C will not stop the unit cleanly: {e}");
     }
     let json_errors = matches!(&cli.cmd, Cmd::Measure(m) if m.format.resolve(m.json) == args::Format::Json)
         || matches!(&cli.cmd, Cmd::Replay(_));

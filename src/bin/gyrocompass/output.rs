@@ -31,11 +31,25 @@ pub fn open_for_append(path: &Path, what: &str) -> anyhow::Result<std::fs::File>
     if path.is_dir() {
         return Err(usage(format!("{what} {}: a directory, not a file", path.display())));
     }
-    OpenOptions::new()
+    // Readable too: an append looks at the last byte, to close a line something
+    // else left without its newline. Opened without blocking: a FIFO without a
+    // reader is an error at once, not a hang.
+    use std::os::unix::fs::OpenOptionsExt;
+    let f = OpenOptions::new()
         .create(true)
+        .read(true)
         .append(true)
+        .custom_flags(libc::O_NONBLOCK)
         .open(path)
-        .map_err(|e| usage(format!("{what} {}: {e}", path.display())))
+        .map_err(|e| usage(format!("{what} {}: {e}", path.display())))?;
+    let t = f.metadata().map_err(|e| usage(format!("{what} {}: {e}", path.display())))?;
+    if !t.is_file() {
+        return Err(usage(format!(
+            "{what} {}: not a regular file (records are appended to a file)",
+            path.display()
+        )));
+    }
+    Ok(f)
 }
 
 /// The budget as a table for people.

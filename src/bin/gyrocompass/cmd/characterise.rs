@@ -59,6 +59,42 @@ pub struct Args {
     pub json: bool,
 }
 
+/// The checkpoint and the profile's paths, before any work: the checkpoint is
+/// new (or, with --resume, an existing regular file), the profile's path takes
+/// a new file (an existing one with --force), and each one's directory is
+/// writable.
+fn check_files(a: &Args, force: bool) -> anyhow::Result<()> {
+    use gyrocompass::files;
+    if let Some(c) = &a.checkpoint {
+        let exists = std::fs::symlink_metadata(c).is_ok();
+        if exists && !a.resume {
+            return Err(usage(format!(
+                "--checkpoint {}: the file exists; --resume to go on from it, or give another name",
+                c.display()
+            )));
+        }
+        if !exists && a.resume {
+            return Err(usage(format!("--resume: {} does not exist", c.display())));
+        }
+        if a.resume {
+            files::open(c, files::Accept::Regular)
+                .map_err(|e| usage(format!("--checkpoint {e}")))?;
+        }
+        files::check_writable_dir(c).map_err(|e| usage(format!("--checkpoint {e}")))?;
+    }
+    if let Some(p) = &a.profile_out {
+        let mut inputs = vec![];
+        if let Some(c) = &a.checkpoint {
+            inputs.push(("the --checkpoint file", c.as_path()));
+        }
+        if let Some(c) = &a.from_capture {
+            inputs.push(("the --from-capture file", c.as_path()));
+        }
+        files::check_output(p, force, &inputs).map_err(|e| usage(format!("--profile-out {e}")))?;
+    }
+    Ok(())
+}
+
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     if a.positions.is_empty() || a.positions.iter().any(|p| *p > 15) {
@@ -93,6 +129,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
         _ => return Err(usage("give the unit (--port) or a capture (--from-capture), not both")),
     };
+    // Every file's path is checked before the unit is touched: a bad one costs
+    // nothing, not hours of device time.
+    let force = port.force;
+    check_files(&a, force)?;
     let mut dev = open_device(&port, a.lat, "characterise")?;
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(1000);
@@ -116,17 +156,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
         }
     };
-    if let Some(c) = &a.checkpoint {
-        if c.exists() && !a.resume {
-            return Err(usage(format!(
-                "--checkpoint {}: the file exists; --resume to go on from it, or give another name",
-                c.display()
-            )));
-        }
-        if !c.exists() && a.resume {
-            return Err(usage(format!("--resume: {} does not exist", c.display())));
-        }
-    }
     let info = dev.identify().map_err(device_err);
     let checkpoint_failed = std::cell::Cell::new(None::<String>);
     let rec = info.and_then(|info| {
@@ -199,10 +228,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     // Files after stdout: the result is out whatever happens to them.
     if let Some(p) = &a.profile_out {
-        gyrocompass::durable::write_file_atomic(p, c.profile.to_toml().as_bytes()).map_err(
-            |e| {
-                anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
-            },
+        gyrocompass::files::write_output(p, c.profile.to_toml().as_bytes(), force, &[]).map_err(
+            |e| anyhow!(OutputFailure(format!("the result is on stdout, but --profile-out {e}"))),
         )?;
     }
     if let Some(d) = &a.plot {
@@ -210,9 +237,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let svg = gyrocompass::plot::allan_svg(&c.allan, c.fit.as_ref(), &title)
             .map_err(|e| anyhow!(OutputFailure(e)))?;
         let p = d.join("allan.svg");
-        gyrocompass::durable::write_file_atomic(&p, svg.as_bytes()).map_err(|e| {
-            anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
-        })?;
+        gyrocompass::files::write_output(&p, svg.as_bytes(), true, &[])
+            .map_err(|e| anyhow!(OutputFailure(format!("the result is on stdout, but {e}"))))?;
     }
     if let (Some(f), false) = (&checkpoint_failed, c.interrupted || c.failed.is_some()) {
         return Err(anyhow!(OutputFailure(format!("the result is on stdout, but {f}"))));

@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use crate::args::OutputArgs;
@@ -22,8 +21,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { file, out } = a;
     let json = out.json();
-    let cap = gyrocompass::capture::Capture::read(&file)
-        .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+    let cap = gyrocompass::capture::Capture::read(&file).map_err(capture_err)?;
     if json {
         let header: serde_json::Map<String, serde_json::Value> = cap
             .header

@@ -99,20 +99,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         _ => print_stdout(&line),
     }
     if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
-        gyrocompass::durable::append_record(f, &line).map_err(|e| {
+        let repaired = gyrocompass::durable::append_record(f, &line).map_err(|e| {
             anyhow!(OutputFailure(format!(
-                "the result is on stdout, but it could not be appended to {}: {e}",
+                "the result is on stdout, but it could not be appended to {} (the file is as it was): {e}",
                 path.display()
             )))
         })?;
+        if repaired {
+            eprintln!(
+                "warning: {}: its last line had no newline (an append cut short by something else); this result starts a new line",
+                path.display()
+            );
+        }
     }
     if let Some(d) = &a.plot {
         let p = d.join("measurement.svg");
         let svg = gyrocompass::plot::measurement_svg(&m, &traces)
             .map_err(|e| anyhow!(OutputFailure(e)))?;
-        gyrocompass::durable::write_file_atomic(&p, svg.as_bytes()).map_err(|e| {
-            anyhow!(OutputFailure(format!("the result is on stdout, but {}: {e}", p.display())))
-        })?;
+        gyrocompass::files::write_output(&p, svg.as_bytes(), true, &[])
+            .map_err(|e| anyhow!(OutputFailure(format!("the result is on stdout, but {e}"))))?;
     }
     if let (Some(f), Some(path)) = (capture_fault, &a.port.record) {
         return Err(anyhow!(OutputFailure(format!(

@@ -23,8 +23,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { file, plot } = a;
     // The header only: the replay transport reads and checks the records.
-    let header = gyrocompass::capture::Capture::read_header(&file)
-        .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+    let header = gyrocompass::capture::Capture::read_header(&file).map_err(capture_err)?;
     let argv: Vec<String> =
         serde_json::from_str(header.get("argv").unwrap_or("")).map_err(|_| {
             anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))

@@ -23,20 +23,45 @@ pub struct Args {
     /// Write the HTML record here (one self-contained file that prints on A4).
     #[arg(long, value_name = "OUT.html")]
     pub html: PathBuf,
+    /// Replace an existing --html file (never the input itself).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Write the page at `--html`: a new file, or an existing one with `--force`,
+/// never the input, a device written into and not replaced.
+fn write_page(a: &Args, page: &str) -> anyhow::Result<()> {
+    gyrocompass::files::write_output(
+        &a.html,
+        page.as_bytes(),
+        a.force,
+        &[("the report's input", &a.file)],
+    )
+    .map_err(|e| anyhow!(OutputFailure(format!("--html {e}"))))
 }
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
+    // Nothing is read or run before the page's path is known to take it.
+    gyrocompass::files::check_output(&a.html, a.force, &[("the report's input", &a.file)])
+        .map_err(|e| usage(format!("--html {e}")))?;
     // A capture starts with its magic line; anything else is read as a journal.
-    let mut head = [0u8; 64];
-    let n = std::fs::File::open(&a.file)
-        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
-        .map_err(|e| anyhow!(CaptureFailure(format!("{}: {e}", a.file.display()))))?;
-    if !head[..n].starts_with(gyrocompass::capture::MAGIC.as_bytes()) {
-        return survey_record(&a);
-    }
-    let cap = gyrocompass::capture::Capture::read(&a.file)
-        .map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+    // A pipe (`<(zcat run.capture.gz)`) can only be a capture: it is read once.
+    use gyrocompass::files::{open, Accept};
+    let mut input =
+        open(&a.file, Accept::RegularOrPipe).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+    let cap = if input.is_pipe() {
+        gyrocompass::capture::Capture::read_input(&a.file, input).map_err(capture_err)?
+    } else {
+        let mut head = [0u8; 64];
+        let n = std::io::Read::read(&mut input, &mut head)
+            .map_err(|e| anyhow!(CaptureFailure(format!("{}: {e}", a.file.display()))))?;
+        if !head[..n].starts_with(gyrocompass::capture::MAGIC.as_bytes()) {
+            return survey_record(&a);
+        }
+        drop(input);
+        gyrocompass::capture::Capture::read(&a.file).map_err(capture_err)?
+    };
     let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
         anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", a.file.display())))
     })?;
@@ -57,8 +82,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         done.m.started_utc = d.to_string();
     }
     let html = html(&done.m, &done.traces, &cap, &a.file)?;
-    gyrocompass::durable::write_file_atomic(&a.html, html.as_bytes())
-        .map_err(|e| anyhow!(OutputFailure(format!("{}: {e}", a.html.display()))))?;
+    write_page(&a, &html)?;
     print_stdout(&format!(
         "{}: the record of {} {} at {}",
         a.html.display(),
@@ -183,8 +207,7 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
     h.push_str(&row(&["measured by".into(), esc(&programs.join(", "))]));
     h.push_str(&row(&["lines not trusted".into(), j.bad_lines.len().to_string()]));
     close_page(&mut h);
-    gyrocompass::durable::write_file_atomic(&a.html, h.as_bytes())
-        .map_err(|e| anyhow!(OutputFailure(format!("{}: {e}", a.html.display()))))?;
+    write_page(a, &h)?;
     print_stdout(&format!(
         "{}: the record of {} stations from {}",
         a.html.display(),

@@ -21,6 +21,10 @@ pub struct Args {
     /// Serve on TCP, e.g. 127.0.0.1:4001 (port 0: any free port; the address is printed).
     #[arg(long)]
     pub tcp: Option<String>,
+    /// Let --tcp listen on every interface (0.0.0.0, [::]): the simulated unit
+    /// has no authentication, so this exposes it to the network.
+    #[arg(long, requires = "tcp")]
+    pub all_interfaces: bool,
     /// Scenario as KEY=VALUE,… (the same keys as --port sim:…).
     #[arg(long, default_value = "")]
     pub scenario: String,
@@ -38,11 +42,26 @@ pub struct Args {
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let Args { pty, tcp, scenario, scenario_file, set, lat } = a;
+    let Args { pty, tcp, all_interfaces, scenario, scenario_file, set, lat } = a;
+    if let Some(addr) = &tcp {
+        use std::net::ToSocketAddrs;
+        let every = addr
+            .to_socket_addrs()
+            .map_err(|e| usage(format!("--tcp {addr}: {e}")))?
+            .any(|sa| sa.ip().is_unspecified());
+        if every && !all_interfaces {
+            return Err(usage(format!(
+                "--tcp {addr}: that listens on every interface and exposes an unauthenticated unit to the network; use 127.0.0.1 (or ::1), or add --all-interfaces"
+            )));
+        }
+        if every {
+            eprintln!("warning: --tcp {addr}: the simulated unit listens on every interface, without authentication");
+        }
+    }
     let mut sc = match scenario_file {
         Some(path) => {
-            let text = std::fs::read_to_string(&path)
-                .map_err(|e| usage(format!("cannot read {}: {e}", path.display())))?;
+            let text = gyrocompass::files::read_text(&path, 1 << 20)
+                .map_err(|e| usage(format!("--scenario-file {e}")))?;
             let mut sc: Scenario =
                 toml::from_str(&text).map_err(|e| usage(format!("{}: {e}", path.display())))?;
             if sc.speed == 0.0 {
@@ -77,5 +96,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         return Err(usage("give --pty or --tcp ADDR"));
     };
-    r.map_err(|e| anyhow!(DeviceFailure(e.to_string())))
+    r.map_err(|e| match e {
+        e @ gyrocompass::sim::server::ServeError::Stopped => anyhow!(Interrupted(e.to_string())),
+        e => anyhow!(DeviceFailure(e.to_string())),
+    })
 }

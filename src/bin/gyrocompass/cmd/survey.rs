@@ -79,6 +79,9 @@ pub enum SurveyCmd {
         /// Also write the survey plot (survey.svg) into this directory.
         #[arg(long, value_name = "DIR")]
         plot: Option<PathBuf>,
+        /// Replace an existing --gama or --geojson file (never the journal itself).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -87,9 +90,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     match a {
         Args {
             report:
-                Some(SurveyCmd::Report { journal, json, csv, lines_csv, units, gama, geojson, plot }),
+                Some(SurveyCmd::Report {
+                    journal,
+                    json,
+                    csv,
+                    lines_csv,
+                    units,
+                    gama,
+                    geojson,
+                    plot,
+                    force,
+                }),
             ..
-        } => report(&journal, json, csv, units, &Exports { gama, geojson, plot, lines_csv }),
+        } => report(&journal, json, csv, units, &Exports { gama, geojson, plot, lines_csv, force }),
         Args { plan: None, .. } => {
             Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
         }
@@ -127,6 +140,7 @@ struct Exports {
     gama: Option<PathBuf>,
     geojson: Option<PathBuf>,
     plot: Option<PathBuf>,
+    force: bool,
 }
 
 fn report(
@@ -137,6 +151,14 @@ fn report(
     ex: &Exports,
 ) -> anyhow::Result<()> {
     use gyrocompass::survey;
+    // The files' paths before anything is read: a path that cannot take its file
+    // is said before the report, not after it.
+    for (flag, p) in [("--gama", &ex.gama), ("--geojson", &ex.geojson)] {
+        if let Some(p) = p {
+            gyrocompass::files::check_output(p, ex.force, &[("the survey's journal", journal)])
+                .map_err(|e| usage(format!("{flag} {e}")))?;
+        }
+    }
     let j =
         survey::read_journal(journal, false).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
     for (l, why) in &j.bad_lines {
@@ -159,11 +181,16 @@ fn report(
         print_stdout(&survey::report_text(&st, &units));
     }
     // The files after stdout; each written whole.
-    let write = |p: &std::path::Path, text: &str| {
-        gyrocompass::durable::write_file_atomic(p, text.as_bytes()).map_err(|e| {
-            anyhow!(OutputFailure(format!("the report is on stdout, but {}: {e}", p.display())))
-        })
+    let write_as = |p: &std::path::Path, text: &str, replace: bool| {
+        gyrocompass::files::write_output(
+            p,
+            text.as_bytes(),
+            replace,
+            &[("the survey's journal", journal)],
+        )
+        .map_err(|e| anyhow!(OutputFailure(format!("the report is on stdout, but {e}"))))
     };
+    let write = |p: &std::path::Path, text: &str| write_as(p, text, ex.force);
     if let Some(p) = &ex.gama {
         let (xml, n, left_out) =
             survey::export::gama_local(&st, &format!("gyrocompass {}", env!("CARGO_PKG_VERSION")));
@@ -186,7 +213,8 @@ fn report(
             .map_err(|e| anyhow!(OutputFailure(format!("--plot {}: {e}", d.display()))))?;
         let svg = gyrocompass::plot::survey_svg(&j.entries, &st)
             .map_err(|e| anyhow!(OutputFailure(e)))?;
-        write(&d.join("survey.svg"), &svg)?;
+        // The plot directory is the program's: its survey.svg is drawn anew.
+        write_as(&d.join("survey.svg"), &svg, true)?;
     }
     Ok(())
 }
