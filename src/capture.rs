@@ -183,6 +183,7 @@ impl Capture {
                 match k {
                     "phase" => c.marks.push((line, v.to_string())),
                     "end" => c.end = Some(v.to_string()),
+                    "link-error" => c.marks.push((line, rest.to_string())),
                     _ if c.records.is_empty() => c.header.push((k.to_string(), v.to_string())),
                     _ => c.marks.push((line, rest.to_string())),
                 }

@@ -28,6 +28,10 @@ pub struct Verdict {
     pub passed: bool,
     /// What was seen, on failure (or a note on success).
     pub detail: String,
+    /// Whether a failure is the unit's: false when the line damaged or lost
+    /// frames during the run, so a missing or unexpected reply may be the line's
+    /// (a conformance verdict needs a clean line).
+    pub judged: bool,
 }
 
 /// Raw frames to and from a unit.
@@ -36,6 +40,9 @@ struct Probe {
     address: u8,
     seq: u8,
     decoder: Decoder,
+    /// Frames the line damaged (a bad CRC from the unit) and requests that
+    /// needed another attempt: the line's trouble, not the unit's.
+    trouble: u32,
 }
 
 /// A reply frame: its header and payload.
@@ -69,8 +76,10 @@ impl Probe {
             let slice = (deadline - self.t.clock()).min(Duration::from_millis(5));
             let n = self.t.recv(&mut buf, slice).map_err(|e| format!("the port failed: {e}"))?;
             for &b in &buf[..n] {
-                if let Some(Ok(f)) = self.decoder.push(b) {
-                    return Ok(Some((f.header, f.payload().to_vec())));
+                match self.decoder.push(b) {
+                    Some(Ok(f)) => return Ok(Some((f.header, f.payload().to_vec()))),
+                    Some(Err(_)) => self.trouble += 1,
+                    None => {}
                 }
             }
         }
@@ -103,7 +112,10 @@ impl Probe {
                     return Message::decode(h.msg_type, &p)
                         .map_err(|e| format!("{}: undecodable reply: {e}", msg.msg_type().name()))
                 }
-                Err(e) => last = e,
+                Err(e) => {
+                    self.trouble += 1;
+                    last = e
+                }
             }
         }
         Err(format!("{}: {last}", msg.msg_type().name()))
@@ -206,7 +218,7 @@ const RULES: &[(&str, &str, Check)] = &[
 
 /// Run every rule against the unit behind `t` at `address`.
 pub fn run(t: Box<dyn Transport>, address: u8) -> Vec<Verdict> {
-    let mut p = Probe { t, address, seq: 0x40, decoder: Decoder::new() };
+    let mut p = Probe { t, address, seq: 0x40, decoder: Decoder::new(), trouble: 0 };
     // A unit still busy from an earlier session is waited for, a run stopped.
     if let Ok(st) = p.until_idle(20.0) {
         if st.run_id != 0 {
@@ -221,9 +233,20 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Vec<Verdict> {
             Ok(d) => (true, d),
             Err(d) => (false, d),
         };
-        out.push(Verdict { rule, title, passed, detail });
+        out.push(Verdict { rule, title, passed, detail, judged: true });
     }
     let _ = p.t.finish("conformance");
+    // On a line that damaged or lost frames, a failure may be the line's (and a
+    // rule after it may find the unit in a state a lost reply left): not judged.
+    if p.trouble > 0 {
+        for v in out.iter_mut().filter(|v| !v.passed) {
+            v.judged = false;
+            v.detail = format!(
+                "{} (not judged: the line damaged or lost {} frames in this run)",
+                v.detail, p.trouble
+            );
+        }
+    }
     out
 }
 

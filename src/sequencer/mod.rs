@@ -578,6 +578,24 @@ impl<'a> Sequencer<'a> {
                 solve::MIN_DWELL_S
             )));
         }
+        // A multi-position scheme splits the dwell over its positions, and each
+        // turn and lock costs about a second of the short dwell that follows: each
+        // needs the shortest dwell's length, or its data are too few to solve.
+        if let crate::scheme::Scheme::Multi(n) = self.cfg.scheme {
+            let each = crate::scheme::plan(self.cfg.scheme, 0, self.cfg.dwell_s)
+                .iter()
+                .map(|d| d.dwell_s)
+                .fold(f64::INFINITY, f64::min);
+            if each < solve::MIN_DWELL_S {
+                return Err(MeasureError::Config(format!(
+                    "the multi:{n} scheme splits a dwell of {} s into {} dwells of {each:.2} s; each needs at least {} s: give a dwell of at least {} s",
+                    self.cfg.dwell_s,
+                    2 * n,
+                    solve::MIN_DWELL_S,
+                    solve::MIN_DWELL_S * n as f64
+                )));
+            }
+        }
         if t.preliminary_s.is_nan() || t.preliminary_s < 1.0 {
             return Err(MeasureError::Config(format!(
                 "a preliminary dwell of {} s is too short: give at least 1 s",

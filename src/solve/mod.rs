@@ -294,7 +294,7 @@ pub struct Solution {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
     /// |latitude| beyond [`MAX_LATITUDE_DEG`], or not a number.
-    #[error("latitude {0}° is outside ±80°: near the poles cos φ leaves too little horizontal Earth rate for a meaningful azimuth")]
+    #[error("{}", latitude_message(*.0))]
     Latitude(f64),
     /// An input is NaN or infinite.
     #[error("input `{0}` is not a finite number")]
@@ -317,6 +317,15 @@ pub enum SolveError {
 }
 
 /// Validate a latitude in degrees for the method.
+fn latitude_message(lat_deg: f64) -> String {
+    if lat_deg.is_finite() {
+        format!("latitude {lat_deg}° is outside ±80°: near the poles cos φ leaves too little horizontal Earth rate for a meaningful azimuth")
+    } else {
+        format!("latitude {lat_deg} is not a number of degrees: give one within ±80°")
+    }
+}
+
+/// Check a site latitude, degrees: finite, and within ±[`MAX_LATITUDE_DEG`].
 pub fn check_latitude_deg(lat_deg: f64) -> Result<(), SolveError> {
     if !lat_deg.is_finite() || lat_deg.abs() > MAX_LATITUDE_DEG {
         return Err(SolveError::Latitude(lat_deg));

@@ -56,6 +56,7 @@ pub fn read_journal(path: &Path, repair: bool) -> Result<Journal, crate::error::
             Some(ENTRY_SCHEMA) => {
                 let e: Entry =
                     serde_json::from_value(v).map_err(|e| format!("not trusted: {e}"))?;
+                e.check().map_err(|why| format!("not trusted: {why}"))?;
                 let key = if e.id.is_empty() {
                     format!("{}#{}", e.station, e.repeat)
                 } else {

@@ -240,3 +240,42 @@ pub struct Entry {
     /// The measurement.
     pub measurement: Measurement,
 }
+
+impl Entry {
+    /// Whether the entry's figures are possible: an azimuth in 0–360°, a σ and a
+    /// p90 that are finite and positive, a latitude within ±90°, pitch and roll
+    /// within ±90°. A journal is a file anyone can edit; an impossible figure
+    /// makes the line untrusted rather than a wrong statistic.
+    pub fn check(&self) -> Result<(), String> {
+        let m = &self.measurement;
+        let a = &m.azimuth;
+        let in_circle = |x: f64| x.is_finite() && (0.0..360.0).contains(&x);
+        let sigma = |x: f64| x.is_finite() && x > 0.0 && x <= 180.0;
+        if !in_circle(a.deg) {
+            return Err(format!("azimuth {}° is not in 0–360°", a.deg));
+        }
+        if !sigma(a.sigma_deg) {
+            return Err(format!("azimuth σ {}° is not a positive angle", a.sigma_deg));
+        }
+        if let Some(p) = a.p90_deg.filter(|p| !sigma(*p)) {
+            return Err(format!("azimuth p90 {p}° is not a positive angle"));
+        }
+        for (name, t) in [("pitch", &m.pitch), ("roll", &m.roll)] {
+            if !(t.deg.is_finite() && t.deg.abs() <= 90.0)
+                || !(t.sigma_deg.is_finite() && t.sigma_deg >= 0.0)
+            {
+                return Err(format!("{name} {}° ± {}° is not possible", t.deg, t.sigma_deg));
+            }
+        }
+        if !(m.latitude_deg.is_finite() && m.latitude_deg.abs() <= 90.0) {
+            return Err(format!("latitude {}° is not a latitude", m.latitude_deg));
+        }
+        if let Some(g) = self.grid_azimuth_deg.filter(|g| !g.is_finite()) {
+            return Err(format!("grid azimuth {g}° is not a number"));
+        }
+        if let Some(k) = self.known_azimuth_deg.filter(|k| !in_circle(*k)) {
+            return Err(format!("known azimuth {k}° is not in 0–360°"));
+        }
+        Ok(())
+    }
+}

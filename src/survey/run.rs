@@ -340,9 +340,8 @@ fn measure_one(
 ) -> Result<bool, RunError> {
     let profile = s.profile_with(position.lat_sigma_arcsec).map_err(RunError::Usage)?;
     // A simulated unit gets its own seed per station and repeat, as a real setup
-    // gets its own noise.
-    let port =
-        s.port.reseeded(|seed| seed.wrapping_mul(1000).wrapping_add(si as u64 * 10 + r as u64));
+    // gets its own noise: distinct for every (station, repeat) of one seed.
+    let port = s.port.reseeded(|seed| run_seed(seed, si, r));
     let (timing, dwell_s, stop) = s
         .plan_at(position.lat_deg, &profile)
         .map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
@@ -492,4 +491,34 @@ pub fn run(
     }
     let journal = read_journal(&path, false).map_err(|e| RunError::Journal(e.into()))?;
     Ok(Outcome { journal, journal_path: path, skipped })
+}
+
+/// The seed of one station's repeat: SplitMix64's finaliser (a bijection of u64)
+/// over the station and repeat packed into one word, mixed into the survey's
+/// seed and finalised again, so no two (station, repeat) pairs of one survey
+/// share a seed (`seed·1000 + station·10 + repeat` made station A's 11th repeat
+/// station B's 1st).
+pub fn run_seed(seed: u64, station: usize, repeat: u32) -> u64 {
+    fn mix(mut z: u64) -> u64 {
+        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    mix(seed ^ mix(((station as u64) << 32) | repeat as u64))
+}
+
+#[cfg(test)]
+mod seed_tests {
+    #[test]
+    fn no_two_repeats_of_a_survey_share_a_seed() {
+        let mut seen = std::collections::HashSet::new();
+        for st in 0..50 {
+            for r in 1..=50 {
+                assert!(seen.insert(super::run_seed(7, st, r)), "station {st} repeat {r}");
+            }
+        }
+        // The case that collided: station 0 repeat 11 and station 1 repeat 1.
+        assert_ne!(super::run_seed(1, 0, 11), super::run_seed(1, 1, 1));
+    }
 }

@@ -69,6 +69,18 @@ impl Recorder {
         }
     }
 
+    /// A failure of the line itself (the unit or its server gone), recorded so
+    /// that a replay ends as the recording did: `# link-error: OP KIND MESSAGE`.
+    fn link_error(&mut self, op: &str, e: &io::Error) {
+        if self.failed.is_some() {
+            return;
+        }
+        let msg = e.to_string().replace('\n', " ");
+        let r =
+            writeln!(self.out, "# link-error: {op} {:?} {msg}", e.kind()).and_then(|_| self.sync());
+        self.check(r);
+    }
+
     /// A record of `bytes` at `t` of the transport's clock.
     fn line(&mut self, t: Duration, dir: char, bytes: &[u8]) {
         if self.failed.is_some() {
@@ -84,11 +96,21 @@ impl Transport for Recorder {
     fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
         let t = self.inner.clock();
         self.line(t, '>', bytes);
-        self.inner.send(bytes)
+        let r = self.inner.send(bytes);
+        if let Err(e) = &r {
+            self.link_error("send", e);
+        }
+        r
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        let n = self.inner.recv(buf, timeout)?;
+        let n = match self.inner.recv(buf, timeout) {
+            Ok(n) => n,
+            Err(e) => {
+                self.link_error("recv", &e);
+                return Err(e);
+            }
+        };
         if n > 0 {
             // Stamped when the bytes arrived, the instant the turnaround counts from
             // (not after this call returned: a busy host would shorten the gap

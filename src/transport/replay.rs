@@ -26,6 +26,8 @@ pub struct ReplayTransport {
     pending: Option<(usize, usize)>,
     now: Duration,
     path: String,
+    /// The recorded link errors already given back (their capture lines).
+    errors_given: Vec<usize>,
 }
 
 /// The message of a replay mismatch (an `io::Error` of kind `InvalidData`).
@@ -41,7 +43,46 @@ impl ReplayTransport {
 
     /// Replay a parsed capture.
     pub fn from_capture(cap: Capture, path: &str) -> ReplayTransport {
-        ReplayTransport { cap, next: 0, pending: None, now: Duration::ZERO, path: path.to_string() }
+        ReplayTransport {
+            cap,
+            next: 0,
+            pending: None,
+            now: Duration::ZERO,
+            path: path.to_string(),
+            errors_given: vec![],
+        }
+    }
+
+    /// The link error the recording has for `op` ("send" or "recv") at this
+    /// point (after the last record used, before the next), given back once, so a
+    /// replay fails as the recorded command did, with the same error.
+    fn recorded_error(&mut self, op: &str) -> Option<io::Error> {
+        let after = self.next.checked_sub(1).map(|k| self.cap.records[k].line).unwrap_or(0);
+        let before = self.peek().map(|r| r.line).unwrap_or(usize::MAX);
+        let prefix = format!("link-error: {op} ");
+        let (line, rest) = self.cap.marks.iter().find_map(|(l, t)| {
+            (*l > after && *l < before && !self.errors_given.contains(l))
+                .then(|| t.strip_prefix(&prefix))
+                .flatten()
+                .map(|r| (*l, r.to_string()))
+        })?;
+        self.errors_given.push(line);
+        let (kind, msg) = rest.split_once(' ').unwrap_or((rest.as_str(), ""));
+        use io::ErrorKind as K;
+        let kind = [
+            K::UnexpectedEof,
+            K::BrokenPipe,
+            K::ConnectionReset,
+            K::ConnectionAborted,
+            K::NotConnected,
+            K::TimedOut,
+            K::PermissionDenied,
+            K::NotFound,
+        ]
+        .into_iter()
+        .find(|k| format!("{k:?}") == kind)
+        .unwrap_or(K::Other);
+        Some(io::Error::new(kind, format!("{msg} (as recorded at line {line})")))
     }
 
     fn peek(&self) -> Option<&Record> {
@@ -68,7 +109,11 @@ impl Transport for ReplayTransport {
             Some(r) if r.dir == Dir::ToUnit && self.cap.bytes(r) == bytes => {
                 self.now = Duration::from_secs_f64(r.t_s.max(0.0)).max(self.now);
                 self.next += 1;
-                Ok(())
+                // The recorded send failed after its bytes were recorded.
+                match self.recorded_error("send") {
+                    Some(e) => Err(e),
+                    None => Ok(()),
+                }
             }
             Some(r) if r.dir == Dir::ToUnit => {
                 let torn = self.next + 1 == self.cap.records.len() && self.cap.end.is_none();
@@ -110,6 +155,9 @@ impl Transport for ReplayTransport {
             }
         }
         let Some((k, off)) = self.pending else {
+            if let Some(e) = self.recorded_error("recv") {
+                return Err(e);
+            }
             // The recording has no reply here: the original waited out its timeout.
             self.now += timeout;
             return Ok(0);

@@ -52,6 +52,18 @@ pub fn open_for_append(path: &Path, what: &str) -> anyhow::Result<std::fs::File>
     Ok(f)
 }
 
+/// Make (or take) the directory `--plot DIR` names, before any work; a file of
+/// that name is said to be one, not "File exists".
+pub fn plot_dir(d: &Path) -> Result<(), String> {
+    if std::fs::symlink_metadata(d).is_ok() && !d.is_dir() {
+        return Err(format!(
+            "--plot {}: it exists and is not a directory (the plots go into a directory)",
+            d.display()
+        ));
+    }
+    std::fs::create_dir_all(d).map_err(|e| format!("--plot {}: {e}", d.display()))
+}
+
 /// The budget as a table for people.
 pub fn budget_table(b: &Budget, lat: f64, prof: &Profile, scheme: &str, dwell_s: f64) -> String {
     let mut s = format!(

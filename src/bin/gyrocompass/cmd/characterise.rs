@@ -109,7 +109,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let base = Profile::by_name(&a.profile).map_err(usage)?;
     if let Some(d) = &a.plot {
-        std::fs::create_dir_all(d).map_err(|e| usage(format!("--plot {}: {e}", d.display())))?;
+        plot_dir(d).map_err(usage)?;
     }
     let cfg = CharacteriseConfig {
         positions: a.positions.clone(),

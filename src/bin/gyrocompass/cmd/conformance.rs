@@ -29,7 +29,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         let mut s = String::new();
         for v in &verdicts {
-            let mark = if v.passed { "pass" } else { "FAIL" };
+            let mark = match (v.passed, v.judged) {
+                (true, _) => "pass",
+                (false, true) => "FAIL",
+                (false, false) => "n/j ",
+            };
             s.push_str(&format!("{mark}  {:<4} {}", v.rule, v.title));
             if !v.detail.is_empty() {
                 s.push_str(&format!("\n            {}", v.detail));
@@ -39,12 +43,19 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         s.push_str(&format!("{} of {} rules pass", verdicts.len() - failed.len(), verdicts.len()));
         print_stdout(&s);
     }
+    let judged: Vec<&str> =
+        verdicts.iter().filter(|v| !v.passed && v.judged).map(|v| v.rule).collect();
     if failed.is_empty() {
         Ok(())
+    } else if judged.is_empty() {
+        Err(anyhow!(DeviceFailure(format!(
+            "rule(s) {} not passed on a line that damaged or lost frames: the unit is not judged; run conformance on a clean line",
+            failed.join(", ")
+        ))))
     } else {
         Err(anyhow!(DeviceFailure(format!(
             "the unit breaks protocol rule(s) {} (docs/protocol.md §10)",
-            failed.join(", ")
+            judged.join(", ")
         ))))
     }
 }

@@ -214,10 +214,20 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         return_home: !a.no_return,
         stop,
     };
+    if let (Some(r), Some(o)) = (&a.port.record, &a.output) {
+        let same = r == o
+            || matches!((std::fs::canonicalize(r), std::fs::canonicalize(o)), (Ok(x), Ok(y)) if x == y);
+        if same {
+            return Err(usage(format!(
+                "--record and --output both name {}: the capture and the results file must be two files",
+                r.display()
+            )));
+        }
+    }
     // Every output is opened before the unit is touched: a bad path costs nothing.
     let out_file = a.output.as_deref().map(|p| open_for_append(p, "--output")).transpose()?;
     if let Some(d) = &a.plot {
-        std::fs::create_dir_all(d).map_err(|e| usage(format!("--plot {}: {e}", d.display())))?;
+        plot_dir(d).map_err(usage)?;
     }
     let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
     let fine = gyrocompass::scheme::plan(scheme, 0, dwell_s).len();

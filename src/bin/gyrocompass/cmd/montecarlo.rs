@@ -106,6 +106,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let list = |s: &str| {
         s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>()
     };
+    for (flag, v) in
+        [("--profile", &profile), ("--lat", &lat), ("--scheme", &scheme), ("--drift", &drift)]
+    {
+        if list(v).is_empty() {
+            return Err(usage(format!(
+                "{flag} `{v}`: give at least one value (a comma-separated list)"
+            )));
+        }
+    }
     let mut configs = vec![];
     for p in list(&profile) {
         Profile::by_name(&p).map_err(usage)?;

@@ -49,6 +49,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let q = arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
     let timing = a.until.timing(a.preliminary_s);
     let mut rows = vec![];
+    if a.scheme.split(',').all(|s| s.trim().is_empty()) {
+        return Err(usage(format!(
+            "--scheme `{}`: give at least one scheme (classic, symmetric, multi, multi:N; a comma-separated list)",
+            a.scheme
+        )));
+    }
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let scheme = Scheme::parse(name).map_err(usage)?;
         let chosen = if let Some(t) = a.until.target {

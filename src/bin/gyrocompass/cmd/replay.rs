@@ -44,6 +44,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
         anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
     })?;
+    check_header(&header, &cli.cmd, &file)?;
     let none = || Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())));
     match cli.cmd {
         Cmd::Replay(_)
@@ -57,6 +58,51 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         Cmd::Sim(_) | Cmd::Montecarlo(_) => none(),
         cmd => crate::dispatch(cmd),
     }
+}
+
+/// A capture is evidence: its header's own fields must agree with each other, or
+/// it was edited. The recorded command (`# command:`) is the one `# argv:` runs,
+/// and a measurement's `# latitude_deg:` is the latitude its `--lat` gives.
+pub fn check_header(
+    header: &gyrocompass::capture::Capture,
+    cmd: &Cmd,
+    file: &std::path::Path,
+) -> anyhow::Result<()> {
+    let edited = |what: String| {
+        anyhow!(CaptureFailure(format!(
+            "{}: {what}: the header was edited after recording, and is not replayed",
+            file.display()
+        )))
+    };
+    let name = match cmd {
+        Cmd::Measure(_) => "measure",
+        Cmd::Characterise(_) => "characterise",
+        Cmd::Conformance(_) => "conformance",
+        Cmd::Info(_) => "info",
+        Cmd::Status(_) => "status",
+        Cmd::Rotate(_) => "rotate",
+        Cmd::Reset(_) => "reset",
+        Cmd::SelfTest(_) => "self-test",
+        _ => "",
+    };
+    if let Some(c) = header.get("command").map(str::trim) {
+        if !name.is_empty() && c != name {
+            return Err(edited(format!("`# command: {c}` but `# argv:` runs `{name}`")));
+        }
+    }
+    if let (Cmd::Measure(m), Some(l)) = (cmd, header.get("latitude_deg")) {
+        let recorded: f64 = l
+            .trim()
+            .parse()
+            .map_err(|_| edited(format!("`# latitude_deg: {l}` is not a number")))?;
+        if !m.lat.auto && (recorded - m.lat.deg).abs() > 1e-9 {
+            return Err(edited(format!(
+                "`# latitude_deg: {recorded}` but `# argv:` gives --lat {}",
+                m.lat.deg
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The recorded command line (`# argv:`), with its port replaced by the capture and

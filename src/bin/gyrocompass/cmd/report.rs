@@ -70,6 +70,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
         anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
     })?;
+    super::replay::check_header(&cap, &cli.cmd, &a.file)?;
     let Cmd::Measure(m_args) = cli.cmd else {
         return Err(usage(format!(
             "{}: not a capture of `measure` (a report is a measurement's record)",

@@ -209,8 +209,7 @@ fn report(
         write(p, &serde_json::to_string_pretty(&survey::export::geojson(&st))?)?;
     }
     if let Some(d) = &ex.plot {
-        std::fs::create_dir_all(d)
-            .map_err(|e| anyhow!(OutputFailure(format!("--plot {}: {e}", d.display()))))?;
+        plot_dir(d).map_err(|e| anyhow!(OutputFailure(e)))?;
         let svg = gyrocompass::plot::survey_svg(&j.entries, &st)
             .map_err(|e| anyhow!(OutputFailure(e)))?;
         // The plot directory is the program's: its survey.svg is drawn anew.
