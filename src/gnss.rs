@@ -269,11 +269,13 @@ pub fn wait_for_fix(
     })
 }
 
-/// Open a receiver: `file:PATH` (a log), or a serial port at `baud`.
+/// Open a receiver: `file:PATH` (a log or a pipe), or a serial port at `baud`.
 pub fn open_receiver(spec: &str, baud: u32) -> Result<Box<dyn Read>, GnssError> {
     let err = |msg: String| GnssError::Io { source_name: spec.into(), msg };
     if let Some(path) = spec.strip_prefix("file:") {
-        let f = std::fs::File::open(path).map_err(|e| err(e.to_string()))?;
+        // A log, or a pipe (`gpspipe -r | …`), read in waits a signal ends.
+        let f = crate::files::open(std::path::Path::new(path), crate::files::Accept::RegularOrPipe)
+            .map_err(|e| err(e.to_string()))?;
         return Ok(Box::new(std::io::BufReader::new(f)));
     }
     let port = serialport::new(spec, baud)

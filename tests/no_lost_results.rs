@@ -55,23 +55,39 @@ fn a_bad_output_path_is_refused_before_the_unit_is_touched() {
 
 #[test]
 fn a_full_disk_after_the_result_keeps_it_on_stdout_with_exit_6() {
-    // --output on a full disk.
-    let o = measure(&["--port", "sim", "--output", "/dev/full"]);
+    // --output on a full disk: a file-size limit below the record's length.
+    let d = tmp("full");
+    let out = d.join("full.jsonl");
+    let _ = std::fs::remove_file(&out);
+    let o = Command::new("bash")
+        .args(["-c", "ulimit -f 1; exec \"$@\"", "_", bin(), "measure", "--lat", "55.7"])
+        .args(["--dwell", "10s", "--preliminary", "2s", "--port", "sim", "--output"])
+        .arg(&out)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
     assert!(stdout_json(&o)["azimuth"]["deg"].is_number());
     assert!(stderr(&o).contains("the result is on stdout"), "{}", stderr(&o));
     // stdout itself on a full disk: not silent.
-    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
-    let o = Command::new(bin())
-        .args(["measure", "--lat", "55.7", "--port", "sim"])
+    let o = Command::new("bash")
+        .args(["-c", "ulimit -f 1; exec \"$@\" > \"$0\""])
+        .arg(d.join("stdout.json"))
+        .args([bin(), "measure", "--lat", "55.7", "--port", "sim"])
         .args(SHORT)
-        .stdout(Stdio::from(full))
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
     assert!(stderr(&o).contains("standard output could not be written"), "{}", stderr(&o));
     // The JSON log on a full disk: not silent either.
-    let o = measure(&["--port", "sim", "--log-json", "/dev/full"]);
+    let log = d.join("log.jsonl");
+    let _ = std::fs::remove_file(&log);
+    let o = Command::new("bash")
+        .args(["-c", "ulimit -f 1; exec \"$@\"", "_", bin(), "-v", "measure", "--lat", "55.7"])
+        .args(["--port", "sim", "--log-json"])
+        .arg(&log)
+        .args(SHORT)
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(6), "{}", stderr(&o));
     assert!(stdout_json(&o)["azimuth"]["deg"].is_number());
     // A closed pipe stays quiet.
@@ -348,7 +364,17 @@ fn a_plan_whose_simulated_unit_names_its_seed_runs() {
         })
         .collect();
     assert_eq!(ports.len(), 3);
-    assert!(ports[0].contains("seed=5001") && ports[2].contains("seed=5011"), "{ports:?}");
+    // Each is the plan's seed mixed with its station and repeat, and no two agree.
+    let derived: Vec<u64> = (0..3)
+        .flat_map(|st| (1..=3).map(move |r| gyrocompass::survey::run::run_seed(5, st, r)))
+        .collect();
+    for p in &ports {
+        assert!(derived.iter().any(|s| p.contains(&format!("seed={s}\""))), "{ports:?}");
+    }
+    let mut unique = ports.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), 3, "{ports:?}");
 }
 
 #[test]

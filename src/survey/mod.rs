@@ -249,32 +249,37 @@ impl Entry {
     pub fn check(&self) -> Result<(), String> {
         let m = &self.measurement;
         let a = &m.azimuth;
+        // An absurd figure shown as 1e308, not as 309 digits.
+        let g =
+            |x: f64| if x.is_finite() && x.abs() < 1e6 { x.to_string() } else { format!("{x:e}") };
         let in_circle = |x: f64| x.is_finite() && (0.0..360.0).contains(&x);
         let sigma = |x: f64| x.is_finite() && x > 0.0 && x <= 180.0;
         if !in_circle(a.deg) {
-            return Err(format!("azimuth {}° is not in 0–360°", a.deg));
+            return Err(format!("azimuth {}° is not in 0–360°", g(a.deg)));
         }
         if !sigma(a.sigma_deg) {
-            return Err(format!("azimuth σ {}° is not a positive angle", a.sigma_deg));
+            return Err(format!("azimuth σ {}° is not a positive angle", g(a.sigma_deg)));
         }
         if let Some(p) = a.p90_deg.filter(|p| !sigma(*p)) {
-            return Err(format!("azimuth p90 {p}° is not a positive angle"));
+            return Err(format!("azimuth p90 {}° is not a positive angle", g(p)));
         }
         for (name, t) in [("pitch", &m.pitch), ("roll", &m.roll)] {
-            if !(t.deg.is_finite() && t.deg.abs() <= 90.0)
-                || !(t.sigma_deg.is_finite() && t.sigma_deg >= 0.0)
-            {
-                return Err(format!("{name} {}° ± {}° is not possible", t.deg, t.sigma_deg));
+            let possible = t.deg.is_finite()
+                && t.deg.abs() <= 90.0
+                && t.sigma_deg.is_finite()
+                && t.sigma_deg >= 0.0;
+            if !possible {
+                return Err(format!("{name} {}° ± {}° is not possible", g(t.deg), g(t.sigma_deg)));
             }
         }
         if !(m.latitude_deg.is_finite() && m.latitude_deg.abs() <= 90.0) {
-            return Err(format!("latitude {}° is not a latitude", m.latitude_deg));
+            return Err(format!("latitude {}° is not a latitude", g(m.latitude_deg)));
         }
-        if let Some(g) = self.grid_azimuth_deg.filter(|g| !g.is_finite()) {
-            return Err(format!("grid azimuth {g}° is not a number"));
+        if let Some(x) = self.grid_azimuth_deg.filter(|x| !x.is_finite()) {
+            return Err(format!("grid azimuth {}° is not a number", g(x)));
         }
         if let Some(k) = self.known_azimuth_deg.filter(|k| !in_circle(*k)) {
-            return Err(format!("known azimuth {k}° is not in 0–360°"));
+            return Err(format!("known azimuth {}° is not in 0–360°", g(k)));
         }
         Ok(())
     }

@@ -259,6 +259,9 @@ pub fn open_transport(
     if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
         return Err(usage(format!("--device-speed {}: must be > 0", p.device_speed)));
     }
+    if p.force && p.record.is_none() && command != "characterise" {
+        return Err(usage("--force replaces an existing --record file: give --record FILE"));
+    }
     let opts = OpenOptions { baud: p.baud, device_speed: p.device_speed, rs485: p.rs485 };
     let port = match &p.port {
         PortAddress::Serial(s) if s == "auto" => auto_port(p.baud)?,

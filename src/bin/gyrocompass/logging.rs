@@ -1,11 +1,8 @@
 //! Logging: compact human lines on stderr, optionally JSON lines to a file; a
 //! failed write to the file is remembered for the exit code.
 
-use std::fs::OpenOptions;
 use std::io::Write;
 use std::path::Path;
-
-use crate::exit::usage;
 
 /// Logs on stderr (compact, human) and optionally as JSON lines to a file.
 pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()> {
@@ -33,11 +30,7 @@ pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()>
         .with_target(false);
     let json = match json_file {
         Some(p) => {
-            let f = OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(p)
-                .map_err(|e| usage(format!("--log-json {}: {e}", p.display())))?;
+            let f = crate::output::open_for_append(p, "--log-json")?;
             Some(
                 tracing_subscriber::fmt::layer()
                     .json()

@@ -65,6 +65,12 @@ pub struct Args {
 /// writable.
 fn check_files(a: &Args, force: bool) -> anyhow::Result<()> {
     use gyrocompass::files;
+    let record = a.port.as_ref().and_then(|p| p.record.as_ref());
+    if force && record.is_none() && a.profile_out.is_none() {
+        return Err(usage(
+            "--force replaces an existing --record or --profile-out file: give one of them",
+        ));
+    }
     if let Some(c) = &a.checkpoint {
         let exists = std::fs::symlink_metadata(c).is_ok();
         if exists && !a.resume {

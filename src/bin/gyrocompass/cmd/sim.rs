@@ -45,10 +45,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { pty, tcp, all_interfaces, scenario, scenario_file, set, lat } = a;
     if let Some(addr) = &tcp {
         use std::net::ToSocketAddrs;
+        // An address that does not resolve fails at bind, as a unit's port would.
         let every = addr
             .to_socket_addrs()
-            .map_err(|e| usage(format!("--tcp {addr}: {e}")))?
-            .any(|sa| sa.ip().is_unspecified());
+            .map(|mut it| it.any(|sa| sa.ip().is_unspecified()))
+            .unwrap_or(false);
         if every && !all_interfaces {
             return Err(usage(format!(
                 "--tcp {addr}: that listens on every interface and exposes an unauthenticated unit to the network; use 127.0.0.1 (or ::1), or add --all-interfaces"
