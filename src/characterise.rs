@@ -722,3 +722,51 @@ pub fn analyse(
         warnings,
     })
 }
+
+#[cfg(test)]
+mod checkpoint_tests {
+    use super::*;
+
+    fn cfg() -> CharacteriseConfig {
+        CharacteriseConfig {
+            positions: vec![0, 8],
+            visit_s: 60.0,
+            base: Profile::by_name("dup4").unwrap(),
+        }
+    }
+
+    fn rec(period_s: f64) -> Record {
+        Record {
+            visits: vec![],
+            segments: vec![vec![0.0, 1e-6, 2e-6, 3e-6]],
+            period_s,
+            temp_c: None,
+            interrupted: false,
+            failed: None,
+            run: None,
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_reads_back_and_says_what_is_wrong_with_a_bad_one() {
+        let d = std::env::temp_dir().join(format!("gc-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("c");
+        let _ = std::fs::remove_file(&p);
+        Checkpoint::write(&p, &rec(0.01), &cfg(), 7).unwrap();
+        let back = Checkpoint::read(&p, &cfg(), 7).unwrap();
+        assert_eq!(back.segments, rec(0.01).segments);
+        // A period of 0 (its digest intact) is named as such, not as a byte count.
+        Checkpoint::write(&p, &rec(0.0), &cfg(), 7).unwrap();
+        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
+        assert!(e.contains("sample period of 0 s"), "{e}");
+        // One flipped bit anywhere: the digest says so.
+        Checkpoint::write(&p, &rec(0.01), &cfg(), 7).unwrap();
+        let mut b = std::fs::read(&p).unwrap();
+        let last = b.len() - 1;
+        b[last] ^= 0x40;
+        std::fs::write(&p, &b).unwrap();
+        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
+        assert!(e.contains("SHA-256"), "{e}");
+    }
+}

@@ -269,6 +269,32 @@ mod files_and_signals {
     use super::*;
     use std::io::{BufRead, BufReader, Write};
 
+    /// A short measurement on the in-process simulated unit, JSON on stdout.
+    const SHORT: [&str; 10] = [
+        "measure",
+        "--lat",
+        "55.7",
+        "--port",
+        "sim",
+        "--dwell",
+        "10s",
+        "--preliminary",
+        "2s",
+        "--json",
+    ];
+
+    /// A standalone simulated unit on loopback TCP: the child and its `tcp:` port.
+    fn standalone(speed: u32) -> (std::process::Child, String) {
+        let mut srv = gc(&["sim", "--tcp", "127.0.0.1:0", "--scenario", &format!("speed={speed}")])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut addr = String::new();
+        BufReader::new(srv.stdout.take().unwrap()).read_line(&mut addr).unwrap();
+        (srv, format!("tcp:{}", addr.trim()))
+    }
+
     fn here(name: &str) -> PathBuf {
         let d = dir().join("files");
         std::fs::create_dir_all(&d).unwrap();
@@ -499,27 +525,14 @@ mod files_and_signals {
         let o = here("results.jsonl");
         let _ = std::fs::remove_file(&o);
         let os = o.to_str().unwrap();
-        let m = [
-            "measure",
-            "--lat",
-            "55.7",
-            "--port",
-            "sim",
-            "--dwell",
-            "10s",
-            "--preliminary",
-            "2s",
-            "--json",
-            "--output",
-            os,
-        ];
+        let m = [&SHORT[..], &["--output", os]].concat();
         assert_eq!(out(&m).0, 0);
         let one = std::fs::read(&o).unwrap();
         // Under a file-size limit just above the file: the result still reaches
         // stdout, exit 6, and the file is exactly as it was.
         let lim = (one.len() / 1024 + 1).to_string();
         let mut c = Command::new("bash");
-        c.args(["-c", "ulimit -f \"$1\"; shift; exec \"$@\"", "_", &lim, bin()]).args(m);
+        c.args(["-c", "ulimit -f \"$1\"; shift; exec \"$@\"", "_", &lim, bin()]).args(&m);
         let r = c.env("GYROCOMPASS_CONFIG", "").output().unwrap();
         assert_eq!(r.status.code(), Some(6), "{}", String::from_utf8_lossy(&r.stderr));
         let first = String::from_utf8_lossy(&r.stdout).lines().next().unwrap_or("").to_string();
@@ -546,19 +559,8 @@ mod files_and_signals {
         let _ = std::fs::remove_file(&cap);
         let r = Command::new("bash")
             .args(["-c", "ulimit -f 20; exec \"$@\"", "_", bin()])
-            .args([
-                "measure",
-                "--lat",
-                "55.7",
-                "--port",
-                "sim",
-                "--dwell",
-                "10s",
-                "--preliminary",
-                "2s",
-                "--json",
-                "--record",
-            ])
+            .args(SHORT)
+            .arg("--record")
             .arg(&cap)
             .env("GYROCOMPASS_CONFIG", "")
             .output()
@@ -575,24 +577,11 @@ mod files_and_signals {
         let _ = std::fs::remove_file(&cap);
         let kids: Vec<_> = (0..6)
             .map(|_| {
-                gc(&[
-                    "measure",
-                    "--lat",
-                    "55.7",
-                    "--port",
-                    "sim",
-                    "--dwell",
-                    "10s",
-                    "--preliminary",
-                    "2s",
-                    "--json",
-                    "--record",
-                    cap.to_str().unwrap(),
-                ])
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap()
+                gc(&[&SHORT[..], &["--record", cap.to_str().unwrap()]].concat())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .spawn()
+                    .unwrap()
             })
             .collect();
         let codes: Vec<i32> =
@@ -708,16 +697,9 @@ mod files_and_signals {
 
     #[test]
     fn a_capture_that_ends_in_a_link_failure_replays_to_the_same_exit() {
-        let mut srv = gc(&["sim", "--tcp", "127.0.0.1:0", "--scenario", "speed=50"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let mut addr = String::new();
-        BufReader::new(srv.stdout.take().unwrap()).read_line(&mut addr).unwrap();
+        let (mut srv, port) = standalone(50);
         let cap = here("cut.capture");
         let _ = std::fs::remove_file(&cap);
-        let port = format!("tcp:{}", addr.trim());
         let mut m = gc(&[
             "measure",
             "--lat",
@@ -773,17 +755,9 @@ mod files_and_signals {
     #[test]
     fn the_standalone_unit_stops_on_its_first_signal_turns_a_second_host_away_and_binds_loopback() {
         for sig in ["-TERM", "-INT", "-HUP"] {
-            let mut srv = gc(&["sim", "--tcp", "127.0.0.1:0", "--scenario", "speed=20"])
-                .stdout(Stdio::piped())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap();
-            let mut addr = String::new();
-            let mut r = BufReader::new(srv.stdout.take().unwrap());
-            r.read_line(&mut addr).unwrap();
+            let (mut srv, port) = standalone(20);
             if sig == "-TERM" {
                 // One host is served; a second one hears "busy".
-                let port = format!("tcp:{}", addr.trim());
                 let mut first = gc(&[
                     "measure",
                     "--lat",
