@@ -335,6 +335,16 @@ struct Helmert {
 }
 
 impl Helmert {
+    /// The reverse transformation as the standard and EPSG define it for this
+    /// method: every parameter's sign changed.
+    const fn reversed(&self) -> Helmert {
+        Helmert {
+            t: [-self.t[0], -self.t[1], -self.t[2]],
+            r: [-self.r[0], -self.r[1], -self.r[2]],
+            m_ppm: -self.m_ppm,
+        }
+    }
+
     fn matrix(&self) -> nalgebra::Matrix3<f64> {
         let k = std::f64::consts::PI / 180.0 / 3600.0;
         let (wx, wy, wz) = (self.r[0] * k, self.r[1] * k, self.r[2] * k);
@@ -348,9 +358,14 @@ const SK42_TO_PZ9011: Helmert =
 /// GOST 32453-2017, SK-95 → PZ-90.11.
 const SK95_TO_PZ9011: Helmert =
     Helmert { t: [24.457, -130.784, -81.538], r: [-0.00230, 0.00354, -0.13421], m_ppm: -0.22800 };
-/// GOST 32453-2017, PZ-90.11 → WGS-84 (G1150).
-const PZ9011_TO_WGS84: Helmert =
+/// GOST 32453-2017, WGS-84 (G1150) → PZ-90.11: the direction the standard gives
+/// this set in. Composed with SK-42 → PZ-90.11 through its reverse, it gives
+/// EPSG:5044's parameters exactly (23.57, −140.95, −79.80 m; 0, −0.35, −0.79″;
+/// −0.22 ppm), and with SK-95 EPSG:5043's.
+const WGS84_TO_PZ9011: Helmert =
     Helmert { t: [-0.013, 0.106, 0.022], r: [-0.00230, 0.00354, -0.00421], m_ppm: -0.008 };
+/// PZ-90.11 → WGS-84 (G1150): the reverse of [`WGS84_TO_PZ9011`].
+const PZ9011_TO_WGS84: Helmert = WGS84_TO_PZ9011.reversed();
 
 fn to_ecef(ell: &Ellipsoid, lat: f64, lon: f64, h: f64) -> nalgebra::Vector3<f64> {
     let e2 = ell.f * (2.0 - ell.f);

@@ -54,8 +54,9 @@ fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
         "/fixtures/geodesy/datum_reference.csv"
     ))
     .unwrap();
-    let (mut same, mut epsg, mut gsk) = (0, 0, 0);
-    let (mut worst_same, mut worst_epsg, mut worst_gsk): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let (mut same, mut epsg, mut gsk, mut gost) = (0, 0, 0, 0);
+    let (mut worst_same, mut worst_epsg, mut worst_gsk, mut worst_gost): (f64, f64, f64, f64) =
+        (0.0, 0.0, 0.0, 0.0);
     for line in text.lines().filter(|l| !l.starts_with('#') && !l.starts_with("kind")) {
         let f: Vec<&str> = line.split(',').collect();
         let datum = match f[1] {
@@ -77,6 +78,20 @@ fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
             assert!((p.convergence_deg - g).abs() < 1e-6, "{line}: γ {}", p.convergence_deg);
             worst_gsk = worst_gsk.max(d);
             gsk += 1;
+        } else if f[0] == "e5044" || f[0] == "e5043" {
+            // EPSG's own GOST-derived sets (Pulkovo 1942 / 1995 to WGS 84, EPSG:5044 and
+            // EPSG:5043), inside their area of use: the program's composed chain is
+            // the same transformation. (With the PZ-90.11 → WGS-84 step's sign wrong
+            // it was 0.44 m off.)
+            assert!(
+                d < 0.001,
+                "{line}: {} {} is {d} m from EPSG:{}",
+                p.easting_m,
+                p.northing_m,
+                &f[0][1..]
+            );
+            worst_gost = worst_gost.max(d);
+            gost += 1;
         } else if f[0] == "same" {
             // The same parameters: PROJ and this program agree to far below 0.1 m.
             assert!(d < 0.1, "{line}: {} {} is {d} m off", p.easting_m, p.northing_m);
@@ -85,15 +100,18 @@ fn sk42_and_sk95_gauss_kruger_from_wgs84_agree_with_proj() {
             worst_same = worst_same.max(d);
             same += 1;
         } else {
-            // EPSG's own transformation for Russia is another parameter set (GOST R
-            // 51794-2008 for SK-42): metres apart, as docs/survey.md states.
-            assert!(d < 10.0, "{line}: {d} m from EPSG");
+            // PROJ's default operation for EPSG:284nn / 200nn at these points is
+            // EPSG:5044 / 5043 (docs/survey.md): the same transformation.
+            assert!(d < 0.001, "{line}: {d} m from PROJ's default EPSG operation");
             worst_epsg = worst_epsg.max(d);
             epsg += 1;
         }
     }
-    assert!(same >= 200 && epsg >= 100 && gsk >= 100, "{same}, {epsg} and {gsk} points");
-    eprintln!("{same} points against the same parameters: worst {worst_same:.4} m; {epsg} against EPSG: worst {worst_epsg:.2} m; {gsk} GSK-2011 against EPSG: worst {worst_gsk:.4} m");
+    assert!(
+        same >= 200 && epsg >= 100 && gsk >= 100 && gost >= 100,
+        "{same}, {epsg}, {gsk} and {gost} points"
+    );
+    eprintln!("{same} points against the same parameters: worst {worst_same:.4} m; {gost} against EPSG:5044/5043: worst {worst_gost:.6} m; {epsg} against PROJ's default EPSG operation: worst {worst_epsg:.6} m; {gsk} GSK-2011 against EPSG: worst {worst_gsk:.4} m");
 }
 
 #[test]
