@@ -356,6 +356,12 @@ fn piped(path: &Path) -> Option<Capture> {
     v.iter().find(|(p, _)| p == path).map(|(_, c)| c.clone())
 }
 
+/// The revision of the measurement method a capture was made with (`# method:`),
+/// so a replay runs the method as recorded: 2 closes the classic scheme with a
+/// check dwell (`--heading-check`); a capture without the line is of revision 1,
+/// which had none.
+pub const METHOD_REVISION: u32 = 2;
+
 /// The provenance lines of a new capture: the program and its version, the
 /// command and its arguments as JSON (what `replay` re-runs), the host's UTC date,
 /// and the site latitude where the command has one.
@@ -367,6 +373,7 @@ pub fn provenance(
     let date = crate::report::utc_now();
     let mut prov = vec![
         ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
+        ("method", METHOD_REVISION.to_string()),
         ("command", command.to_string()),
         ("argv", serde_json::to_string(argv).unwrap_or_default()),
         ("date", date),

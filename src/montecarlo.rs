@@ -288,9 +288,17 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         };
         (by, e.to_string())
     })?;
+    // A bump (`--fault bump_at=…,bump_az=…`) before the last dwell ended turned the
+    // housing: the result is judged against the heading it has at the end, where
+    // the crew uses it.
+    let end_s = m.phases.last().map_or(0.0, |p| p.start_s + p.duration_s);
+    let truth = match sc.bump_at {
+        Some(t) if t <= end_s => az + sc.bump_az,
+        _ => az,
+    };
     Ok(Run {
         lat: m.latitude_sigma_deg.map(|s| (m.latitude_deg - cfg.lat_deg - plan.lat_error_deg, s)),
-        err_deg: wrap_rad_pi((m.azimuth.deg - az).to_radians()).to_degrees(),
+        err_deg: wrap_rad_pi((m.azimuth.deg - truth).to_radians()).to_degrees(),
         sigma_deg: m.azimuth.sigma_deg,
         p90_deg: m.azimuth.p90_deg.unwrap_or(f64::NAN),
         wall_s: t.elapsed().as_secs_f64(),

@@ -70,6 +70,10 @@ pub enum DwellKind {
     Out(u8),
     /// A multi-position dwell on the way back, at this position.
     Back(u8),
+    /// The classic scheme's closing dwell back at its first fine position: not in
+    /// the azimuth, only compared with that dwell, so a turn of the housing about
+    /// the vertical during the reversal is seen (`heading_change`).
+    Check,
 }
 
 impl std::fmt::Display for DwellKind {
@@ -83,6 +87,7 @@ impl std::fmt::Display for DwellKind {
             DwellKind::Plus2 => write!(f, "plus2"),
             DwellKind::Out(p) => write!(f, "p{p:02}a"),
             DwellKind::Back(p) => write!(f, "p{p:02}b"),
+            DwellKind::Check => write!(f, "check"),
         }
     }
 }
@@ -141,6 +146,38 @@ pub struct Timing {
     /// A classic measurement dwells first at whichever of "+" and "−" is the
     /// shorter turn from the last preliminary dwell.
     pub nearer_first: bool,
+    /// The classic scheme's closing check dwell back at its first fine position:
+    /// its only defence against a turn of the housing during the reversal
+    /// (docs/error-budget.md, "A knock during the reversal").
+    pub check: CheckDwell,
+}
+
+/// How long the classic scheme's closing check dwell is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CheckDwell {
+    /// None.
+    Off,
+    /// This long, s of device time.
+    Fixed(f64),
+    /// This share of the "+" dwell (at least [`MIN_CHECK_S`]).
+    Share(f64),
+}
+
+/// The check dwell's share of the "+" dwell by default: 60 s at the seed's 230 s,
+/// with its turn back 14 % of a default measurement's device time.
+pub const DEFAULT_CHECK_SHARE: f64 = 60.0 / 230.0;
+/// The shortest check dwell, s.
+pub const MIN_CHECK_S: f64 = 2.0;
+
+impl CheckDwell {
+    /// Its length for a "+" dwell of `dwell_s`, s (0: none).
+    pub fn seconds(&self, dwell_s: f64) -> f64 {
+        match *self {
+            CheckDwell::Off => 0.0,
+            CheckDwell::Fixed(s) => s,
+            CheckDwell::Share(k) => (k * dwell_s).max(MIN_CHECK_S),
+        }
+    }
 }
 
 /// The seed's preliminary dwell, s (brief §2: 10 s at the initial position).
@@ -161,6 +198,7 @@ impl Timing {
             preliminary_s,
             whole_second_start: true,
             nearer_first: false,
+            check: CheckDwell::Share(DEFAULT_CHECK_SHARE),
         }
     }
 
@@ -173,11 +211,13 @@ impl Timing {
             preliminary_s,
             whole_second_start: false,
             nearer_first: true,
+            check: CheckDwell::Share(DEFAULT_CHECK_SHARE),
         }
     }
 
     /// The fine dwells of `scheme` in the order this timing takes them, from the
-    /// last preliminary position.
+    /// last preliminary position, and the classic scheme's closing check dwell
+    /// (back at the first fine position) unless [`Timing::check`] is off.
     pub fn order(&self, scheme: Scheme, plus_position: u8, dwell_s: f64) -> Vec<PlannedDwell> {
         let mut p = plan(scheme, plus_position, dwell_s);
         let from = self.preliminary_positions[1];
@@ -187,7 +227,20 @@ impl Timing {
         {
             p.swap(0, 1);
         }
+        let check_s = self.check.seconds(dwell_s);
+        if scheme == Scheme::Classic && check_s > 0.0 {
+            p.push(PlannedDwell {
+                kind: DwellKind::Check,
+                position: p[0].position,
+                dwell_s: check_s,
+            });
+        }
         p
+    }
+
+    /// The same timing without the closing check dwell.
+    pub fn without_check(&self) -> Timing {
+        Timing { check: CheckDwell::Off, ..self.clone() }
     }
 }
 

@@ -84,7 +84,8 @@ fn check(m: &serde_json::Value, truth: f64) {
     // A single run: within 3 × p90 (p ≈ 1e-6 of failing by chance).
     assert!(e.abs() < 3.0 * p90, "error {e}° vs p90 {p90}°");
     assert_eq!(m["device"]["simulated"], true);
-    assert_eq!(m["phases"].as_array().unwrap().len(), 4);
+    // Two preliminaries, "+", "−" and the closing check dwell.
+    assert_eq!(m["phases"].as_array().unwrap().len(), 5);
 }
 
 #[test]

@@ -149,7 +149,9 @@ fn every_scheme_measures_within_its_bound_and_reports_the_schema() {
         assert_eq!(m.phases[0].name, "preliminary");
         let names: Vec<&str> = m.phases.iter().map(|p| p.name.as_str()).collect();
         match scheme {
-            Scheme::Classic => assert_eq!(names, ["preliminary", "preliminary", "plus", "minus"]),
+            Scheme::Classic => {
+                assert_eq!(names, ["preliminary", "preliminary", "plus", "minus", "check"])
+            }
             Scheme::Symmetric => assert_eq!(names[2..], ["plus", "minus", "plus2"]),
             Scheme::Multi(_) => assert_eq!(names.len(), 2 + 32),
         }
@@ -210,7 +212,11 @@ fn line_faults_give_the_same_azimuth_or_a_clear_error() {
         let m = run(&format!("{base},{faults}"), cfg(Scheme::Classic))
             .unwrap_or_else(|e| panic!("{faults}: {e}"));
         // The dwells sit on the unit's own timeline, whatever the link did.
-        let starts = |m: &Measurement| m.phases.iter().map(|p| p.start_s).collect::<Vec<_>>();
+        // (The check dwell after them starts on a whole second after its turn, which
+        // a slow link may move by one: it is not in the azimuth.)
+        let starts = |m: &Measurement| {
+            m.phases.iter().filter(|p| p.name != "check").map(|p| p.start_s).collect::<Vec<_>>()
+        };
         assert_eq!(starts(&m), starts(&clean), "{faults}: dwell windows");
         // Retries delay a ROTATE by some ms, which moves the gyro's pulse phase:
         // a dwell's count may differ by one pulse (the budget's quantisation term),
@@ -279,8 +285,9 @@ fn bump_during_plus_is_detected_and_can_be_retried() {
         m.warnings
     );
     assert!(m.phases[0].start_s > 120.0, "{:?}", m.phases[0]);
-    // The bump turned the housing by bump_az = 0.5°.
-    assert!(err_deg(&m, 38.0).abs() < m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
+    // The bump turned the housing by bump_az = 0.5°: the result is the new heading
+    // (within 2.5 × p90: a correct bar fails that once in 10⁴ runs).
+    assert!(err_deg(&m, 38.0).abs() < 2.5 * m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
 }
 
 fn rejected_by(e: &MeasureError) -> Vec<String> {
@@ -297,7 +304,11 @@ fn a_tilt_step_outside_any_dwell_is_refused_or_measured_again() {
     for (at, tilt) in [(29.5, 1.0), (265.0, 1.0), (265.0, 0.2), (15.5, 0.5)] {
         let spec = format!("seed=3,bump_at={at},bump_az=0,bump_tilt={tilt}");
         let e = run(&spec, cfg(Scheme::Classic)).unwrap_err();
-        assert_eq!(rejected_by(&e), ["tilt_consistency"], "{spec}: {e}");
+        // A tilt step also moves the check dwell's rate (the SA's elevation takes
+        // a share of the vertical Earth rate): the heading check may see it too.
+        let by = rejected_by(&e);
+        assert_eq!(by[0], "tilt_consistency", "{spec}: {e}");
+        assert!(by[1..].iter().all(|c| c == "heading_change"), "{spec}: {e}");
         assert!(e.is_quality());
         assert!(e.to_string().contains("re-level"), "{e}");
         let mut c = cfg(Scheme::Classic);
@@ -338,7 +349,7 @@ fn a_latitude_the_gyro_disagrees_with_is_refused() {
     // A clean run passes every check, and says so.
     let m = run("seed=3", cfg(Scheme::Classic)).unwrap();
     let names: Vec<&str> = m.quality.checks.iter().map(|c| c.name.as_str()).collect();
-    assert_eq!(names, ["tilt_consistency", "latitude", "gyro_noise"]);
+    assert_eq!(names, ["tilt_consistency", "latitude", "gyro_noise", "heading_change"]);
     assert!(m.quality.checks.iter().all(|c| c.passed), "{:?}", m.quality.checks);
 }
 
@@ -475,4 +486,43 @@ fn a_unit_quieter_than_its_profile_is_measured_not_refused() {
         let profile_noise = m.budget_a_priori.term(Term::GyroNoise).unwrap();
         assert!(noise < profile_noise && noise > 3.0 * r * profile_noise, "seed {seed}");
     }
+}
+
+#[test]
+fn a_knock_during_the_reversal_is_refused_by_the_heading_check_and_can_be_measured_again() {
+    use gyrocompass::scheme::CheckDwell;
+    // "+" 31–261 s, the reversal 261–270 s, "−" 270–500 s, the check dwell 509–569 s.
+    // The housing turns by 2° about the vertical alone: no accelerometer sees it.
+    let spec = "seed=4,bump_at=265.5,bump_az=2,bump_tilt=0";
+    let e = run(spec, cfg(Scheme::Classic)).unwrap_err();
+    assert_eq!(rejected_by(&e), ["heading_change"], "{e}");
+    assert!(e.is_quality());
+    assert!(e.to_string().contains("about the vertical"), "{e}");
+    // Without the check dwell the same knock passes as a confident wrong answer,
+    // halfway between the two headings: what the check is for.
+    let mut off = cfg(Scheme::Classic);
+    off.timing.check = CheckDwell::Off;
+    let m = run(spec, off).unwrap();
+    assert!(err_deg(&m, 39.5).abs() > 3.0 * m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
+    // With a retry every dwell is measured again, at the heading the crew will use.
+    let mut c = cfg(Scheme::Classic);
+    c.retry_on_motion = 1;
+    let m = run(spec, c).unwrap();
+    assert!(
+        m.warnings.iter().any(|w| w.contains("every dwell measured again")),
+        "{:?}",
+        m.warnings
+    );
+    assert!(err_deg(&m, 39.5).abs() < 2.5 * m.azimuth.p90_deg.unwrap(), "{:?}", m.azimuth);
+    // The symmetric scheme's second "+" sees it at no extra device time.
+    let e = run("seed=4,bump_at=150.5,bump_az=2,bump_tilt=0", cfg(Scheme::Symmetric)).unwrap_err();
+    assert_eq!(rejected_by(&e), ["heading_change"], "{e}");
+    // A clean run passes it, and the check dwell is not in the azimuth: the same
+    // result as without it.
+    let with = run("seed=4", cfg(Scheme::Classic)).unwrap();
+    let mut off = cfg(Scheme::Classic);
+    off.timing.check = CheckDwell::Off;
+    let without = run("seed=4", off).unwrap();
+    assert_eq!(with.azimuth.deg, without.azimuth.deg);
+    assert_eq!(with.phases.last().unwrap().name, "check");
 }

@@ -215,8 +215,15 @@ repeats = 2
         let p90_arcmin = m["azimuth"]["p90_deg"].as_f64().unwrap() * 60.0;
         assert!(p90_arcmin <= 20.0, "{p90_arcmin}′");
         assert!((m["phases"][0]["duration_s"].as_f64().unwrap() - 3.0).abs() < 0.05);
-        *time_at.entry(e["station"].as_str().unwrap().into()).or_default() +=
-            m["duration_s"].as_f64().unwrap();
+        // The fine dwells' time (the check dwell's is the same everywhere).
+        let fine: f64 = m["phases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| !matches!(p["name"].as_str(), Some("preliminary" | "check")))
+            .map(|p| p["duration_s"].as_f64().unwrap())
+            .sum();
+        *time_at.entry(e["station"].as_str().unwrap().into()).or_default() += fine;
     }
     // Further north the Earth rate's horizontal part is smaller: longer dwells.
     assert!(time_at["S60"] > 1.8 * time_at["S35"], "{time_at:?}");

@@ -443,8 +443,21 @@ impl<'a> Sequencer<'a> {
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
         let mut fine = vec![];
         let mut order = timing.order(self.cfg.scheme, plus, self.cfg.dwell_s);
-        let last = order.len() - 1;
-        let rule = self.cfg.stop.clone().filter(|_| StopRule::applies_to(self.cfg.scheme));
+        // The stop rule ends the last dwell of the scheme, not the check after it,
+        // and leaves the check its time within the limit.
+        let last = order.iter().rposition(|d| d.kind != DwellKind::Check).expect("a fine dwell");
+        let check_cost = order.iter().filter(|d| d.kind == DwellKind::Check).fold(0.0, |t, d| {
+            t + d.dwell_s
+                + crate::solve::target::expected_turn_s(
+                    crate::scheme::steps_between(order[last].position, d.position),
+                    &timing,
+                )
+        });
+        let rule =
+            self.cfg.stop.clone().filter(|_| StopRule::applies_to(self.cfg.scheme)).map(|mut r| {
+                r.max_time_s = (r.max_time_s - check_cost).max(r.max_time_s / 2.0);
+                r
+            });
         for k in 0..order.len() {
             let mut d = order[k].clone();
             let plan_s = d.dwell_s;
@@ -469,11 +482,11 @@ impl<'a> Sequencer<'a> {
             if let DwellEnd::Balance(..) = end {
                 // The dwells after it are planned as long as it turned out.
                 let len = a.dwell.duration_s();
-                for later in &mut order[k + 1..] {
+                for later in order[k + 1..].iter_mut().filter(|d| d.kind != DwellKind::Check) {
                     later.dwell_s = len;
                 }
             }
-            if progress.wants_live() || self.cfg.stop.is_some() {
+            if d.kind != DwellKind::Check && (progress.wants_live() || self.cfg.stop.is_some()) {
                 self.live_fine.push(a.dwell.clone());
             }
             fine.push(a);
@@ -495,9 +508,10 @@ impl<'a> Sequencer<'a> {
             self.check_boot()?;
             progress.phase(Phase::Solve, "solve", self.position, 0.0);
             self.dev.mark("solve");
+            let is_check = |a: &&Acquired| a.dwell.label == DwellKind::Check.to_string();
             let mut input = SolveInput {
                 preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
-                dwells: fine.iter().map(|a| a.dwell.clone()).collect(),
+                dwells: fine.iter().filter(|a| !is_check(a)).map(|a| a.dwell.clone()).collect(),
                 lat_rad: self.cfg.lat_deg.to_radians(),
                 pulse_rad: self.info().pulse_rad(),
                 profile: self.cfg.profile.clone(),
@@ -511,7 +525,20 @@ impl<'a> Sequencer<'a> {
                     input.profile.lat_sigma_arcsec = sigma.to_degrees() * 3600.0;
                     self.lat_estimate = Some((lat.to_degrees(), sigma.to_degrees()));
                 }
-                solve::solve(&input)?
+                let mut sol = solve::solve(&input)?;
+                // Every pair of dwells at one position, the check dwell's included:
+                // the heading must not have changed between them.
+                let all: Vec<&Dwell> = fine.iter().map(|a| &a.dwell).collect();
+                if let Some(c) = solve::checks::heading_change(
+                    &all,
+                    &input.profile,
+                    input.pulse_rad,
+                    sol.noise_ratio.map_or(1.0, |r| r.0),
+                    input.lat_rad,
+                ) {
+                    sol.checks.push(c);
+                }
+                sol
             };
             let failed: Vec<Check> = sol
                 .checks
@@ -523,7 +550,10 @@ impl<'a> Sequencer<'a> {
             if failed.is_empty() {
                 return Ok((pre, fine, input, sol));
             }
-            let tilt_only = failed.iter().all(|c| c.name == "tilt_consistency");
+            // The housing moved (its tilt, or its heading between dwells at one
+            // position): measured again where retries are allowed.
+            let tilt_only =
+                failed.iter().all(|c| c.name == "tilt_consistency" || c.name == "heading_change");
             if tilt_only && attempt < self.cfg.retry_on_motion {
                 attempt += 1;
                 let msg = format!(

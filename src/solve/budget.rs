@@ -442,7 +442,8 @@ fn a_priori_budget_computed(
         preliminary_positions: timing.preliminary_positions,
         ..SynthOptions::default()
     };
-    let (pre, fine) = synthesize(&truth, lat, &timing.order(scheme, 4, dwell_s), &synth);
+    let (pre, fine) =
+        synthesize(&truth, lat, &timing.without_check().order(scheme, 4, dwell_s), &synth);
     let input = SolveInput {
         preliminary: pre,
         dwells: fine,

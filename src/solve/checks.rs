@@ -273,6 +273,182 @@ pub(super) fn gyro_noise(ratio: f64, dof: f64, quant_share: f64) -> Check {
     )
 }
 
+/// The upper standard normal quantile z with P(Z > z) = `p` (0 < p < 0.5), by
+/// bisection on the complementary error function (Abramowitz & Stegun 7.1.26,
+/// |error| < 1.5e-7 in the probability).
+pub fn normal_upper_quantile(p: f64) -> f64 {
+    let tail = |z: f64| {
+        let x = z / std::f64::consts::SQRT_2;
+        let t = 1.0 / (1.0 + 0.327_591_1 * x);
+        let poly = t
+            * (0.254_829_592
+                + t * (-0.284_496_736
+                    + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+        0.5 * poly * (-x * x).exp()
+    };
+    let (mut lo, mut hi) = (0.0_f64, 10.0_f64);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if tail(mid) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Two-sided false-alarm rate of the heading check on a clean measurement.
+pub const HEADING_FALSE_ALARM: f64 = 1e-3;
+
+/// Dwells at one platform position, the later after at least one turn, must see
+/// the same heading: their mean rates may differ only by the noise of each and by
+/// the drift between them. A turn of the housing by K about the vertical between
+/// them moves the later one's rate by K·∂r/∂α (a heading change is a shift of every
+/// platform angle α): near east–west Ω cos φ per radian, 0.148 °/h per degree at
+/// 55.7°.
+///
+/// The pairs: the classic scheme's first fine dwell and its closing check dwell;
+/// the symmetric scheme's "+" and second "+"; each position's two dwells of a
+/// palindromic scheme. Their rate differences Δ have the covariance of each
+/// dwell's white noise and quantisation, a common linear trend from the profile
+/// (`trend_deg_h_per_h`, as 1σ) and the bias random walk between the dwells'
+/// middles (nested intervals share it):
+///
+/// ```text
+/// C_kl = δ_kl (σ²_i + σ²_j) + β²·Δt_k·Δt_l + R²·|[t_i,k, t_j,k] ∩ [t_i,l, t_j,l]|
+/// ```
+///
+/// A knock in one turn moves exactly the pairs that straddle it, each by its own
+/// ∂r/∂α (from a harmonic fit of the dwells' rates where three or more positions
+/// give one; Ω cos φ for the two-position schemes, which dwell near east–west). For each distinct set of straddling pairs the
+/// matched filter z = hᵀC⁻¹Δ / √(hᵀC⁻¹h) is formed; the check fails when the largest
+/// |z| passes the two-sided 0.999 quantile shared among the M distinct sets
+/// (Bonferroni: 3.29 for one set, 4.0 for a 16-position scheme's 16). `noise_scale`:
+/// the noise the data show over the profile's (at least 1). Derivation and the
+/// detection table: docs/error-budget.md, "A knock during the reversal".
+pub fn heading_change(
+    dwells: &[&super::Dwell],
+    profile: &Profile,
+    pulse_rad: f64,
+    noise_scale: f64,
+    lat_rad: f64,
+) -> Option<Check> {
+    // Each dwell once, with the first later dwell at its position.
+    let mut used = vec![false; dwells.len()];
+    let mut pairs = vec![];
+    for i in 0..dwells.len() {
+        if used[i] {
+            continue;
+        }
+        if let Some(j) =
+            (i + 1..dwells.len()).find(|&j| !used[j] && dwells[j].position == dwells[i].position)
+        {
+            used[i] = true;
+            used[j] = true;
+            pairs.push((i, j));
+        }
+    }
+    if pairs.is_empty() {
+        return None;
+    }
+    let nw = arw_rad_rts(profile) * noise_scale.max(1.0);
+    let var_mean = |d: &super::Dwell| {
+        let t = d.duration_s().max(1e-3);
+        nw * nw / t + pulse_rad * pulse_rad / (6.0 * t * t)
+    };
+    let mid = |d: &super::Dwell| match (d.gyro.first(), d.gyro.last()) {
+        (Some(a), Some(b)) => 0.5 * (a.0 + b.0),
+        _ => 0.0,
+    };
+    let trend = deg_h_to_rad_s(profile.trend_deg_h_per_h) / 3600.0;
+    let walk = deg_h_to_rad_s(profile.walk_deg_h_rth) / 60.0;
+    let n = pairs.len();
+    let mut c = DMatrix::zeros(n, n);
+    let mut delta = DVector::zeros(n);
+    let span: Vec<(f64, f64)> =
+        pairs.iter().map(|&(i, j)| (mid(dwells[i]), mid(dwells[j]))).collect();
+    for (k, &(i, j)) in pairs.iter().enumerate() {
+        delta[k] = dwells[j].mean_rate_rad_s() - dwells[i].mean_rate_rad_s();
+        for l in 0..n {
+            let overlap = (span[k].1.min(span[l].1) - span[k].0.max(span[l].0)).max(0.0);
+            c[(k, l)] = trend * trend * (span[k].1 - span[k].0) * (span[l].1 - span[l].0)
+                + walk * walk * overlap;
+        }
+        c[(k, k)] += var_mean(dwells[i]) + var_mean(dwells[j]);
+    }
+    let ch = c.clone().cholesky()?;
+    // Each pair's sensitivity to a heading change: ∂r/∂α at its platform angle,
+    // from r = b + A cos α + B sin α where the positions give A and B.
+    // Two opposite positions do not give A and B apart; near east–west (where the
+    // two-position schemes dwell) the sensitivity is Ω cos φ.
+    let mut h = DVector::from_element(n, crate::earth::OMEGA_E_RAD_S * lat_rad.cos());
+    let mut distinct: Vec<u8> = dwells.iter().map(|d| d.position).collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    if distinct.len() >= 3 {
+        let mut x = DMatrix::zeros(dwells.len(), 3);
+        let mut y = DVector::zeros(dwells.len());
+        for (r, d) in dwells.iter().enumerate() {
+            x[(r, 0)] = 1.0;
+            x[(r, 1)] = d.platform_rad.cos();
+            x[(r, 2)] = d.platform_rad.sin();
+            y[r] = d.mean_rate_rad_s();
+        }
+        if let Some(sol) = (x.transpose() * &x).try_inverse().map(|m| m * x.transpose() * y) {
+            for (k, &(i, _)) in pairs.iter().enumerate() {
+                let a = dwells[i].platform_rad;
+                h[k] = -sol[1] * a.sin() + sol[2] * a.cos();
+            }
+        }
+    }
+    // The distinct sets of pairs a knock in one turn would move.
+    let mut sets: Vec<Vec<bool>> = vec![];
+    for turn in 0..dwells.len().saturating_sub(1) {
+        let s: Vec<bool> = pairs.iter().map(|&(i, j)| i <= turn && turn < j).collect();
+        if s.iter().any(|&b| b) && !sets.contains(&s) {
+            sets.push(s);
+        }
+    }
+    let m = sets.len().max(1);
+    let limit = normal_upper_quantile(HEADING_FALSE_ALARM / 2.0 / m as f64);
+    let mut best = (0.0_f64, 0usize, 0.0_f64);
+    for (si, s) in sets.iter().enumerate() {
+        let hs = DVector::from_iterator(n, (0..n).map(|k| if s[k] { h[k] } else { 0.0 }));
+        let w = ch.solve(&hs);
+        let info = hs.dot(&w);
+        if info <= 0.0 || !info.is_finite() {
+            continue;
+        }
+        let z = w.dot(&delta) / info.sqrt();
+        if z.abs() > best.0.abs() || si == 0 {
+            best = (z, si, w.dot(&delta) / info);
+        }
+    }
+    let (z, si, k_rad) = best;
+    let moved: Vec<String> = pairs
+        .iter()
+        .zip(&sets[si.min(sets.len() - 1)])
+        .filter(|(_, &b)| b)
+        .map(|(&(i, j), _)| format!("{}/{}", dwells[i].label, dwells[j].label))
+        .collect();
+    let later =
+        pairs.iter().zip(&sets[si.min(sets.len() - 1)]).find(|(_, &b)| b).map(|(&(_, j), _)| j);
+    Some(Check::new(
+        "heading_change",
+        later.map(|j| dwells[j].label.clone()),
+        z.abs(),
+        (None, Some(limit)),
+        "largest |z| of a heading change between dwells at one position, over the turns it could have happened in (noise, trend and walk of the profile)",
+        format!(
+            "the dwells at one position ({}) differ as a turn of the housing of about {:.2}° about the vertical would make them ({z:+.1}σ; threshold {limit:.2}σ over {m} turn(s), p = 0.999)",
+            moved.join(", "),
+            k_rad.abs().to_degrees(),
+        ),
+        "the housing turned about the vertical during a turn of the platform (a knock, a kicked tripod leg, soft ground): set it steady and measure again, or use --retry-on-motion N",
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -318,5 +494,12 @@ mod tests {
         assert!(!gyro_noise(10.0, 44.0, 0.2).passed);
         assert!(latitude(1.0, 0.01, 0.97).passed);
         assert!(!latitude(1.1, 0.01, 0.97).passed);
+    }
+
+    #[test]
+    fn the_normal_quantile_is_the_tables() {
+        assert!((normal_upper_quantile(0.0005) - 3.2905).abs() < 1e-3);
+        assert!((normal_upper_quantile(0.05) - 1.6449).abs() < 1e-3);
+        assert!((normal_upper_quantile(0.0005 / 16.0) - 4.0033).abs() < 2e-3);
     }
 }

@@ -172,8 +172,15 @@ pub fn longest_dwell_within(
     timing: &Timing,
 ) -> Result<f64, SolveError> {
     let fixed = expected_device_time_s(scheme, 0.0, timing);
-    // Every scheme spends 2 × the "+" dwell in all.
-    let d = ((max_time_s - fixed) / 2.0).floor();
+    // Every scheme spends 2 × the "+" dwell in all, and the classic scheme's check
+    // dwell a share of it: the time is affine in the dwell (past the check's least).
+    let slope = (expected_device_time_s(scheme, 1000.0, timing)
+        - expected_device_time_s(scheme, 500.0, timing))
+        / 500.0;
+    let mut d = ((max_time_s - fixed) / slope).floor();
+    while d >= MIN_DWELL_WITHIN_LIMIT_S && expected_device_time_s(scheme, d, timing) > max_time_s {
+        d -= 1.0;
+    }
     if d.is_nan() || d < MIN_DWELL_WITHIN_LIMIT_S {
         return Err(SolveError::Unreachable(format!(
             "{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {MIN_DWELL_WITHIN_LIMIT_S:.0} s; allow at least {}",
@@ -224,8 +231,11 @@ mod tests {
         assert!(expected_device_time_s(c, d + 2.0, &tm) > 300.0);
         assert!(dwell_for_time(&p, 55.7, c, 20.0, &tm, q).is_err());
         // The seed's timing: 10 + 4.3 + 10, the turn to "+" (4 steps on average, up
-        // to 8), 2 × 230 s and the reversal of 8.3 s, each turn with 0.7 s settling.
-        let seed = expected_device_time_s(c, 230.0, &Timing::seed(10.0));
+        // to 8), 2 × 230 s and the reversal of 8.3 s, each turn with 0.7 s settling;
+        // then the turn back to "+" and the 60-s check dwell.
+        let seed = expected_device_time_s(c, 230.0, &Timing::seed(10.0).without_check());
         assert!((seed - 498.0).abs() < 2.0, "{seed}");
+        let checked = expected_device_time_s(c, 230.0, &Timing::seed(10.0));
+        assert!((checked - seed - 69.0).abs() < 1.0, "{checked}");
     }
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use clap::{Args, ValueEnum};
 
-use gyrocompass::scheme::{Timing, FAST_PRELIMINARY_S, SEED_PRELIMINARY_S};
+use gyrocompass::scheme::{CheckDwell, Timing, FAST_PRELIMINARY_S, SEED_PRELIMINARY_S};
 use gyrocompass::sequencer::StopRule;
 use gyrocompass::solve::{self, Method, TrendMode};
 use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
@@ -199,6 +199,26 @@ pub struct TargetArgs {
     /// seed].
     #[arg(long, value_enum)]
     pub timing: Option<TimingName>,
+    /// The classic scheme's closing check dwell back at its first position, which
+    /// sees a turn of the housing during the reversal: auto (26 % of the "+" dwell,
+    /// 60 s at 230 s), a duration, or 0 for none (docs/error-budget.md).
+    #[arg(long = "heading-check", value_name = "auto|DURATION|0", default_value = "auto", value_parser = parse_check_dwell)]
+    pub heading_check: CheckDwell,
+}
+
+/// `--heading-check`: auto, 0 (none) or a duration of 2 s to 1 h.
+pub fn parse_check_dwell(s: &str) -> Result<CheckDwell, String> {
+    match s.trim() {
+        "auto" => return Ok(CheckDwell::Share(gyrocompass::scheme::DEFAULT_CHECK_SHARE)),
+        "0" | "0s" | "off" | "none" => return Ok(CheckDwell::Off),
+        _ => {}
+    }
+    let v = gyrocompass::units::parse_duration_s(s).map_err(|e| e.to_string())?;
+    if (gyrocompass::scheme::MIN_CHECK_S..=3600.0).contains(&v) {
+        Ok(CheckDwell::Fixed(v))
+    } else {
+        Err(format!("{s}: auto, 0 (no check dwell), or 2 s to 1 h"))
+    }
 }
 
 /// `--timing`.
@@ -224,7 +244,7 @@ impl TargetArgs {
     /// a time, else the seed's.
     pub fn timing(&self, preliminary_s: Option<f64>) -> Timing {
         let stopping = self.target.is_some() || self.max_time_s.is_some();
-        timing_of(self.timing, stopping, preliminary_s)
+        Timing { check: self.heading_check, ..timing_of(self.timing, stopping, preliminary_s) }
     }
 
     /// The stop rule of a measurement planned to take `planned_s` of device time.

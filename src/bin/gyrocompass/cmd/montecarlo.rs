@@ -5,7 +5,7 @@ use std::io::IsTerminal;
 use clap::Args as ClapArgs;
 
 use gyrocompass::profile::Profile;
-use gyrocompass::scheme::Scheme;
+use gyrocompass::scheme::{Scheme, Timing};
 use gyrocompass::sim::Scenario;
 use gyrocompass::solve::{self};
 
@@ -74,6 +74,9 @@ pub struct Args {
     /// clean, with the same results, about twice as fast.
     #[arg(long)]
     pub bytes: bool,
+    /// As `measure --heading-check`.
+    #[arg(long = "heading-check", value_name = "auto|DURATION|0", default_value = "auto", value_parser = parse_check_dwell)]
+    pub heading_check: gyrocompass::scheme::CheckDwell,
     #[command(flatten)]
     pub out: OutputArgs,
 }
@@ -99,6 +102,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         profile_file,
         timing,
         bytes,
+        heading_check,
     } = a;
     let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
@@ -160,7 +164,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lat_auto,
         target: target.map(|t| (t, target_confidence)),
         host_profile,
-        timing: timing_of(timing, target.is_some(), None),
+        timing: Timing { check: heading_check, ..timing_of(timing, target.is_some(), None) },
         bytes,
     };
     let bar = std::io::stderr()

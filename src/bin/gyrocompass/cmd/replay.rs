@@ -28,7 +28,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         serde_json::from_str(header.get("argv").unwrap_or("")).map_err(|_| {
             anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))
         })?;
-    let mut args = replay_args(argv, &file);
+    let mut args = replay_args(argv, &file, &header);
     let sub = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned().unwrap_or_default();
     let plots = matches!(sub.as_str(), "measure" | "characterise");
     if let Some(d) = &plot {
@@ -108,7 +108,16 @@ pub fn check_header(
 /// The recorded command line (`# argv:`), with its port replaced by the capture and
 /// nothing recorded or written again (`--record`, `--output`, `--log-json`, `--plot`
 /// dropped; `--force` and `--rs485` only concern the recording run).
-pub fn replay_args(argv: Vec<String>, file: &std::path::Path) -> Vec<String> {
+pub fn replay_args(
+    argv: Vec<String>,
+    file: &std::path::Path,
+    header: &gyrocompass::capture::Capture,
+) -> Vec<String> {
+    // A capture of method revision 1 (no `# method:` line) measured without the
+    // classic scheme's closing check dwell: it is replayed so.
+    let old_method = header.get("method").is_none()
+        && argv.iter().any(|a| a == "measure")
+        && !argv.iter().any(|a| a.starts_with("--heading-check"));
     let mut args = vec!["gyrocompass".to_string()];
     let mut it = argv.into_iter();
     while let Some(a) = it.next() {
@@ -134,6 +143,10 @@ pub fn replay_args(argv: Vec<String>, file: &std::path::Path) -> Vec<String> {
         } else {
             args.push(a);
         }
+    }
+    if old_method {
+        args.push("--heading-check".into());
+        args.push("0s".into());
     }
     args.push("--port".into());
     args.push(format!("replay:{}", file.display()));

@@ -66,7 +66,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", a.file.display())))
     })?;
     // The recorded measurement, against its capture (as `replay` does).
-    let args = super::replay::replay_args(argv, &a.file);
+    let args = super::replay::replay_args(argv, &a.file, &cap);
     let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
         anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
     })?;
