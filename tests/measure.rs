@@ -526,3 +526,38 @@ fn a_knock_during_the_reversal_is_refused_by_the_heading_check_and_can_be_measur
     assert_eq!(with.azimuth.deg, without.azimuth.deg);
     assert_eq!(with.phases.last().unwrap().name, "check");
 }
+
+/// A unit half as noisy as the host's profile says (a profile written for the
+/// batch, the better half of it): the data narrow the bar, and a `--target` run is
+/// planned anew from the noise they show instead of running the profile's plan,
+/// which at 55.7° and 10′ asks for dwells of 1210 s.
+#[test]
+fn a_unit_quieter_than_its_profile_gets_the_bar_its_data_show_and_a_target_run_as_short() {
+    let mut loud = Profile::named("dup4").unwrap();
+    loud.drift_resid_deg_h *= 2.0;
+    for seed in 1..=6 {
+        let spec = format!("azimuth={},seed={seed}", 23.0 * seed as f64);
+        let m =
+            run(&spec, MeasureConfig { profile: loud.clone(), ..cfg(Scheme::Classic) }).unwrap();
+        let noise = m.budget.term(Term::GyroNoise).unwrap();
+        let profile_noise = m.budget_a_priori.term(Term::GyroNoise).unwrap();
+        // Pooled with the profile's 50 degrees of freedom it was 0.65 of it.
+        assert!(
+            noise / profile_noise < 0.6,
+            "seed {seed}: {:.2} of the profile's",
+            noise / profile_noise
+        );
+        let rule = StopRule::new(10.0 / 60.0, Confidence::P90, None, 8.0 * 3600.0);
+        let target = MeasureConfig {
+            profile: loud.clone(),
+            timing: Timing::fast(3.0),
+            dwell_s: 1210.0,
+            stop: Some(rule),
+            ..cfg(Scheme::Classic)
+        };
+        let m = run(&spec, target).unwrap();
+        // The right profile's plan takes about 4.8 min; the loud one's, 40 min.
+        assert!(m.duration_s < 9.0 * 60.0, "seed {seed}: {:.1} min", m.duration_s / 60.0);
+        assert!(m.azimuth.p90_deg.unwrap() <= 10.0 / 60.0 + 1e-9, "seed {seed}: {:?}", m.azimuth);
+    }
+}

@@ -111,14 +111,52 @@ impl Sequencer<'_> {
         let opts = &self.cfg.solve;
         let (r, dof) =
             solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.cfg.profile, opts.block_s)?;
-        let scale2 = solve::noise_scale(opts.prior_dof, r, dof).0.powi(2);
+        let scale = solve::noise_scale(opts.prior_dof, r, dof).0;
+        let scale2 = scale.powi(2);
         let room = self.balance_room(rule, first_s);
-        let want = (planned_s * scale2).min(room);
         let done = now_s - first_s;
+        let quiet = solve::quiet_unit(opts.prior_dof, r, dof);
+        if done + 0.05 < planned_s * STOP_FIRST_CHECK {
+            // The quiet look. A unit its data show to be quieter than its profile
+            // has its dwells planned anew from the noise it shows (the profile's
+            // plan may be several times longer than it needs); any other reads on
+            // to where the rule first looks, as before.
+            if !quiet {
+                // Not (yet) shown quiet: look again at twice the span, up to where
+                // the rule first looks.
+                let next = (2.0 * done).min(planned_s * STOP_FIRST_CHECK);
+                return Some(((first_s + next) * 1e6).round() as u64);
+            }
+            let want = self.replan_quiet(rule, scale).unwrap_or(planned_s * scale2).min(room);
+            if done + 0.05 >= want {
+                return None;
+            }
+            return Some(((first_s + want) * 1e6).round() as u64);
+        }
+        let want = (planned_s * scale2).min(room);
         if done + 0.05 >= want {
             return None;
         }
         Some(((first_s + want) * 1e6).round() as u64)
+    }
+
+    /// The "+" dwell the target needs with the profile's gyro noise scaled by
+    /// `scale` (the noise a quiet unit's data show), s.
+    fn replan_quiet(&self, rule: &StopRule, scale: f64) -> Option<f64> {
+        let mut p = self.cfg.profile.clone();
+        p.drift_resid_deg_h *= scale;
+        let q = self.info.as_ref()?.pulse_rad();
+        solve::target::dwell_for_target(
+            &p,
+            self.cfg.lat_deg,
+            self.cfg.scheme,
+            rule.target_deg,
+            rule.confidence,
+            q,
+            &self.cfg.timing,
+        )
+        .ok()
+        .map(|(d, _)| d)
     }
 
     /// The longest the first dwell may be, starting at `first_s`, with a reversal
@@ -310,8 +348,14 @@ impl Sequencer<'_> {
         // (start, end) of the dwell, µs of device uptime.
         let mut window: Option<(u64, u64)> = None;
         let bad = |what: String| MeasureError::Samples { phase: label.into(), what };
-        // With a stop rule the window first ends where the rule first looks.
-        let first_s = if stop.is_some() { dwell_s * STOP_FIRST_CHECK } else { dwell_s };
+        // With a stop rule the window first ends where the rule first looks; the
+        // first fine dwell's balance looks once before that, at the quiet look, to
+        // see whether the unit is quieter than its profile.
+        let first_s = match end {
+            DwellEnd::Balance(..) => (dwell_s * STOP_FIRST_CHECK).min(quiet_look_s(dwell_s)),
+            _ if stop.is_some() => dwell_s * STOP_FIRST_CHECK,
+            _ => dwell_s,
+        };
         let dwell_us = (first_s * 1e6).round() as u64;
         let whole_second = self.cfg.timing.whole_second_start;
         let info = self.info().clone();

@@ -134,6 +134,16 @@ impl<'a> DwellEnd<'a> {
 /// the a posteriori bound may reach the target before the a priori plan does.
 const STOP_FIRST_CHECK: f64 = 0.8;
 
+/// When the first fine dwell's balance first looks at the noise, s: early enough
+/// that a unit quieter than its profile is not held to the profile's plan, late
+/// enough that its blocks give some 30 degrees of freedom.
+fn quiet_look_s(planned_s: f64) -> f64 {
+    (0.1 * planned_s).max(QUIET_LOOK_MIN_S)
+}
+
+/// The quiet look's least dwell, s.
+const QUIET_LOOK_MIN_S: f64 = 40.0;
+
 /// Why a measurement failed.
 #[derive(Debug, thiserror::Error)]
 pub enum MeasureError {
@@ -482,8 +492,11 @@ impl<'a> Sequencer<'a> {
             if let DwellEnd::Balance(..) = end {
                 // The dwells after it are planned as long as it turned out.
                 let len = a.dwell.duration_s();
-                for later in order[k + 1..].iter_mut().filter(|d| d.kind != DwellKind::Check) {
-                    later.dwell_s = len;
+                for later in &mut order[k + 1..] {
+                    later.dwell_s = match later.kind {
+                        DwellKind::Check => self.cfg.timing.check.seconds(len),
+                        _ => len,
+                    };
                 }
             }
             if d.kind != DwellKind::Check && (progress.wants_live() || self.cfg.stop.is_some()) {

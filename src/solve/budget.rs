@@ -235,7 +235,9 @@ pub const Z_NOISE_CONFLICT: f64 = super::checks::Z_FALSE_ALARM;
 /// F(dof, prior_dof) quantile at p = 0.999, the spread of one estimate against the
 /// other. Beyond it the profile does not fit this unit, and a bar pooled with it
 /// would be narrower than the truth: the data's own `r` is used (never less than
-/// the pooled figure).
+/// the pooled figure). Below its lower quantile the unit is quieter than its
+/// profile, and a bar pooled with it would be wider than the truth: the data's own
+/// `r` is used there too (never less than [`QUIET_NOISE_FLOOR`]).
 ///
 /// A σ estimated from `dof` degrees of freedom alone spreads a bound as Student's t
 /// does, not the normal law: the data's `r` is widened by t₀.₉₅(dof)/z₀.₉₅, so the
@@ -245,7 +247,8 @@ pub fn noise_scale(prior_dof: f64, r: f64, dof: f64) -> (f64, bool) {
     let pooled = (prior_dof + dof * r * r) / (prior_dof + dof);
     let conflict =
         dof >= 2.0 && r * r > super::checks::f_quantile(dof, prior_dof, Z_NOISE_CONFLICT);
-    if !conflict {
+    let quiet = quiet_unit(prior_dof, r, dof);
+    if !conflict && !quiet {
         return (pooled.sqrt(), false);
     }
     // Student's t quantile by the Cornish–Fisher series in 1/dof.
@@ -253,8 +256,27 @@ pub fn noise_scale(prior_dof: f64, r: f64, dof: f64) -> (f64, bool) {
     let t = z
         + (z.powi(3) + z) / (4.0 * dof)
         + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * dof * dof);
+    if quiet {
+        // A unit quieter than its profile, shown on enough degrees of freedom: the
+        // data's own σ narrows the bar, to at most [`QUIET_NOISE_FLOOR`] of the
+        // profile's (a batch's units differ by about 2, the paper's Table 1; a
+        // counter that looks quiet because it is stuck is the counter and noise
+        // checks' to refuse).
+        let wide = pooled.sqrt();
+        return ((r * t / z).max(QUIET_NOISE_FLOOR.min(wide)).min(wide), false);
+    }
     (pooled.max(r * r).sqrt() * t / z, true)
 }
+
+/// Whether the data's gyro noise ratio `r` on `dof` degrees of freedom shows the
+/// unit quieter than its profile (`prior_dof`): `r²` below the F(dof, prior_dof)
+/// quantile at p = 0.001 (the reciprocal of F(prior_dof, dof)'s at 0.999).
+pub fn quiet_unit(prior_dof: f64, r: f64, dof: f64) -> bool {
+    dof >= 2.0 && r * r < 1.0 / super::checks::f_quantile(prior_dof, dof, Z_NOISE_CONFLICT)
+}
+
+/// The least share of the profile's gyro noise the data may narrow the bar to.
+pub const QUIET_NOISE_FLOOR: f64 = 0.5;
 
 /// The a posteriori budget of a solved measurement.
 pub(super) fn sensitivity_budget(
@@ -570,7 +592,15 @@ mod noise_pooling {
         // The threshold is the F(ν, 50) quantile at p = 0.999: F(20, 50) ≈ 2.9.
         assert!(!noise_scale(50.0, 2.8f64.sqrt(), 20.0).1);
         assert!(noise_scale(50.0, 3.05f64.sqrt(), 20.0).1);
-        // A quieter unit keeps the pooled (wider) figure.
+        // A quieter unit is no conflict to warn of; shown on enough degrees of
+        // freedom, its own σ narrows the bar (to half the profile's at most).
         assert!(!noise_scale(50.0, 0.3, 40.0).1);
+        let (s, _) = noise_scale(50.0, 0.6, 170.0);
+        assert!((s / 0.6 - 1.0).abs() < 0.02, "{s}");
+        assert_eq!(noise_scale(50.0, 0.3, 170.0).0, QUIET_NOISE_FLOOR);
+        // Within the F quantile's lower side it is pooled, as before: F(20, 50) at
+        // p = 0.001 is about 0.26.
+        let (s, _) = noise_scale(50.0, 0.8, 20.0);
+        assert!((s * s - (50.0 + 20.0 * 0.64) / 70.0).abs() < 1e-12);
     }
 }
