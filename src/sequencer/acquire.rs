@@ -116,7 +116,9 @@ impl Sequencer<'_> {
         let room = self.balance_room(rule, first_s);
         let done = now_s - first_s;
         let quiet = solve::quiet_unit(opts.prior_dof, r, dof);
-        if done + 0.05 < planned_s * STOP_FIRST_CHECK {
+        // Where the rule first looks (the plan, or what a time limit leaves).
+        let first_look = planned_s.min(room) * STOP_FIRST_CHECK;
+        if done + 0.05 < first_look {
             // The quiet look. A unit its data show to be quieter than its profile
             // has its dwells planned anew from the noise it shows (the profile's
             // plan may be several times longer than it needs); any other reads on
@@ -124,7 +126,7 @@ impl Sequencer<'_> {
             if !quiet {
                 // Not (yet) shown quiet: look again at twice the span, up to where
                 // the rule first looks.
-                let next = (2.0 * done).min(planned_s * STOP_FIRST_CHECK);
+                let next = (2.0 * done).min(first_look);
                 return Some(((first_s + next) * 1e6).round() as u64);
             }
             let want = self.replan_quiet(rule, scale).unwrap_or(planned_s * scale2).min(room);

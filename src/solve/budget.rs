@@ -270,10 +270,19 @@ pub fn noise_scale(prior_dof: f64, r: f64, dof: f64) -> (f64, bool) {
 
 /// Whether the data's gyro noise ratio `r` on `dof` degrees of freedom shows the
 /// unit quieter than its profile (`prior_dof`): `r²` below the F(dof, prior_dof)
-/// quantile at p = 0.001 (the reciprocal of F(prior_dof, dof)'s at 0.999).
+/// quantile at p = 0.001 (the reciprocal of F(prior_dof, dof)'s at 0.999), and `r`
+/// at least [`QUIET_RATIO_MIN`].
 pub fn quiet_unit(prior_dof: f64, r: f64, dof: f64) -> bool {
-    dof >= 2.0 && r * r < 1.0 / super::checks::f_quantile(prior_dof, dof, Z_NOISE_CONFLICT)
+    dof >= 2.0
+        && r >= QUIET_RATIO_MIN
+        && r * r < 1.0 / super::checks::f_quantile(prior_dof, dof, Z_NOISE_CONFLICT)
 }
+
+/// Below this ratio the data say more about the counter than about the unit: where
+/// whole pulses hide the white noise (a precision gyro on short dwells reads 0.1 of
+/// its profile) the white part is what is left after the quantisation's share, and
+/// no bar is narrowed on it. A batch's units differ by about 2 (the paper's Table 1).
+pub const QUIET_RATIO_MIN: f64 = 0.35;
 
 /// The least share of the profile's gyro noise the data may narrow the bar to.
 pub const QUIET_NOISE_FLOOR: f64 = 0.5;
@@ -597,7 +606,11 @@ mod noise_pooling {
         assert!(!noise_scale(50.0, 0.3, 40.0).1);
         let (s, _) = noise_scale(50.0, 0.6, 170.0);
         assert!((s / 0.6 - 1.0).abs() < 0.02, "{s}");
-        assert_eq!(noise_scale(50.0, 0.3, 170.0).0, QUIET_NOISE_FLOOR);
+        assert_eq!(noise_scale(50.0, 0.4, 170.0).0, QUIET_NOISE_FLOOR);
+        // A ratio no unit of a batch shows (whole pulses hiding the white noise):
+        // pooled, as before.
+        let (s, _) = noise_scale(50.0, 0.1, 170.0);
+        assert!((s * s - (50.0 + 170.0 * 0.01) / 220.0).abs() < 1e-12);
         // Within the F quantile's lower side it is pooled, as before: F(20, 50) at
         // p = 0.001 is about 0.26.
         let (s, _) = noise_scale(50.0, 0.8, 20.0);
