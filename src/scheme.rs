@@ -170,6 +170,22 @@ pub const DEFAULT_CHECK_SHARE: f64 = 60.0 / 230.0;
 pub const MIN_CHECK_S: f64 = 2.0;
 
 impl CheckDwell {
+    /// Parse `auto`, `0` (none) or a duration of 2 s to 1 h (`--heading-check`, the
+    /// survey plan's `heading_check`).
+    pub fn parse(s: &str) -> Result<CheckDwell, crate::error::InputError> {
+        match s.trim() {
+            "auto" => return Ok(CheckDwell::Share(DEFAULT_CHECK_SHARE)),
+            "0" | "0s" | "off" | "none" => return Ok(CheckDwell::Off),
+            _ => {}
+        }
+        let v = crate::units::parse_duration_s(s)?;
+        if (MIN_CHECK_S..=3600.0).contains(&v) {
+            Ok(CheckDwell::Fixed(v))
+        } else {
+            Err(format!("{s}: auto, 0 (no check dwell), or 2 s to 1 h").into())
+        }
+    }
+
     /// Its length for a "+" dwell of `dwell_s`, s (0: none).
     pub fn seconds(&self, dwell_s: f64) -> f64 {
         match *self {

@@ -490,3 +490,42 @@ fn a_line_angle_or_a_known_azimuth_outside_the_circle_is_refused() {
         assert!(err.contains("0 ≤ a < 360"), "{what}: {err}");
     }
 }
+
+/// `heading_check` in a plan is `measure --heading-check`: a classic survey closes
+/// each measurement with its check dwell by default, and not with "0"; a length no
+/// measurement takes is refused before the unit is touched.
+#[test]
+fn a_plan_sets_the_classic_schemes_check_dwell() {
+    let phases = |key: &str| {
+        let dir = tmp(&format!("check-{}", key.len()));
+        let p = dir.join("plan.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "port = \"sim:azimuth=100\"\ndwell = \"20s\"\npreliminary = \"2s\"\njournal = \"survey.jsonl\"\n{key}\n[[station]]\nid = \"A\"\nlat = 55.7\n"
+            ),
+        )
+        .unwrap();
+        let o = Command::new(bin())
+            .current_dir(&dir)
+            .args(["survey", "plan.toml", "--non-interactive"])
+            .output()
+            .unwrap();
+        if !o.status.success() {
+            return Err((o.status.code(), String::from_utf8_lossy(&o.stderr).to_string()));
+        }
+        let j = std::fs::read_to_string(dir.join("survey.jsonl")).unwrap();
+        let e: serde_json::Value = serde_json::from_str(j.lines().next().unwrap()).unwrap();
+        Ok(e["measurement"]["phases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["name"].as_str().unwrap().to_string())
+            .collect::<Vec<_>>())
+    };
+    assert_eq!(phases("").unwrap().last().unwrap(), "check");
+    assert!(!phases("heading_check = \"0\"").unwrap().contains(&"check".to_string()));
+    let (code, err) = phases("heading_check = \"1s\"").unwrap_err();
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("heading_check"), "{err}");
+}

@@ -102,6 +102,10 @@ pub struct Plan {
     /// Each preliminary dwell (default 10s).
     #[serde(default)]
     pub preliminary: Option<String>,
+    /// The classic scheme's closing check dwell, as `measure --heading-check`:
+    /// "auto" (the default), "0" or a duration.
+    #[serde(default)]
+    pub heading_check: Option<String>,
     /// Instrument profile (default dup4).
     #[serde(default)]
     pub profile: Option<String>,

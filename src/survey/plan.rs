@@ -121,6 +121,9 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
             crate::units::parse_duration_s(v).map_err(|e| format!("{k}: {e}"))?;
         }
     }
+    if let Some(v) = &plan.heading_check {
+        crate::scheme::CheckDwell::parse(v).map_err(|e| format!("heading_check: {e}"))?;
+    }
     if plan.station.len() > 10_000 {
         return Err(format!("{} stations: at most 10000", plan.station.len()).into());
     }

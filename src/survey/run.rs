@@ -15,7 +15,7 @@ use super::{
 };
 use crate::device::Device;
 use crate::profile::Profile;
-use crate::scheme::Scheme;
+use crate::scheme::{Scheme, Timing};
 use crate::sequencer::{MeasureConfig, MeasureError, NoProgress, Sequencer};
 use crate::solve::SolveOptions;
 use crate::survey::{stats, Entry};
@@ -103,6 +103,8 @@ struct Setup {
     scheme: Scheme,
     dwell_s: f64,
     preliminary_s: f64,
+    /// The classic scheme's closing check dwell (`heading_check`).
+    check: crate::scheme::CheckDwell,
     /// The p90 bound to stop at, degrees (the plan's `target_p90`).
     target_deg: Option<f64>,
     /// With a target, the longest device time of one measurement, s (`max_time`).
@@ -148,6 +150,8 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         crate::solve::target::longest_dwell_within(scheme, mt, &timing)
             .map_err(|e| u(format!("max_time: {e}")))?;
     }
+    let check = crate::scheme::CheckDwell::parse(plan.heading_check.as_deref().unwrap_or("auto"))
+        .map_err(|e| u(format!("heading_check: {e}")))?;
     let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
     let on_failure = OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(u)?;
     if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
@@ -165,6 +169,7 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         scheme,
         dwell_s,
         preliminary_s,
+        check,
         target_deg,
         max_time_s,
         profile,
@@ -202,9 +207,10 @@ impl Setup {
     ) -> Result<(crate::scheme::Timing, f64, Option<crate::sequencer::StopRule>), String> {
         use crate::solve::target::{self as tg, Confidence};
         let Some(target_deg) = self.target_deg else {
-            return Ok((crate::scheme::Timing::seed(self.preliminary_s), self.dwell_s, None));
+            let timing = Timing { check: self.check, ..Timing::seed(self.preliminary_s) };
+            return Ok((timing, self.dwell_s, None));
         };
-        let timing = crate::scheme::Timing::fast(self.preliminary_s);
+        let timing = Timing { check: self.check, ..Timing::fast(self.preliminary_s) };
         let q = crate::units::arcsec_to_rad(tg::NOMINAL_PULSE_ARCSEC);
         let (dwell_s, _) = tg::dwell_for_target(
             profile,

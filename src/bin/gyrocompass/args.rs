@@ -208,17 +208,7 @@ pub struct TargetArgs {
 
 /// `--heading-check`: auto, 0 (none) or a duration of 2 s to 1 h.
 pub fn parse_check_dwell(s: &str) -> Result<CheckDwell, String> {
-    match s.trim() {
-        "auto" => return Ok(CheckDwell::Share(gyrocompass::scheme::DEFAULT_CHECK_SHARE)),
-        "0" | "0s" | "off" | "none" => return Ok(CheckDwell::Off),
-        _ => {}
-    }
-    let v = gyrocompass::units::parse_duration_s(s).map_err(|e| e.to_string())?;
-    if (gyrocompass::scheme::MIN_CHECK_S..=3600.0).contains(&v) {
-        Ok(CheckDwell::Fixed(v))
-    } else {
-        Err(format!("{s}: auto, 0 (no check dwell), or 2 s to 1 h"))
-    }
+    CheckDwell::parse(s).map_err(String::from)
 }
 
 /// `--timing`.
