@@ -17,6 +17,9 @@ fn plan(dir: &std::path::Path, speed: u32) -> std::path::PathBuf {
 dwell = "30s"
 preliminary = "3s"
 journal = "survey.jsonl"
+# A tilt or heading self-check's false alarm (about 1 in 700 of these short
+# measurements) measures again instead of stopping the survey these tests count.
+retry_on_motion = 1
 
 [[station]]
 id = "A1"
