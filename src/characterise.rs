@@ -451,17 +451,16 @@ const CHECKPOINT_SCHEMA: &str = "gyrocompass/characterise-checkpoint/v2";
 /// The largest checkpoint read back, bytes (7 days of 100-Hz angles is 484 MB).
 pub const MAX_CHECKPOINT_BYTES: u64 = 1 << 30;
 
-impl CheckpointHeader {
-    /// The digest of this header (with an empty digest field) and `data`.
-    fn digest(&self, data: &[u8]) -> String {
-        use sha2::Digest;
-        let h = CheckpointHeader { sha256: String::new(), ..self.clone() };
-        let mut d = sha2::Sha256::new();
-        d.update(serde_json::to_vec(&h).expect("a header serialises"));
-        d.update(b"\n");
-        d.update(data);
-        d.finalize().iter().map(|b| format!("{b:02x}")).collect()
-    }
+/// SHA-256 (hex) of a header line as written with an empty digest field, its
+/// newline and the angles. Over the bytes as written, not a header parsed and
+/// written again: a number read back from JSON need not print the same.
+fn checkpoint_digest(header_line: &[u8], data: &[u8]) -> String {
+    use sha2::Digest;
+    let mut d = sha2::Sha256::new();
+    d.update(header_line);
+    d.update(b"\n");
+    d.update(data);
+    d.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A record on disk, to resume from: one JSON header line, then the angles.
@@ -492,11 +491,14 @@ impl Checkpoint {
                 data.extend_from_slice(&x.to_le_bytes());
             }
         }
-        let h = CheckpointHeader { sha256: h.digest(&data), ..h };
+        let blank = serde_json::to_vec(&h).map_err(std::io::Error::other)?;
+        let h = CheckpointHeader { sha256: checkpoint_digest(&blank, &data), ..h };
         let mut bytes = serde_json::to_vec(&h).map_err(std::io::Error::other)?;
         bytes.push(b'\n');
         bytes.extend_from_slice(&data);
-        crate::durable::write_file_atomic(path, &bytes)
+        // The program's own file (checked to be new, or resumed from, before the
+        // unit was touched): replaced whole each time.
+        crate::files::write_output(path, &bytes, true, &[]).map_err(std::io::Error::from)
     }
 
     /// Read a checkpoint for `cfg` on the unit `serial`; every count is checked
@@ -523,7 +525,11 @@ impl Checkpoint {
                 h.schema
             )));
         }
-        if h.digest(&bytes[nl + 1..]) != h.sha256 {
+        // The header line as it was written before its digest was filled in.
+        let line = String::from_utf8_lossy(&bytes[..nl]);
+        let blank = line.replacen(&format!("\"sha256\":\"{}\"", h.sha256), "\"sha256\":\"\"", 1);
+        if h.sha256.is_empty() || checkpoint_digest(blank.as_bytes(), &bytes[nl + 1..]) != h.sha256
+        {
             return Err(bad(
                 "its SHA-256 does not match its contents: the file was changed or damaged after it was written".into(),
             ));
@@ -768,5 +774,20 @@ mod checkpoint_tests {
         std::fs::write(&p, &b).unwrap();
         let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
         assert!(e.contains("SHA-256"), "{e}");
+        // More visits than --positions (a file written whole, its digest intact):
+        // named, not taken.
+        let visit = Visit {
+            position: 0,
+            encoder_deg: 0.0,
+            start_s: 0.0,
+            duration_s: 60.0,
+            samples: 4,
+            mean_rate_deg_h: 0.0,
+            lost: 0,
+        };
+        let three = Record { visits: vec![visit.clone(), visit.clone(), visit], ..rec(0.01) };
+        Checkpoint::write(&p, &three, &cfg(), 7).unwrap();
+        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
+        assert!(e.contains("3 visits recorded, more than the 2"), "{e}");
     }
 }

@@ -109,10 +109,6 @@ impl FileError {
     /// An error of the operating system while `path` was read or written (a
     /// stop request or an idle pipe seen inside a read is named as such).
     pub fn from_io(path: &Path, source: io::Error) -> FileError {
-        FileError::io(path, source)
-    }
-
-    fn io(path: &Path, source: io::Error) -> FileError {
         // A stop seen inside a pipe read travels as an io::Error: unwrap it.
         if source.get_ref().is_some_and(|e| e.is::<Stopped>()) {
             return FileError::Interrupted { path: path.display().to_string() };
@@ -121,6 +117,18 @@ impl FileError {
             return FileError::Idle { path: path.display().to_string(), secs: PIPE_IDLE.as_secs() };
         }
         FileError::Io { path: path.display().to_string(), source }
+    }
+}
+
+impl From<FileError> for io::Error {
+    /// The operating system's own error where there is one (its message names no
+    /// path, so a caller's context does not say it twice); the whole message
+    /// otherwise.
+    fn from(e: FileError) -> io::Error {
+        match e {
+            FileError::Io { source, .. } => source,
+            e => io::Error::other(e.to_string()),
+        }
     }
 }
 
@@ -241,8 +249,8 @@ pub fn open(path: &Path, accept: Accept) -> Result<Input, FileError> {
         .read(true)
         .custom_flags(libc::O_NONBLOCK)
         .open(path)
-        .map_err(|e| FileError::io(path, e))?;
-    let t = file.metadata().map_err(|e| FileError::io(path, e))?.file_type();
+        .map_err(|e| FileError::from_io(path, e))?;
+    let t = file.metadata().map_err(|e| FileError::from_io(path, e))?.file_type();
     let pipe = match (t.is_file(), t.is_fifo(), accept) {
         (true, _, _) => false,
         (false, true, Accept::RegularOrPipe) => true,
@@ -259,7 +267,7 @@ pub fn open(path: &Path, accept: Accept) -> Result<Input, FileError> {
         }
     };
     if !pipe {
-        set_nonblocking(&file, false).map_err(|e| FileError::io(path, e))?;
+        set_nonblocking(&file, false).map_err(|e| FileError::from_io(path, e))?;
     }
     Ok(Input { file, pipe, last_byte: Instant::now() })
 }
@@ -274,7 +282,7 @@ pub fn read(path: &Path, accept: Accept, max: u64) -> Result<Vec<u8>, FileError>
 /// Read all of an open input, at most `max` bytes.
 pub fn read_from(path: &Path, input: Input, max: u64) -> Result<Vec<u8>, FileError> {
     let mut bytes = Vec::new();
-    input.take(max + 1).read_to_end(&mut bytes).map_err(|e| FileError::io(path, e))?;
+    input.take(max + 1).read_to_end(&mut bytes).map_err(|e| FileError::from_io(path, e))?;
     if bytes.len() as u64 > max {
         return Err(FileError::TooLarge { path: path.display().to_string(), max });
     }
@@ -285,7 +293,7 @@ pub fn read_from(path: &Path, input: Input, max: u64) -> Result<Vec<u8>, FileErr
 pub fn read_text(path: &Path, max: u64) -> Result<String, FileError> {
     let bytes = read(path, Accept::Regular, max)?;
     String::from_utf8(bytes).map_err(|e| {
-        FileError::io(
+        FileError::from_io(
             path,
             io::Error::new(io::ErrorKind::InvalidData, format!("not UTF-8 text ({e})")),
         )
@@ -298,7 +306,7 @@ fn resolve(path: &Path) -> Result<PathBuf, FileError> {
     for _ in 0..40 {
         match std::fs::symlink_metadata(&p) {
             Ok(m) if m.file_type().is_symlink() => {
-                let to = std::fs::read_link(&p).map_err(|e| FileError::io(path, e))?;
+                let to = std::fs::read_link(&p).map_err(|e| FileError::from_io(path, e))?;
                 p = match p.parent() {
                     Some(d) if to.is_relative() => d.join(to),
                     _ => to,
@@ -307,7 +315,7 @@ fn resolve(path: &Path) -> Result<PathBuf, FileError> {
             _ => return Ok(p),
         }
     }
-    Err(FileError::io(path, io::Error::other("too many levels of symbolic links")))
+    Err(FileError::from_io(path, io::Error::other("too many levels of symbolic links")))
 }
 
 /// The identity of a file (device, inode), if it exists.
@@ -330,7 +338,7 @@ pub fn check_output(path: &Path, replace: bool, inputs: &[(&str, &Path)]) -> Res
     }
     match std::fs::metadata(&target) {
         Err(e) if e.kind() == io::ErrorKind::NotFound => check_writable_dir(path),
-        Err(e) => Err(FileError::io(path, e)),
+        Err(e) => Err(FileError::from_io(path, e)),
         Ok(m) if m.is_file() && !replace => Err(FileError::Exists { path: shown() }),
         Ok(m) if m.is_file() => Ok(()),
         Ok(m) if m.file_type().is_char_device() || m.file_type().is_fifo() => Ok(()),
@@ -351,7 +359,7 @@ pub fn write_output(
 ) -> Result<(), FileError> {
     check_output(path, replace, inputs)?;
     let target = resolve(path)?;
-    let err = |e| FileError::io(path, e);
+    let err = |e| FileError::from_io(path, e);
     if let Ok(m) = std::fs::metadata(&target) {
         if !m.is_file() {
             // A device or a FIFO: written into, never replaced. Not blocking on a
@@ -403,7 +411,7 @@ pub fn check_writable_dir(path: &Path) -> Result<(), FileError> {
     let dir = target.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let probe = dir.join(format!(".{name}.probe{}", std::process::id()));
-    create_new(&probe).map_err(|e| FileError::io(path, e))?;
+    create_new(&probe).map_err(|e| FileError::from_io(path, e))?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
 }

@@ -268,6 +268,7 @@ proptest! {
 mod files_and_signals {
     use super::*;
     use std::io::{BufRead, BufReader, Write};
+    use std::os::unix::fs::FileTypeExt;
 
     /// A short measurement on the in-process simulated unit, JSON on stdout.
     const SHORT: [&str; 10] = [
@@ -492,7 +493,7 @@ mod files_and_signals {
         let f = fifo("page.fifo");
         let (c, _, e) = out(&["report", &cap, "--html", &f]);
         assert_eq!(c, 6, "{e}");
-        assert!(std::fs::metadata(&f).unwrap().file_type().is_fifo_like(), "the FIFO was replaced");
+        assert!(std::fs::metadata(&f).unwrap().file_type().is_fifo(), "the FIFO was replaced");
         // /dev/null is written into and stays a device.
         let (c, _, e) = out(&["report", &cap, "--html", "/dev/null"]);
         assert_eq!(c, 0, "{e}");
@@ -509,15 +510,6 @@ mod files_and_signals {
         assert_eq!(c, 0, "{e}");
         assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
         assert!(std::fs::read_to_string(&page).unwrap().contains("<html"));
-    }
-
-    trait FifoLike {
-        fn is_fifo_like(&self) -> bool;
-    }
-    impl FifoLike for std::fs::FileType {
-        fn is_fifo_like(&self) -> bool {
-            std::os::unix::fs::FileTypeExt::is_fifo(self)
-        }
     }
 
     #[test]
@@ -591,94 +583,46 @@ mod files_and_signals {
         assert_eq!(out(&["replay", cap.to_str().unwrap()]).0, 0, "the one capture replays");
     }
 
+    /// `characterise --port sim --duration 4min` with more arguments.
+    fn characterise(more: &[&str]) -> (i32, String, String) {
+        out(&[&["characterise", "--port", "sim", "--duration", "4min"][..], more].concat())
+    }
+
     #[test]
     fn characterise_checks_its_files_before_the_unit_and_its_checkpoint_by_digest() {
         let missing = here("no-such-dir/unit.toml");
-        let (c, o, e) = out(&[
-            "characterise",
-            "--port",
-            "sim",
-            "--duration",
-            "4min",
-            "--profile-out",
-            missing.to_str().unwrap(),
-            "--json",
-        ]);
+        let missing = missing.to_str().unwrap();
+        let (c, o, e) = characterise(&["--profile-out", missing, "--json"]);
         assert_eq!(c, 2, "{e}");
         assert!(o.is_empty(), "the unit was measured: {o}");
-        let (c, o, e) = out(&[
-            "characterise",
-            "--port",
-            "sim",
-            "--duration",
-            "4min",
-            "--checkpoint",
-            missing.to_str().unwrap(),
-            "--json",
-        ]);
+        let (c, o, e) = characterise(&["--checkpoint", missing, "--json"]);
         assert_eq!(c, 2, "{e}");
         assert!(o.is_empty());
         // One flipped bit in a stored angle: refused on --resume, exit 2.
         let ck = here("flip.checkpoint");
         let _ = std::fs::remove_file(&ck);
         let cks = ck.to_str().unwrap();
-        let (c, _, e) = out(&[
-            "characterise",
-            "--port",
-            "sim",
-            "--duration",
-            "4min",
-            "--checkpoint",
-            cks,
-            "--json",
-        ]);
+        let (c, _, e) = characterise(&["--checkpoint", cks, "--json"]);
         assert_eq!(c, 0, "{e}");
         let mut b = std::fs::read(&ck).unwrap();
         let at = b.len() - 100;
         b[at] ^= 0x01;
         std::fs::write(&ck, &b).unwrap();
-        let (c, _, e) = out(&[
-            "characterise",
-            "--port",
-            "sim",
-            "--duration",
-            "4min",
-            "--checkpoint",
-            cks,
-            "--resume",
-            "--json",
-        ]);
+        let (c, _, e) = characterise(&["--checkpoint", cks, "--resume", "--json"]);
         assert_eq!(c, 2, "{e}");
         assert!(e.contains("SHA-256"), "{e}");
-        // A checkpoint of more visits than --positions: a usage error, not the unit's.
+        // The whole checkpoint resumed with other --positions: a usage error, not the
+        // unit's. (More visits than positions: `characterise::checkpoint_tests`.)
         b[at] ^= 0x01;
         std::fs::write(&ck, &b).unwrap();
-        let (c, _, e) = out(&[
-            "characterise",
-            "--port",
-            "sim",
-            "--duration",
-            "4min",
-            "--positions",
-            "0",
-            "--checkpoint",
-            cks,
-            "--resume",
-            "--json",
-        ]);
+        let (c, _, e) =
+            characterise(&["--positions", "0", "--checkpoint", cks, "--resume", "--json"]);
         assert_eq!(c, 2, "{e}");
+        assert!(e.contains("give the same to resume"), "{e}");
         // --plot naming a file says so.
         let file = here("plotfile");
         std::fs::write(&file, "x").unwrap();
-        let (c, _, e) = out(&[
-            "characterise",
-            "--port",
-            "sim",
-            "--duration",
-            "4min",
-            "--plot",
-            file.to_str().unwrap(),
-        ]);
+        let (c, _, e) = characterise(&["--plot", file.to_str().unwrap()]);
         assert_eq!(c, 2, "{e}");
         assert!(e.contains("not a directory"), "{e}");
     }

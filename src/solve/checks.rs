@@ -426,14 +426,12 @@ pub fn heading_change(
         }
     }
     let (z, si, k_rad) = best;
-    let moved: Vec<String> = pairs
-        .iter()
-        .zip(&sets[si.min(sets.len() - 1)])
-        .filter(|(_, &b)| b)
-        .map(|(&(i, j), _)| format!("{}/{}", dwells[i].label, dwells[j].label))
-        .collect();
-    let later =
-        pairs.iter().zip(&sets[si.min(sets.len() - 1)]).find(|(_, &b)| b).map(|(&(_, j), _)| j);
+    // (`sets` is not empty: a pair's own first dwell is a turn it straddles.)
+    let moved: Vec<(usize, usize)> =
+        pairs.iter().zip(&sets[si]).filter(|(_, &b)| b).map(|(&p, _)| p).collect();
+    let later = moved.first().map(|&(_, j)| j);
+    let moved: Vec<String> =
+        moved.iter().map(|&(i, j)| format!("{}/{}", dwells[i].label, dwells[j].label)).collect();
     Some(Check::new(
         "heading_change",
         later.map(|j| dwells[j].label.clone()),
