@@ -371,17 +371,40 @@ pub fn provenance(
     lat_deg: Option<f64>,
 ) -> Vec<(&'static str, String)> {
     let date = crate::report::utc_now();
+    let cwd = std::env::current_dir().ok();
+    let argv: Vec<String> = argv.iter().map(|a| relative_arg(a, cwd.as_deref())).collect();
     let mut prov = vec![
         ("program", format!("gyrocompass {}", env!("CARGO_PKG_VERSION"))),
         ("method", METHOD_REVISION.to_string()),
         ("command", command.to_string()),
-        ("argv", serde_json::to_string(argv).unwrap_or_default()),
+        ("argv", serde_json::to_string(&argv).unwrap_or_default()),
         ("date", date),
     ];
     if let Some(l) = lat_deg {
         prov.push(("latitude_deg", l.to_string()));
     }
     prov
+}
+
+/// An argument as a capture records it: an absolute path under the working
+/// directory (alone or as `--flag=PATH`) is written relative to it, so that a
+/// capture's provenance does not depend on the machine or the directory it was
+/// made in. Paths elsewhere stay as given: a replay may need them (a profile file),
+/// and they say where an input came from.
+fn relative_arg(arg: &str, cwd: Option<&std::path::Path>) -> String {
+    let Some(cwd) = cwd else { return arg.to_string() };
+    let (flag, path) = match arg.split_once('=') {
+        Some((f, p)) if f.starts_with("--") => (Some(f), p),
+        _ => (None, arg),
+    };
+    let rel = std::path::Path::new(path).strip_prefix(cwd).ok().filter(|_| path.starts_with('/'));
+    match (flag, rel) {
+        (_, None) => arg.to_string(),
+        (None, Some(r)) if r.as_os_str().is_empty() => ".".into(),
+        (Some(f), Some(r)) if r.as_os_str().is_empty() => format!("{f}=."),
+        (None, Some(r)) => r.display().to_string(),
+        (Some(f), Some(r)) => format!("{f}={}", r.display()),
+    }
 }
 
 /// Bytes as the capture writes them: two lowercase hex digits, space-separated.
@@ -603,6 +626,21 @@ fn readable(debug: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_capture_records_paths_under_the_working_directory_relative_to_it() {
+        let cwd = std::path::Path::new("/work/site");
+        let r = |a: &str| relative_arg(a, Some(cwd));
+        assert_eq!(r("/work/site/runs/a.capture"), "runs/a.capture");
+        assert_eq!(r("--record=/work/site/a.capture"), "--record=a.capture");
+        assert_eq!(r("/work/site"), ".");
+        // Elsewhere, not a path, or only a name that starts the same: as given.
+        assert_eq!(r("/work/sitex/a"), "/work/sitex/a");
+        assert_eq!(r("/etc/unit.toml"), "/etc/unit.toml");
+        assert_eq!(r("sim:azimuth=30"), "sim:azimuth=30");
+        assert_eq!(r("--lat=55.7"), "--lat=55.7");
+        assert_eq!(relative_arg("/work/site/a", None), "/work/site/a");
+    }
 
     #[test]
     fn seconds_are_read_as_the_parser_reads_them() {

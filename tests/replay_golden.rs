@@ -69,7 +69,9 @@ fn replay(path: &Path) -> String {
 fn record(name: &str, args: &str, cut: Option<usize>) {
     let cap = dir().join(format!("{name}.capture"));
     let mut cmd = Command::new(bin());
-    cmd.arg("measure").args(args.split(' ')).args(DWELL).arg("--record").arg(&cap).arg("--force");
+    // Recorded in the fixtures' directory by name, as a crew records in its own.
+    cmd.current_dir(dir()).arg("measure").args(args.split(' ')).args(DWELL);
+    cmd.arg("--record").arg(format!("{name}.capture")).arg("--force");
     let o = cmd.output().unwrap();
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(cap.exists() && !stderr.contains("--force"), "{name}: {stderr}");
@@ -94,6 +96,46 @@ fn diff(want: &str, got: &str) -> String {
         }
     }
     out
+}
+
+/// A capture's provenance does not depend on where it was made: no fixture's
+/// header names an absolute path, and one recorded by an absolute path under the
+/// working directory records it relative to it.
+#[test]
+fn no_capture_records_the_absolute_path_it_was_made_at() {
+    for e in std::fs::read_dir(dir()).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|e| e == "capture") {
+            let text = std::fs::read_to_string(&p).unwrap();
+            let argv = text.lines().find(|l| l.starts_with("# argv: ")).unwrap();
+            assert!(!argv.contains("\"/") && !argv.contains("=/"), "{}: {argv}", p.display());
+        }
+    }
+    let work = std::env::temp_dir().join(format!("gc-relative-{}", std::process::id()));
+    std::fs::create_dir_all(&work).unwrap();
+    let cap = work.join("run.capture");
+    let o = Command::new(bin())
+        .current_dir(&work)
+        .args([
+            "measure",
+            "--lat",
+            "55.7",
+            "--port",
+            "sim:seed=3",
+            "--dwell",
+            "5s",
+            "--preliminary",
+            "2s",
+        ])
+        .arg("--record")
+        .arg(&cap)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&cap).unwrap();
+    let argv = text.lines().find(|l| l.starts_with("# argv: ")).unwrap();
+    assert!(argv.contains("\"run.capture\"") && !argv.contains(&*work.to_string_lossy()), "{argv}");
+    let _ = std::fs::remove_dir_all(&work);
 }
 
 #[test]
