@@ -4,8 +4,8 @@
 
 use clap::{Args as ClapArgs, CommandFactory};
 
+use crate::cli::Cli;
 use crate::exit::*;
-use crate::Cli;
 
 /// Arguments of `gyrocompass completions`.
 #[derive(ClapArgs)]

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
+use crate::cli::{Cli, Cmd};
 use crate::exit::*;
-use crate::{Cli, Cmd};
 
 /// Arguments of `gyrocompass replay`.
 #[derive(ClapArgs)]
@@ -56,7 +56,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         | Cmd::Manpage(_) => none(),
         #[cfg(feature = "sim")]
         Cmd::Sim(_) | Cmd::Montecarlo(_) => none(),
-        cmd => crate::dispatch(cmd),
+        cmd => crate::cli::dispatch(cmd),
     }
 }
 

@@ -11,9 +11,9 @@ use gyrocompass::report::{xml_escape as esc, Measurement};
 use gyrocompass::sequencer::DwellTrace;
 use gyrocompass::units::AngleUnit;
 
+use crate::cli::{Cli, Cmd};
 use crate::exit::*;
 use crate::output::print_stdout;
-use crate::{Cli, Cmd};
 
 /// Arguments of `gyrocompass report`.
 #[derive(ClapArgs)]
