@@ -23,7 +23,7 @@ fn main() {
     let input = SolveInput {
         preliminary: pre,
         dwells: fine,
-        lat_rad: lat,
+        lat: gyrocompass::site::Latitude::from_rad(lat).expect("55.7° is a latitude"),
         pulse_rad: 4e-6,
         profile: Profile::named("dup4").expect("a built-in profile"),
         options: SolveOptions::default(),

@@ -86,6 +86,16 @@ pub enum CaptureError {
 }
 
 impl CaptureError {
+    /// Its class: a stop while waiting for it, or a capture that cannot be read.
+    pub fn class(&self) -> crate::error::Class {
+        match self {
+            CaptureError::Interrupted { .. } => crate::error::Class::Interrupted,
+            _ => crate::error::Class::Capture,
+        }
+    }
+}
+
+impl CaptureError {
     fn from_file(e: crate::files::FileError) -> CaptureError {
         use crate::files::FileError;
         match e {

@@ -150,6 +150,9 @@ pub struct Characterisation {
     /// What ended the record early (a unit, link or capture failure), if anything;
     /// what was recorded is analysed.
     pub failed: Option<String>,
+    /// The class of that failure (a unit's, or a capture's that does not match).
+    #[serde(skip)]
+    pub failed_class: Option<crate::error::Class>,
     /// Warnings.
     pub warnings: Vec<String>,
 }
@@ -183,6 +186,8 @@ pub struct Record {
     /// Cut short by a failure of the unit, the link or the capture, after samples
     /// were recorded: what failed.
     pub failed: Option<String>,
+    /// The class of that failure.
+    pub failed_class: Option<crate::error::Class>,
     /// The unit's run while a visit records (stopped if the record fails).
     run: Option<u16>,
 }
@@ -211,22 +216,25 @@ pub fn record(
         temp_c: None,
         interrupted: false,
         failed: None,
+        failed_class: None,
         run: None,
     });
     rec.interrupted = false;
     rec.failed = None;
+    rec.failed_class = None;
     let r = record_into(dev, cfg, progress, checkpoint, &mut rec);
     // Empty segments and visits without samples say nothing.
     rec.segments.retain(|s| s.len() > 1);
     rec.visits.retain(|v| v.samples > 1);
     match r {
         Ok(()) => Ok(rec),
-        Err(e @ CharacteriseError::Device(_)) if !rec.segments.is_empty() => {
+        Err(CharacteriseError::Device(e)) if !rec.segments.is_empty() => {
             // Best effort: the link may be what failed.
             if let Some(run) = rec.run.take() {
                 let _ = dev.stop_run(run);
             }
             rec.failed = Some(e.to_string());
+            rec.failed_class = Some(e.class());
             Ok(rec)
         }
         Err(e) => Err(e),
@@ -583,6 +591,7 @@ impl Checkpoint {
             temp_c: h.temp_c,
             interrupted: false,
             failed: None,
+            failed_class: None,
             run: None,
         })
     }
@@ -725,6 +734,7 @@ pub fn analyse(
         profile: ProfileFile { profile, provenance: Some(provenance) },
         interrupted: rec.interrupted,
         failed: rec.failed.clone(),
+        failed_class: rec.failed_class,
         warnings,
     })
 }
@@ -749,6 +759,7 @@ mod checkpoint_tests {
             temp_c: None,
             interrupted: false,
             failed: None,
+            failed_class: None,
             run: None,
         }
     }

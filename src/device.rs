@@ -130,6 +130,17 @@ pub enum DeviceError {
     Implausible(String),
 }
 
+impl DeviceError {
+    /// Its class: a capture that does not match its replay, or the unit's or the
+    /// link's failure.
+    pub fn class(&self) -> crate::error::Class {
+        match self {
+            DeviceError::Link(LinkError::Replay(_)) => crate::error::Class::Capture,
+            _ => crate::error::Class::Unit,
+        }
+    }
+}
+
 /// One sample, scaled: the unit's own index and time, the gyro's cumulative
 /// angle, the accelerometers in g₀.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

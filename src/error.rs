@@ -27,8 +27,48 @@ impl From<InputError> for String {
 }
 
 impl InputError {
+    /// Its class: always bad input.
+    pub fn class(&self) -> Class {
+        Class::Usage
+    }
+
     /// The message.
     pub fn as_str(&self) -> &str {
         &self.0
+    }
+}
+
+/// The class of a failure: what went wrong, in the terms a caller acts on. Each
+/// library error says its class (a `class()` method), and the command line maps a
+/// class to its documented exit code in one place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Class {
+    /// Bad input: a flag, a value out of range, a plan, a file of the wrong kind
+    /// (exit 2).
+    Usage,
+    /// The port, the link or the unit failed (exit 3).
+    Unit,
+    /// The measurement ran but failed a self-check (exit 4).
+    SelfCheck,
+    /// A capture does not match its replay or cannot be read (exit 5).
+    Capture,
+    /// A result exists, but a file it was to go to could not be written (exit 6).
+    Output,
+    /// Stopped by a signal (exit 130).
+    Interrupted,
+}
+
+impl Class {
+    /// The documented exit code (`docs/output.md`).
+    pub const fn exit_code(self) -> u8 {
+        match self {
+            Class::Usage => 2,
+            Class::Unit => 3,
+            Class::SelfCheck => 4,
+            Class::Capture => 5,
+            Class::Output => 6,
+            Class::Interrupted => 130,
+        }
     }
 }

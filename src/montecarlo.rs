@@ -10,11 +10,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::job::{Job, JobSpec, Until};
 use crate::profile::Profile;
 use crate::scheme::{Scheme, Timing};
-use crate::sequencer::{measure_on, MeasureConfig, NoProgress, StopRule};
+use crate::sequencer::{measure_on, NoProgress};
 use crate::sim::Scenario;
-use crate::solve::target::expected_device_time_s;
+use crate::site::{Latitude, Site};
 use crate::solve::{a_priori_budget_timed, SolveOptions};
 use crate::transport::sim::SimTransport;
 use crate::units::{arcsec_to_rad, wrap_rad_pi};
@@ -53,8 +54,8 @@ pub const TILT_RANGE_DEG: f64 = 3.0;
 pub struct Config {
     /// Profile name.
     pub profile: String,
-    /// Latitude, degrees.
-    pub lat_deg: f64,
+    /// Latitude.
+    pub lat: Latitude,
     /// Scheme.
     pub scheme: Scheme,
     /// Drift model.
@@ -178,28 +179,24 @@ impl Plan {
         }
     }
 
-    /// The stop rule of configuration `c` (with a target), with the default limit.
-    fn stop_for(&self, c: &Config, dwell_s: f64) -> Option<StopRule> {
-        let (target_deg, confidence) = self.target?;
-        let planned_s = expected_device_time_s(c.scheme, dwell_s, &self.timing);
-        Some(StopRule::new(target_deg, confidence, None, planned_s))
-    }
-
-    /// The "+" dwell of configuration `c`, s: `dwell_s`, or the one its target asks.
-    pub fn dwell_for(&self, c: &Config) -> Result<f64, crate::error::InputError> {
-        let Some((t, conf)) = self.target else { return Ok(self.dwell_s) };
-        let profile = self.host_profile(c)?;
-        let q = arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9);
-        crate::solve::target::dwell_for_target(
-            &profile,
-            c.lat_deg,
-            c.scheme,
-            t,
-            conf,
-            q,
-            &self.timing,
-        )
-        .map(|(d, _)| d)
+    /// The job of configuration `c`: its site, scheme and timing, the host's
+    /// profile, until the plan's dwell or its target (the dwell planned with the
+    /// simulated unit's pulse weight), never returning home or retrying.
+    pub fn job_for(&self, c: &Config) -> Result<Job, crate::error::InputError> {
+        let until = match self.target {
+            Some((target_deg, confidence)) => {
+                Until::Target { target_deg, confidence, max_time_s: None }
+            }
+            None => Until::Dwell { dwell_s: self.dwell_s },
+        };
+        let site = Site { lat_auto: self.lat_auto, ..Site::at(c.lat) };
+        Job::new(JobSpec {
+            timing: self.timing.clone(),
+            until,
+            return_home: false,
+            plan_pulse_rad: arcsec_to_rad(crate::sim::unit::PULSE_WEIGHT_NARCSEC as f64 * 1e-9),
+            ..JobSpec::new(site, c.scheme, self.host_profile(c)?)
+        })
         .map_err(|e| e.to_string().into())
     }
 }
@@ -219,7 +216,7 @@ impl Config {
     /// A stable 64-bit key of the configuration (FNV-1a of its name).
     fn key(&self) -> u64 {
         let name =
-            format!("{}/{}/{}/{:?}", self.profile, self.lat_deg, self.scheme.name(), self.drift);
+            format!("{}/{}/{}/{:?}", self.profile, self.lat.deg(), self.scheme.name(), self.drift);
         name.bytes()
             .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
     }
@@ -231,7 +228,7 @@ type Fail = (Option<String>, String);
 /// A run's slot: empty until a thread has done it.
 type Slot = Option<Result<Run, Fail>>;
 
-fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
+fn one(cfg: &Config, plan: &Plan, job: &Job, k: usize) -> Result<Run, Fail> {
     // Each run's truth and unit come from (seed, configuration, run) alone, so a
     // run is the same whatever thread does it and whatever else is run with it.
     let mut rng = ChaCha8Rng::seed_from_u64(
@@ -246,12 +243,12 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         azimuth: az,
         pitch,
         roll,
-        lat: Some(cfg.lat_deg),
+        lat: Some(cfg.lat.deg()),
         profile: cfg.profile.clone(),
         seed: unit_seed,
         ..Scenario::default()
     };
-    sc.lat = Some(cfg.lat_deg + plan.lat_error_deg);
+    sc.lat = Some(cfg.lat.deg() + plan.lat_error_deg);
     for item in plan.fault.split(',').map(str::trim).filter(|x| !x.is_empty()) {
         let (k, v) = item.split_once('=').ok_or_else(|| (None, format!("fault `{item}`")))?;
         sc.set(k.trim(), v.trim()).map_err(|e| (None, e.0))?;
@@ -261,23 +258,10 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         Drift::Trend => sc.trend = TREND_DEG_H_PER_H,
         Drift::Walk => sc.walk = profile.walk_deg_h_rth,
     }
-    let profile = plan.host_profile(cfg).map_err(|e| (None, e.0))?;
-    let mc = MeasureConfig {
-        lat_deg: cfg.lat_deg,
-        lat_auto: plan.lat_auto,
-        scheme: cfg.scheme,
-        timing: plan.timing.clone(),
-        stop: plan.stop_for(cfg, dwell_s),
-        dwell_s,
-        profile,
-        solve: SolveOptions::default(),
-        retry_on_motion: 0,
-        return_home: false,
-    };
     let t = Instant::now();
-    let unit = SimTransport::new(&sc, cfg.lat_deg);
+    let unit = SimTransport::new(&sc, cfg.lat.deg());
     let unit = if plan.bytes { unit } else { unit.carrying_messages() };
-    let m = measure_on(Box::new(unit), 1, "sim", mc, &mut NoProgress).map_err(|e| {
+    let m = measure_on(Box::new(unit), 1, "sim", job.clone(), &mut NoProgress).map_err(|e| {
         let by = match &e {
             crate::sequencer::MeasureError::Rejected(c) => {
                 Some(c.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join("+"))
@@ -297,7 +281,7 @@ fn one(cfg: &Config, plan: &Plan, dwell_s: f64, k: usize) -> Result<Run, Fail> {
         _ => az,
     };
     Ok(Run {
-        lat: m.latitude_sigma_deg.map(|s| (m.latitude_deg - cfg.lat_deg - plan.lat_error_deg, s)),
+        lat: m.latitude_sigma_deg.map(|s| (m.latitude_deg - cfg.lat.deg() - plan.lat_error_deg, s)),
         err_deg: wrap_rad_pi((m.azimuth.deg - truth).to_radians()).to_degrees(),
         sigma_deg: m.azimuth.sigma_deg,
         p90_deg: m.azimuth.p90_deg.unwrap_or(f64::NAN),
@@ -311,8 +295,7 @@ pub fn run(
     plan: &Plan,
     tick: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<ConfigResult>, crate::error::InputError> {
-    let dwells: Vec<f64> =
-        plan.configs.iter().map(|c| plan.dwell_for(c)).collect::<Result<_, _>>()?;
+    let jobs: Vec<Job> = plan.configs.iter().map(|c| plan.job_for(c)).collect::<Result<_, _>>()?;
     let total = plan.configs.len() * plan.n;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
@@ -328,7 +311,7 @@ pub fn run(
                     break;
                 }
                 let (ci, k) = (j / plan.n, j % plan.n);
-                let r = one(&plan.configs[ci], plan, dwells[ci], k);
+                let r = one(&plan.configs[ci], plan, &jobs[ci], k);
                 results.lock().expect("no panics while held")[ci][k] = Some(r);
                 tick(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             });
@@ -338,8 +321,8 @@ pub fn run(
     plan.configs
         .iter()
         .zip(results)
-        .zip(dwells)
-        .map(|((c, runs), d)| summarise(c, plan, d, runs.into_iter().flatten().collect()))
+        .zip(&jobs)
+        .map(|((c, runs), j)| summarise(c, plan, j.dwell_s(), runs.into_iter().flatten().collect()))
         .collect()
 }
 
@@ -365,9 +348,8 @@ fn summarise(
     // own timing (its preliminary dwells count too).
     let white_only =
         SolveOptions { trend: crate::solve::TrendMode::Off, ..SolveOptions::default() };
-    let b =
-        a_priori_budget_timed(&profile, c.lat_deg, c.scheme, dwell_s, q, &white_only, &plan.timing)
-            .map_err(|e| e.to_string())?;
+    let b = a_priori_budget_timed(&profile, c.lat, c.scheme, dwell_s, q, &white_only, &plan.timing)
+        .map_err(|e| e.to_string())?;
     let white = b.term(crate::solve::Term::GyroNoise).unwrap_or(f64::NAN);
     let quant = b.term(crate::solve::Term::PulseQuantisation).unwrap_or(0.0);
     let limit = (white * white + quant * quant).sqrt();
@@ -391,7 +373,7 @@ fn summarise(
     let p90_abs = p90_of_sorted(&abs);
     Ok(ConfigResult {
         profile: c.profile.clone(),
-        latitude_deg: c.lat_deg,
+        latitude_deg: c.lat.deg(),
         scheme: c.scheme.name(),
         drift: c.drift,
         n,
@@ -481,7 +463,7 @@ mod tests {
     fn plan(fault: &str, target: Option<f64>, bytes: bool) -> (Config, Plan) {
         let cfg = Config {
             profile: "dup4".into(),
-            lat_deg: 55.7,
+            lat: Latitude::from_deg(55.7).unwrap(),
             scheme: Scheme::Classic,
             drift: Drift::Walk,
         };
@@ -505,8 +487,8 @@ mod tests {
     /// What a run gave, bit for bit (its wall time aside), or why it failed.
     fn outcome(fault: &str, target: Option<f64>, bytes: bool, k: usize) -> String {
         let (cfg, plan) = plan(fault, target, bytes);
-        let dwell_s = plan.dwell_for(&cfg).expect("dwell");
-        match one(&cfg, &plan, dwell_s, k) {
+        let job = plan.job_for(&cfg).expect("job");
+        match one(&cfg, &plan, &job, k) {
             Ok(r) => format!(
                 "{:?} {:?} {:?} {:?} {:?}",
                 r.lat,

@@ -203,7 +203,7 @@ fn flag_cases() -> Vec<(Vec<String>, i32, &'static str)> {
         // montecarlo
         (sv(&["montecarlo", "-n", "18446744073709551615"]), 2, "-n"),
         (sv(&["montecarlo", "-n", "1"]), 2, "-n"),
-        (sv(&["montecarlo", "--lat", "abc"]), 2, "not a number"),
+        (sv(&["montecarlo", "--lat", "abc"]), 2, "is not a latitude"),
         (sv(&["montecarlo", "--lat", "95"]), 2, "latitude"),
         (sv(&["montecarlo", "--threads", "0"]), 2, "threads"),
         (sv(&["montecarlo", "--lat-error", "1e9"]), 2, "lat-error"),
@@ -760,7 +760,7 @@ mod files_and_signals {
             ),
             (vec!["plan", "--lat", "55.7", "--scheme", ""], 2, "at least one scheme"),
             (vec!["montecarlo", "--lat", "", "-n", "2"], 2, "--lat"),
-            (vec!["montecarlo", "--lat", "nan", "-n", "2"], 2, "not a number of degrees"),
+            (vec!["montecarlo", "--lat", "nan", "-n", "2"], 2, "is not a latitude"),
             (
                 vec!["measure", "--lat", "55.7", "--port", "sim", "--record", xs, "--output", xs],
                 2,

@@ -3,44 +3,46 @@
 
 mod common;
 
+use gyrocompass::job::{Job, JobSpec, Until};
 use gyrocompass::profile::Profile;
 use gyrocompass::report::Measurement;
 use gyrocompass::scheme::Scheme;
 use gyrocompass::scheme::Timing;
-use gyrocompass::sequencer::StopRule;
-use gyrocompass::sequencer::{measure_on, MeasureConfig, MeasureError, NoProgress};
+use gyrocompass::sequencer::{measure_on, MeasureError, NoProgress};
 use gyrocompass::sim::Scenario;
+use gyrocompass::site::{Latitude, Site};
 use gyrocompass::solve::target::Confidence;
 use gyrocompass::solve::{SolveOptions, Term};
 use gyrocompass::transport::sim::SimTransport;
 use gyrocompass::units::wrap_rad_pi;
 
-fn cfg(scheme: Scheme) -> MeasureConfig {
-    MeasureConfig {
-        lat_deg: 55.7,
-        lat_auto: false,
-        scheme,
+fn lat(deg: f64) -> Latitude {
+    Latitude::from_deg(deg).unwrap()
+}
+
+/// The seed's measurement at 55.7°, 2 × 230 s.
+fn cfg(scheme: Scheme) -> JobSpec {
+    JobSpec {
         timing: Timing::seed(10.0),
-        dwell_s: 230.0,
-        profile: Profile::named("dup4").unwrap(),
         solve: SolveOptions::default(),
-        retry_on_motion: 0,
-        return_home: true,
-        stop: None,
+        ..JobSpec::new(Site::at(lat(55.7)), scheme, Profile::named("dup4").unwrap())
     }
+}
+
+/// Until a p90 of `target_deg`, within `max_time_s`.
+fn target(target_deg: f64, max_time_s: f64) -> Until {
+    Until::Target { target_deg, confidence: Confidence::P90, max_time_s: Some(max_time_s) }
 }
 
 #[test]
 fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out() {
     let target = 10.0 / 60.0;
-    let rule =
-        |max_time_s| StopRule { target_deg: target, confidence: Confidence::P90, max_time_s };
-    let fast = MeasureConfig {
+    let fast = JobSpec {
         timing: Timing::fast(3.0),
-        dwell_s: 113.0,
-        stop: Some(rule(600.0)),
+        until: self::target(target, 600.0),
         ..cfg(Scheme::Classic)
     };
+    assert_eq!(Job::new(fast.clone()).unwrap().dwell_s(), 113.0, "the plan");
     let mut lengths = vec![];
     for (seed, az) in [(1, 37.5), (2, 200.0), (3, 300.0)] {
         let m = run(&format!("azimuth={az},seed={seed}"), fast.clone()).unwrap();
@@ -64,19 +66,20 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
     // would break the symmetry that cancels the trend.
     // Its result says so when its bound misses the target (the tilts of these two
     // units leave one over it and one under).
-    let sym = MeasureConfig { scheme: Scheme::Symmetric, ..fast.clone() };
+    let sym = JobSpec { scheme: Scheme::Symmetric, ..fast.clone() };
+    let planned = Job::new(sym.clone()).unwrap().dwell_s();
     let mut missed = vec![];
     for seed in [5, 6] {
         let m = run(&format!("seed={seed}"), sym.clone()).unwrap();
         let last = m.phases.last().unwrap();
-        assert!((last.duration_s - 113.0 / 2.0).abs() < 0.02, "{last:?}");
+        assert!((last.duration_s - planned / 2.0).abs() < 0.02, "{last:?}");
         let over = m.azimuth.p90_deg.unwrap() > target;
         assert_eq!(over, m.warnings.iter().any(|w| w.contains("not reached")), "{:?}", m.warnings);
         missed.push(over);
     }
     assert!(missed.contains(&true) && missed.contains(&false), "{missed:?}");
     // The time runs out first: the result is given, and says so.
-    let short = MeasureConfig { stop: Some(rule(180.0)), ..fast };
+    let short = JobSpec { until: self::target(target, 180.0), ..fast };
     let m = run("seed=4", short).unwrap();
     assert!(m.duration_s <= 180.0 + 0.5, "{}", m.duration_s);
     assert!(m.azimuth.p90_deg.unwrap() > target);
@@ -93,9 +96,11 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
     );
 }
 
-fn run(spec: &str, c: MeasureConfig) -> Result<Measurement, MeasureError> {
+fn run(spec: &str, c: JobSpec) -> Result<Measurement, MeasureError> {
     let sc = Scenario::parse(spec).unwrap();
-    measure_on(Box::new(SimTransport::new(&sc, c.lat_deg)), 1, "sim", c, &mut NoProgress)
+    let job = Job::new(c).unwrap();
+    let unit = SimTransport::new(&sc, job.site().lat.deg());
+    measure_on(Box::new(unit), 1, "sim", job, &mut NoProgress)
 }
 
 fn err_deg(m: &Measurement, truth: f64) -> f64 {
@@ -108,21 +113,23 @@ fn under_a_target_the_first_dwell_grows_with_the_noise_the_unit_shows() {
     // against the unit's 0.01): the first fine dwell reads on beyond the plan, so
     // the last need not make up for it alone. With the right profile it stays
     // near the plan.
-    let rule = StopRule { target_deg: 10.0 / 60.0, confidence: Confidence::P90, max_time_s: 900.0 };
-    let base = MeasureConfig {
+    let base = JobSpec {
         timing: Timing::fast(3.0),
-        dwell_s: 113.0,
-        stop: Some(rule),
+        until: target(10.0 / 60.0, 900.0),
         ..cfg(Scheme::Classic)
     };
+    assert_eq!(Job::new(base.clone()).unwrap().dwell_s(), 113.0, "the plan");
     let mut quiet = base.clone();
     quiet.profile.drift_resid_deg_h = 0.007;
+    // Each against the plan its own profile gives (the quiet one plans shorter).
+    let quiet_plan = Job::new(quiet.clone()).unwrap().dwell_s();
+    assert!(quiet_plan < 113.0, "{quiet_plan}");
     let (mut right, mut wrong) = (vec![], vec![]);
     for seed in 1..=3 {
         let sc = format!("seed={seed},azimuth={}", 40 * seed);
         right.push(run(&sc, base.clone()).unwrap().phases[2].duration_s / 113.0);
         let m = run(&sc, quiet.clone()).unwrap();
-        wrong.push(m.phases[2].duration_s / 113.0);
+        wrong.push(m.phases[2].duration_s / quiet_plan);
         assert!(m.azimuth.p90_deg.unwrap() <= 10.0 / 60.0, "seed {seed}");
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
@@ -341,7 +348,7 @@ fn a_stuck_or_saturated_gyro_counter_is_refused() {
 fn a_latitude_the_gyro_disagrees_with_is_refused() {
     for (host, unit) in [(55.7, 20.0), (80.0, 20.0), (55.7, 0.0), (55.7, -55.7 + 111.4 - 50.0)] {
         let mut c = cfg(Scheme::Classic);
-        c.lat_deg = host;
+        c.site.lat = lat(host);
         let e = run(&format!("seed=3,lat={unit}"), c).unwrap_err();
         assert_eq!(rejected_by(&e), ["latitude"], "{host} vs {unit}: {e}");
         assert!(e.to_string().contains("implies |φ|"), "{e}");
@@ -376,7 +383,9 @@ fn motion_abandons_the_dwell_at_once() {
     let sc = Scenario::parse("seed=3,bump_at=150,bump_tilt=0.05,bump_az=0").unwrap();
     let mut w = Watch::default();
     let c = cfg(Scheme::Classic);
-    let e = measure_on(Box::new(SimTransport::new(&sc, 55.7)), 1, "sim", c, &mut w).unwrap_err();
+    let e =
+        measure_on(Box::new(SimTransport::new(&sc, 55.7)), 1, "sim", Job::new(c).unwrap(), &mut w)
+            .unwrap_err();
     assert!(matches!(e, MeasureError::Motion { .. }), "{e}");
     let most = w.done.iter().filter(|(l, _)| l == "plus").map(|d| d.1).fold(0.0, f64::max);
     assert!((118.0..125.0).contains(&most), "read {most} s of `plus`");
@@ -385,7 +394,7 @@ fn motion_abandons_the_dwell_at_once() {
 #[test]
 fn the_paper_method_carries_its_own_model_error() {
     let mut c = cfg(Scheme::Classic);
-    c.lat_deg = 64.1;
+    c.site.lat = lat(64.1);
     c.solve.method = gyrocompass::solve::Method::Paper;
     let m = run("seed=3,pitch=3,roll=3", c).unwrap();
     let model = m.budget.term(gyrocompass::solve::Term::PaperModel).unwrap();
@@ -410,9 +419,9 @@ fn power_cycle_mid_run_is_a_clear_error_not_a_hang() {
 
 #[test]
 fn a_wrong_latitude_is_refused_before_any_traffic() {
-    let mut c = cfg(Scheme::Classic);
-    c.lat_deg = 95.0;
-    assert!(matches!(run("", c), Err(MeasureError::Solve(_))));
+    // It cannot be made, so no job can carry it to a unit.
+    let e = Latitude::from_deg(95.0).unwrap_err();
+    assert!(e.to_string().contains("outside ±80°"), "{e}");
 }
 
 #[test]
@@ -453,8 +462,8 @@ fn a_unit_noisier_than_its_profile_gets_the_bar_its_data_show_and_a_warning() {
 fn a_unit_noisier_than_its_profile_gets_the_bar_its_data_show() {
     let mut quiet = Profile::named("dup4").unwrap();
     quiet.drift_resid_deg_h /= 2.0;
-    let c = MeasureConfig {
-        dwell_s: 113.0,
+    let c = JobSpec {
+        until: Until::Dwell { dwell_s: 113.0 },
         timing: Timing::fast(3.0),
         profile: quiet.clone(),
         ..cfg(Scheme::Classic)
@@ -537,8 +546,7 @@ fn a_unit_quieter_than_its_profile_gets_the_bar_its_data_show_and_a_target_run_a
     loud.drift_resid_deg_h *= 2.0;
     for seed in 1..=6 {
         let spec = format!("azimuth={},seed={seed}", 23.0 * seed as f64);
-        let m =
-            run(&spec, MeasureConfig { profile: loud.clone(), ..cfg(Scheme::Classic) }).unwrap();
+        let m = run(&spec, JobSpec { profile: loud.clone(), ..cfg(Scheme::Classic) }).unwrap();
         let noise = m.budget.term(Term::GyroNoise).unwrap();
         let profile_noise = m.budget_a_priori.term(Term::GyroNoise).unwrap();
         // Pooled with the profile's 50 degrees of freedom it was 0.65 of it.
@@ -547,14 +555,13 @@ fn a_unit_quieter_than_its_profile_gets_the_bar_its_data_show_and_a_target_run_a
             "seed {seed}: {:.2} of the profile's",
             noise / profile_noise
         );
-        let rule = StopRule::new(10.0 / 60.0, Confidence::P90, None, 8.0 * 3600.0);
-        let target = MeasureConfig {
+        let target = JobSpec {
             profile: loud.clone(),
             timing: Timing::fast(3.0),
-            dwell_s: 1210.0,
-            stop: Some(rule),
+            until: target(10.0 / 60.0, 16.0 * 3600.0),
             ..cfg(Scheme::Classic)
         };
+        assert_eq!(Job::new(target.clone()).unwrap().dwell_s(), 1210.0, "the loud profile's plan");
         let m = run(&spec, target).unwrap();
         // The right profile's plan takes about 4.8 min; the loud one's, 40 min.
         assert!(m.duration_s < 9.0 * 60.0, "seed {seed}: {:.1} min", m.duration_s / 60.0);

@@ -85,10 +85,10 @@ impl Sequencer<'_> {
         let input = SolveInput {
             preliminary: self.live_pre.clone(),
             dwells,
-            lat_rad: self.cfg.lat_deg.to_radians(),
+            lat: self.job.site.lat,
             pulse_rad: info.pulse_rad(),
-            profile: self.cfg.profile.clone(),
-            options: self.cfg.solve.clone(),
+            profile: self.job.profile.clone(),
+            options: self.job.solve.clone(),
         };
         solve::solve(&input).ok()
     }
@@ -108,9 +108,9 @@ impl Sequencer<'_> {
         let (first_s, now_s) = (rec.first()?.time_s(), rec.last()?.time_s());
         let info = self.info.as_ref()?;
         let d = rec.dwell(label, self.position, self.live_encoder_deg, info);
-        let opts = &self.cfg.solve;
+        let opts = &self.job.solve;
         let (r, dof) =
-            solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.cfg.profile, opts.block_s)?;
+            solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.job.profile, opts.block_s)?;
         let scale = solve::noise_scale(opts.prior_dof, r, dof).0;
         let scale2 = scale.powi(2);
         let room = self.balance_room(rule, first_s);
@@ -145,17 +145,17 @@ impl Sequencer<'_> {
     /// The "+" dwell the target needs with the profile's gyro noise scaled by
     /// `scale` (the noise a quiet unit's data show), s.
     fn replan_quiet(&self, rule: &StopRule, scale: f64) -> Option<f64> {
-        let mut p = self.cfg.profile.clone();
+        let mut p = self.job.profile.clone();
         p.drift_resid_deg_h *= scale;
         let q = self.info.as_ref()?.pulse_rad();
         solve::target::dwell_for_target(
             &p,
-            self.cfg.lat_deg,
-            self.cfg.scheme,
+            self.job.site.lat,
+            self.job.scheme,
             rule.target_deg,
             rule.confidence,
             q,
-            &self.cfg.timing,
+            &self.job.timing,
         )
         .ok()
         .map(|(d, _)| d)
@@ -165,7 +165,7 @@ impl Sequencer<'_> {
     /// and a second dwell as long within the rule's limit: what the limit leaves is
     /// best split evenly (at least 2 s).
     pub(super) fn balance_room(&self, rule: &StopRule, first_s: f64) -> f64 {
-        let reversal = solve::target::expected_turn_s(8, &self.cfg.timing);
+        let reversal = solve::target::expected_turn_s(8, &self.job.timing);
         let started = self.started_s.unwrap_or(first_s);
         (0.5 * (rule.max_time_s - (first_s - started) - reversal)).max(2.0)
     }
@@ -273,16 +273,16 @@ impl Sequencer<'_> {
             let (rec, early) = self.samples(label, dwell_s, end, progress)?;
             let info = self.info().clone();
             // A counter at its limit or jumping is a fault of the unit, not motion.
-            check_counter(label, &rec, &info, &self.cfg.profile)?;
+            check_counter(label, &rec, &info, &self.job.profile)?;
             // The whole dwell judged once at its end.
             match early.or_else(|| rec.blocks().judge(&info, 0)) {
                 None => {}
                 Some(Motion { time_s, what }) => {
-                    if repeats < self.cfg.retry_on_motion {
+                    if repeats < self.job.retry_on_motion {
                         repeats += 1;
                         let msg = format!(
                             "motion in `{label}` at device time {time_s:.1} s ({what}); dwell repeated ({repeats} of {})",
-                            self.cfg.retry_on_motion
+                            self.job.retry_on_motion
                         );
                         tracing::warn!("{msg}");
                         self.warnings.push(msg);
@@ -359,7 +359,7 @@ impl Sequencer<'_> {
             _ => dwell_s,
         };
         let dwell_us = (first_s * 1e6).round() as u64;
-        let whole_second = self.cfg.timing.whole_second_start;
+        let whole_second = self.job.timing.whole_second_start;
         let info = self.info().clone();
         let mut next_check_us = 0u64;
         let mut next_live_us = 0u64;

@@ -1,5 +1,8 @@
-//! The measurement method as an explicit state machine:
+//! The measurement method, as straight-line code over its phases:
 //! identify → preliminary → turn → "+" → turn → "−" (→ …) → solve → return.
+//! A [`Sequencer`] runs one [`Job`] (checked and planned by `Job::new`); its
+//! fields are what the phases so far have found (the unit, its run, the position,
+//! the warnings, the stop rule's state).
 //!
 //! Owns the order of operations, dwell acquisition on the *device* clock (sample
 //! indices and timestamps; the host's wall clock is only for link timeouts), motion
@@ -20,14 +23,15 @@ pub use unit_checks::{MAX_CREDIBLE_BIAS_DEG_H, STUCK_NOISE_PULSES};
 use std::time::{Duration, Instant};
 
 use crate::device::{Device, DeviceError, DeviceInfo, Reading};
+use crate::job::Job;
 use crate::link::LinkError;
 use crate::profile::Profile;
 use crate::quality::Motion;
 use crate::report::{DeviceOut, Measurement, PhaseOut, RunFacts};
-use crate::scheme::{position_deg, DwellKind, Scheme, Timing, STEP_DEG};
+use crate::scheme::{position_deg, DwellKind, Scheme, STEP_DEG};
 use crate::solve::checks::Check;
 use crate::solve::target::Confidence;
-use crate::solve::{self, Dwell, Solution, SolveError, SolveInput, SolveOptions};
+use crate::solve::{self, Dwell, Solution, SolveError, SolveInput};
 use crate::units::{rad_s_to_deg_h, wrap_deg_360, wrap_rad_pi};
 
 pub use crate::scheme::SETTLE_S;
@@ -37,33 +41,6 @@ pub const EARLY_MOTION_MIN_S: f64 = 10.0;
 /// The span of samples the early motion check looks at, µs of device time: the
 /// longest default dwell (230 s) whole, and the last 300 s of a longer one.
 pub const EARLY_MOTION_WINDOW_US: u64 = 300_000_000;
-
-/// How to measure.
-#[derive(Debug, Clone)]
-pub struct MeasureConfig {
-    /// Site latitude, degrees (with `lat_auto`: only its hemisphere counts).
-    pub lat_deg: f64,
-    /// Estimate |latitude| from the gyro's horizontal Earth rate, in the hemisphere
-    /// of `lat_deg`'s sign (multi-position schemes).
-    pub lat_auto: bool,
-    /// Scheme.
-    pub scheme: Scheme,
-    /// The preliminary dwells, and how device time is spent around the dwells.
-    pub timing: Timing,
-    /// The "+" dwell of the classic scheme (every scheme: total 2×), s: with `stop`,
-    /// the plan the last dwell starts from.
-    pub dwell_s: f64,
-    /// A priori instrument figures.
-    pub profile: Profile,
-    /// Solver options.
-    pub solve: SolveOptions,
-    /// Times a dwell disturbed by motion is repeated before giving up.
-    pub retry_on_motion: u32,
-    /// Turn back to position 0 at the end.
-    pub return_home: bool,
-    /// End the last fine dwell when the a posteriori bound reaches a target.
-    pub stop: Option<StopRule>,
-}
 
 /// When the last fine dwell ends: as soon as the measurement's own a posteriori
 /// bound (every dwell so far and the samples of this one, solved as at the end)
@@ -216,6 +193,19 @@ impl MeasureError {
     pub fn is_replay_mismatch(&self) -> bool {
         matches!(self, MeasureError::Device(DeviceError::Link(LinkError::Replay(_))))
     }
+
+    /// Its class: a stop, a capture that does not match, a failed self-check, a
+    /// bad configuration, or the unit's or the link's failure.
+    pub fn class(&self) -> crate::error::Class {
+        use crate::error::Class;
+        match self {
+            MeasureError::Interrupted(_) => Class::Interrupted,
+            e if e.is_replay_mismatch() => Class::Capture,
+            e if e.is_quality() => Class::SelfCheck,
+            MeasureError::Config(_) => Class::Usage,
+            _ => Class::Unit,
+        }
+    }
 }
 
 struct Acquired {
@@ -226,7 +216,7 @@ struct Acquired {
 /// Runs the method on one device.
 pub struct Sequencer<'a> {
     dev: &'a mut Device,
-    cfg: MeasureConfig,
+    job: Job,
     info: Option<DeviceInfo>,
     boot_id: u16,
     run_id: u16,
@@ -252,10 +242,10 @@ pub struct Sequencer<'a> {
 
 impl<'a> Sequencer<'a> {
     /// A sequencer for `dev`.
-    pub fn new(dev: &'a mut Device, cfg: MeasureConfig) -> Sequencer<'a> {
+    pub fn new(dev: &'a mut Device, job: Job) -> Sequencer<'a> {
         Sequencer {
             dev,
-            cfg,
+            job,
             info: None,
             boot_id: 0,
             run_id: 0,
@@ -275,7 +265,7 @@ impl<'a> Sequencer<'a> {
 
     /// The dwells' planned device time, s.
     fn planned_s(&self) -> f64 {
-        2.0 * self.cfg.timing.preliminary_s + 2.0 * self.cfg.dwell_s
+        2.0 * self.job.timing.preliminary_s + 2.0 * self.job.dwell_s
     }
 
     /// Stop here if a stop was requested (a signal, or a replayed interruption).
@@ -302,7 +292,7 @@ impl<'a> Sequencer<'a> {
                 }
             }
         }
-        if answers && self.cfg.return_home && self.position != 0 && self.info.is_some() {
+        if answers && self.job.return_home && self.position != 0 && self.info.is_some() {
             match self.dev.rotate_and_wait(0) {
                 Ok(_) => done.push("platform returned to position 0".into()),
                 Err(e) => done.push(format!("platform not returned: {e}")),
@@ -417,7 +407,7 @@ impl<'a> Sequencer<'a> {
         let mut pre = vec![];
         self.live_pre.clear();
         self.live_fine.clear();
-        let timing = self.cfg.timing.clone();
+        let timing = self.job.timing.clone();
         for p in timing.preliminary_positions {
             let a = self.acquire(
                 DwellKind::Preliminary,
@@ -433,11 +423,7 @@ impl<'a> Sequencer<'a> {
         }
         self.live_pre = pre.iter().map(|a: &Acquired| a.dwell.clone()).collect();
         let pre_dwells: Vec<Dwell> = pre.iter().map(|a| a.dwell.clone()).collect();
-        let rough = solve::preliminary_heading(
-            &pre_dwells,
-            self.cfg.lat_deg.to_radians(),
-            &self.cfg.profile,
-        )?;
+        let rough = solve::preliminary_heading(&pre_dwells, self.job.site.lat, &self.job.profile)?;
         let plus = (0..16u8)
             .min_by(|&a, &b| {
                 let e = |k: u8| {
@@ -452,7 +438,7 @@ impl<'a> Sequencer<'a> {
         tracing::info!(rough_deg = wrap_deg_360(rough.to_degrees()), plus, "preliminary done");
         progress.estimate(wrap_deg_360(rough.to_degrees()), f64::NAN);
         let mut fine = vec![];
-        let mut order = timing.order(self.cfg.scheme, plus, self.cfg.dwell_s);
+        let mut order = timing.order(self.job.scheme, plus, self.job.dwell_s);
         // The stop rule ends the last dwell of the scheme, not the check after it,
         // and leaves the check its time within the limit.
         let last = order.iter().rposition(|d| d.kind != DwellKind::Check).expect("a fine dwell");
@@ -464,7 +450,7 @@ impl<'a> Sequencer<'a> {
                 )
         });
         let rule =
-            self.cfg.stop.clone().filter(|_| StopRule::applies_to(self.cfg.scheme)).map(|mut r| {
+            self.job.stop.clone().filter(|_| StopRule::applies_to(self.job.scheme)).map(|mut r| {
                 r.max_time_s = (r.max_time_s - check_cost).max(r.max_time_s / 2.0);
                 r
             });
@@ -474,10 +460,10 @@ impl<'a> Sequencer<'a> {
             if let (Some(r), 0) = (&rule, k) {
                 // Under a limit shorter than the plan the first dwell is shortened
                 // from the start, so the two share what the limit leaves.
-                let from = self.cfg.timing.preliminary_positions[1];
+                let from = self.job.timing.preliminary_positions[1];
                 let turn = crate::solve::target::expected_turn_s(
                     crate::scheme::steps_between(from, d.position),
-                    &self.cfg.timing,
+                    &self.job.timing,
                 );
                 let start =
                     self.live_pre.last().map_or(0.0, |p| p.gyro.last().map_or(0.0, |g| g.0));
@@ -494,12 +480,12 @@ impl<'a> Sequencer<'a> {
                 let len = a.dwell.duration_s();
                 for later in &mut order[k + 1..] {
                     later.dwell_s = match later.kind {
-                        DwellKind::Check => self.cfg.timing.check.seconds(len),
+                        DwellKind::Check => self.job.timing.check.seconds(len),
                         _ => len,
                     };
                 }
             }
-            if d.kind != DwellKind::Check && (progress.wants_live() || self.cfg.stop.is_some()) {
+            if d.kind != DwellKind::Check && (progress.wants_live() || self.job.stop.is_some()) {
                 self.live_fine.push(a.dwell.clone());
             }
             fine.push(a);
@@ -525,16 +511,17 @@ impl<'a> Sequencer<'a> {
             let mut input = SolveInput {
                 preliminary: pre.iter().map(|a| a.dwell.clone()).collect(),
                 dwells: fine.iter().filter(|a| !is_check(a)).map(|a| a.dwell.clone()).collect(),
-                lat_rad: self.cfg.lat_deg.to_radians(),
+                lat: self.job.site.lat,
                 pulse_rad: self.info().pulse_rad(),
-                profile: self.cfg.profile.clone(),
-                options: self.cfg.solve.clone(),
+                profile: self.job.profile.clone(),
+                options: self.job.solve.clone(),
             };
             let sol = {
                 let _s = tracing::info_span!("solve").entered();
-                if self.cfg.lat_auto {
-                    let (lat, sigma) = solve::latitude_from_gyro(&input, self.cfg.lat_deg >= 0.0)?;
-                    input.lat_rad = lat;
+                if self.job.site.lat_auto {
+                    let (lat, sigma) =
+                        solve::latitude_from_gyro(&input, self.job.site.lat.north())?;
+                    input.lat = crate::site::Latitude::from_rad(lat).map_err(SolveError::from)?;
                     input.profile.lat_sigma_arcsec = sigma.to_degrees() * 3600.0;
                     self.lat_estimate = Some((lat.to_degrees(), sigma.to_degrees()));
                 }
@@ -547,7 +534,7 @@ impl<'a> Sequencer<'a> {
                     &input.profile,
                     input.pulse_rad,
                     sol.noise_ratio.map_or(1.0, |r| r.0),
-                    input.lat_rad,
+                    input.lat.rad(),
                 ) {
                     sol.checks.push(c);
                 }
@@ -557,7 +544,7 @@ impl<'a> Sequencer<'a> {
                 .checks
                 .iter()
                 // The latitude came from this same rate: its check says nothing.
-                .filter(|c| !(c.passed || self.cfg.lat_auto && c.name == "latitude"))
+                .filter(|c| !(c.passed || self.job.site.lat_auto && c.name == "latitude"))
                 .cloned()
                 .collect();
             if failed.is_empty() {
@@ -567,11 +554,11 @@ impl<'a> Sequencer<'a> {
             // position): measured again where retries are allowed.
             let tilt_only =
                 failed.iter().all(|c| c.name == "tilt_consistency" || c.name == "heading_change");
-            if tilt_only && attempt < self.cfg.retry_on_motion {
+            if tilt_only && attempt < self.job.retry_on_motion {
                 attempt += 1;
                 let msg = format!(
                     "{}; every dwell measured again ({attempt} of {})",
-                    failed[0].detail, self.cfg.retry_on_motion
+                    failed[0].detail, self.job.retry_on_motion
                 );
                 tracing::warn!("{msg}");
                 self.warnings.push(msg);
@@ -612,53 +599,8 @@ impl<'a> Sequencer<'a> {
     ) -> Result<Measurement, MeasureError> {
         let wall = Instant::now();
         let started_utc = crate::report::utc_now();
-        solve::check_latitude_deg(self.cfg.lat_deg)?;
-        let t = &self.cfg.timing;
-        if self.cfg.dwell_s.is_nan() || self.cfg.dwell_s < solve::MIN_DWELL_S {
-            return Err(MeasureError::Config(format!(
-                "a dwell of {} s is too short: give at least {} s",
-                self.cfg.dwell_s,
-                solve::MIN_DWELL_S
-            )));
-        }
-        // A multi-position scheme splits the dwell over its positions, and each
-        // turn and lock costs about a second of the short dwell that follows: each
-        // needs the shortest dwell's length, or its data are too few to solve.
-        if let crate::scheme::Scheme::Multi(n) = self.cfg.scheme {
-            let each = crate::scheme::plan(self.cfg.scheme, 0, self.cfg.dwell_s)
-                .iter()
-                .map(|d| d.dwell_s)
-                .fold(f64::INFINITY, f64::min);
-            if each < solve::MIN_DWELL_S {
-                return Err(MeasureError::Config(format!(
-                    "the multi:{n} scheme splits a dwell of {} s into {} dwells of {each:.2} s; each needs at least {} s: give a dwell of at least {} s",
-                    self.cfg.dwell_s,
-                    2 * n,
-                    solve::MIN_DWELL_S,
-                    solve::MIN_DWELL_S * n as f64
-                )));
-            }
-        }
-        if t.preliminary_s.is_nan() || t.preliminary_s < 1.0 {
-            return Err(MeasureError::Config(format!(
-                "a preliminary dwell of {} s is too short: give at least 1 s",
-                t.preliminary_s
-            )));
-        }
-        let [p0, p1] = t.preliminary_positions;
-        if p0 >= 16 || p1 >= 16 || crate::scheme::steps_between(p0, p1).is_multiple_of(8) {
-            return Err(MeasureError::Config(format!(
-                "preliminary positions {p0} and {p1}: two positions 0–15, neither equal nor opposite"
-            )));
-        }
-        if let Some(r) = &self.cfg.stop {
-            if !(r.target_deg > 0.0 && r.max_time_s > 0.0) {
-                return Err(MeasureError::Config(format!(
-                    "a target of {}° within {} s",
-                    r.target_deg, r.max_time_s
-                )));
-            }
-        }
+        // The job was checked when it was built (`Job::new`): nothing here is
+        // asked of the unit that could have been refused before it.
         progress.phase(Phase::Identify, "identify", 0, 0.0);
         self.dev.mark("identify");
         self.identify()?;
@@ -668,18 +610,18 @@ impl<'a> Sequencer<'a> {
         let (pre, fine, input, sol) = self.measure_checked(progress)?;
         let a_priori = solve::a_priori_budget_timed(
             &input.profile,
-            input.lat_rad.to_degrees(),
-            self.cfg.scheme,
-            self.cfg.dwell_s,
+            input.lat,
+            self.job.scheme,
+            self.job.dwell_s,
             input.pulse_rad,
-            &self.cfg.solve,
-            &self.cfg.timing,
+            &self.job.solve,
+            &self.job.timing,
         )?;
         progress.estimate(
             wrap_deg_360(sol.heading_rad.to_degrees()),
             sol.heading_sigma_rad.to_degrees(),
         );
-        if let Some(r) = self.cfg.stop.as_ref().filter(|_| !self.target_missed) {
+        if let Some(r) = self.job.stop.as_ref().filter(|_| !self.target_missed) {
             // A scheme the rule does not end (or a stop without a partial solution):
             // the plan ran, and its bound may still miss the target.
             let got = r.confidence.of(&sol.budget);
@@ -693,7 +635,7 @@ impl<'a> Sequencer<'a> {
             }
         }
 
-        if self.cfg.return_home && self.position != 0 {
+        if self.job.return_home && self.position != 0 {
             let _s = tracing::info_span!("return").entered();
             progress.phase(Phase::Return, "return", 0, 0.0);
             self.dev.mark("return");
@@ -712,11 +654,11 @@ impl<'a> Sequencer<'a> {
         let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
         Ok(Measurement::from_run(RunFacts {
             solution: &sol,
-            latitude_deg: self.lat_estimate.map_or(self.cfg.lat_deg, |l| l.0),
+            latitude_deg: self.lat_estimate.map_or(self.job.site.lat.deg(), |l| l.0),
             latitude_sigma_deg: self.lat_estimate.map(|l| l.1),
-            scheme: self.cfg.scheme.name(),
-            method: format!("{:?}", self.cfg.solve.method).to_lowercase(),
-            profile: self.cfg.profile.name.clone(),
+            scheme: self.job.scheme.name(),
+            method: format!("{:?}", self.job.solve.method).to_lowercase(),
+            profile: self.job.profile.name.clone(),
             budget_a_priori: a_priori,
             phases: pre.into_iter().chain(fine).map(|a| a.phase).collect(),
             device: DeviceOut {
@@ -742,9 +684,9 @@ pub fn measure_on(
     transport: Box<dyn crate::transport::Transport>,
     address: u8,
     port: &str,
-    cfg: MeasureConfig,
+    job: Job,
     progress: &mut dyn Progress,
 ) -> Result<Measurement, MeasureError> {
     let mut dev = Device::new(crate::link::Link::new(transport, address));
-    Sequencer::new(&mut dev, cfg).run(port, progress)
+    Sequencer::new(&mut dev, job).run(port, progress)
 }

@@ -382,7 +382,7 @@ mod tests {
         let input = |d: &[Dwell]| SolveInput {
             preliminary: d[..2].to_vec(),
             dwells: d[2..].to_vec(),
-            lat_rad: 55.7f64.to_radians(),
+            lat: crate::site::Latitude::from_deg(55.7).unwrap(),
             pulse_rad: crate::units::arcsec_to_rad(0.82),
             profile: Profile::named("dup4").unwrap(),
             options: solve::SolveOptions::default(),

@@ -13,6 +13,7 @@ use super::{
 use crate::attitude::{sa_in_body, Attitude};
 use crate::profile::Profile;
 use crate::scheme::{Scheme, Timing};
+use crate::site::Latitude;
 use crate::units::{arcsec_to_rad, deg_h_to_rad_s, wrap_rad_pi};
 
 /// p = 0.9 two-sided quantile of the normal distribution: P(|X| ≤ 1.6449σ) = 0.9.
@@ -396,14 +397,14 @@ pub(super) fn tilt_sigmas(
 /// preliminary dwells at 0 and 4): see [`a_priori_budget_timed`].
 pub fn a_priori_budget(
     profile: &Profile,
-    lat_deg: f64,
+    lat: Latitude,
     scheme: Scheme,
     dwell_s: f64,
     pulse_rad: f64,
     options: &super::SolveOptions,
 ) -> Result<Budget, SolveError> {
     let timing = Timing::seed(crate::scheme::SEED_PRELIMINARY_S);
-    a_priori_budget_timed(profile, lat_deg, scheme, dwell_s, pulse_rad, options, &timing)
+    a_priori_budget_timed(profile, lat, scheme, dwell_s, pulse_rad, options, &timing)
 }
 
 /// The a priori budget of a scheme at a latitude: the sensitivity budget of a
@@ -411,7 +412,7 @@ pub fn a_priori_budget(
 /// preliminary dwells and the order of `timing`.
 pub fn a_priori_budget_timed(
     profile: &Profile,
-    lat_deg: f64,
+    lat: Latitude,
     scheme: Scheme,
     dwell_s: f64,
     pulse_rad: f64,
@@ -427,7 +428,7 @@ pub fn a_priori_budget_timed(
     const KEEP: usize = 64;
     let key: Key = (
         profile.clone(),
-        lat_deg.to_bits(),
+        lat.deg().to_bits(),
         scheme,
         dwell_s.to_bits(),
         pulse_rad.to_bits(),
@@ -439,7 +440,7 @@ pub fn a_priori_budget_timed(
     {
         return r;
     }
-    let r = a_priori_budget_computed(profile, lat_deg, scheme, dwell_s, pulse_rad, options, timing);
+    let r = a_priori_budget_computed(profile, lat, scheme, dwell_s, pulse_rad, options, timing);
     if let Ok(mut m) = MEMO.lock() {
         if m.len() >= KEEP {
             drop(m.remove(0));
@@ -452,14 +453,13 @@ pub fn a_priori_budget_timed(
 /// [`a_priori_budget_timed`] itself, without the memo.
 fn a_priori_budget_computed(
     profile: &Profile,
-    lat_deg: f64,
+    lat: Latitude,
     scheme: Scheme,
     dwell_s: f64,
     pulse_rad: f64,
     options: &super::SolveOptions,
     timing: &Timing,
 ) -> Result<Budget, SolveError> {
-    super::check_latitude_deg(lat_deg)?;
     if !(dwell_s.is_finite() && dwell_s >= super::MIN_DWELL_S) {
         return Err(SolveError::TooFew(format!(
             "a dwell of {dwell_s} s: give at least {} s",
@@ -467,18 +467,17 @@ fn a_priori_budget_computed(
         )));
     }
     let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
-    let lat = lat_deg.to_radians();
     let synth = SynthOptions {
         preliminary_s: timing.preliminary_s,
         preliminary_positions: timing.preliminary_positions,
         ..SynthOptions::default()
     };
     let (pre, fine) =
-        synthesize(&truth, lat, &timing.without_check().order(scheme, 4, dwell_s), &synth);
+        synthesize(&truth, lat.rad(), &timing.without_check().order(scheme, 4, dwell_s), &synth);
     let input = SolveInput {
         preliminary: pre,
         dwells: fine,
-        lat_rad: lat,
+        lat,
         pulse_rad,
         profile: profile.clone(),
         options: options.clone(),
@@ -492,9 +491,8 @@ fn a_priori_budget_computed(
 
 /// The paper's eq. (10) with its closed-form terms: drift (13) with the magnetic
 /// term added linearly, latitude (15), accelerometer (16–17), platform.
-pub fn paper_budget(profile: &Profile, lat_deg: f64) -> Result<Budget, SolveError> {
-    super::check_latitude_deg(lat_deg)?;
-    let lat = lat_deg.to_radians();
+pub fn paper_budget(profile: &Profile, lat: Latitude) -> Result<Budget, SolveError> {
+    let lat = lat.rad();
     let omega_deg_h = crate::units::rad_s_to_deg_h(crate::earth::OMEGA_E_RAD_S);
     let wcos = omega_deg_h * lat.cos();
     let drift =

@@ -125,14 +125,13 @@ pub(super) fn rough(p: &Prepared, up: &Vector3<f64>) -> Option<(f64, f64)> {
 /// opposite), rad: used to choose the "+" position nearest east-west.
 pub fn preliminary_heading(
     dwells: &[Dwell],
-    lat_rad: f64,
+    lat: crate::site::Latitude,
     profile: &Profile,
 ) -> Result<f64, SolveError> {
-    check_latitude_deg(lat_rad.to_degrees())?;
     let input = SolveInput {
         preliminary: vec![],
         dwells: dwells.to_vec(),
-        lat_rad,
+        lat,
         pulse_rad: 0.0,
         profile: profile.clone(),
         options: SolveOptions::default(),

@@ -46,9 +46,8 @@ use serde::Serialize;
 use crate::profile::Profile;
 use crate::units::wrap_rad_pi;
 
-/// Highest |latitude| the method is used at, degrees: beyond it cos φ makes the
-/// horizontal Earth rate too small for a meaningful azimuth.
-pub const MAX_LATITUDE_DEG: f64 = 80.0;
+use crate::site::Latitude;
+pub use crate::site::MAX_LATITUDE_DEG;
 
 /// Shortest fine dwell a measurement or a budget takes, s.
 pub const MIN_DWELL_S: f64 = 2.0;
@@ -244,8 +243,8 @@ pub struct SolveInput {
     pub preliminary: Vec<Dwell>,
     /// Fine dwells ("+", "−", …).
     pub dwells: Vec<Dwell>,
-    /// Site latitude, rad.
-    pub lat_rad: f64,
+    /// Site latitude.
+    pub lat: Latitude,
     /// Angle of one gyro pulse, rad (0 for unquantised data).
     pub pulse_rad: f64,
     /// A priori error figures.
@@ -293,9 +292,9 @@ pub struct Solution {
 /// Why no azimuth could be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
-    /// |latitude| beyond [`MAX_LATITUDE_DEG`], or not a number.
-    #[error("{}", latitude_message(*.0))]
-    Latitude(f64),
+    /// |latitude| beyond [`MAX_LATITUDE_DEG`] (the latitude from the gyro).
+    #[error(transparent)]
+    Latitude(#[from] crate::site::SiteError),
     /// An input is NaN or infinite.
     #[error("input `{0}` is not a finite number")]
     NonFinite(String),
@@ -316,23 +315,15 @@ pub enum SolveError {
     Tilt(String),
 }
 
+impl SolveError {
+    /// Every solver error is the input's: a usage error (a measurement that fails
+    /// to solve is a self-check failure, `MeasureError::Solve`).
+    pub fn class(&self) -> crate::error::Class {
+        crate::error::Class::Usage
+    }
+}
+
 /// Validate a latitude in degrees for the method.
-fn latitude_message(lat_deg: f64) -> String {
-    if lat_deg.is_finite() {
-        format!("latitude {lat_deg}° is outside ±80°: near the poles cos φ leaves too little horizontal Earth rate for a meaningful azimuth")
-    } else {
-        format!("latitude {lat_deg} is not a number of degrees: give one within ±80°")
-    }
-}
-
-/// Check a site latitude, degrees: finite, and within ±[`MAX_LATITUDE_DEG`].
-pub fn check_latitude_deg(lat_deg: f64) -> Result<(), SolveError> {
-    if !lat_deg.is_finite() || lat_deg.abs() > MAX_LATITUDE_DEG {
-        return Err(SolveError::Latitude(lat_deg));
-    }
-    Ok(())
-}
-
 /// The site latitude from the gyro alone: the horizontal Earth rate it measured is
 /// Ω·cos φ, so |φ| = acos(|Ω_h|/Ω), with the hemisphere given (`north`). Iterated,
 /// since the vertical Earth rate's share through the tilts depends on φ. Returns
@@ -344,7 +335,7 @@ pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64),
     // The dwells and their noise do not depend on φ: prepared once; only the
     // latitude-dependent parts (local gravity, the Earth-rate split) are redone.
     let mut inp = input.clone();
-    inp.lat_rad = lat;
+    inp.lat = Latitude::from_rad(lat)?;
     let mut p = prepare(&inp)?;
     let noise = noise_ratio(&p, &inp).map_or(1.0, |r| r.0);
     for _ in 0..8 {
@@ -371,9 +362,7 @@ pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64),
             break;
         }
     }
-    if lat.abs().to_degrees() > MAX_LATITUDE_DEG {
-        return Err(SolveError::Latitude(lat.to_degrees()));
-    }
+    let lat = Latitude::from_rad(lat)?.rad();
     if !(sigma.is_finite() && sigma < 2f64.to_radians()) {
         return Err(SolveError::Degenerate(format!(
             "the latitude from the gyro, {:.2}°, is uncertain by {:.1}°: too near the equator for this method; give --lat",

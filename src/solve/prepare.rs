@@ -50,7 +50,6 @@ pub(super) fn check_finite(name: &str, x: f64) -> Result<(), SolveError> {
 }
 
 pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
-    check_latitude_deg(input.lat_rad.to_degrees())?;
     check_finite("pulse weight", input.pulse_rad)?;
     if input.dwells.len() < 2 {
         return Err(SolveError::TooFew(format!(
@@ -72,7 +71,7 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
         whole_incr: vec![],
         pre_rate: vec![],
         fine_rate: vec![],
-        lat: input.lat_rad,
+        lat: input.lat.rad(),
     };
     for (i, d) in input.dwells.iter().chain(&input.preliminary).enumerate() {
         for (name, x) in [

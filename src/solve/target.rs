@@ -6,11 +6,14 @@
 use super::{a_priori_budget_timed, Budget, SolveError, SolveOptions, P90_FACTOR};
 use crate::profile::Profile;
 use crate::scheme::{steps_between, Scheme, Timing, POSITIONS};
+use crate::site::Latitude;
 
 /// Which figure a target bounds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Confidence {
     /// The two-sided p = 0.9 bound (1.645σ).
+    #[default]
     P90,
     /// 1σ.
     Sigma,
@@ -85,7 +88,7 @@ pub fn expected_device_time_s(scheme: Scheme, dwell_s: f64, timing: &Timing) -> 
 /// dwell up to 24 h reaches the target.
 pub fn dwell_for_target(
     profile: &Profile,
-    lat_deg: f64,
+    lat: Latitude,
     scheme: Scheme,
     target_deg: f64,
     conf: Confidence,
@@ -98,7 +101,7 @@ pub fn dwell_for_target(
         )));
     }
     let opts = SolveOptions::default();
-    let at = |d: f64| a_priori_budget_timed(profile, lat_deg, scheme, d, pulse_rad, &opts, timing);
+    let at = |d: f64| a_priori_budget_timed(profile, lat, scheme, d, pulse_rad, &opts, timing);
     // A coarse scan (the bound need not fall monotonically: a walk and a trend grow
     // with time), then bisection between the last miss and the first hit.
     let (mut lo, mut best) = (None::<f64>, (f64::INFINITY, 0.0));
@@ -136,10 +139,11 @@ pub fn dwell_for_target(
         d *= 1.15;
     }
     Err(SolveError::Unreachable(format!(
-        "a target of {} ({}) is out of reach for {} at {lat_deg}° with the {} scheme: the best a priori {} is {} at a dwell of {}",
+        "a target of {} ({}) is out of reach for {} at {}° with the {} scheme: the best a priori {} is {} at a dwell of {}",
         small_angle(target_deg),
         conf.name(),
         profile.name,
+        lat.deg(),
         scheme.name(),
         conf.name(),
         small_angle(best.0),
@@ -196,7 +200,7 @@ pub fn longest_dwell_within(
 /// time (at least 10 s), and that budget.
 pub fn dwell_for_time(
     profile: &Profile,
-    lat_deg: f64,
+    lat: Latitude,
     scheme: Scheme,
     max_time_s: f64,
     timing: &Timing,
@@ -204,13 +208,17 @@ pub fn dwell_for_time(
 ) -> Result<(f64, Budget), SolveError> {
     let d = longest_dwell_within(scheme, max_time_s, timing)?;
     let opts = SolveOptions::default();
-    let b = a_priori_budget_timed(profile, lat_deg, scheme, d, pulse_rad, &opts, timing)?;
+    let b = a_priori_budget_timed(profile, lat, scheme, d, pulse_rad, &opts, timing)?;
     Ok((d, b))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn lat() -> Latitude {
+        Latitude::from_deg(55.7).unwrap()
+    }
 
     #[test]
     fn the_dwell_for_a_target_is_the_shortest_that_meets_it() {
@@ -219,17 +227,17 @@ mod tests {
         let target = 10.0 / 60.0;
         let tm = Timing::fast(crate::scheme::FAST_PRELIMINARY_S);
         let c = Scheme::Classic;
-        let (d, b) = dwell_for_target(&p, 55.7, c, target, Confidence::P90, q, &tm).unwrap();
+        let (d, b) = dwell_for_target(&p, lat(), c, target, Confidence::P90, q, &tm).unwrap();
         assert!(b.p90_deg <= target, "{} > {target}", b.p90_deg);
         let o = SolveOptions::default();
-        let shorter = a_priori_budget_timed(&p, 55.7, c, d - 2.0, q, &o, &tm).unwrap();
+        let shorter = a_priori_budget_timed(&p, lat(), c, d - 2.0, q, &o, &tm).unwrap();
         assert!(shorter.p90_deg > target, "{d} s is not the shortest");
-        assert!(dwell_for_target(&p, 55.7, c, 0.1 / 3600.0, Confidence::P90, q, &tm).is_err());
+        assert!(dwell_for_target(&p, lat(), c, 0.1 / 3600.0, Confidence::P90, q, &tm).is_err());
         // The time budget: the measurement fits.
-        let (d, _) = dwell_for_time(&p, 55.7, c, 300.0, &tm, q).unwrap();
+        let (d, _) = dwell_for_time(&p, lat(), c, 300.0, &tm, q).unwrap();
         assert!(expected_device_time_s(c, d, &tm) <= 300.0);
         assert!(expected_device_time_s(c, d + 2.0, &tm) > 300.0);
-        assert!(dwell_for_time(&p, 55.7, c, 20.0, &tm, q).is_err());
+        assert!(dwell_for_time(&p, lat(), c, 20.0, &tm, q).is_err());
         // The seed's timing: 10 + 4.3 + 10, the turn to "+" (4 steps on average, up
         // to 8), 2 × 230 s and the reversal of 8.3 s, each turn with 0.7 s settling;
         // then the turn back to "+" and the 60-s check dwell.

@@ -1,7 +1,12 @@
 use super::*;
 use crate::attitude::Attitude;
 use crate::scheme::{plan, Scheme};
+use crate::site::Latitude;
 use crate::units::{rad_to_arcmin, wrap_rad_pi};
+
+fn deg(d: f64) -> Latitude {
+    Latitude::from_deg(d).unwrap()
+}
 
 /// The "+" position the sequencer picks: the SA nearest east.
 pub(crate) fn plus_position_for(heading_rad: f64) -> u8 {
@@ -28,7 +33,7 @@ fn input_for(
     SolveInput {
         preliminary: pre,
         dwells: fine,
-        lat_rad: lat,
+        lat: Latitude::from_rad(lat).unwrap(),
         pulse_rad: 0.0,
         profile: Profile::named("dup4").unwrap(),
         options,
@@ -113,15 +118,15 @@ fn trend_biases_classic_as_predicted_and_not_the_others() {
 #[test]
 fn paper_worked_example() {
     let dup4 = Profile::named("dup4").unwrap();
-    let b = paper_budget(&dup4, 70.0).unwrap();
+    let b = paper_budget(&dup4, deg(70.0)).unwrap();
     let arcmin = |x: f64| x * 60.0;
     assert!((arcmin(b.sigma_deg) - 8.9).abs() <= 0.1, "total {}′", arcmin(b.sigma_deg));
     assert!((arcmin(b.term(crate::solve::Term::Drift).unwrap()) - 8.8).abs() <= 0.05);
     assert!((arcmin(b.term(crate::solve::Term::Accelerometer).unwrap()) - 0.94).abs() <= 0.01);
     assert!((b.term(crate::solve::Term::Platform).unwrap() * 3600.0 - 30.0).abs() < 1e-9);
-    let m = paper_budget(&Profile::named("dup4m").unwrap(), 70.0).unwrap();
+    let m = paper_budget(&Profile::named("dup4m").unwrap(), deg(70.0)).unwrap();
     assert!((arcmin(m.sigma_deg) - 2.9).abs() <= 0.1, "dup4m {}′", arcmin(m.sigma_deg));
-    let p = paper_budget(&Profile::named("precision").unwrap(), 70.0).unwrap();
+    let p = paper_budget(&Profile::named("precision").unwrap(), deg(70.0)).unwrap();
     // Brief §4: with 10″ platform error the outlook RSSes to about 42″.
     assert!((p.sigma_deg * 3600.0 - 42.0).abs() < 1.5, "precision {}″", p.sigma_deg * 3600.0);
     assert!((p.p90_deg / p.sigma_deg - 1.644_853_6).abs() < 1e-6);
@@ -143,7 +148,7 @@ fn the_preliminary_dwells_count_in_the_fine_fit() {
             ..Default::default()
         };
         for scheme in [Scheme::Classic, Scheme::Symmetric] {
-            let b = a_priori_budget(&prof, lat, scheme, 230.0, 0.0, &o).unwrap();
+            let b = a_priori_budget(&prof, deg(lat), scheme, 230.0, 0.0, &o).unwrap();
             let g = b.term(crate::solve::Term::GyroNoise).unwrap().to_radians();
             assert!(
                 (g / limit(t) - 1.0).abs() < 2e-3,
@@ -171,7 +176,8 @@ fn a_priori_noise_term_is_the_statistical_limit() {
     for (scheme, factor) in
         [(Scheme::Classic, 1.0), (Scheme::Symmetric, 1.0), (Scheme::Multi(16), 2f64.sqrt())]
     {
-        let b = a_priori_budget(&prof, lat, scheme, 230.0, 0.0, &SolveOptions::default()).unwrap();
+        let b =
+            a_priori_budget(&prof, deg(lat), scheme, 230.0, 0.0, &SolveOptions::default()).unwrap();
         let g = b.term(crate::solve::Term::GyroNoise).unwrap().to_radians();
         assert!(
             (g / (limit * factor) - 1.0).abs() < 0.02,
@@ -193,11 +199,9 @@ fn bad_inputs_are_typed_errors() {
     let att = Attitude { heading_rad: 1.0, pitch_rad: 0.0, roll_rad: 0.0 };
     let good =
         input_for(&att, 55.7, Scheme::Classic, &SynthOptions::default(), SolveOptions::default());
-    let mut i = good.clone();
-    i.lat_rad = 95f64.to_radians();
-    assert!(matches!(solve(&i), Err(SolveError::Latitude(_))));
-    i.lat_rad = f64::NAN;
-    assert!(matches!(solve(&i), Err(SolveError::Latitude(_))));
+    // A latitude beyond ±80° cannot reach the solver: it cannot be made.
+    assert!(Latitude::from_rad(95f64.to_radians()).is_err());
+    assert!(Latitude::from_rad(f64::NAN).is_err());
     let mut i = good.clone();
     i.dwells.truncate(1);
     assert!(matches!(solve(&i), Err(SolveError::TooFew(_))));
@@ -266,7 +270,7 @@ fn quantised(att: &Attitude, lat_deg: f64, dwell_s: f64, phase: f64, edges: bool
     SolveInput {
         preliminary: pre.into_iter().map(read).collect(),
         dwells: fine.into_iter().map(read).collect(),
-        lat_rad: lat,
+        lat: Latitude::from_rad(lat).unwrap(),
         pulse_rad: q,
         profile: Profile::named("dup4").unwrap(),
         options: SolveOptions::default(),

@@ -95,7 +95,7 @@ pub fn geojson(st: &[StationStats]) -> serde_json::Value {
         .filter_map(|s| {
             let p = s.position.as_ref()?;
             let lon = p.lon_deg?;
-            let mut coords = vec![serde_json::json!(lon), serde_json::json!(p.lat_deg)];
+            let mut coords = vec![serde_json::json!(lon), serde_json::json!(p.lat.deg())];
             if let Some(h) = p.height_m {
                 coords.push(serde_json::json!(h));
             }

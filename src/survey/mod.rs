@@ -200,8 +200,9 @@ fn one() -> u32 {
 /// Where a measurement was made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Position {
-    /// Latitude, degrees.
-    pub lat_deg: f64,
+    /// Latitude (degrees in the journal).
+    #[serde(rename = "lat_deg")]
+    pub lat: crate::site::Latitude,
     /// Latitude 1σ, arcsec.
     pub lat_sigma_arcsec: Option<f64>,
     /// Longitude, degrees.
@@ -276,8 +277,9 @@ impl Entry {
                 return Err(format!("{name} {}° ± {}° is not possible", g(t.deg), g(t.sigma_deg)));
             }
         }
-        if !(m.latitude_deg.is_finite() && m.latitude_deg.abs() <= 90.0) {
-            return Err(format!("latitude {}° is not a latitude", g(m.latitude_deg)));
+        // The measurement's latitude is a site's (or the gyro's within one's range).
+        if let Err(e) = crate::site::Latitude::from_deg(m.latitude_deg) {
+            return Err(format!("latitude: {e}"));
         }
         if let Some(x) = self.grid_azimuth_deg.filter(|x| !x.is_finite()) {
             return Err(format!("grid azimuth {}° is not a number", g(x)));

@@ -32,12 +32,10 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
             return Err(format!("station `{}`: repeats {} is not 1–100", s.id, s.repeats).into());
         }
         if let Some(l) = s.lat {
-            crate::solve::check_latitude_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
+            crate::site::Latitude::from_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
         }
         if let Some(l) = s.lon {
-            if !(l.is_finite() && l.abs() <= 180.0) {
-                return Err(format!("station `{}`: longitude {l} is not −180…180", s.id).into());
-            }
+            crate::site::Longitude::from_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
         }
         for (k, v, lo, hi) in [
             ("lat_sigma_arcsec", s.lat_sigma_arcsec, 0.0, 1e6),

@@ -14,10 +14,12 @@ use super::{
     OnFailure, Plan, Position, Station, FAILURE_SCHEMA,
 };
 use crate::device::Device;
+use crate::error::Class;
+use crate::job::{Job, JobError, JobSpec, Until};
 use crate::profile::Profile;
 use crate::scheme::{Scheme, Timing};
-use crate::sequencer::{MeasureConfig, MeasureError, NoProgress, Sequencer};
-use crate::solve::SolveOptions;
+use crate::sequencer::{MeasureError, NoProgress, Sequencer};
+use crate::site::{Latitude, Site};
 use crate::survey::{stats, Entry};
 use crate::transport::PortAddress;
 use crate::units::parse_duration_s;
@@ -45,14 +47,14 @@ pub struct RunOptions {
 
 /// What the caller provides.
 pub trait Hooks {
-    /// Open the unit at `port` for a measurement at `lat_deg`.
-    fn open(&mut self, port: &PortAddress, lat_deg: f64, baud: u32) -> Result<Device, RunError>;
+    /// Open the unit at `port` for a measurement at `lat`.
+    fn open(&mut self, port: &PortAddress, lat: Latitude, baud: u32) -> Result<Device, RunError>;
     /// The crew sets up at `station` (interactive surveys).
     fn before_station(&mut self, station: &Station) -> Result<(), RunError>;
     /// Tell the crew something (progress, warnings).
     fn say(&mut self, msg: &str);
-    /// The progress display of one measurement of `cfg` (none by default).
-    fn progress(&mut self, _cfg: &MeasureConfig) -> Box<dyn crate::sequencer::Progress> {
+    /// The progress display of one measurement of `job` (none by default).
+    fn progress(&mut self, _job: &Job) -> Box<dyn crate::sequencer::Progress> {
         Box::new(NoProgress)
     }
 }
@@ -69,7 +71,7 @@ pub enum RunError {
     /// A measurement failed its self-checks.
     #[error("{0}")]
     Quality(String),
-    /// The journal cannot be read.
+    /// The journal cannot be read, or a replayed unit's capture does not match.
     #[error("{0}")]
     Journal(String),
     /// A record could not be written; `line` is the record, for stdout.
@@ -83,6 +85,32 @@ pub enum RunError {
     /// Ctrl-C, SIGTERM or SIGHUP.
     #[error("{0}")]
     Interrupted(String),
+}
+
+impl RunError {
+    /// A survey error of `class` with `msg`.
+    pub fn of(class: Class, msg: String) -> RunError {
+        match class {
+            Class::Usage => RunError::Usage(msg),
+            Class::Unit => RunError::Device(msg),
+            Class::SelfCheck => RunError::Quality(msg),
+            Class::Capture => RunError::Journal(msg),
+            Class::Output => RunError::Output { msg, line: None },
+            Class::Interrupted => RunError::Interrupted(msg),
+        }
+    }
+
+    /// Its class.
+    pub fn class(&self) -> Class {
+        match self {
+            RunError::Usage(_) => Class::Usage,
+            RunError::Device(_) => Class::Unit,
+            RunError::Quality(_) => Class::SelfCheck,
+            RunError::Journal(_) => Class::Capture,
+            RunError::Output { .. } => Class::Output,
+            RunError::Interrupted(_) => Class::Interrupted,
+        }
+    }
 }
 
 /// How a survey ended.
@@ -180,8 +208,10 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     // the unit is touched.
     for st in &s.plan.station {
         if let Some(lat) = st.lat {
+            let lat =
+                Latitude::from_deg(lat).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
             let profile = s.profile_with(st.lat_sigma_arcsec).map_err(u)?;
-            s.plan_at(lat, &profile).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
+            s.job_at(lat, profile).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
         }
     }
     Ok(s)
@@ -197,39 +227,32 @@ impl Setup {
         Ok(profile)
     }
 
-    /// The timing, the dwell and the stop rule of a measurement at latitude `lat_deg`
-    /// with the a priori figures of `profile` (the plan's, with the station's
-    /// latitude σ).
-    fn plan_at(
-        &self,
-        lat_deg: f64,
-        profile: &Profile,
-    ) -> Result<(crate::scheme::Timing, f64, Option<crate::sequencer::StopRule>), String> {
-        use crate::solve::target::{self as tg, Confidence};
-        let Some(target_deg) = self.target_deg else {
-            let timing = Timing { check: self.check, ..Timing::seed(self.preliminary_s) };
-            return Ok((timing, self.dwell_s, None));
+    /// The job of a measurement at latitude `lat` with the a priori figures of
+    /// `profile` (the plan's, with the station's latitude σ). A plan's error names
+    /// its key.
+    fn job_at(&self, lat: Latitude, profile: Profile) -> Result<Job, String> {
+        let (timing, until) = match self.target_deg {
+            None => (Timing::seed(self.preliminary_s), Until::Dwell { dwell_s: self.dwell_s }),
+            Some(target_deg) => (
+                Timing::fast(self.preliminary_s),
+                Until::Target {
+                    target_deg,
+                    confidence: crate::solve::target::Confidence::P90,
+                    max_time_s: self.max_time_s,
+                },
+            ),
         };
-        let timing = Timing { check: self.check, ..Timing::fast(self.preliminary_s) };
-        let q = crate::units::arcsec_to_rad(tg::NOMINAL_PULSE_ARCSEC);
-        let (dwell_s, _) = tg::dwell_for_target(
-            profile,
-            lat_deg,
-            self.scheme,
-            target_deg,
-            Confidence::P90,
-            q,
-            &timing,
-        )
-        .map_err(|e| format!("target_p90: {e}"))?;
-        let planned_s = tg::expected_device_time_s(self.scheme, dwell_s, &timing);
-        let rule = crate::sequencer::StopRule::new(
-            target_deg,
-            Confidence::P90,
-            self.max_time_s,
-            planned_s,
-        );
-        Ok((timing, dwell_s, Some(rule)))
+        Job::new(JobSpec {
+            timing: Timing { check: self.check, ..timing },
+            until,
+            retry_on_motion: self.plan.retry_on_motion.unwrap_or(0),
+            ..JobSpec::new(Site::at(lat), self.scheme, profile)
+        })
+        .map_err(|e| match e {
+            JobError::Target(_) => format!("target_p90: {e}"),
+            JobError::MaxTime(_) => format!("max_time: {e}"),
+            e => e.to_string(),
+        })
     }
 }
 
@@ -244,19 +267,23 @@ fn position(
     receiver: &mut Option<Box<dyn std::io::Read>>,
     hooks: &mut dyn Hooks,
 ) -> Result<Position, RunError> {
-    let planned = |source: &str| Position {
-        lat_deg: st.lat.unwrap_or(f64::NAN),
+    let usage = |e: crate::site::SiteError| RunError::Usage(format!("station `{}`: {e}", st.id));
+    let plan_lat = st.lat.map(Latitude::from_deg).transpose().map_err(usage)?;
+    let planned = |lat: Latitude, source: &str| Position {
+        lat,
         lat_sigma_arcsec: st.lat_sigma_arcsec,
         lon_deg: st.lon,
         height_m: st.height,
         source: source.into(),
     };
     let Some(g) = &opts.gnss else {
-        return Ok(planned("plan"));
+        let lat = plan_lat.ok_or_else(|| {
+            RunError::Usage(format!("station `{}` has no lat and no GNSS receiver is given", st.id))
+        })?;
+        return Ok(planned(lat, "plan"));
     };
-    let complete = st.lat.is_some() && st.lon.is_some();
-    if complete && !opts.gnss_override {
-        return Ok(planned("plan (surveyed coordinates; the GNSS receiver is not used)"));
+    if let (Some(lat), Some(_), false) = (plan_lat, st.lon, opts.gnss_override) {
+        return Ok(planned(lat, "plan (surveyed coordinates; the GNSS receiver is not used)"));
     }
     let dev = |e: crate::gnss::GnssError| RunError::Device(e.to_string());
     if receiver.is_none() || !g.starts_with("file:") {
@@ -270,7 +297,7 @@ fn position(
         std::time::Duration::from_secs_f64(opts.gnss_timeout_s),
     )
     .map_err(dev)?;
-    crate::solve::check_latitude_deg(f.lat_deg).map_err(|e| RunError::Quality(e.to_string()))?;
+    let fix_lat = Latitude::from_deg(f.lat_deg).map_err(|e| RunError::Quality(e.to_string()))?;
     let hdop = f.hdop.map(|h| format!("{h}")).unwrap_or_else(|| "–".into());
     let from_gnss = format!(
         "gnss {} ({}, {} satellites, HDOP {hdop}): {}",
@@ -291,7 +318,7 @@ fn position(
             ));
         }
         return Ok(Position {
-            lat_deg: f.lat_deg,
+            lat: fix_lat,
             lat_sigma_arcsec: Some(f.lat_sigma_arcsec),
             lon_deg: Some(f.lon_deg),
             height_m: f.height_m,
@@ -299,10 +326,9 @@ fn position(
         });
     }
     // Fill only what the plan lacks, and say which came from where.
-    let mut p = planned("");
+    let mut p = planned(plan_lat.unwrap_or(fix_lat), "");
     let mut filled = vec![];
     if st.lat.is_none() {
-        p.lat_deg = f.lat_deg;
         p.lat_sigma_arcsec = Some(f.lat_sigma_arcsec);
         filled.push("lat");
     }
@@ -348,30 +374,15 @@ fn measure_one(
     // A simulated unit gets its own seed per station and repeat, as a real setup
     // gets its own noise: distinct for every (station, repeat) of one seed.
     let port = s.port.reseeded(|seed| run_seed(seed, si, r));
-    let (timing, dwell_s, stop) = s
-        .plan_at(position.lat_deg, &profile)
+    let job = s
+        .job_at(position.lat, profile)
         .map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
-    let cfg = MeasureConfig {
-        lat_deg: position.lat_deg,
-        lat_auto: false,
-        scheme: s.scheme,
-        timing,
-        stop: stop.clone(),
-        dwell_s,
-        profile,
-        solve: SolveOptions::default(),
-        retry_on_motion: s.plan.retry_on_motion.unwrap_or(0),
-        return_home: true,
-    };
-    let how = match &stop {
+    let how = match job.stop() {
         Some(rule) => format!(
-            " to p90 ≤ {:.2}′ (planned dwells {dwell_s:.0} s, about {}; at most {})",
+            " to p90 ≤ {:.2}′ (planned dwells {:.0} s, about {}; at most {})",
             rule.target_deg * 60.0,
-            crate::units::format_duration(crate::solve::target::expected_device_time_s(
-                s.scheme,
-                dwell_s,
-                &cfg.timing
-            )),
+            job.dwell_s(),
+            crate::units::format_duration(job.expected_device_time_s()),
             crate::units::format_duration(rule.max_time_s)
         ),
         None => String::new(),
@@ -379,9 +390,9 @@ fn measure_one(
     hooks.say(&format!("station {} repeat {r} of {}: measuring{how}", st.id, st.repeats));
     let mut attempts = 0;
     loop {
-        let mut dev = hooks.open(&port, position.lat_deg, s.plan.baud.unwrap_or(115_200))?;
-        let mut progress = hooks.progress(&cfg);
-        let run = Sequencer::new(&mut dev, cfg.clone()).run(&port.to_string(), progress.as_mut());
+        let mut dev = hooks.open(&port, position.lat, s.plan.baud.unwrap_or(115_200))?;
+        let mut progress = hooks.progress(&job);
+        let run = Sequencer::new(&mut dev, job.clone()).run(&port.to_string(), progress.as_mut());
         drop(progress);
         let e = match run {
             Ok(m) => {
@@ -421,11 +432,8 @@ fn measure_one(
             Err(e) => e,
         };
         let msg = format!("station {} repeat {r}: {e}", st.id);
-        let (err, code) = if e.is_quality() {
-            (RunError::Quality(msg.clone()), 4)
-        } else {
-            (RunError::Device(msg.clone()), 3)
-        };
+        let code = e.class().exit_code();
+        let err = RunError::of(e.class(), msg.clone());
         attempts += 1;
         let now = crate::report::utc_now();
         j.write(&Failure {

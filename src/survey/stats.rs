@@ -309,7 +309,7 @@ pub fn entry(
     m: Measurement,
 ) -> Entry {
     let h = position.height_m.unwrap_or(0.0);
-    let gp = position.lon_deg.and_then(|lon| to_grid_spec(&grid, position.lat_deg, lon, h).ok());
+    let gp = position.lon_deg.and_then(|lon| to_grid_spec(&grid, position.lat.deg(), lon, h).ok());
     Entry {
         schema: ENTRY_SCHEMA.into(),
         id: format!("{}#{repeat}@{}", station.id, m.started_utc),

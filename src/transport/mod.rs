@@ -252,19 +252,19 @@ impl PortAddress {
         }
     }
 
-    /// A simulated unit whose scenario names no latitude is put at `lat_deg` (the
-    /// latitude the host was given); any other address is returned as it is.
-    pub fn at_latitude(self, lat_deg: f64) -> PortAddress {
+    /// A simulated unit whose scenario names no latitude is put at `lat` (the
+    /// site's, where the command has one); any other address is returned as it is.
+    pub fn at_latitude(self, lat: Option<crate::site::Latitude>) -> PortAddress {
         match self {
             #[cfg(feature = "sim")]
             PortAddress::Sim(mut sc) => {
-                if sc.lat.is_none() && lat_deg.is_finite() {
-                    sc.lat = Some(lat_deg.clamp(-90.0, 90.0));
+                if sc.lat.is_none() {
+                    sc.lat = lat.map(|l| l.deg());
                 }
                 PortAddress::Sim(sc)
             }
             other => {
-                let _ = lat_deg;
+                let _ = lat;
                 other
             }
         }
@@ -344,6 +344,21 @@ pub enum OpenError {
     Replay(#[from] replay::ReplayError),
 }
 
+impl OpenError {
+    /// Its class: a bad address or scenario is the caller's, a capture that cannot
+    /// be replayed is the capture's, the rest the port's or the unit's.
+    pub fn class(&self) -> crate::error::Class {
+        use crate::error::Class;
+        match self {
+            OpenError::Scenario(_) | OpenError::Address(_) | OpenError::Rs485NotSerial(_) => {
+                Class::Usage
+            }
+            OpenError::Replay(replay::ReplayError::Capture(c)) => c.class(),
+            _ => Class::Unit,
+        }
+    }
+}
+
 #[cfg(all(test, feature = "sim"))]
 mod tests {
     use super::*;
@@ -368,8 +383,10 @@ mod tests {
             assert!(bad.parse::<PortAddress>().is_err(), "{bad}");
         }
         let a: PortAddress = "sim:seed=3".parse().unwrap();
-        assert_eq!(a.clone().at_latitude(55.7).scenario().unwrap().lat, Some(55.7));
+        let l = crate::site::Latitude::from_deg(55.7).ok();
+        assert_eq!(a.clone().at_latitude(l).scenario().unwrap().lat, Some(55.7));
+        assert_eq!(a.clone().at_latitude(None).scenario().unwrap().lat, None);
         let b: PortAddress = "sim:lat=20".parse().unwrap();
-        assert_eq!(b.at_latitude(55.7).scenario().unwrap().lat, Some(20.0));
+        assert_eq!(b.at_latitude(l).scenario().unwrap().lat, Some(20.0));
     }
 }

@@ -3,12 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::anyhow;
 use clap::{Args, ValueEnum};
 
+use gyrocompass::job::Until;
 use gyrocompass::scheme::{CheckDwell, Timing, FAST_PRELIMINARY_S, SEED_PRELIMINARY_S};
-use gyrocompass::sequencer::StopRule;
-use gyrocompass::solve::{self, Method, TrendMode};
+use gyrocompass::site::{Latitude, Site, SiteError};
+use gyrocompass::solve::{Method, TrendMode};
 use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
 use gyrocompass::units::AngleUnit;
 
@@ -87,30 +87,38 @@ impl OutputArgs {
     }
 }
 
-/// `--lat`: degrees, or `auto:N` / `auto:S` for the latitude from the gyro.
+/// `--lat` of `measure`: degrees, or `auto:N` / `auto:S` for the latitude from
+/// the gyro (in that hemisphere).
 #[derive(Clone, Copy, Debug)]
-pub struct Latitude {
-    pub deg: f64,
+pub struct LatArg {
+    pub lat: Latitude,
     pub auto: bool,
 }
 
-pub fn parse_latitude(s: &str) -> Result<Latitude, String> {
-    match s.trim() {
-        "auto:N" | "auto:n" => Ok(Latitude { deg: 1.0, auto: true }),
-        "auto:S" | "auto:s" => Ok(Latitude { deg: -1.0, auto: true }),
-        "auto" => Err("give the hemisphere: auto:N or auto:S".into()),
-        t => {
-            let deg = gyrocompass::units::parse_latitude_deg(t)
-                .map_err(|e| format!("{e}; or auto:N / auto:S"))?;
-            solve::check_latitude_deg(deg).map_err(|e| e.to_string())?;
-            Ok(Latitude { deg, auto: false })
-        }
+impl LatArg {
+    /// The site it names.
+    pub fn site(self) -> Site {
+        Site { lat: self.lat, lat_auto: self.auto, lon: None }
     }
 }
 
-/// A latitude in degrees as people write it (55.7, 55.7N, 33.9S, 55°42′N).
-pub fn parse_lat_deg(s: &str) -> Result<f64, gyrocompass::error::InputError> {
-    gyrocompass::units::parse_latitude_deg(s)
+pub fn parse_latitude(s: &str) -> Result<LatArg, String> {
+    let hemisphere = |deg: f64| Latitude::from_deg(deg).expect("±1° is a latitude");
+    match s.trim() {
+        "auto:N" | "auto:n" => Ok(LatArg { lat: hemisphere(1.0), auto: true }),
+        "auto:S" | "auto:s" => Ok(LatArg { lat: hemisphere(-1.0), auto: true }),
+        "auto" => Err("give the hemisphere: auto:N or auto:S".into()),
+        t => match t.parse::<Latitude>() {
+            Ok(lat) => Ok(LatArg { lat, auto: false }),
+            Err(e @ SiteError::LatitudeText(_)) => Err(format!("{e}; or auto:N / auto:S")),
+            Err(e) => Err(e.to_string()),
+        },
+    }
+}
+
+/// A latitude as people write it (55.7, 55.7N, 33.9S, 55°42′N), within ±80°.
+pub fn parse_lat_deg(s: &str) -> Result<Latitude, SiteError> {
+    s.parse()
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -237,9 +245,28 @@ impl TargetArgs {
         Timing { check: self.heading_check, ..timing_of(self.timing, stopping, preliminary_s) }
     }
 
-    /// The stop rule of a measurement planned to take `planned_s` of device time.
-    pub fn stop(&self, planned_s: f64) -> Option<StopRule> {
-        Some(StopRule::new(self.target?, self.target_confidence, self.max_time_s, planned_s))
+    /// When the measurement ends: at the target (within --max-time), within
+    /// --max-time, or after the "+" dwell `dwell_s`.
+    pub fn until(&self, dwell_s: f64) -> Until {
+        match (self.target, self.max_time_s) {
+            (Some(target_deg), max_time_s) => {
+                Until::Target { target_deg, confidence: self.target_confidence, max_time_s }
+            }
+            (None, Some(max_time_s)) => Until::MaxTime { max_time_s },
+            (None, None) => Until::Dwell { dwell_s },
+        }
+    }
+}
+
+/// A job that cannot be run, as a usage error naming the flag it is about.
+pub fn job_error(e: gyrocompass::job::JobError) -> anyhow::Error {
+    use gyrocompass::job::JobError;
+    match &e {
+        JobError::Target(_) => usage(format!("--target: {e}")),
+        JobError::MaxTime(_) => usage(format!("--max-time: {e}")),
+        JobError::LatAutoScheme => usage(format!("--lat auto: {e} (--scheme multi)")),
+        JobError::LatAutoUntil => usage(format!("--lat auto with --target or --max-time: {e}")),
+        JobError::Timing(_) | JobError::Budget(_) => usage(e),
     }
 }
 
@@ -263,7 +290,7 @@ pub fn parse_unit(s: &str) -> Result<AngleUnit, gyrocompass::error::InputError> 
 /// Open the transport at `--port` (wrapped in its recorder when `--record` is given).
 pub fn open_transport(
     p: &PortArgs,
-    lat_deg: f64,
+    lat: Option<Latitude>,
     command: &str,
 ) -> anyhow::Result<Box<dyn gyrocompass::transport::Transport>> {
     if !(p.device_speed.is_finite() && p.device_speed > 0.0) {
@@ -277,16 +304,9 @@ pub fn open_transport(
         PortAddress::Serial(s) if s == "auto" => auto_port(p.baud)?,
         other => other.clone(),
     };
-    let t = port.at_latitude(lat_deg).open(&opts).map_err(|e| match e {
-        OpenError::Scenario(s) | OpenError::Address(s) => usage(s),
-        e @ OpenError::Rs485NotSerial(_) => usage(e.to_string()),
-        // A capture that cannot be replayed is the capture's failure, not a unit's.
-        OpenError::Replay(gyrocompass::transport::replay::ReplayError::Capture(c)) => {
-            capture_err(c)
-        }
-        other => anyhow!(DeviceFailure(other.to_string())),
-    })?;
-    let lat = (command == "measure").then_some(lat_deg);
+    // A capture that cannot be replayed is the capture's failure, not a unit's.
+    let t = port.at_latitude(lat).open(&opts).map_err(|e| fail(e.class(), e))?;
+    let lat = lat.filter(|_| command == "measure").map(|l| l.deg());
     let t = wrap_recorder(t, p.record.as_deref(), p.force, command, lat)?;
     Ok(t)
 }
@@ -307,14 +327,14 @@ fn choose_auto_port(found: &[Probed]) -> anyhow::Result<PortAddress> {
             tracing::info!(port = %p.port, model = %d.model, serial = d.serial, "--port auto");
             p.port.parse::<PortAddress>().map_err(|e| usage(e.to_string()))
         }
-        [] => Err(anyhow!(DeviceFailure(format!(
+        [] => Err(fail(Class::Unit, format!(
             "--port auto: no unit answered IDENTIFY on {} (`gyrocompass ports --probe` shows each port); give --port",
             if found.is_empty() {
                 "any serial port: none was found".to_string()
             } else {
                 found.iter().map(|(p, _)| p.port.clone()).collect::<Vec<_>>().join(", ")
             }
-        )))),
+        ))),
         many => Err(usage(format!(
             "--port auto: {} units answered ({}); choose one with --port",
             many.len(),
@@ -329,10 +349,10 @@ fn choose_auto_port(found: &[Probed]) -> anyhow::Result<PortAddress> {
 /// Open the unit at `--port` (with its recorder) as a [`Device`](gyrocompass::device::Device).
 pub fn open_device(
     p: &PortArgs,
-    lat_deg: f64,
+    lat: Option<Latitude>,
     command: &str,
 ) -> anyhow::Result<gyrocompass::device::Device> {
-    let t = open_transport(p, lat_deg, command)?;
+    let t = open_transport(p, lat, command)?;
     Ok(gyrocompass::device::Device::new(gyrocompass::link::Link::new(t, p.address)))
 }
 
@@ -375,7 +395,7 @@ pub fn close(dev: &mut gyrocompass::device::Device, r: anyhow::Result<()>) -> an
     };
     let finished = dev.finish(&outcome);
     r?;
-    finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))
+    finished.map_err(|e| fail(Class::Capture, format!("capture: {e}")))
 }
 
 /// A command on the unit: open it (with its recorder), identify it, run `body`,
@@ -388,7 +408,7 @@ pub fn on_unit(
         &gyrocompass::device::DeviceInfo,
     ) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
-    let mut dev = open_device(port, 0.0, command)?;
+    let mut dev = open_device(port, None, command)?;
     let r = dev.identify().map_err(device_err).and_then(|info| body(&mut dev, &info));
     close(&mut dev, r)
 }
@@ -467,7 +487,7 @@ mod tests {
         // None: a device failure (exit 3) naming every port tried.
         let e = choose_auto_port(&[probed("/dev/ttyS0", None), probed("/dev/ttyS1", None)])
             .expect_err("no unit");
-        assert!(e.downcast_ref::<DeviceFailure>().is_some(), "{e}");
+        assert_eq!(class_of(&e), Some(Class::Unit), "{e}");
         assert!(e.to_string().contains("/dev/ttyS0, /dev/ttyS1"), "{e}");
         let e = choose_auto_port(&[]).expect_err("no port");
         assert!(e.to_string().contains("none was found"), "{e}");
@@ -475,7 +495,7 @@ mod tests {
         let e =
             choose_auto_port(&[probed("/dev/ttyUSB0", Some(1)), probed("/dev/ttyUSB1", Some(2))])
                 .expect_err("two units");
-        assert!(e.downcast_ref::<UsageError>().is_some(), "{e}");
+        assert_eq!(class_of(&e), Some(Class::Usage), "{e}");
         let msg = e.to_string();
         assert!(msg.contains("2 units") && msg.contains("/dev/ttyUSB0 serial 1"), "{msg}");
         assert!(msg.contains("/dev/ttyUSB1 serial 2"), "{msg}");

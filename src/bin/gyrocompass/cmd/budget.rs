@@ -14,7 +14,7 @@ use crate::output::*;
 pub struct Args {
     /// Latitude, degrees.
     #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, required_unless_present = "list_params", value_parser = parse_lat_deg)]
-    pub lat: Option<f64>,
+    pub lat: Option<gyrocompass::site::Latitude>,
     /// List every profile parameter (the keys of --set and of a profile file) with
     /// its value in the profile and its meaning, and exit.
     #[arg(long)]
@@ -125,7 +125,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     let scheme = Scheme::parse(&scheme).map_err(usage)?;
-    solve::check_latitude_deg(lat).map_err(|e| usage(e.to_string()))?;
     let b = match model {
         BudgetModel::Paper => solve::paper_budget(&prof, lat)?,
         BudgetModel::Sensitivity => solve::a_priori_budget(
@@ -147,7 +146,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         });
         print_stdout(&serde_json::to_string_pretty(&v)?);
     } else {
-        print_stdout(&budget_table(&b, lat, &prof, &scheme.name(), dwell_s));
+        print_stdout(&budget_table(&b, lat.deg(), &prof, &scheme.name(), dwell_s));
     }
     Ok(())
 }

@@ -4,7 +4,6 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use gyrocompass::characterise::{
@@ -49,8 +48,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE", conflicts_with = "port")]
     pub from_capture: Option<PathBuf>,
     /// Latitude of a simulated unit that names none, degrees (no effect on hardware).
-    #[arg(long, default_value_t = 55.7, allow_negative_numbers = true)]
-    pub lat: f64,
+    #[arg(long, default_value = "55.7", allow_negative_numbers = true, value_parser = parse_lat_deg)]
+    pub lat: gyrocompass::site::Latitude,
     /// Output on stdout: auto (text on a terminal, JSON otherwise), json, text.
     #[arg(long, value_enum, default_value = "auto")]
     pub format: Format,
@@ -139,7 +138,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // nothing, not hours of device time.
     let force = port.force;
     check_files(&a, force)?;
-    let mut dev = open_device(&port, a.lat, "characterise")?;
+    let mut dev = open_device(&port, Some(a.lat), "characterise")?;
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(1000);
         b.set_style(
@@ -179,7 +178,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         };
         let r = record(&mut dev, &cfg, resume, &mut tick, &mut save).map_err(|e| match e {
             CharacteriseError::Device(d) => device_err(d),
-            other => anyhow!(DeviceFailure(other.to_string())),
+            other => fail(Class::Unit, other.to_string()),
         })?;
         Ok((info, r))
     });
@@ -201,7 +200,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let (info, rec) = rec?;
     // A record that ended early is analysed whatever the capture says about it.
     if rec.failed.is_none() && !rec.interrupted {
-        finished.map_err(|e| anyhow!(CaptureFailure(format!("capture: {e}"))))?;
+        finished.map_err(|e| fail(Class::Capture, format!("capture: {e}")))?;
     }
     let prov = Provenance {
         program: format!("gyrocompass {}", env!("CARGO_PKG_VERSION")),
@@ -222,7 +221,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
         }
     }
-    let mut c = analyse(&rec, &cfg, prov).map_err(|e| anyhow!(QualityFailure(e.to_string())))?;
+    let mut c = analyse(&rec, &cfg, prov).map_err(|e| fail(Class::SelfCheck, e.to_string()))?;
     let checkpoint_failed = checkpoint_failed.take();
     if let Some(f) = &checkpoint_failed {
         c.warnings.push(format!("{f}: the record could not be kept for --resume"));
@@ -235,32 +234,26 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // Files after stdout: the result is out whatever happens to them.
     if let Some(p) = &a.profile_out {
         gyrocompass::files::write_output(p, c.profile.to_toml().as_bytes(), force, &[]).map_err(
-            |e| anyhow!(OutputFailure(format!("the result is on stdout, but --profile-out {e}"))),
+            |e| fail(Class::Output, format!("the result is on stdout, but --profile-out {e}")),
         )?;
     }
     if let Some(d) = &a.plot {
         let title = format!("{} {} — Allan deviation", info.model, info.serial);
         let svg = gyrocompass::plot::allan_svg(&c.allan, c.fit.as_ref(), &title)
-            .map_err(|e| anyhow!(OutputFailure(e)))?;
+            .map_err(|e| fail(Class::Output, e))?;
         let p = d.join("allan.svg");
         gyrocompass::files::write_output(&p, svg.as_bytes(), true, &[])
-            .map_err(|e| anyhow!(OutputFailure(format!("the result is on stdout, but {e}"))))?;
+            .map_err(|e| fail(Class::Output, format!("the result is on stdout, but {e}")))?;
     }
     if let (Some(f), false) = (&checkpoint_failed, c.interrupted || c.failed.is_some()) {
-        return Err(anyhow!(OutputFailure(format!("the result is on stdout, but {f}"))));
+        return Err(fail(Class::Output, format!("the result is on stdout, but {f}")));
     }
     if c.interrupted {
-        return Err(anyhow!(Interrupted(
-            "interrupted: the record so far is analysed above".into()
-        )));
+        return Err(fail(Class::Interrupted, "interrupted: the record so far is analysed above"));
     }
     if let Some(f) = &c.failed {
         let msg = format!("the record ended early ({f}); what was recorded is analysed above");
-        return Err(if f.contains("capture") || f.contains("replay") {
-            anyhow!(CaptureFailure(msg))
-        } else {
-            anyhow!(DeviceFailure(msg))
-        });
+        return Err(fail(c.failed_class.unwrap_or(Class::Unit), msg));
     }
     Ok(())
 }

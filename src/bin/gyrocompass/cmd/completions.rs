@@ -45,7 +45,7 @@ pub fn man(a: ManArgs) -> anyhow::Result<()> {
             std::fs::create_dir_all(&d)
                 .map_err(|e| usage(format!("--dir {}: {e}", d.display())))?;
             clap_mangen::generate_to(cmd, &d)
-                .map_err(|e| anyhow::anyhow!(OutputFailure(format!("{}: {e}", d.display()))))
+                .map_err(|e| crate::exit::fail(Class::Output, format!("{}: {e}", d.display())))
         }
     }
 }

@@ -1,8 +1,6 @@
 //! `gyrocompass conformance`: every numbered rule of `docs/protocol.md` §10 run
 //! against a unit, each reported pass or fail, for a maker checking their firmware.
 
-use anyhow::anyhow;
-
 use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
@@ -15,7 +13,7 @@ pub type Args = UnitArgs;
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { port, out } = a;
     let json = out.json();
-    let t = open_transport(&port, 0.0, "conformance")?;
+    let t = open_transport(&port, None, "conformance")?;
     let verdicts = gyrocompass::conformance::run(t, port.address);
     let failed: Vec<&str> = verdicts.iter().filter(|v| !v.passed).map(|v| v.rule).collect();
     if json {
@@ -48,14 +46,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if failed.is_empty() {
         Ok(())
     } else if judged.is_empty() {
-        Err(anyhow!(DeviceFailure(format!(
+        Err(fail(Class::Unit, format!(
             "rule(s) {} not passed on a line that damaged or lost frames: the unit is not judged; run conformance on a clean line",
             failed.join(", ")
-        ))))
+        )))
     } else {
-        Err(anyhow!(DeviceFailure(format!(
-            "the unit breaks protocol rule(s) {} (docs/protocol.md §10)",
-            judged.join(", ")
-        ))))
+        Err(fail(
+            Class::Unit,
+            format!(
+                "the unit breaks protocol rule(s) {} (docs/protocol.md §10)",
+                judged.join(", ")
+            ),
+        ))
     }
 }

@@ -3,14 +3,11 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
+use gyrocompass::job::{Job, JobSpec, Until};
 use gyrocompass::scheme::Scheme;
-use gyrocompass::sequencer::{MeasureConfig, MeasureError};
-use gyrocompass::solve::target::{
-    dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
-};
+use gyrocompass::sequencer::MeasureError;
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
 use gyrocompass::units::{format_duration, AngleUnit};
 
@@ -25,7 +22,7 @@ pub struct Args {
     /// Site latitude, degrees (north positive), |lat| ≤ 80; or auto:N / auto:S to
     /// measure it with the gyro (--scheme multi).
     #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, value_parser = parse_latitude)]
-    pub lat: Latitude,
+    pub lat: LatArg,
     #[command(flatten)]
     pub port: PortArgs,
     /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
@@ -100,10 +97,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
         let repaired = gyrocompass::durable::append_record(f, &line).map_err(|e| {
-            anyhow!(OutputFailure(format!(
+            fail(Class::Output, format!(
                 "the result is on stdout, but it could not be appended to {} (the file is as it was): {e}",
                 path.display()
-            )))
+            ))
         })?;
         if repaired {
             eprintln!(
@@ -114,36 +111,33 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(d) = &a.plot {
         let p = d.join("measurement.svg");
-        let svg = gyrocompass::plot::measurement_svg(&m, &traces)
-            .map_err(|e| anyhow!(OutputFailure(e)))?;
+        let svg =
+            gyrocompass::plot::measurement_svg(&m, &traces).map_err(|e| fail(Class::Output, e))?;
         gyrocompass::files::write_output(&p, svg.as_bytes(), true, &[])
-            .map_err(|e| anyhow!(OutputFailure(format!("the result is on stdout, but {e}"))))?;
+            .map_err(|e| fail(Class::Output, format!("the result is on stdout, but {e}")))?;
     }
     if let (Some(f), Some(path)) = (capture_fault, &a.port.record) {
-        return Err(anyhow!(OutputFailure(format!(
-            "the result is on stdout, but the capture {} is incomplete: {f}",
-            path.display()
-        ))));
+        return Err(fail(
+            Class::Output,
+            format!(
+                "the result is on stdout, but the capture {} is incomplete: {f}",
+                path.display()
+            ),
+        ));
     }
     Ok(())
 }
 
-/// Measure (or replay) and check, without printing.
-pub fn execute(a: &Args) -> anyhow::Result<Done> {
+/// The job `measure` runs, from its flags (and the simulated unit's profile when
+/// no other is named).
+pub fn job(a: &Args) -> anyhow::Result<Job> {
     let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
-    if a.lat.auto && !matches!(scheme, Scheme::Multi(_)) {
-        return Err(usage(
-            "--lat auto needs a multi-position scheme (--scheme multi): two opposite positions do not give the horizontal Earth rate",
-        ));
-    }
     #[cfg(feature = "sim")]
     if a.lat.auto && a.port.port.scenario().is_some_and(|sc| sc.lat.is_none()) {
         return Err(usage(
             "--lat auto on the simulated unit: give the unit its own latitude, e.g. --port sim:lat=55.7",
         ));
     }
-    let timing = a.until.timing(a.preliminary_s);
-    let preliminary_s = timing.preliminary_s;
     #[cfg(feature = "sim")]
     let sim_profile = a.port.port.scenario().map(|s| s.profile.clone());
     #[cfg(not(feature = "sim"))]
@@ -151,69 +145,59 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     let fallback = sim_profile.unwrap_or_else(|| "dup4".into());
     let mut profile = host_profile(a.profile.as_deref(), &fallback, a.profile_file.as_deref())?;
     apply_profile_sets(&mut profile, &a.set)?;
-    // The plan from the target or the time, chosen before any data; with a target
-    // the last dwell then ends when the a posteriori bound reaches it.
-    let q = gyrocompass::units::arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
-    if (a.until.target.is_some() || a.until.max_time_s.is_some()) && a.lat.auto {
-        return Err(usage(
-            "--target and --max-time need a latitude (not auto): the bound depends on it",
-        ));
-    }
-    let conf = a.until.target_confidence;
-    let dwell_s = if let Some(t) = a.until.target {
-        let (d, b) = dwell_for_target(&profile, a.lat.deg, scheme, t, conf, q, &timing)
-            .map_err(|e| usage(format!("--target: {e}")))?;
-        let expected = expected_device_time_s(scheme, d, &timing);
-        if let Some(mt) = a.until.max_time_s {
-            // A limit no measurement keeps to is refused; a shorter one than the plan's
-            // is taken, and said.
-            gyrocompass::solve::target::longest_dwell_within(scheme, mt, &timing)
-                .map_err(|e| usage(format!("--max-time: {e}")))?;
-            if mt < expected {
+    Job::new(JobSpec {
+        timing: a.until.timing(a.preliminary_s),
+        until: a.until.until(a.dwell_s),
+        solve: SolveOptions { method: a.method, trend: a.trend, ..SolveOptions::default() },
+        retry_on_motion: a.retry_on_motion,
+        return_home: !a.no_return,
+        ..JobSpec::new(a.lat.site(), scheme, profile)
+    })
+    .map_err(job_error)
+}
+
+/// What a target or a time limit planned, on stderr before the unit is touched.
+fn say_plan(job: &Job) {
+    let expected = job.expected_device_time_s();
+    let Some(b) = job.a_priori() else { return };
+    match job.until() {
+        Until::Target { target_deg: t, confidence: conf, max_time_s } => {
+            // A limit shorter than the plan's is taken, and said.
+            if let Some(mt) = max_time_s.filter(|mt| *mt < expected) {
                 eprintln!(
                     "the plan for {} ≤ {:.2}′ takes {}, more than --max-time {mt}: the measurement stops there, and says so if the target is not reached by then",
                     conf.name(), t * 60.0, format_duration(expected), mt = format_duration(mt)
                 );
             }
+            let how = if gyrocompass::sequencer::StopRule::applies_to(job.scheme()) {
+                "the first fine dwell follows the noise it shows, and the last ends when the measurement's own bound reaches the target"
+            } else {
+                "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
+            };
+            eprintln!(
+                "plan: dwells of {:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); {how}",
+                job.dwell_s(),
+                conf.name(),
+                t * 60.0,
+                conf.of(b) * 60.0,
+                expected / 60.0
+            );
         }
-        let how = if gyrocompass::sequencer::StopRule::applies_to(scheme) {
-            "the first fine dwell follows the noise it shows, and the last ends when the measurement's own bound reaches the target"
-        } else {
-            "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
-        };
-        eprintln!(
-            "plan: dwells of {d:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); {how}",
-            conf.name(),
-            t * 60.0,
-            conf.of(&b) * 60.0,
-            expected / 60.0
-        );
-        d
-    } else if let Some(mt) = a.until.max_time_s {
-        let (d, b) = dwell_for_time(&profile, a.lat.deg, scheme, mt, &timing, q)
-            .map_err(|e| usage(format!("--max-time: {e}")))?;
-        eprintln!(
-            "dwell {d:.0} s fits {} of device time (a priori p90 {:.2}′)",
-            format_duration(mt),
+        Until::MaxTime { max_time_s } => eprintln!(
+            "dwell {:.0} s fits {} of device time (a priori p90 {:.2}′)",
+            job.dwell_s(),
+            format_duration(*max_time_s),
             b.p90_deg * 60.0
-        );
-        d
-    } else {
-        a.dwell_s
-    };
-    let stop = a.until.stop(expected_device_time_s(scheme, dwell_s, &timing));
-    let cfg = MeasureConfig {
-        lat_deg: a.lat.deg,
-        lat_auto: a.lat.auto,
-        scheme,
-        timing,
-        dwell_s,
-        profile,
-        solve: SolveOptions { method: a.method, trend: a.trend, ..SolveOptions::default() },
-        retry_on_motion: a.retry_on_motion,
-        return_home: !a.no_return,
-        stop,
-    };
+        ),
+        Until::Dwell { .. } => {}
+    }
+}
+
+/// Measure (or replay) and check, without printing.
+pub fn execute(a: &Args) -> anyhow::Result<Done> {
+    let job = job(a)?;
+    say_plan(&job);
+    let (preliminary_s, dwell_s) = (job.timing().preliminary_s, job.dwell_s());
     if let (Some(r), Some(o)) = (&a.port.record, &a.output) {
         let same = r == o
             || matches!((std::fs::canonicalize(r), std::fs::canonicalize(o)), (Ok(x), Ok(y)) if x == y);
@@ -229,14 +213,14 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     if let Some(d) = &a.plot {
         plot_dir(d).map_err(usage)?;
     }
-    let mut dev = open_device(&a.port, a.lat.deg, "measure")?;
-    let fine = gyrocompass::scheme::plan(scheme, 0, dwell_s).len();
+    let mut dev = open_device(&a.port, Some(a.lat.lat), "measure")?;
+    let fine = gyrocompass::scheme::plan(job.scheme(), 0, dwell_s).len();
     let mut bar = ProgressBar::for_measurement(
         std::io::stderr().is_terminal(),
         2.0 * preliminary_s + 2.0 * dwell_s,
         fine,
     );
-    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, cfg)
+    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, job)
         .run(&a.port.port.to_string(), &mut bar);
     bar.finish();
     let outcome = match &result {
@@ -252,16 +236,11 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
             && !matches!(&result, Err(e) if e.is_replay_mismatch())
             && !matches!(&result, Err(MeasureError::Interrupted(_)))
         {
-            return Err(anyhow!(CaptureFailure(format!("capture: {e}"))));
+            return Err(fail(Class::Capture, format!("capture: {e}")));
         }
     }
-    let mut m = result.map_err(|e| match e {
-        e if e.is_replay_mismatch() => anyhow!(CaptureFailure(e.to_string())),
-        e @ MeasureError::Interrupted(_) => anyhow!(Interrupted(e.to_string())),
-        e if e.is_quality() => anyhow!(QualityFailure(e.to_string())),
-        MeasureError::Config(s) => usage(s),
-        other => anyhow!(DeviceFailure(other.to_string())),
-    })?;
+    // The error carries its class (`MeasureError::class`, read by `exit::class_of`).
+    let mut m = result?;
     if let Some(f) = &capture_fault {
         m.warnings.push(f.clone());
     }

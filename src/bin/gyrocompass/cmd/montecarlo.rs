@@ -7,7 +7,6 @@ use clap::Args as ClapArgs;
 use gyrocompass::profile::Profile;
 use gyrocompass::scheme::{Scheme, Timing};
 use gyrocompass::sim::Scenario;
-use gyrocompass::solve::{self};
 
 use crate::args::*;
 use crate::exit::*;
@@ -123,14 +122,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     for p in list(&profile) {
         Profile::by_name(&p).map_err(usage)?;
         for l in list(&lat) {
-            let lat_deg: f64 =
-                l.parse().map_err(|_| usage(format!("--lat: `{l}` is not a number")))?;
-            solve::check_latitude_deg(lat_deg).map_err(|e| usage(e.to_string()))?;
+            let lat: gyrocompass::site::Latitude =
+                l.parse().map_err(|e| usage(format!("--lat `{l}`: {e}")))?;
             for sc in list(&scheme) {
                 let scheme = Scheme::parse(&sc).map_err(usage)?;
                 for d in list(&drift) {
                     let drift = Drift::parse(&d).map_err(usage)?;
-                    configs.push(Config { profile: p.clone(), lat_deg, scheme, drift });
+                    configs.push(Config { profile: p.clone(), lat, scheme, drift });
                 }
             }
         }

@@ -4,12 +4,9 @@
 
 use clap::Args as ClapArgs;
 
+use gyrocompass::job::{Job, JobSpec};
 use gyrocompass::scheme::Scheme;
-use gyrocompass::solve::target::{
-    dwell_for_target, dwell_for_time, expected_device_time_s, NOMINAL_PULSE_ARCSEC,
-};
-use gyrocompass::solve::{a_priori_budget_timed, SolveOptions};
-use gyrocompass::units::arcsec_to_rad;
+use gyrocompass::site::{Latitude, Site};
 
 use crate::args::*;
 use crate::exit::*;
@@ -20,7 +17,7 @@ use crate::output::*;
 pub struct Args {
     /// Site latitude, degrees.
     #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, value_parser = parse_lat_deg)]
-    pub lat: f64,
+    pub lat: Latitude,
     #[command(flatten)]
     pub until: TargetArgs,
     /// The "+" dwell, when neither --target nor --max-time is given.
@@ -44,9 +41,7 @@ pub struct Args {
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
-    gyrocompass::solve::check_latitude_deg(a.lat).map_err(|e| usage(e.to_string()))?;
     let profile = host_profile(a.profile.as_deref(), "dup4", a.profile_file.as_deref())?;
-    let q = arcsec_to_rad(NOMINAL_PULSE_ARCSEC);
     let timing = a.until.timing(a.preliminary_s);
     let mut rows = vec![];
     if a.scheme.split(',').all(|s| s.trim().is_empty()) {
@@ -57,17 +52,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let scheme = Scheme::parse(name).map_err(usage)?;
-        let chosen = if let Some(t) = a.until.target {
-            dwell_for_target(&profile, a.lat, scheme, t, a.until.target_confidence, q, &timing)
-        } else if let Some(mt) = a.until.max_time_s {
-            dwell_for_time(&profile, a.lat, scheme, mt, &timing, q)
-        } else {
-            let o = SolveOptions::default();
-            a_priori_budget_timed(&profile, a.lat, scheme, a.dwell_s, q, &o, &timing)
-                .map(|b| (a.dwell_s, b))
-        };
-        let row = match chosen {
-            Ok((d, b)) => serde_json::json!({
+        // The job `measure` would run with these flags, planned as it plans it.
+        let chosen = Job::new(JobSpec {
+            timing: timing.clone(),
+            until: a.until.until(a.dwell_s),
+            ..JobSpec::new(Site::at(a.lat), scheme, profile.clone())
+        });
+        let row = match chosen.as_ref().map(|j| (j.dwell_s(), j.a_priori())) {
+            Ok((d, Some(b))) => serde_json::json!({
                 "scheme": scheme.name(),
                 "dwell_s": d,
                 "dwells": timing.order(scheme, 0, d).iter().map(|p| serde_json::json!({
@@ -75,10 +67,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     "position_from_plus": p.position,
                     "dwell_s": p.dwell_s,
                 })).collect::<Vec<_>>(),
-                "device_time_s": expected_device_time_s(scheme, d, &timing),
+                "device_time_s": chosen.as_ref().map_or(f64::NAN, |j| j.expected_device_time_s()),
                 "sigma_deg": b.sigma_deg,
                 "p90_deg": b.p90_deg,
             }),
+            Ok((_, None)) => unreachable!("a job at a given latitude has its a priori budget"),
             Err(e) => serde_json::json!({"scheme": scheme.name(), "error": e.to_string()}),
         };
         rows.push(row);
@@ -98,7 +91,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.out.json() {
         let v = serde_json::json!({
             "schema": "gyrocompass/plan/v1",
-            "latitude_deg": a.lat,
+            "latitude_deg": a.lat.deg(),
             "profile": profile.name,
             "target_deg": a.until.target,
             "max_time_s": a.until.max_time_s,
@@ -110,7 +103,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let mut s = format!(
         "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)\n",
-        profile.name, a.lat
+        profile.name,
+        a.lat.deg()
     );
     s.push_str(&format!(
         "{:<10} {:>9} {:>12} {:>9} {:>9}  dwells\n",

@@ -1,7 +1,6 @@
 //! `gyrocompass ports`: the serial ports on this machine, with their USB details,
 //! and with `--probe` the units that answer IDENTIFY.
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use gyrocompass::ports::PortInfo;
@@ -42,7 +41,7 @@ pub fn probe_all(
     extra: &[String],
     baud: u32,
 ) -> anyhow::Result<Vec<(PortInfo, Result<gyrocompass::device::DeviceInfo, String>)>> {
-    let mut ports = gyrocompass::ports::list().map_err(|e| anyhow!(DeviceFailure(e)))?;
+    let mut ports = gyrocompass::ports::list().map_err(|e| fail(Class::Unit, e))?;
     for e in extra {
         ports.push(PortInfo { port: e.clone(), kind: "given".into(), ..Default::default() });
     }
@@ -75,7 +74,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .collect()
     } else {
         gyrocompass::ports::list()
-            .map_err(|e| anyhow!(DeviceFailure(e)))?
+            .map_err(|e| fail(Class::Unit, e))?
             .into_iter()
             .map(|info| Row { info, unit: None })
             .collect()

@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use crate::cli::{Cli, Cmd};
@@ -26,26 +25,24 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let header = gyrocompass::capture::Capture::read_header(&file).map_err(capture_err)?;
     let argv: Vec<String> =
         serde_json::from_str(header.get("argv").unwrap_or("")).map_err(|_| {
-            anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", file.display())))
+            fail(Class::Capture, format!("{}: no `# argv:` line to replay", file.display()))
         })?;
     let mut args = replay_args(argv, &file, &header);
     let sub = args.iter().skip(1).find(|a| !a.starts_with('-')).cloned().unwrap_or_default();
     let plots = matches!(sub.as_str(), "measure" | "characterise");
     if let Some(d) = &plot {
         if !plots {
-            return Err(anyhow!(UsageError(format!(
-                "--plot: the capture's command (`{}`) draws no plot; measure and characterise do",
-                sub
-            ))));
+            return Err(usage(format!(
+                "--plot: the capture's command (`{sub}`) draws no plot; measure and characterise do"
+            )));
         }
         args.push("--plot".into());
         args.push(d.display().to_string());
     }
-    let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
-        anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
-    })?;
+    let cli = <Cli as clap::Parser>::try_parse_from(&args)
+        .map_err(|e| fail(Class::Capture, format!("the recorded command does not parse: {e}")))?;
     check_header(&header, &cli.cmd, &file)?;
-    let none = || Err(anyhow!(CaptureFailure("the capture's command talks to no unit".into())));
+    let none = || Err(fail(Class::Capture, "the capture's command talks to no unit"));
     match cli.cmd {
         Cmd::Replay(_)
         | Cmd::Decode(_)
@@ -69,10 +66,13 @@ pub fn check_header(
     file: &std::path::Path,
 ) -> anyhow::Result<()> {
     let edited = |what: String| {
-        anyhow!(CaptureFailure(format!(
-            "{}: {what}: the header was edited after recording, and is not replayed",
-            file.display()
-        )))
+        fail(
+            Class::Capture,
+            format!(
+                "{}: {what}: the header was edited after recording, and is not replayed",
+                file.display()
+            ),
+        )
     };
     let name = match cmd {
         Cmd::Measure(_) => "measure",
@@ -95,10 +95,10 @@ pub fn check_header(
             .trim()
             .parse()
             .map_err(|_| edited(format!("`# latitude_deg: {l}` is not a number")))?;
-        if !m.lat.auto && (recorded - m.lat.deg).abs() > 1e-9 {
+        if !m.lat.auto && (recorded - m.lat.lat.deg()).abs() > 1e-9 {
             return Err(edited(format!(
                 "`# latitude_deg: {recorded}` but `# argv:` gives --lat {}",
-                m.lat.deg
+                m.lat.lat.deg()
             )));
         }
     }

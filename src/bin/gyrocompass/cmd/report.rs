@@ -4,7 +4,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use gyrocompass::report::{xml_escape as esc, Measurement};
@@ -37,7 +36,7 @@ fn write_page(a: &Args, page: &str) -> anyhow::Result<()> {
         a.force,
         &[("the report's input", &a.file)],
     )
-    .map_err(|e| anyhow!(OutputFailure(format!("--html {e}"))))
+    .map_err(|e| fail(Class::Output, format!("--html {e}")))
 }
 
 /// Run it.
@@ -49,13 +48,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // A pipe (`<(zcat run.capture.gz)`) can only be a capture: it is read once.
     use gyrocompass::files::{open, Accept};
     let mut input =
-        open(&a.file, Accept::RegularOrPipe).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+        open(&a.file, Accept::RegularOrPipe).map_err(|e| fail(Class::Capture, e.to_string()))?;
     let cap = if input.is_pipe() {
         gyrocompass::capture::Capture::read_input(&a.file, input).map_err(capture_err)?
     } else {
         let mut head = [0u8; 64];
         let n = std::io::Read::read(&mut input, &mut head)
-            .map_err(|e| anyhow!(CaptureFailure(format!("{}: {e}", a.file.display()))))?;
+            .map_err(|e| fail(Class::Capture, format!("{}: {e}", a.file.display())))?;
         if !head[..n].starts_with(gyrocompass::capture::MAGIC.as_bytes()) {
             return survey_record(&a);
         }
@@ -63,13 +62,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         gyrocompass::capture::Capture::read(&a.file).map_err(capture_err)?
     };
     let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
-        anyhow!(CaptureFailure(format!("{}: no `# argv:` line to replay", a.file.display())))
+        fail(Class::Capture, format!("{}: no `# argv:` line to replay", a.file.display()))
     })?;
     // The recorded measurement, against its capture (as `replay` does).
     let args = super::replay::replay_args(argv, &a.file, &cap);
-    let cli = <Cli as clap::Parser>::try_parse_from(&args).map_err(|e| {
-        anyhow!(CaptureFailure(format!("the recorded command does not parse: {e}")))
-    })?;
+    let cli = <Cli as clap::Parser>::try_parse_from(&args)
+        .map_err(|e| fail(Class::Capture, format!("the recorded command does not parse: {e}")))?;
     super::replay::check_header(&cap, &cli.cmd, &a.file)?;
     let Cmd::Measure(m_args) = cli.cmd else {
         return Err(usage(format!(
@@ -98,7 +96,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 fn survey_record(a: &Args) -> anyhow::Result<()> {
     use gyrocompass::survey;
     let j =
-        survey::read_journal(&a.file, false).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+        survey::read_journal(&a.file, false).map_err(|e| fail(Class::Capture, e.to_string()))?;
     if j.entries.is_empty() {
         return Err(usage(format!(
             "{}: neither a capture nor a survey journal with entries",
@@ -106,8 +104,7 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
         )));
     }
     let st = survey::stats(&j.entries);
-    let svg =
-        gyrocompass::plot::survey_svg(&j.entries, &st).map_err(|e| anyhow!(OutputFailure(e)))?;
+    let svg = gyrocompass::plot::survey_svg(&j.entries, &st).map_err(|e| fail(Class::Output, e))?;
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"/>\n");
     h.push_str(&format!("<title>Survey record: {}</title>\n", esc(&a.file.display().to_string())));
@@ -242,8 +239,7 @@ pub fn html(
     cap: &gyrocompass::capture::Capture,
     file: &std::path::Path,
 ) -> anyhow::Result<String> {
-    let svg =
-        gyrocompass::plot::measurement_svg(m, traces).map_err(|e| anyhow!(OutputFailure(e)))?;
+    let svg = gyrocompass::plot::measurement_svg(m, traces).map_err(|e| fail(Class::Output, e))?;
     let units = [AngleUnit::Deg, AngleUnit::Dms, AngleUnit::Mil6000];
     let az: Vec<String> = units.iter().map(|u| esc(&u.format_azimuth(m.azimuth.deg))).collect();
     let p90 = m.azimuth.p90_deg.unwrap_or(f64::NAN);

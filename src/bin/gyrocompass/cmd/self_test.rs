@@ -1,8 +1,6 @@
 //! `gyrocompass self-test`: run the unit's built-in test (SELF_TEST) and say what
 //! failed.
 
-use anyhow::anyhow;
-
 use crate::args::*;
 use crate::exit::*;
 use crate::output::*;
@@ -28,9 +26,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if failed.is_empty() {
             return Ok(());
         }
-        Err(anyhow!(DeviceFailure(format!(
-            "the unit's self-test failed: {}; check the unit before measuring",
-            failed.join(", ")
-        ))))
+        Err(fail(
+            Class::Unit,
+            format!(
+                "the unit's self-test failed: {}; check the unit before measuring",
+                failed.join(", ")
+            ),
+        ))
     })
 }

@@ -3,7 +3,6 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::Args as ClapArgs;
 
 use gyrocompass::sim::Scenario;
@@ -98,7 +97,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return Err(usage("give --pty or --tcp ADDR"));
     };
     r.map_err(|e| match e {
-        e @ gyrocompass::sim::server::ServeError::Stopped => anyhow!(Interrupted(e.to_string())),
-        e => anyhow!(DeviceFailure(e.to_string())),
+        e @ gyrocompass::sim::server::ServeError::Stopped => {
+            fail(Class::Interrupted, e.to_string())
+        }
+        e => fail(Class::Unit, e.to_string()),
     })
 }

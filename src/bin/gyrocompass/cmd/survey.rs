@@ -4,7 +4,6 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::anyhow;
 use clap::{Args as ClapArgs, Subcommand};
 
 use gyrocompass::survey::{self, RunError, RunOptions};
@@ -160,12 +159,12 @@ fn report(
         }
     }
     let j =
-        survey::read_journal(journal, false).map_err(|e| anyhow!(CaptureFailure(e.to_string())))?;
+        survey::read_journal(journal, false).map_err(|e| fail(Class::Capture, e.to_string()))?;
     for (l, why) in &j.bad_lines {
         eprintln!("warning: journal line {l}: {why}");
     }
     if j.entries.is_empty() {
-        return Err(anyhow!(CaptureFailure(format!("{}: no survey entries", journal.display()))));
+        return Err(fail(Class::Capture, format!("{}: no survey entries", journal.display())));
     }
     let st = survey::stats(&j.entries);
     if json {
@@ -188,7 +187,7 @@ fn report(
             replace,
             &[("the survey's journal", journal)],
         )
-        .map_err(|e| anyhow!(OutputFailure(format!("the report is on stdout, but {e}"))))
+        .map_err(|e| fail(Class::Output, format!("the report is on stdout, but {e}")))
     };
     let write = |p: &std::path::Path, text: &str| write_as(p, text, ex.force);
     if let Some(p) = &ex.gama {
@@ -209,9 +208,9 @@ fn report(
         write(p, &serde_json::to_string_pretty(&survey::export::geojson(&st))?)?;
     }
     if let Some(d) = &ex.plot {
-        plot_dir(d).map_err(|e| anyhow!(OutputFailure(e)))?;
-        let svg = gyrocompass::plot::survey_svg(&j.entries, &st)
-            .map_err(|e| anyhow!(OutputFailure(e)))?;
+        plot_dir(d).map_err(|e| fail(Class::Output, e))?;
+        let svg =
+            gyrocompass::plot::survey_svg(&j.entries, &st).map_err(|e| fail(Class::Output, e))?;
         // The plot directory is the program's: its survey.svg is drawn anew.
         write_as(&d.join("survey.svg"), &svg, true)?;
     }
@@ -228,7 +227,7 @@ impl survey::Hooks for Cli {
     fn open(
         &mut self,
         port: &PortAddress,
-        lat_deg: f64,
+        lat: gyrocompass::site::Latitude,
         baud: u32,
     ) -> Result<gyrocompass::device::Device, RunError> {
         let pa = PortArgs {
@@ -240,10 +239,10 @@ impl survey::Hooks for Cli {
             force: false,
             rs485: false,
         };
-        open_device(&pa, lat_deg, "survey").map_err(|e| match exit_code(&e) {
-            EXIT_USAGE => RunError::Usage(format!("{e:#}")),
-            _ => RunError::Device(format!("{e:#}")),
-        })
+        // The class the error carries: a replayed unit's capture that cannot be
+        // read is the capture's failure (exit 5), not the unit's.
+        open_device(&pa, Some(lat), "survey")
+            .map_err(|e| RunError::of(class_of(&e).unwrap_or(Class::Unit), format!("{e:#}")))
     }
 
     fn before_station(&mut self, st: &survey::Station) -> Result<(), RunError> {
@@ -266,12 +265,12 @@ impl survey::Hooks for Cli {
 
     fn progress(
         &mut self,
-        cfg: &gyrocompass::sequencer::MeasureConfig,
+        job: &gyrocompass::job::Job,
     ) -> Box<dyn gyrocompass::sequencer::Progress> {
-        let fine = gyrocompass::scheme::plan(cfg.scheme, 0, cfg.dwell_s).len();
+        let fine = gyrocompass::scheme::plan(job.scheme(), 0, job.dwell_s()).len();
         Box::new(crate::progress::ProgressBar::for_measurement(
             std::io::stderr().is_terminal(),
-            2.0 * cfg.timing.preliminary_s + 2.0 * cfg.dwell_s,
+            2.0 * job.timing().preliminary_s + 2.0 * job.dwell_s(),
             fine,
         ))
     }
@@ -284,28 +283,25 @@ fn survey_run(
 ) -> anyhow::Result<()> {
     let out =
         survey::run::run(plan_path, opts, &mut Cli { device_speed }).map_err(|e| match e {
-            RunError::Usage(m) => usage(m),
-            RunError::Device(m) => anyhow!(DeviceFailure(m)),
-            RunError::Quality(m) => anyhow!(QualityFailure(m)),
-            RunError::Journal(m) => anyhow!(CaptureFailure(m)),
-            RunError::Interrupted(m) => anyhow!(Interrupted(m)),
             RunError::Output { msg, line } => {
                 // The record is not lost: it goes to stdout.
                 if let Some(l) = line {
                     print_stdout(&l);
                 }
-                anyhow!(OutputFailure(format!("{msg}; the record is on stdout")))
+                fail(Class::Output, format!("{msg}; the record is on stdout"))
             }
+            // Every other survey error carries its class (`exit::class_of`).
+            e => anyhow::Error::new(e),
         })?;
     let plan = survey::load_plan(plan_path).map_err(usage)?;
     let units = plan.units.unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
     print_stdout(&survey::report_text(&survey::stats(&out.journal.entries), &units));
     if out.skipped > 0 {
-        return Err(anyhow!(QualityFailure(format!(
+        return Err(fail(Class::SelfCheck, format!(
             "{} measurement(s) failed and were skipped (on_failure = \"skip\"); each is recorded in {}",
             out.skipped,
             out.journal_path.display()
-        ))));
+        )));
     }
     Ok(())
 }
