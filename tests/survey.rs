@@ -144,6 +144,35 @@ fn a_torn_journal_line_is_reported_kept_aside_and_not_trusted() {
         .contains(&last[..last.len() / 2]));
 }
 
+/// A survey on a replayed unit whose capture is not a capture: the capture's
+/// failure (exit 5, as `measure` gives it), not the unit's (3). The survey once
+/// turned the error into an exit code and back, and lost its class on the way.
+#[test]
+fn a_survey_on_a_capture_that_cannot_be_read_is_a_capture_failure() {
+    let dir = tmp("replay-capture");
+    std::fs::write(dir.join("bad.capture"), "not a capture\n").unwrap();
+    let p = dir.join("p.toml");
+    std::fs::write(
+        &p,
+        "port = \"replay:bad.capture\"\njournal = \"s.jsonl\"\n[[station]]\nid = \"A\"\nlat = 50\n",
+    )
+    .unwrap();
+    let o = Command::new(bin())
+        .current_dir(&dir)
+        .args(["survey", "p.toml", "--non-interactive"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(5), "{err}");
+    assert!(err.contains("not a gyrocompass capture"), "{err}");
+    let o = Command::new(bin())
+        .current_dir(&dir)
+        .args(["measure", "--lat", "50", "--port", "replay:bad.capture"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(5), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 #[test]
 fn bad_plans_are_usage_errors() {
     let dir = tmp("bad");
