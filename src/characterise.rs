@@ -163,12 +163,28 @@ pub enum CharacteriseError {
     /// The unit or the link failed.
     #[error(transparent)]
     Device(#[from] DeviceError),
-    /// The configuration cannot be run.
+    /// The configuration cannot be run (or does not fit the record to resume).
     #[error("{0}")]
     Config(String),
+    /// The unit broke the protocol's rules.
+    #[error("{0}")]
+    Unit(String),
     /// Too little was recorded to say anything.
     #[error("{0}")]
     TooShort(String),
+}
+
+impl CharacteriseError {
+    /// Its class: the unit's (or the capture's), the configuration's, or a record
+    /// too short to say anything (a failed self-check).
+    pub fn class(&self) -> crate::error::Class {
+        match self {
+            CharacteriseError::Device(d) => d.class(),
+            CharacteriseError::Config(_) => crate::error::Class::Usage,
+            CharacteriseError::Unit(_) => crate::error::Class::Unit,
+            CharacteriseError::TooShort(_) => crate::error::Class::SelfCheck,
+        }
+    }
 }
 
 /// A record: the visits and their angle series (one segment per unbroken stretch).
@@ -379,7 +395,7 @@ fn record_into(
                     let short = batch.len() < dev.batch_max();
                     for &s in batch.iter() {
                         if s.index != from {
-                            return Err(CharacteriseError::Config(format!(
+                            return Err(CharacteriseError::Unit(format!(
                                 "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",
                                 s.index
                             )));

@@ -6,9 +6,7 @@ use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
 
-use gyrocompass::characterise::{
-    analyse, record, CharacteriseConfig, CharacteriseError, Checkpoint, Provenance,
-};
+use gyrocompass::characterise::{analyse, record, CharacteriseConfig, Checkpoint, Provenance};
 use gyrocompass::profile::Profile;
 
 use crate::args::*;
@@ -102,6 +100,114 @@ fn check_files(a: &Args, force: bool) -> anyhow::Result<()> {
 
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let (cfg, port) = setup(&a)?;
+    // Every file's path is checked before the unit is touched: a bad one costs
+    // nothing, not hours of device time.
+    let force = port.force;
+    check_files(&a, force)?;
+    let mut dev = open_device(&port, Some(a.lat), "characterise")?;
+    let bar = bar();
+    let mut last = 0u64;
+    let mut tick = |done: f64, total: f64| {
+        if let Some(b) = &bar {
+            let p = (done / total * 1000.0) as u64;
+            if p != last {
+                last = p;
+                b.set_position(p);
+                b.set_message(format!("{:.0} of {:.0} min device time", done / 60.0, total / 60.0));
+            }
+        }
+    };
+    let info = dev.identify().map_err(device_err);
+    let checkpoint_failed = std::cell::Cell::new(None::<String>);
+    let rec = info.and_then(|info| {
+        let resume = match (&a.checkpoint, a.resume) {
+            (Some(c), true) => Some(Checkpoint::read(c, &cfg, info.serial).map_err(usage)?),
+            _ => None,
+        };
+        let serial = info.serial;
+        let mut save = |r: &gyrocompass::characterise::Record| {
+            if let Some(c) = &a.checkpoint {
+                if let Err(e) = Checkpoint::write(c, r, &cfg, serial) {
+                    checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
+                }
+            }
+        };
+        let r =
+            record(&mut dev, &cfg, resume, &mut tick, &mut save).map_err(|e| fail(e.class(), e))?;
+        Ok((info, r))
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    // Leave the unit at position 0, as every command does.
+    if rec.is_ok() {
+        let _ = dev.rotate_and_wait(0);
+    }
+    let simulated = dev.simulated().is_some();
+    let outcome = match &rec {
+        Ok((_, r)) if r.interrupted => "interrupted".to_string(),
+        Ok((_, r)) if r.failed.is_some() => format!("error: {}", r.failed.as_deref().unwrap_or("")),
+        Ok(_) => "ok".into(),
+        Err(e) => format!("error: {e:#}"),
+    };
+    let finished = dev.finish(&outcome);
+    let (info, rec) = rec?;
+    // A record that ended early is analysed whatever the capture says about it.
+    if rec.failed.is_none() && !rec.interrupted {
+        finished.map_err(|e| fail(Class::Capture, format!("capture: {e}")))?;
+    }
+    let prov = provenance(&info, simulated);
+    // The last checkpoint: what an interruption or a failure left.
+    if let Some(c) = &a.checkpoint {
+        if let Err(e) = Checkpoint::write(c, &rec, &cfg, info.serial) {
+            checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
+        }
+    }
+    let mut c = analyse(&rec, &cfg, prov).map_err(|e| fail(Class::SelfCheck, e.to_string()))?;
+    let checkpoint_failed = checkpoint_failed.take();
+    if let Some(f) = &checkpoint_failed {
+        c.warnings.push(format!("{f}: the record could not be kept for --resume"));
+    }
+    let line = serde_json::to_string(&c)?;
+    match a.format.resolve(a.json) {
+        Format::Text => print_stdout(&characterisation_text(&c)),
+        _ => print_stdout(&line),
+    }
+    // Files after stdout: the result is out whatever happens to them.
+    write_files(&a, &c, &info, force)?;
+    if let (Some(f), false) = (&checkpoint_failed, c.interrupted || c.failed.is_some()) {
+        return Err(fail(Class::Output, format!("the result is on stdout, but {f}")));
+    }
+    if c.interrupted {
+        return Err(fail(Class::Interrupted, "interrupted: the record so far is analysed above"));
+    }
+    if let Some(f) = &c.failed {
+        let msg = format!("the record ended early ({f}); what was recorded is analysed above");
+        return Err(fail(c.failed_class.unwrap_or(Class::Unit), msg));
+    }
+    Ok(())
+}
+
+/// The provenance of a record on this unit (`analyse` fills in what it measured).
+fn provenance(info: &gyrocompass::device::DeviceInfo, simulated: bool) -> Provenance {
+    Provenance {
+        program: format!("gyrocompass {}", env!("CARGO_PKG_VERSION")),
+        model: info.model.clone(),
+        serial: info.serial,
+        firmware: info.firmware.clone(),
+        started_utc: gyrocompass::report::utc_now(),
+        duration_s: 0.0,
+        positions: vec![],
+        gyro_temp_c: None,
+        base_profile: String::new(),
+        measured: String::new(),
+        simulated,
+    }
+}
+
+/// The record's configuration and the unit (a port, or a capture replayed).
+fn setup(a: &Args) -> anyhow::Result<(CharacteriseConfig, PortArgs)> {
     if a.positions.is_empty() || a.positions.iter().any(|p| *p > 15) {
         return Err(usage("--positions: one or more of 0–15"));
     }
@@ -134,12 +240,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
         _ => return Err(usage("give the unit (--port) or a capture (--from-capture), not both")),
     };
-    // Every file's path is checked before the unit is touched: a bad one costs
-    // nothing, not hours of device time.
-    let force = port.force;
-    check_files(&a, force)?;
-    let mut dev = open_device(&port, Some(a.lat), "characterise")?;
-    let bar = std::io::stderr().is_terminal().then(|| {
+    Ok((cfg, port))
+}
+
+/// The recording's bar, on a terminal.
+fn bar() -> Option<indicatif::ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(1000);
         b.set_style(
             indicatif::ProgressStyle::with_template(
@@ -149,89 +255,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .progress_chars("=> "),
         );
         b
-    });
-    let mut last = 0u64;
-    let mut tick = |done: f64, total: f64| {
-        if let Some(b) = &bar {
-            let p = (done / total * 1000.0) as u64;
-            if p != last {
-                last = p;
-                b.set_position(p);
-                b.set_message(format!("{:.0} of {:.0} min device time", done / 60.0, total / 60.0));
-            }
-        }
-    };
-    let info = dev.identify().map_err(device_err);
-    let checkpoint_failed = std::cell::Cell::new(None::<String>);
-    let rec = info.and_then(|info| {
-        let resume = match (&a.checkpoint, a.resume) {
-            (Some(c), true) => Some(Checkpoint::read(c, &cfg, info.serial).map_err(usage)?),
-            _ => None,
-        };
-        let serial = info.serial;
-        let mut save = |r: &gyrocompass::characterise::Record| {
-            if let Some(c) = &a.checkpoint {
-                if let Err(e) = Checkpoint::write(c, r, &cfg, serial) {
-                    checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
-                }
-            }
-        };
-        let r = record(&mut dev, &cfg, resume, &mut tick, &mut save).map_err(|e| match e {
-            CharacteriseError::Device(d) => device_err(d),
-            other => fail(Class::Unit, other.to_string()),
-        })?;
-        Ok((info, r))
-    });
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    // Leave the unit at position 0, as every command does.
-    if rec.is_ok() {
-        let _ = dev.rotate_and_wait(0);
-    }
-    let simulated = dev.simulated().is_some();
-    let outcome = match &rec {
-        Ok((_, r)) if r.interrupted => "interrupted".to_string(),
-        Ok((_, r)) if r.failed.is_some() => format!("error: {}", r.failed.as_deref().unwrap_or("")),
-        Ok(_) => "ok".into(),
-        Err(e) => format!("error: {e:#}"),
-    };
-    let finished = dev.finish(&outcome);
-    let (info, rec) = rec?;
-    // A record that ended early is analysed whatever the capture says about it.
-    if rec.failed.is_none() && !rec.interrupted {
-        finished.map_err(|e| fail(Class::Capture, format!("capture: {e}")))?;
-    }
-    let prov = Provenance {
-        program: format!("gyrocompass {}", env!("CARGO_PKG_VERSION")),
-        model: info.model.clone(),
-        serial: info.serial,
-        firmware: info.firmware.clone(),
-        started_utc: gyrocompass::report::utc_now(),
-        duration_s: 0.0,
-        positions: vec![],
-        gyro_temp_c: None,
-        base_profile: String::new(),
-        measured: String::new(),
-        simulated,
-    };
-    // The last checkpoint: what an interruption or a failure left.
-    if let Some(c) = &a.checkpoint {
-        if let Err(e) = Checkpoint::write(c, &rec, &cfg, info.serial) {
-            checkpoint_failed.set(Some(format!("--checkpoint {}: {e}", c.display())));
-        }
-    }
-    let mut c = analyse(&rec, &cfg, prov).map_err(|e| fail(Class::SelfCheck, e.to_string()))?;
-    let checkpoint_failed = checkpoint_failed.take();
-    if let Some(f) = &checkpoint_failed {
-        c.warnings.push(format!("{f}: the record could not be kept for --resume"));
-    }
-    let line = serde_json::to_string(&c)?;
-    match a.format.resolve(a.json) {
-        Format::Text => print_stdout(&characterisation_text(&c)),
-        _ => print_stdout(&line),
-    }
-    // Files after stdout: the result is out whatever happens to them.
+    })
+}
+
+/// The profile file and the plot, after the result is on stdout.
+fn write_files(
+    a: &Args,
+    c: &gyrocompass::characterise::Characterisation,
+    info: &gyrocompass::device::DeviceInfo,
+    force: bool,
+) -> anyhow::Result<()> {
     if let Some(p) = &a.profile_out {
         gyrocompass::files::write_output(p, c.profile.to_toml().as_bytes(), force, &[]).map_err(
             |e| fail(Class::Output, format!("the result is on stdout, but --profile-out {e}")),
@@ -244,16 +277,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let p = d.join("allan.svg");
         gyrocompass::files::write_output(&p, svg.as_bytes(), true, &[])
             .map_err(|e| fail(Class::Output, format!("the result is on stdout, but {e}")))?;
-    }
-    if let (Some(f), false) = (&checkpoint_failed, c.interrupted || c.failed.is_some()) {
-        return Err(fail(Class::Output, format!("the result is on stdout, but {f}")));
-    }
-    if c.interrupted {
-        return Err(fail(Class::Interrupted, "interrupted: the record so far is analysed above"));
-    }
-    if let Some(f) = &c.failed {
-        let msg = format!("the record ended early ({f}); what was recorded is analysed above");
-        return Err(fail(c.failed_class.unwrap_or(Class::Unit), msg));
     }
     Ok(())
 }

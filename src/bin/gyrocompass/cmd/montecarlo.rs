@@ -80,6 +80,47 @@ pub struct Args {
     pub out: OutputArgs,
 }
 
+/// Every configuration of the lists: profiles × latitudes × schemes × drifts.
+fn configs(
+    profile: &str,
+    lat: &str,
+    scheme: &str,
+    drift: &str,
+) -> anyhow::Result<Vec<gyrocompass::montecarlo::Config>> {
+    use gyrocompass::montecarlo::{Config, Drift};
+    let list = |s: &str| {
+        s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>()
+    };
+    for (flag, v) in
+        [("--profile", profile), ("--lat", lat), ("--scheme", scheme), ("--drift", drift)]
+    {
+        if list(v).is_empty() {
+            return Err(usage(format!(
+                "{flag} `{v}`: give at least one value (a comma-separated list)"
+            )));
+        }
+    }
+    let mut configs = vec![];
+    for p in list(profile) {
+        Profile::by_name(&p).map_err(usage)?;
+        for l in list(lat) {
+            let lat: gyrocompass::site::Latitude =
+                l.parse().map_err(|e| usage(format!("--lat `{l}`: {e}")))?;
+            for sc in list(scheme) {
+                let scheme = Scheme::parse(&sc).map_err(usage)?;
+                for d in list(drift) {
+                    let drift = Drift::parse(&d).map_err(usage)?;
+                    configs.push(Config { profile: p.clone(), lat, scheme, drift });
+                }
+            }
+        }
+    }
+    if configs.is_empty() {
+        return Err(usage("no configuration to run"));
+    }
+    Ok(configs)
+}
+
 /// Run it.
 pub fn run(a: Args) -> anyhow::Result<()> {
     let Args {
@@ -105,37 +146,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } = a;
     let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
-    use gyrocompass::montecarlo::{self as mc, Config, Drift, Plan};
-    let list = |s: &str| {
-        s.split(',').map(str::trim).filter(|x| !x.is_empty()).map(String::from).collect::<Vec<_>>()
-    };
-    for (flag, v) in
-        [("--profile", &profile), ("--lat", &lat), ("--scheme", &scheme), ("--drift", &drift)]
-    {
-        if list(v).is_empty() {
-            return Err(usage(format!(
-                "{flag} `{v}`: give at least one value (a comma-separated list)"
-            )));
-        }
-    }
-    let mut configs = vec![];
-    for p in list(&profile) {
-        Profile::by_name(&p).map_err(usage)?;
-        for l in list(&lat) {
-            let lat: gyrocompass::site::Latitude =
-                l.parse().map_err(|e| usage(format!("--lat `{l}`: {e}")))?;
-            for sc in list(&scheme) {
-                let scheme = Scheme::parse(&sc).map_err(usage)?;
-                for d in list(&drift) {
-                    let drift = Drift::parse(&d).map_err(usage)?;
-                    configs.push(Config { profile: p.clone(), lat, scheme, drift });
-                }
-            }
-        }
-    }
-    if configs.is_empty() {
-        return Err(usage("no configuration to run"));
-    }
+    use gyrocompass::montecarlo::{self as mc, Plan};
+    let configs = configs(&profile, &lat, &scheme, &drift)?;
     let n = if quick { 50 } else { n };
     if !(2..=MAX_MONTECARLO_RUNS).contains(&n) {
         return Err(usage(format!("-n must be 2 to {MAX_MONTECARLO_RUNS}")));

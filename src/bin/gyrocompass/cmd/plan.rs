@@ -58,23 +58,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             until: a.until.until(a.dwell_s),
             ..JobSpec::new(Site::at(a.lat), scheme, profile.clone())
         });
-        let row = match chosen.as_ref().map(|j| (j.dwell_s(), j.a_priori())) {
-            Ok((d, Some(b))) => serde_json::json!({
-                "scheme": scheme.name(),
-                "dwell_s": d,
-                "dwells": timing.order(scheme, 0, d).iter().map(|p| serde_json::json!({
-                    "phase": p.kind.to_string(),
-                    "position_from_plus": p.position,
-                    "dwell_s": p.dwell_s,
-                })).collect::<Vec<_>>(),
-                "device_time_s": chosen.as_ref().map_or(f64::NAN, |j| j.expected_device_time_s()),
-                "sigma_deg": b.sigma_deg,
-                "p90_deg": b.p90_deg,
-            }),
-            Ok((_, None)) => unreachable!("a job at a given latitude has its a priori budget"),
+        rows.push(match chosen {
+            Ok(job) => row(&job),
             Err(e) => serde_json::json!({"scheme": scheme.name(), "error": e.to_string()}),
-        };
-        rows.push(row);
+        });
     }
     // Nothing to plan is an error, as `measure --target` makes it: a script that
     // asks `plan` first learns it from the exit code.
@@ -101,16 +88,45 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         print_stdout(&serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
+    print_stdout(&text(&rows, &profile.name, &a, &timing));
+    Ok(())
+}
+
+/// A job's row: its dwells, device time and a priori σ and p90.
+fn row(job: &Job) -> serde_json::Value {
+    let (scheme, d) = (job.scheme(), job.dwell_s());
+    let b = job.a_priori();
+    serde_json::json!({
+        "scheme": scheme.name(),
+        "dwell_s": d,
+        "dwells": job.timing().order(scheme, 0, d).iter().map(|p| serde_json::json!({
+            "phase": p.kind.to_string(),
+            "position_from_plus": p.position,
+            "dwell_s": p.dwell_s,
+        })).collect::<Vec<_>>(),
+        "device_time_s": job.expected_device_time_s(),
+        "sigma_deg": b.map(|b| b.sigma_deg),
+        "p90_deg": b.map(|b| b.p90_deg),
+    })
+}
+
+/// The rows for people.
+fn text(
+    rows: &[serde_json::Value],
+    profile: &str,
+    a: &Args,
+    timing: &gyrocompass::scheme::Timing,
+) -> String {
     let mut s = format!(
         "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)\n",
-        profile.name,
+        profile,
         a.lat.deg()
     );
     s.push_str(&format!(
         "{:<10} {:>9} {:>12} {:>9} {:>9}  dwells\n",
         "scheme", "dwell", "device time", "σ", "p90"
     ));
-    for r in &rows {
+    for r in rows {
         if let Some(e) = r["error"].as_str() {
             s.push_str(&format!("{:<10} {e}\n", r["scheme"].as_str().unwrap_or("")));
             continue;
@@ -146,6 +162,5 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         timing.preliminary_s,
         if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic), and the last ends when the measurement's own bound reaches the target" } else { "" }
     ));
-    print_stdout(&s);
-    Ok(())
+    s
 }

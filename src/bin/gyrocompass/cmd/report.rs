@@ -118,8 +118,43 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
         j.failures.len(),
         if sim { " · <b>SIMULATED UNIT</b>" } else { "" }
     ));
+    h.push_str(&stations_table(&st));
+    h.push_str(&lines_table(&st));
+    h.push_str(&measurements_table(&j));
+    h.push_str("<h2 class=\"newpage\">Plots</h2>\n<div class=\"plot\">\n");
+    h.push_str(&svg);
+    h.push_str("\n</div>\n<h2>Provenance</h2>\n<table>\n");
+    h.push_str(&row(&["journal".into(), esc(&a.file.display().to_string())]));
+    let mut programs: Vec<String> = j
+        .entries
+        .iter()
+        .map(|e| match &e.measurement.program {
+            p if p.name.is_empty() => {
+                "(not recorded: a version before 0.1.0's program field)".to_string()
+            }
+            p => format!("{} {}", p.name, p.version),
+        })
+        .collect();
+    programs.sort();
+    programs.dedup();
+    h.push_str(&row(&["measured by".into(), esc(&programs.join(", "))]));
+    h.push_str(&row(&["lines not trusted".into(), j.bad_lines.len().to_string()]));
+    close_page(&mut h);
+    write_page(a, &h)?;
+    print_stdout(&format!(
+        "{}: the record of {} stations from {}",
+        a.html.display(),
+        st.len(),
+        a.file.display()
+    ));
+    Ok(())
+}
+
+/// The survey record's stations: statistics, grid, instrument constant.
+fn stations_table(st: &[gyrocompass::survey::StationStats]) -> String {
+    let mut h = String::new();
     h.push_str("<h2>Stations</h2>\n<table><tr><th>station</th><th>n</th><th>true azimuth</th><th>s.e. (1σ)</th><th>grid azimuth</th><th>grid, convergence</th><th>E, N (m)</th><th>instrument constant</th></tr>\n");
-    for s in &st {
+    for s in st {
         let g = s.grid.as_ref();
         h.push_str(&row(&[
             esc(&s.station),
@@ -143,9 +178,15 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
         ]));
     }
     h.push_str("</table>\n");
+    h
+}
+
+/// The lines between stations, where any were measured.
+fn lines_table(st: &[gyrocompass::survey::StationStats]) -> String {
+    let mut h = String::new();
     if st.iter().any(|s| !s.lines.is_empty()) {
         h.push_str("<h2>Lines</h2>\n<table><tr><th>from</th><th>to</th><th>true azimuth</th><th>grid azimuth</th><th>1σ</th></tr>\n");
-        for s in &st {
+        for s in st {
             for l in &s.lines {
                 h.push_str(&row(&[
                     esc(&s.station),
@@ -158,6 +199,12 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
         }
         h.push_str("</table>\n");
     }
+    h
+}
+
+/// Every measurement and every failure of the journal.
+fn measurements_table(j: &gyrocompass::survey::Journal) -> String {
+    let mut h = String::new();
     h.push_str("<h2>Measurements</h2>\n<table><tr><th>station</th><th>repeat</th><th>started</th><th>azimuth</th><th>p = 0.9</th><th>checks</th><th>unit</th></tr>\n");
     for e in &j.entries {
         let m = &e.measurement;
@@ -186,33 +233,8 @@ fn survey_record(a: &Args) -> anyhow::Result<()> {
             String::new(),
         ]));
     }
-    h.push_str("</table>\n<h2 class=\"newpage\">Plots</h2>\n<div class=\"plot\">\n");
-    h.push_str(&svg);
-    h.push_str("\n</div>\n<h2>Provenance</h2>\n<table>\n");
-    h.push_str(&row(&["journal".into(), esc(&a.file.display().to_string())]));
-    let mut programs: Vec<String> = j
-        .entries
-        .iter()
-        .map(|e| match &e.measurement.program {
-            p if p.name.is_empty() => {
-                "(not recorded: a version before 0.1.0's program field)".to_string()
-            }
-            p => format!("{} {}", p.name, p.version),
-        })
-        .collect();
-    programs.sort();
-    programs.dedup();
-    h.push_str(&row(&["measured by".into(), esc(&programs.join(", "))]));
-    h.push_str(&row(&["lines not trusted".into(), j.bad_lines.len().to_string()]));
-    close_page(&mut h);
-    write_page(a, &h)?;
-    print_stdout(&format!(
-        "{}: the record of {} stations from {}",
-        a.html.display(),
-        st.len(),
-        a.file.display()
-    ));
-    Ok(())
+    h.push_str("</table>\n");
+    h
 }
 
 /// The provenance table's last row (who made the page, when) and the page's end.
@@ -261,6 +283,37 @@ pub fn html(
         esc(&m.started_utc),
         if m.device.simulated { " · <b>SIMULATED UNIT</b>" } else { "" }
     ));
+    h.push_str(&result_table(m, &az, p90));
+    if !m.warnings.is_empty() {
+        h.push_str("<h2>Warnings</h2>\n<ul>\n");
+        for w in &m.warnings {
+            h.push_str(&format!("<li>{}</li>\n", esc(w)));
+        }
+        h.push_str("</ul>\n");
+    }
+    h.push_str(&checks_table(m));
+    h.push_str(&error_budget_table(m));
+    h.push_str(&dwells_table(m));
+    h.push_str("<h2 class=\"newpage\">Plots</h2>\n<div class=\"plot\">\n");
+    // The SVG inline: the page needs nothing beside it.
+    h.push_str(svg.trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>"));
+    h.push_str("\n</div>\n");
+    h.push_str("<h2>Provenance</h2>\n<table>\n");
+    h.push_str(&row(&["capture".into(), esc(&file.display().to_string())]));
+    for (k, v) in &cap.header {
+        h.push_str(&row(&[esc(k), format!("<code>{}</code>", esc(v))]));
+    }
+    h.push_str(&row(&[
+        "verified".into(),
+        "this record was made by replaying the capture strictly: every request the program made matched the recording, and every reply is the unit's".into(),
+    ]));
+    close_page(&mut h);
+    Ok(h)
+}
+
+/// The result: the azimuth in three units, its bar, pitch, roll, latitude, method.
+fn result_table(m: &Measurement, az: &[String], p90: f64) -> String {
+    let mut h = String::new();
     let passed = m.quality.checks.iter().all(|c| c.passed);
     h.push_str("<h2>Result</h2>\n<table class=\"result\">\n");
     h.push_str(&row(&[
@@ -306,13 +359,12 @@ pub fn html(
         },
     ]));
     h.push_str("</table>\n");
-    if !m.warnings.is_empty() {
-        h.push_str("<h2>Warnings</h2>\n<ul>\n");
-        for w in &m.warnings {
-            h.push_str(&format!("<li>{}</li>\n", esc(w)));
-        }
-        h.push_str("</ul>\n");
-    }
+    h
+}
+
+/// Every self-check, its value, limits and statistic.
+fn checks_table(m: &Measurement) -> String {
+    let mut h = String::new();
     h.push_str("<h2>Self-checks</h2>\n<table><tr><th>check</th><th>value</th><th>allowed</th><th>statistic</th><th></th></tr>\n");
     for c in &m.quality.checks {
         let range = match (c.min, c.max) {
@@ -334,6 +386,12 @@ pub fn html(
         ]));
     }
     h.push_str("</table>\n");
+    h
+}
+
+/// The error budget, a posteriori beside a priori.
+fn error_budget_table(m: &Measurement) -> String {
+    let mut h = String::new();
     h.push_str("<h2>Error budget</h2>\n<table><tr><th>term</th><th>a posteriori, 1σ</th><th>a priori, 1σ</th></tr>\n");
     for t in &m.budget.terms {
         let pri =
@@ -351,6 +409,12 @@ pub fn html(
         format!("{:.2}′", m.budget_a_priori.p90_deg * 60.0),
     ]));
     h.push_str("</table>\n");
+    h
+}
+
+/// The dwells as measured.
+fn dwells_table(m: &Measurement) -> String {
+    let mut h = String::new();
     h.push_str("<h2>Dwells</h2>\n<table><tr><th>phase</th><th>position</th><th>encoder</th><th>start, s</th><th>length, s</th><th>samples</th><th>rate, °/h</th><th>repeats</th></tr>\n");
     for p in &m.phases {
         h.push_str(&row(&[
@@ -365,21 +429,7 @@ pub fn html(
         ]));
     }
     h.push_str("</table>\n");
-    h.push_str("<h2 class=\"newpage\">Plots</h2>\n<div class=\"plot\">\n");
-    // The SVG inline: the page needs nothing beside it.
-    h.push_str(svg.trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>"));
-    h.push_str("\n</div>\n");
-    h.push_str("<h2>Provenance</h2>\n<table>\n");
-    h.push_str(&row(&["capture".into(), esc(&file.display().to_string())]));
-    for (k, v) in &cap.header {
-        h.push_str(&row(&[esc(k), format!("<code>{}</code>", esc(v))]));
-    }
-    h.push_str(&row(&[
-        "verified".into(),
-        "this record was made by replaying the capture strictly: every request the program made matched the recording, and every reply is the unit's".into(),
-    ]));
-    close_page(&mut h);
-    Ok(h)
+    h
 }
 
 const STYLE: &str = r#"<style>
