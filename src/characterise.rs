@@ -268,6 +268,60 @@ fn record_into(
     rec: &mut Record,
 ) -> Result<(), CharacteriseError> {
     let info = dev.identify()?;
+    let done_visits = resume_point(cfg, rec, &info)?;
+    let mut st = dev.wait_ready()?;
+    if let Some(run) = st.run_id {
+        dev.stop_run(run)?;
+        st = dev.status()?;
+    }
+    note_temp(rec, st.gyro_temp_c);
+    let mut at = Progress {
+        boot: st.boot_id,
+        position: st.position,
+        run_id: st.boot_id.wrapping_mul(17).max(1),
+        done_s: rec.visits.iter().map(|v| v.duration_s.min(cfg.visit_s)).sum(),
+        total_s: cfg.visit_s * cfg.positions.len() as f64,
+    };
+    for (k, &pos) in cfg.positions.iter().enumerate().skip(done_visits) {
+        if stopping(dev) {
+            rec.interrupted = true;
+            return Ok(());
+        }
+        if !record_visit(dev, cfg, &info, rec, (k, pos), &mut at, progress, checkpoint)? {
+            rec.interrupted = true;
+            return Ok(());
+        }
+        let t = dev.status()?.gyro_temp_c;
+        note_temp(rec, t);
+    }
+    Ok(())
+}
+
+/// Where a record is, across its visits.
+struct Progress {
+    boot: u16,
+    position: Option<u8>,
+    run_id: u16,
+    /// Device time recorded so far and in all, s.
+    done_s: f64,
+    total_s: f64,
+}
+
+fn stopping(dev: &mut Device) -> bool {
+    crate::interrupt::requested() || dev.interrupt_due()
+}
+
+fn note_temp(rec: &mut Record, t: f64) {
+    rec.temp_c = Some(rec.temp_c.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+}
+
+/// The number of whole visits a resumed record holds (0 for a new one), once it is
+/// shown to fit this configuration and this unit.
+fn resume_point(
+    cfg: &CharacteriseConfig,
+    rec: &mut Record,
+    info: &crate::device::DeviceInfo,
+) -> Result<usize, CharacteriseError> {
     if cfg.positions.iter().any(|p| *p >= info.positions) {
         return Err(CharacteriseError::Config(format!(
             "positions must be 0–{}",
@@ -304,152 +358,186 @@ fn record_into(
             "the record to resume has more visits than --positions".into(),
         ));
     }
-    let mut st = dev.wait_ready()?;
-    if let Some(run) = st.run_id {
-        dev.stop_run(run)?;
-        st = dev.status()?;
+    Ok(done_visits)
+}
+
+/// A visit with nothing recorded yet.
+fn empty_visit(position: u8, encoder_deg: f64, mean_rate_deg_h: f64) -> Visit {
+    Visit {
+        position,
+        encoder_deg,
+        start_s: f64::NAN,
+        duration_s: 0.0,
+        samples: 0,
+        mean_rate_deg_h,
+        lost: 0,
     }
-    let boot = st.boot_id;
-    let note_temp = |rec: &mut Record, t: f64| {
-        rec.temp_c = Some(rec.temp_c.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+}
+
+/// One visit (or the rest of an unfinished one): turn, run, read until its time is
+/// recorded. `Ok(false)`: a stop request ended it (the run is stopped).
+#[allow(clippy::too_many_arguments)]
+fn record_visit(
+    dev: &mut Device,
+    cfg: &CharacteriseConfig,
+    info: &crate::device::DeviceInfo,
+    rec: &mut Record,
+    (k, pos): (usize, u8),
+    at: &mut Progress,
+    progress: &mut dyn FnMut(f64, f64),
+    checkpoint: &mut dyn FnMut(&Record),
+) -> Result<bool, CharacteriseError> {
+    let period = info.sample_period_s;
+    // An unfinished visit of the resumed record goes on, in a segment of its own.
+    let carried = rec.visits.get(k).cloned();
+    let want_s = cfg.visit_s - carried.as_ref().map_or(0.0, |v| v.duration_s);
+    let (encoder_deg, lock_at) = if at.position != Some(pos) {
+        let (s, lock) = dev.rotate_and_wait(pos)?;
+        (s.encoder_deg, Some(lock))
+    } else {
+        (dev.status()?.encoder_deg, None)
     };
-    note_temp(rec, st.gyro_temp_c);
-    let mut position = st.position;
-    let total = cfg.visit_s * cfg.positions.len() as f64;
-    let mut done_total: f64 = rec.visits.iter().map(|v| v.duration_s.min(cfg.visit_s)).sum();
-    let mut run_id = boot.wrapping_mul(17).max(1);
-    let stop = |dev: &mut Device| crate::interrupt::requested() || dev.interrupt_due();
-    for (k, &pos) in cfg.positions.iter().enumerate().skip(done_visits) {
-        if stop(dev) {
-            rec.interrupted = true;
-            return Ok(());
+    at.position = Some(pos);
+    dev.mark(&format!("characterise position {pos} for {} s", cfg.visit_s));
+    at.run_id = at.run_id.wrapping_add(1).max(1);
+    let run_id = at.run_id;
+    let mut from = dev.start_run(run_id)?;
+    rec.run = Some(run_id);
+    // The visit and its segment live in the record from their first sample on,
+    // so that a failure keeps them.
+    if carried.is_none() {
+        rec.visits.push(empty_visit(pos, encoder_deg, f64::NAN));
+    }
+    let mut v = VisitRead {
+        before: carried.unwrap_or(empty_visit(pos, encoder_deg, 0.0)),
+        want_s,
+        settled_s: lock_at.map_or(0.0, |l| l + SETTLE_S),
+        boot: at.boot,
+        next_checkpoint: CHECKPOINT_EVERY_S,
+        t0_us: None,
+        last_us: 0,
+        first_rad: f64::NAN,
+    };
+    rec.segments.push(Vec::with_capacity((cfg.visit_s / period) as usize + 2));
+    let mut empty = 0u32;
+    let mut batch = crate::device::Readings::default();
+    loop {
+        if stopping(dev) {
+            let _ = dev.stop_run(run_id);
+            return Ok(false);
         }
-        // An unfinished visit of the resumed record goes on, in a segment of its own.
-        let carried = rec.visits.get(k).cloned();
-        let want_s = cfg.visit_s - carried.as_ref().map_or(0.0, |v| v.duration_s);
-        let (encoder_deg, lock_at) = if position != Some(pos) {
-            let (s, lock) = dev.rotate_and_wait(pos)?;
-            (s.encoder_deg, Some(lock))
-        } else {
-            (dev.status()?.encoder_deg, None)
-        };
-        position = Some(pos);
-        dev.mark(&format!("characterise position {pos} for {} s", cfg.visit_s));
-        run_id = run_id.wrapping_add(1).max(1);
-        let mut from = dev.start_run(run_id)?;
-        rec.run = Some(run_id);
-        // The visit and its segment live in the record from their first sample on,
-        // so that a failure keeps them.
-        if carried.is_none() {
-            rec.visits.push(Visit {
-                position: pos,
-                encoder_deg,
-                start_s: f64::NAN,
-                duration_s: 0.0,
-                samples: 0,
-                mean_rate_deg_h: f64::NAN,
-                lost: 0,
-            });
-        }
-        let before = carried.unwrap_or(Visit {
-            position: pos,
-            encoder_deg,
-            start_s: f64::NAN,
-            duration_s: 0.0,
-            samples: 0,
-            mean_rate_deg_h: 0.0,
-            lost: 0,
-        });
-        let mut next_checkpoint = CHECKPOINT_EVERY_S;
-        rec.segments.push(Vec::with_capacity((cfg.visit_s / period) as usize + 2));
-        let (mut t0_us, mut last_us) = (None::<u64>, 0u64);
-        let (mut first_rad, mut empty) = (f64::NAN, 0u32);
-        let mut batch = crate::device::Readings::default();
-        'read: loop {
-            if stop(dev) {
-                rec.interrupted = true;
-                let _ = dev.stop_run(run_id);
-                return Ok(());
+        match dev.read_samples(from, &mut batch)? {
+            Err(oldest) => {
+                let to = oldest.wrapping_add(info.ring_capacity / 4);
+                let visit = rec.visits.last_mut().expect("a visit");
+                visit.lost += to.wrapping_sub(from) as u64;
+                from = to;
+                // A gap: the record goes on in a new segment.
+                rec.segments.push(vec![]);
             }
-            match dev.read_samples(from, &mut batch)? {
-                Err(oldest) => {
-                    let to = oldest.wrapping_add(info.ring_capacity / 4);
-                    let v = rec.visits.last_mut().expect("a visit");
-                    v.lost += to.wrapping_sub(from) as u64;
-                    from = to;
-                    // A gap: the record goes on in a new segment.
-                    rec.segments.push(vec![]);
-                }
-                Ok(()) if batch.is_empty() => {
-                    empty += 1;
-                    if empty.is_multiple_of(50) {
-                        let now = dev.status()?.boot_id;
-                        if now != boot {
-                            return Err(DeviceError::Restarted { old: boot, new: now }.into());
-                        }
+            Ok(()) if batch.is_empty() => {
+                empty += 1;
+                if empty.is_multiple_of(50) {
+                    let now = dev.status()?.boot_id;
+                    if now != at.boot {
+                        return Err(DeviceError::Restarted { old: at.boot, new: now }.into());
                     }
+                }
+                dev.idle(Duration::from_secs_f64(period * 8.0));
+            }
+            Ok(()) => {
+                empty = 0;
+                let short = batch.len() < dev.batch_max();
+                let (done_s, total_s) = (at.done_s, at.total_s);
+                let mut tick = |span: f64| progress(done_s + span, total_s);
+                let done = v.take(&batch, &mut from, rec, period, &mut tick, checkpoint)?;
+                if done {
+                    break;
+                }
+                if short {
                     dev.idle(Duration::from_secs_f64(period * 8.0));
                 }
-                Ok(()) => {
-                    empty = 0;
-                    let short = batch.len() < dev.batch_max();
-                    for &s in batch.iter() {
-                        if s.index != from {
-                            return Err(CharacteriseError::Unit(format!(
-                                "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",
-                                s.index
-                            )));
-                        }
-                        from = from.wrapping_add(1);
-                        if s.time_us <= last_us && last_us > 0 {
-                            return Err(DeviceError::Restarted { old: boot, new: 0 }.into());
-                        }
-                        last_us = s.time_us;
-                        if s.time_s() < lock_at.map_or(0.0, |l| l + SETTLE_S) {
-                            continue;
-                        }
-                        let t0 = *t0_us.get_or_insert(s.time_us);
-                        if first_rad.is_nan() {
-                            first_rad = s.gyro_rad;
-                        }
-                        rec.segments.last_mut().expect("a segment").push(s.gyro_rad);
-                        let span = (s.time_us - t0) as f64 * 1e-6;
-                        let v = rec.visits.last_mut().expect("a visit");
-                        if before.start_s.is_nan() {
-                            v.start_s = t0 as f64 * 1e-6;
-                        }
-                        v.duration_s = before.duration_s + span;
-                        v.samples += 1;
-                        if span > 0.0 {
-                            // The earlier part and this one, weighted by their time.
-                            let now = rad_s_to_deg_h((s.gyro_rad - first_rad) / span);
-                            v.mean_rate_deg_h = (before.mean_rate_deg_h * before.duration_s
-                                + now * span)
-                                / (before.duration_s + span);
-                        }
-                        progress(done_total + span, total);
-                        if span >= want_s - 0.5 * period {
-                            break 'read;
-                        }
-                        if span >= next_checkpoint {
-                            next_checkpoint += CHECKPOINT_EVERY_S;
-                            checkpoint(rec);
-                        }
-                    }
-                    if short {
-                        dev.idle(Duration::from_secs_f64(period * 8.0));
-                    }
-                }
             }
         }
-        dev.stop_run(run_id)?;
-        rec.run = None;
-        done_total += want_s;
-        checkpoint(rec);
-        let t = dev.status()?.gyro_temp_c;
-        note_temp(rec, t);
     }
-    Ok(())
+    dev.stop_run(run_id)?;
+    rec.run = None;
+    at.done_s += want_s;
+    checkpoint(rec);
+    Ok(true)
+}
+
+/// A visit being read: what came before it (a resumed part), and its samples so far.
+struct VisitRead {
+    before: Visit,
+    want_s: f64,
+    /// Device time from which samples count (the platform settled), s.
+    settled_s: f64,
+    boot: u16,
+    next_checkpoint: f64,
+    t0_us: Option<u64>,
+    last_us: u64,
+    first_rad: f64,
+}
+
+impl VisitRead {
+    /// Take a batch of samples into the record's last visit and segment. `tick` is
+    /// told the span recorded after each sample, `checkpoint` the record every
+    /// [`CHECKPOINT_EVERY_S`]. `Ok(true)`: the visit has its time.
+    fn take(
+        &mut self,
+        batch: &crate::device::Readings,
+        from: &mut u32,
+        rec: &mut Record,
+        period: f64,
+        tick: &mut dyn FnMut(f64),
+        checkpoint: &mut dyn FnMut(&Record),
+    ) -> Result<bool, CharacteriseError> {
+        for &s in batch.iter() {
+            if s.index != *from {
+                return Err(CharacteriseError::Unit(format!(
+                    "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",
+                    s.index
+                )));
+            }
+            *from = from.wrapping_add(1);
+            if s.time_us <= self.last_us && self.last_us > 0 {
+                return Err(DeviceError::Restarted { old: self.boot, new: 0 }.into());
+            }
+            self.last_us = s.time_us;
+            if s.time_s() < self.settled_s {
+                continue;
+            }
+            let t0 = *self.t0_us.get_or_insert(s.time_us);
+            if self.first_rad.is_nan() {
+                self.first_rad = s.gyro_rad;
+            }
+            rec.segments.last_mut().expect("a segment").push(s.gyro_rad);
+            let span = (s.time_us - t0) as f64 * 1e-6;
+            let before = &self.before;
+            let v = rec.visits.last_mut().expect("a visit");
+            if before.start_s.is_nan() {
+                v.start_s = t0 as f64 * 1e-6;
+            }
+            v.duration_s = before.duration_s + span;
+            v.samples += 1;
+            if span > 0.0 {
+                // The earlier part and this one, weighted by their time.
+                let now = rad_s_to_deg_h((s.gyro_rad - self.first_rad) / span);
+                v.mean_rate_deg_h = (before.mean_rate_deg_h * before.duration_s + now * span)
+                    / (before.duration_s + span);
+            }
+            tick(span);
+            if span >= self.want_s - 0.5 * period {
+                return Ok(true);
+            }
+            if span >= self.next_checkpoint {
+                self.next_checkpoint += CHECKPOINT_EVERY_S;
+                checkpoint(rec);
+            }
+        }
+        Ok(false)
+    }
 }
 
 /// The header of a checkpoint file: what recorded it, its visits, and the length
