@@ -701,35 +701,15 @@ impl Checkpoint {
     }
 }
 
-/// Analyse a record: the Allan deviation, the terms, the bias figures and the
-/// profile. `provenance` is completed with the record's own facts.
-pub fn analyse(
+/// The zero drift (positions in opposite pairs) and the turn-to-turn bias (a
+/// position visited twice), °/h, where the record's visits give them; what they
+/// cannot give is said in `not_estimated`.
+fn bias_figures(
     rec: &Record,
-    cfg: &CharacteriseConfig,
-    mut provenance: Provenance,
-) -> Result<Characterisation, CharacteriseError> {
-    let segs: Vec<&[f64]> = rec.segments.iter().map(|s| s.as_slice()).collect();
-    let points = allan(&segs, rec.period_s);
-    if points.len() < 3 {
-        return Err(CharacteriseError::TooShort(format!(
-            "{} samples recorded: too few for an Allan deviation (record at least a minute)",
-            rec.segments.iter().map(|s| s.len()).sum::<usize>()
-        )));
-    }
-    let fit = fit_terms(&points, &TERMS);
-    let terms: Vec<TermOut> = fit
-        .iter()
-        .flat_map(|f| f.terms.iter())
-        .map(|t| {
-            let (unit, k) = t.term.display_unit();
-            TermOut { term: t.term, value: t.value * k, uncertainty_p95: t.uncertainty * k, unit }
-        })
-        .collect();
+    terms: &[TermOut],
+    not_estimated: &mut Vec<String>,
+) -> (Option<f64>, Option<f64>) {
     let get = |n: NoiseTerm| terms.iter().find(|t| t.term == n).map(|t| t.value);
-    let mut warnings = vec![];
-    let mut not_estimated = vec![
-        "magnetic sensitivity: needs a known change of the field along the SA (a coil); the base profile's figure is kept".to_string(),
-    ];
     // The zero drift: positions in opposite pairs, equally often, cancel the Earth rate.
     let mut count = [0i32; 16];
     for v in &rec.visits {
@@ -761,7 +741,16 @@ pub fn analyse(
             "turn-to-turn bias: needs a position visited twice (e.g. --positions 0,8,0,8)".into(),
         );
     }
-    let duration_s: f64 = rec.visits.iter().map(|v| v.duration_s).sum();
+    (bias_deg_h, turn_to_turn_deg_h)
+}
+
+/// The profile the record gives: the base profile with the terms it measures.
+fn profile_from(
+    cfg: &CharacteriseConfig,
+    terms: &[TermOut],
+    warnings: &mut Vec<String>,
+) -> Profile {
+    let get = |n: NoiseTerm| terms.iter().find(|t| t.term == n).map(|t| t.value);
     // The profile: the white noise as the two-position residual at the base's
     // reference dwell, the walk and the trend as fitted.
     let mut profile = cfg.base.clone();
@@ -802,6 +791,40 @@ pub fn analyse(
             "a bias instability of {b:.4} °/h was found; the budget has no such term, and its walk and trend figures may not cover it"
         ));
     }
+    profile
+}
+
+/// Analyse a record: the Allan deviation, the terms, the bias figures and the
+/// profile. `provenance` is completed with the record's own facts.
+pub fn analyse(
+    rec: &Record,
+    cfg: &CharacteriseConfig,
+    mut provenance: Provenance,
+) -> Result<Characterisation, CharacteriseError> {
+    let segs: Vec<&[f64]> = rec.segments.iter().map(|s| s.as_slice()).collect();
+    let points = allan(&segs, rec.period_s);
+    if points.len() < 3 {
+        return Err(CharacteriseError::TooShort(format!(
+            "{} samples recorded: too few for an Allan deviation (record at least a minute)",
+            rec.segments.iter().map(|s| s.len()).sum::<usize>()
+        )));
+    }
+    let fit = fit_terms(&points, &TERMS);
+    let terms: Vec<TermOut> = fit
+        .iter()
+        .flat_map(|f| f.terms.iter())
+        .map(|t| {
+            let (unit, k) = t.term.display_unit();
+            TermOut { term: t.term, value: t.value * k, uncertainty_p95: t.uncertainty * k, unit }
+        })
+        .collect();
+    let mut warnings = vec![];
+    let mut not_estimated = vec![
+        "magnetic sensitivity: needs a known change of the field along the SA (a coil); the base profile's figure is kept".to_string(),
+    ];
+    let (bias_deg_h, turn_to_turn_deg_h) = bias_figures(rec, &terms, &mut not_estimated);
+    let duration_s: f64 = rec.visits.iter().map(|v| v.duration_s).sum();
+    let mut profile = profile_from(cfg, &terms, &mut warnings);
     let max_tau = points.last().map_or(0.0, |p| p.tau_s);
     if max_tau < 3600.0 {
         warnings.push(format!(

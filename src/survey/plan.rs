@@ -28,68 +28,7 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
         if !ids.insert(&s.id) {
             return Err(format!("station `{}` appears twice", s.id).into());
         }
-        if s.repeats == 0 || s.repeats > 100 {
-            return Err(format!("station `{}`: repeats {} is not 1–100", s.id, s.repeats).into());
-        }
-        if let Some(l) = s.lat {
-            crate::site::Latitude::from_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
-        }
-        if let Some(l) = s.lon {
-            crate::site::Longitude::from_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
-        }
-        for (k, v, lo, hi) in [
-            ("lat_sigma_arcsec", s.lat_sigma_arcsec, 0.0, 1e6),
-            ("height", s.height, -12_000.0, 10_000.0),
-        ] {
-            if let Some(v) = v {
-                if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                    return Err(
-                        format!("station `{}`: {k} = {v} is outside {lo}…{hi}", s.id).into()
-                    );
-                }
-            }
-        }
-        if let Some(k) = s.known_azimuth {
-            // A true azimuth as surveyed: 0 ≤ k < 360, never taken modulo 360 (a 400
-            // is a typo or gon, not 40°).
-            if !(k.is_finite() && (0.0..360.0).contains(&k)) {
-                return Err(format!(
-                    "station `{}`: known_azimuth = {k} is not a true azimuth in degrees, 0 ≤ a < 360",
-                    s.id
-                )
-                .into());
-            }
-        }
-        for l in &s.lines {
-            if !(l.angle.is_finite() && (0.0..360.0).contains(&l.angle)) {
-                return Err(format!(
-                    "station `{}`, line to `{}`: angle = {} is not 0 ≤ a < 360 degrees",
-                    s.id, l.to, l.angle
-                )
-                .into());
-            }
-            if !(l.sigma_arcsec.is_finite() && (0.0..=36_000.0).contains(&l.sigma_arcsec)) {
-                return Err(format!(
-                    "station `{}`, line to `{}`: sigma_arcsec = {} is not 0–36000",
-                    s.id, l.to, l.sigma_arcsec
-                )
-                .into());
-            }
-            if l.to.is_empty() || l.to.len() > 100 || l.to.chars().any(char::is_control) {
-                return Err(format!(
-                    "station `{}`: a line's `to` must be 1–100 printable characters",
-                    s.id
-                )
-                .into());
-            }
-        }
-        if s.id.is_empty() || s.id.len() > 100 || s.id.chars().any(char::is_control) {
-            return Err(format!(
-                "station id `{}`: 1–100 printable characters",
-                s.id.escape_debug()
-            )
-            .into());
-        }
+        check_station(s)?;
     }
     if let Some(b) = plan.baud {
         if !(300..=4_000_000).contains(&b) {
@@ -126,6 +65,69 @@ pub fn parse_plan(text: &str) -> Result<Plan, crate::error::InputError> {
         return Err(format!("{} stations: at most 10000", plan.station.len()).into());
     }
     Ok(plan)
+}
+
+/// One station's values, each in its range.
+fn check_station(s: &Station) -> Result<(), crate::error::InputError> {
+    if s.repeats == 0 || s.repeats > 100 {
+        return Err(format!("station `{}`: repeats {} is not 1–100", s.id, s.repeats).into());
+    }
+    if let Some(l) = s.lat {
+        crate::site::Latitude::from_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
+    }
+    if let Some(l) = s.lon {
+        crate::site::Longitude::from_deg(l).map_err(|e| format!("station `{}`: {e}", s.id))?;
+    }
+    for (k, v, lo, hi) in [
+        ("lat_sigma_arcsec", s.lat_sigma_arcsec, 0.0, 1e6),
+        ("height", s.height, -12_000.0, 10_000.0),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(format!("station `{}`: {k} = {v} is outside {lo}…{hi}", s.id).into());
+            }
+        }
+    }
+    if let Some(k) = s.known_azimuth {
+        // A true azimuth as surveyed: 0 ≤ k < 360, never taken modulo 360 (a 400
+        // is a typo or gon, not 40°).
+        if !(k.is_finite() && (0.0..360.0).contains(&k)) {
+            return Err(format!(
+                "station `{}`: known_azimuth = {k} is not a true azimuth in degrees, 0 ≤ a < 360",
+                s.id
+            )
+            .into());
+        }
+    }
+    for l in &s.lines {
+        if !(l.angle.is_finite() && (0.0..360.0).contains(&l.angle)) {
+            return Err(format!(
+                "station `{}`, line to `{}`: angle = {} is not 0 ≤ a < 360 degrees",
+                s.id, l.to, l.angle
+            )
+            .into());
+        }
+        if !(l.sigma_arcsec.is_finite() && (0.0..=36_000.0).contains(&l.sigma_arcsec)) {
+            return Err(format!(
+                "station `{}`, line to `{}`: sigma_arcsec = {} is not 0–36000",
+                s.id, l.to, l.sigma_arcsec
+            )
+            .into());
+        }
+        if l.to.is_empty() || l.to.len() > 100 || l.to.chars().any(char::is_control) {
+            return Err(format!(
+                "station `{}`: a line's `to` must be 1–100 printable characters",
+                s.id
+            )
+            .into());
+        }
+    }
+    if s.id.is_empty() || s.id.len() > 100 || s.id.chars().any(char::is_control) {
+        return Err(
+            format!("station id `{}`: 1–100 printable characters", s.id.escape_debug()).into()
+        );
+    }
+    Ok(())
 }
 
 /// The journal path of a plan.
