@@ -13,6 +13,9 @@ fn err(e: impl std::fmt::Display) -> String {
     format!("plot: {e}")
 }
 
+/// A line of the Allan plot's fit: its legend, colour, stroke width (px), points.
+type FitLine = (String, RGBColor, u32, Vec<(f64, f64)>);
+
 /// The fitted total and each fitted term's line, as (label, colour, width, points),
 /// over the range the fit used (the shortest cluster times are left out of it: a
 /// pulse counter's quantisation is not white there), each term only where it is
@@ -199,7 +202,7 @@ fn gyro_panel(
 ) -> Result<(), String> {
     // 1. The gyro.
     let (r0, r1) = span(traces.iter().flat_map(|t| t.rate_deg_h.iter().copied()));
-    let mut c = ChartBuilder::on(&*area)
+    let mut c = ChartBuilder::on(area)
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(64)
@@ -245,7 +248,7 @@ fn accel_panel(
     // 2. The accelerometers.
     let (a0, a1) =
         span(traces.iter().flat_map(|t| t.accel_a_g.iter().chain(&t.accel_b_g).copied()));
-    let mut c = ChartBuilder::on(&*area)
+    let mut c = ChartBuilder::on(area)
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(64)
@@ -294,7 +297,7 @@ fn budget_panel(area: &Panel, m: &crate::report::Measurement) -> Result<(), Stri
         m.budget.terms.iter().map(|t| (t.name.name(), t.sigma_deg * 60.0)).collect();
     let n = terms.len() as f64 + 1.0;
     let top = m.budget.sigma_deg * 60.0 * 1.15;
-    let mut c = ChartBuilder::on(&*area)
+    let mut c = ChartBuilder::on(area)
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(150)
