@@ -20,12 +20,7 @@ type FitLine = (String, RGBColor, u32, Vec<(f64, f64)>);
 /// over the range the fit used (the shortest cluster times are left out of it: a
 /// pulse counter's quantisation is not white there), each term only where it is
 /// inside the axes.
-fn fit_lines(
-    f: &NoiseFit,
-    x0: f64,
-    x1: f64,
-    ymin: f64,
-) -> Vec<(String, RGBColor, u32, Vec<(f64, f64)>)> {
+fn fit_lines(f: &NoiseFit, x0: f64, x1: f64, ymin: f64) -> Vec<FitLine> {
     let f0 = x0.max(crate::allan::FIT_MIN_TAU_S);
     let taus: Vec<f64> = (0..=200).map(|i| f0 * (x1 / f0).powf(i as f64 / 200.0)).collect();
     let total = taus.iter().map(|&t| (t, rad_s_to_deg_h(f.adev_at(t)))).collect();
