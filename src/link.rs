@@ -252,7 +252,6 @@ impl Link {
         if let Some(k) = noisy_retries {
             pol.noisy_retries = pol.noisy_retries.min(k);
         }
-        let want = t as u8 | 0x80;
         let mut seen = LineSeen::default();
         self.stats.requests += 1;
         self.since_damage = self.since_damage.saturating_add(1);
@@ -283,61 +282,8 @@ impl Link {
                 }
                 continue;
             }
-            self.t.send(&frame[..n]).map_err(|source| io_err(command, source))?;
-            // The deadline is on the transport's own clock (wall time on a real
-            // line, device time on the virtual one), so a stream of garbage cannot
-            // hold the link forever.
-            let deadline = self.t.clock() + pol.timeout;
-            // A damaged frame in this attempt: the reply is spoilt, so once the line
-            // is quiet the request goes again at once rather than at the timeout.
-            let mut damaged = false;
-            loop {
-                let now = self.t.clock();
-                if now >= deadline {
-                    break;
-                }
-                let wait = if damaged { QUIET_AFTER_DAMAGE } else { Duration::from_millis(10) };
-                let slice = (deadline - now).min(wait);
-                let got =
-                    self.t.recv(&mut self.rx, slice).map_err(|source| io_err(command, source))?;
-                if got == 0 {
-                    if damaged {
-                        break;
-                    }
-                    continue;
-                }
-                seen.bytes += got as u64;
-                let mut rest = &self.rx[..got];
-                while !rest.is_empty() {
-                    let (used, frame) = self.decoder.push_slice(rest);
-                    rest = &rest[used..];
-                    match frame {
-                        None => {}
-                        Some(Err(e)) => {
-                            seen.bad_frames += 1;
-                            damaged = true;
-                            self.since_damage = 0;
-                            self.stats.bad_frames += 1;
-                            tracing::trace!(command, error = %e, "rejected frame");
-                        }
-                        Some(Ok(f)) => {
-                            let h = f.header;
-                            let matches = h.seq == seq
-                                && h.address == self.address
-                                && (h.msg_type == want || h.msg_type == MsgType::Nak as u8);
-                            // Returned as decoded, not moved through an Option: a
-                            // batch of samples is 264 bytes.
-                            if matches {
-                                match Message::from_frame(&f) {
-                                    Ok(m) if answers(&m, t) => return Ok(m),
-                                    _ => {}
-                                }
-                            }
-                            seen.stale += 1;
-                            self.stats.stale += 1;
-                        }
-                    }
-                }
+            if let Some(m) = self.attempt(&frame[..n], seq, t, pol.timeout, &mut seen)? {
+                return Ok(m);
             }
             attempt += 1;
             // A line that damaged frames lately is noisy: a silent attempt there is
@@ -354,5 +300,75 @@ impl Link {
             timeout_ms: pol.timeout.as_millis() as u64,
             seen,
         })
+    }
+
+    /// One attempt on the bytes: send the frame, read until its reply, the
+    /// deadline, or a quiet line after a damaged frame. `Ok(None)`: no reply.
+    fn attempt(
+        &mut self,
+        frame: &[u8],
+        seq: u8,
+        t: MsgType,
+        timeout: Duration,
+        seen: &mut LineSeen,
+    ) -> Result<Option<Message>, LinkError> {
+        let command = t.name();
+        let want = t as u8 | 0x80;
+        self.t.send(frame).map_err(|source| io_err(command, source))?;
+        // The deadline is on the transport's own clock (wall time on a real
+        // line, device time on the virtual one), so a stream of garbage cannot
+        // hold the link forever.
+        let deadline = self.t.clock() + timeout;
+        // A damaged frame in this attempt: the reply is spoilt, so once the line
+        // is quiet the request goes again at once rather than at the timeout.
+        let mut damaged = false;
+        loop {
+            let now = self.t.clock();
+            if now >= deadline {
+                break;
+            }
+            let wait = if damaged { QUIET_AFTER_DAMAGE } else { Duration::from_millis(10) };
+            let slice = (deadline - now).min(wait);
+            let got = self.t.recv(&mut self.rx, slice).map_err(|source| io_err(command, source))?;
+            if got == 0 {
+                if damaged {
+                    break;
+                }
+                continue;
+            }
+            seen.bytes += got as u64;
+            let mut rest = &self.rx[..got];
+            while !rest.is_empty() {
+                let (used, frame) = self.decoder.push_slice(rest);
+                rest = &rest[used..];
+                match frame {
+                    None => {}
+                    Some(Err(e)) => {
+                        seen.bad_frames += 1;
+                        damaged = true;
+                        self.since_damage = 0;
+                        self.stats.bad_frames += 1;
+                        tracing::trace!(command, error = %e, "rejected frame");
+                    }
+                    Some(Ok(f)) => {
+                        let h = f.header;
+                        let matches = h.seq == seq
+                            && h.address == self.address
+                            && (h.msg_type == want || h.msg_type == MsgType::Nak as u8);
+                        // Returned as decoded, not moved through an Option: a
+                        // batch of samples is 264 bytes.
+                        if matches {
+                            match Message::from_frame(&f) {
+                                Ok(m) if answers(&m, t) => return Ok(Some(m)),
+                                _ => {}
+                            }
+                        }
+                        seen.stale += 1;
+                        self.stats.stale += 1;
+                    }
+                }
+            }
+        }
+        Ok(None)
     }
 }

@@ -360,10 +360,11 @@ impl Sequencer<'_> {
         };
         let dwell_us = (first_s * 1e6).round() as u64;
         let whole_second = self.job.timing.whole_second_start;
-        let info = self.info().clone();
-        let mut next_check_us = 0u64;
-        let mut next_live_us = 0u64;
-        let live = progress.wants_live() && label != "preliminary";
+        let mut watch = Watch {
+            next_check_us: 0,
+            next_live_us: 0,
+            live: progress.wants_live() && label != "preliminary",
+        };
         let mut motion = None;
         let mut batch = crate::device::Readings::default();
         'read: loop {
@@ -394,57 +395,15 @@ impl Sequencer<'_> {
                     });
                     let w =
                         Window { lock_at_s: self.lock_at_s, dwell_us, whole_second, max_end_us };
-                    if take_batch(&batch, &mut from, &mut out, &mut window, w, &bad)? {
-                        let verdict = match end {
-                            DwellEnd::Plan => None,
-                            DwellEnd::Balance(r, plan_s) => self.balance(r, label, &out, plan_s),
-                            DwellEnd::Target(r) => self.stop_or_extend(r, label, &out),
-                        };
-                        match verdict {
-                            Some(to_us) => {
-                                if let Some(w) = window.as_mut() {
-                                    // Past the plan, the measurement grows.
-                                    let planned = w.0 + (dwell_s * 1e6).round() as u64;
-                                    let more = to_us.saturating_sub(w.1.max(planned));
-                                    if more > 0 {
-                                        self.total_left_s += more as f64 * 1e-6;
-                                        progress.extended(more as f64 * 1e-6);
-                                    }
-                                    w.1 = to_us;
-                                }
-                            }
-                            None => break 'read,
-                        }
+                    // The window ended: its rule ends the dwell here or reads on.
+                    if take_batch(&batch, &mut from, &mut out, &mut window, w, &bad)?
+                        && !self.extend(end, label, &out, dwell_s, &mut window, progress)
+                    {
+                        break 'read;
                     }
-                    if let (Some(first), Some(last)) = (out.first(), out.last()) {
-                        let done = (last.time_us - first.time_us) as f64 * 1e-6;
-                        progress.dwell(done, self.total_left_s - done);
-                        if live && done >= EARLY_MOTION_MIN_S && last.time_us >= next_live_us {
-                            next_live_us = last.time_us + LIVE_EVERY_US;
-                            if let Some((az, sigma)) = self.live_estimate(label, &out) {
-                                tracing::debug!(
-                                    azimuth_deg = az,
-                                    sigma_deg = sigma,
-                                    done_s = done,
-                                    "live estimate"
-                                );
-                                progress.estimate(az, sigma);
-                            }
-                        }
-                        // Look for motion every second of device time once there
-                        // are enough blocks to judge by: a disturbed dwell is
-                        // abandoned at once, not at its end.
-                        if done >= EARLY_MOTION_MIN_S && last.time_us >= next_check_us {
-                            next_check_us = last.time_us + 1_000_000;
-                            // The last EARLY_MOTION_WINDOW_S only: a check each second
-                            // over the whole of a day-long dwell would cost its square.
-                            // The whole dwell is judged once at its end.
-                            let from_us = last.time_us.saturating_sub(EARLY_MOTION_WINDOW_US);
-                            if let Some(m) = out.blocks().judge(&info, from_us) {
-                                motion = Some(m);
-                                break 'read;
-                            }
-                        }
+                    if let Some(m) = self.watch(label, &out, &mut watch, progress) {
+                        motion = Some(m);
+                        break 'read;
                     }
                     if short {
                         self.dev.idle(rest);
@@ -458,6 +417,15 @@ impl Sequencer<'_> {
             (Some(a), Some(b)) => (b.time_us - a.time_us) as f64 * 1e-6,
             _ => dwell_s,
         };
+        self.note_lost(label, lost);
+        if out.len() < 2 {
+            return Err(bad("fewer than two samples".into()));
+        }
+        Ok((out, motion))
+    }
+
+    /// Samples the unit overwrote before they were read: a warning.
+    fn note_lost(&mut self, label: &str, lost: u64) {
         if lost > 0 {
             let msg = format!(
                 "`{label}`: {lost} samples were overwritten in the unit before they were read (the host or the line too slow to carry them all); the cumulative counter keeps their angle, only time resolution is lost"
@@ -465,9 +433,88 @@ impl Sequencer<'_> {
             tracing::warn!("{msg}");
             self.warnings.push(msg);
         }
-        if out.len() < 2 {
-            return Err(bad("fewer than two samples".into()));
-        }
-        Ok((out, motion))
     }
+
+    /// A dwell's window has ended (at its plan, or where its rule last looked): its
+    /// rule says whether it ends here (`false`) or reads on, to a later end.
+    fn extend(
+        &mut self,
+        end: DwellEnd<'_>,
+        label: &str,
+        out: &DwellRecord,
+        dwell_s: f64,
+        window: &mut Option<(u64, u64)>,
+        progress: &mut dyn Progress,
+    ) -> bool {
+        let verdict = match end {
+            DwellEnd::Plan => None,
+            DwellEnd::Balance(r, plan_s) => self.balance(r, label, out, plan_s),
+            DwellEnd::Target(r) => self.stop_or_extend(r, label, out),
+        };
+        match verdict {
+            Some(to_us) => {
+                if let Some(w) = window.as_mut() {
+                    // Past the plan, the measurement grows.
+                    let planned = w.0 + (dwell_s * 1e6).round() as u64;
+                    let more = to_us.saturating_sub(w.1.max(planned));
+                    if more > 0 {
+                        self.total_left_s += more as f64 * 1e-6;
+                        progress.extended(more as f64 * 1e-6);
+                    }
+                    w.1 = to_us;
+                }
+            }
+            None => return false,
+        }
+        true
+    }
+
+    /// While a dwell runs: its progress, a live estimate where one is drawn, and
+    /// the motion check every second of device time.
+    fn watch(
+        &mut self,
+        label: &str,
+        out: &DwellRecord,
+        w: &mut Watch,
+        progress: &mut dyn Progress,
+    ) -> Option<Motion> {
+        if let (Some(first), Some(last)) = (out.first(), out.last()) {
+            let done = (last.time_us - first.time_us) as f64 * 1e-6;
+            progress.dwell(done, self.total_left_s - done);
+            if w.live && done >= EARLY_MOTION_MIN_S && last.time_us >= w.next_live_us {
+                w.next_live_us = last.time_us + LIVE_EVERY_US;
+                if let Some((az, sigma)) = self.live_estimate(label, out) {
+                    tracing::debug!(
+                        azimuth_deg = az,
+                        sigma_deg = sigma,
+                        done_s = done,
+                        "live estimate"
+                    );
+                    progress.estimate(az, sigma);
+                }
+            }
+            // Look for motion every second of device time once there
+            // are enough blocks to judge by: a disturbed dwell is
+            // abandoned at once, not at its end.
+            if done >= EARLY_MOTION_MIN_S && last.time_us >= w.next_check_us {
+                w.next_check_us = last.time_us + 1_000_000;
+                // The last EARLY_MOTION_WINDOW_S only: a check each second
+                // over the whole of a day-long dwell would cost its square.
+                // The whole dwell is judged once at its end.
+                let from_us = last.time_us.saturating_sub(EARLY_MOTION_WINDOW_US);
+                if let Some(m) = out.blocks().judge(self.info(), from_us) {
+                    return Some(m);
+                }
+            }
+        }
+        None
+    }
+}
+
+/// When a running dwell is next looked at, µs of device uptime.
+struct Watch {
+    next_check_us: u64,
+    next_live_us: u64,
+    /// A live estimate is drawn.
+    live: bool,
 }
