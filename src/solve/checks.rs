@@ -301,6 +301,56 @@ pub fn normal_upper_quantile(p: f64) -> f64 {
 /// Two-sided false-alarm rate of the heading check on a clean measurement.
 pub const HEADING_FALSE_ALARM: f64 = 1e-3;
 
+/// Each dwell once, with the first later dwell at its position: the pairs a
+/// heading change between them would move.
+fn position_pairs(dwells: &[&super::Dwell]) -> Vec<(usize, usize)> {
+    let mut used = vec![false; dwells.len()];
+    let mut pairs = vec![];
+    for i in 0..dwells.len() {
+        if used[i] {
+            continue;
+        }
+        if let Some(j) =
+            (i + 1..dwells.len()).find(|&j| !used[j] && dwells[j].position == dwells[i].position)
+        {
+            used[i] = true;
+            used[j] = true;
+            pairs.push((i, j));
+        }
+    }
+    pairs
+}
+
+/// Each pair's sensitivity to a heading change, rad/s per rad.
+fn sensitivities(dwells: &[&super::Dwell], pairs: &[(usize, usize)], lat_rad: f64) -> DVector<f64> {
+    let n = pairs.len();
+    // Each pair's sensitivity to a heading change: ∂r/∂α at its platform angle,
+    // from r = b + A cos α + B sin α where the positions give A and B.
+    // Two opposite positions do not give A and B apart; near east–west (where the
+    // two-position schemes dwell) the sensitivity is Ω cos φ.
+    let mut h = DVector::from_element(n, crate::earth::OMEGA_E_RAD_S * lat_rad.cos());
+    let mut distinct: Vec<u8> = dwells.iter().map(|d| d.position).collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    if distinct.len() >= 3 {
+        let mut x = DMatrix::zeros(dwells.len(), 3);
+        let mut y = DVector::zeros(dwells.len());
+        for (r, d) in dwells.iter().enumerate() {
+            x[(r, 0)] = 1.0;
+            x[(r, 1)] = d.platform_rad.cos();
+            x[(r, 2)] = d.platform_rad.sin();
+            y[r] = d.mean_rate_rad_s();
+        }
+        if let Some(sol) = (x.transpose() * &x).try_inverse().map(|m| m * x.transpose() * y) {
+            for (k, &(i, _)) in pairs.iter().enumerate() {
+                let a = dwells[i].platform_rad;
+                h[k] = -sol[1] * a.sin() + sol[2] * a.cos();
+            }
+        }
+    }
+    h
+}
+
 /// Dwells at one platform position, the later after at least one turn, must see
 /// the same heading: their mean rates may differ only by the noise of each and by
 /// the drift between them. A turn of the housing by K about the vertical between
@@ -334,21 +384,7 @@ pub fn heading_change(
     noise_scale: f64,
     lat_rad: f64,
 ) -> Option<Check> {
-    // Each dwell once, with the first later dwell at its position.
-    let mut used = vec![false; dwells.len()];
-    let mut pairs = vec![];
-    for i in 0..dwells.len() {
-        if used[i] {
-            continue;
-        }
-        if let Some(j) =
-            (i + 1..dwells.len()).find(|&j| !used[j] && dwells[j].position == dwells[i].position)
-        {
-            used[i] = true;
-            used[j] = true;
-            pairs.push((i, j));
-        }
-    }
+    let pairs = position_pairs(dwells);
     if pairs.is_empty() {
         return None;
     }
@@ -378,30 +414,7 @@ pub fn heading_change(
         c[(k, k)] += var_mean(dwells[i]) + var_mean(dwells[j]);
     }
     let ch = c.clone().cholesky()?;
-    // Each pair's sensitivity to a heading change: ∂r/∂α at its platform angle,
-    // from r = b + A cos α + B sin α where the positions give A and B.
-    // Two opposite positions do not give A and B apart; near east–west (where the
-    // two-position schemes dwell) the sensitivity is Ω cos φ.
-    let mut h = DVector::from_element(n, crate::earth::OMEGA_E_RAD_S * lat_rad.cos());
-    let mut distinct: Vec<u8> = dwells.iter().map(|d| d.position).collect();
-    distinct.sort_unstable();
-    distinct.dedup();
-    if distinct.len() >= 3 {
-        let mut x = DMatrix::zeros(dwells.len(), 3);
-        let mut y = DVector::zeros(dwells.len());
-        for (r, d) in dwells.iter().enumerate() {
-            x[(r, 0)] = 1.0;
-            x[(r, 1)] = d.platform_rad.cos();
-            x[(r, 2)] = d.platform_rad.sin();
-            y[r] = d.mean_rate_rad_s();
-        }
-        if let Some(sol) = (x.transpose() * &x).try_inverse().map(|m| m * x.transpose() * y) {
-            for (k, &(i, _)) in pairs.iter().enumerate() {
-                let a = dwells[i].platform_rad;
-                h[k] = -sol[1] * a.sin() + sol[2] * a.cos();
-            }
-        }
-    }
+    let h = sensitivities(dwells, &pairs, lat_rad);
     // The distinct sets of pairs a knock in one turn would move.
     let mut sets: Vec<Vec<bool>> = vec![];
     for turn in 0..dwells.len().saturating_sub(1) {

@@ -264,6 +264,69 @@ impl Fitter {
     }
 }
 
+/// Each dwell whole: its first block's start, its last one's end, the sum of its
+/// increments in order (one pass over the blocks).
+fn whole_dwells(p: &Prepared) -> Vec<Option<Incr>> {
+    let mut wholes: Vec<Option<Incr>> = vec![None; p.alpha.len()];
+    for r in &p.incr {
+        match &mut wholes[r.dwell] {
+            Some(w) => {
+                w.t_b = r.t_b;
+                w.dy += r.dy;
+                w.qb = r.qb;
+            }
+            w @ None => *w = Some(r.clone()),
+        }
+    }
+    wholes
+}
+
+/// The fit a solve uses, and its design: the first of the plans its trend mode
+/// allows whose rows determine the parameters (the design does not depend on the
+/// root chosen later, which moves the data alone). Returns the design, its rows and
+/// the trend's column, if any.
+fn choose_fit<'a>(
+    fitter: &Fitter,
+    fine_whole: &[Row],
+    (whole, blocks): (&'a [Row], &'a [Row]),
+    trend: TrendMode,
+    prior_a: f64,
+) -> Result<(Design, &'a [Row], Option<usize>), SolveError> {
+    let ncol_h = fitter.ncol_h;
+    let plans: Vec<(&[Row], bool, Option<f64>)> = match trend {
+        TrendMode::Off => vec![(whole, false, None)],
+        TrendMode::Samples => vec![(blocks, true, None)],
+        TrendMode::Auto => {
+            // "At no cost": the fine dwells' own means determine the trend (short
+            // preliminary dwells would, but poorly).
+            let means_do = fitter.design(fine_whole, true, None).is_some();
+            let mut v: Vec<(&[Row], bool, Option<f64>)> = vec![];
+            if means_do {
+                v.push((whole, true, None));
+            }
+            if prior_a > 0.0 && blocks.len() > whole.len() {
+                v.push((blocks, true, Some(prior_a)));
+            }
+            v.push((whole, false, None));
+            v
+        }
+    };
+    plans
+        .iter()
+        .find_map(|&(rows, with_trend, prior)| {
+            let d = fitter.design(rows, with_trend, prior)?;
+            Some((d, rows, with_trend.then_some(ncol_h + 1)))
+        })
+        .ok_or_else(|| {
+            SolveError::Degenerate(if trend == TrendMode::Samples {
+                "the drift trend cannot be estimated from these dwells".into()
+            } else {
+                "the dwells' positions do not determine the Earth-rate components and the drift"
+                    .into()
+            })
+        })
+}
+
 /// The gyro estimate and the azimuth.
 pub(super) fn core(
     p: &Prepared,
@@ -283,19 +346,7 @@ pub(super) fn core(
     // with |Ω_h| known, a dwell at any position tells the Earth rate along the "+" SA
     // through its own SA's share of it, the component across coming from the root.
     let in_fit = |i: usize| i < p.n_fine || input.options.preliminary_in_fit;
-    // Each dwell whole: its first block's start, its last one's end, the sum of its
-    // increments in order (one pass over the blocks).
-    let mut wholes: Vec<Option<Incr>> = vec![None; p.alpha.len()];
-    for r in &p.incr {
-        match &mut wholes[r.dwell] {
-            Some(w) => {
-                w.t_b = r.t_b;
-                w.dy += r.dy;
-                w.qb = r.qb;
-            }
-            w @ None => *w = Some(r.clone()),
-        }
-    }
+    let wholes = whole_dwells(p);
     let whole_of = |i: usize| wholes[i].clone().expect("every dwell has blocks");
     let fine_whole: Vec<Row> = (0..p.n_fine).map(whole_of).collect();
     let whole: Vec<Row> = (0..p.alpha.len()).filter(|&i| in_fit(i)).map(whole_of).collect();
@@ -320,40 +371,8 @@ pub(super) fn core(
                 .into(),
         ));
     }
-    let plans: Vec<(&[Row], bool, Option<f64>)> = match input.options.trend {
-        TrendMode::Off => vec![(&whole, false, None)],
-        TrendMode::Samples => vec![(&blocks, true, None)],
-        TrendMode::Auto => {
-            // "At no cost": the fine dwells' own means determine the trend (short
-            // preliminary dwells would, but poorly).
-            let means_do = fitter.design(&fine_whole, true, None).is_some();
-            let mut v: Vec<(&[Row], bool, Option<f64>)> = vec![];
-            if means_do {
-                v.push((&whole, true, None));
-            }
-            if prior_a > 0.0 && blocks.len() > whole.len() {
-                v.push((&blocks, true, Some(prior_a)));
-            }
-            v.push((&whole, false, None));
-            v
-        }
-    };
-    // The first plan whose rows determine the parameters; its design does not depend
-    // on the root chosen below, which moves the data alone.
-    let (design, rows, trend_col) = plans
-        .iter()
-        .find_map(|&(rows, with_trend, prior)| {
-            let d = fitter.design(rows, with_trend, prior)?;
-            Some((d, rows, with_trend.then_some(ncol_h + 1)))
-        })
-        .ok_or_else(|| {
-            SolveError::Degenerate(if input.options.trend == TrendMode::Samples {
-                "the drift trend cannot be estimated from these dwells".into()
-            } else {
-                "the dwells' positions do not determine the Earth-rate components and the drift"
-                    .into()
-            })
-        })?;
+    let (design, rows, trend_col) =
+        choose_fit(&fitter, &fine_whole, (&whole, &blocks), input.options.trend, prior_a)?;
     let mut x_cross = x_ref;
     let mut result = None;
     for _ in 0..if two_d { 1 } else { 3 } {
