@@ -10,9 +10,19 @@
 use std::time::Duration;
 
 use gyrocompass_protocol::{
-    encode_frame, encode_message, Decoder, DeviceState, Header, Message, MsgType, NakReason,
-    MAX_WIRE, PROTOCOL_VERSION,
+    encode_frame, encode_message, Decoder, DeviceState, Faults, Header, Message, MsgType,
+    NakReason, MAX_WIRE, PROTOCOL_VERSION,
 };
+
+/// The revision of `docs/protocol.md` whose §10 these rules are.
+pub const DOCUMENT_REVISION: &str = "1.1";
+
+/// How late a unit may lock after the `lock_at_us` it gave (C12), µs.
+pub const LOCK_TOLERANCE_US: u64 = 10_000;
+/// SELF_TEST's test takes at least this much device time (C17), µs …
+pub const SELF_TEST_MIN_US: u64 = 500_000;
+/// … and its reply comes within this much of the request (C17), µs.
+pub const SELF_TEST_MAX_US: u64 = 1_000_000;
 use serde::Serialize;
 
 use crate::transport::Transport;
@@ -130,8 +140,9 @@ impl Probe {
                 uptime_us,
                 run_id,
                 next_index,
+                faults,
                 ..
-            } => Ok(Status { state, position, boot_id, uptime_us, run_id, next_index }),
+            } => Ok(Status { state, position, boot_id, uptime_us, run_id, next_index, faults }),
             m => Err(format!("STATUS answered {}", m.msg_type().name())),
         }
     }
@@ -166,6 +177,7 @@ struct Status {
     uptime_us: u64,
     run_id: u16,
     next_index: u32,
+    faults: Faults,
 }
 
 fn nak_of(m: &Message) -> Option<(u8, NakReason, u32)> {
@@ -212,7 +224,10 @@ const RULES: &[(&str, &str, Check)] = &[
     ("C14", "in a run: START_RUN of it again is ACKed, ROTATE is WRONG_STATE, STOP_RUN of another run is MISMATCH", c_run_rules),
     ("C15", "STOP_RUN of the run just stopped is ACKed again; of an unrelated run while Idle, MISMATCH detail 0", c_stop_rules),
     ("C16", "READ_SAMPLES past the newest sample returns none; never more than max_count", c_read_edges),
-    ("C17", "SELF_TEST in Idle replies within 1 s of the unit's clock", c_self_test),
+    ("C17", "SELF_TEST in Idle replies after its test, 500 ms to 1 s of the unit's clock", c_self_test),
+    // F1 before C18: its RESET is the first of the run, so it sees whether a unit
+    // that started with `unexpected_reset` clears it.
+    ("F1", "overrun is set when the ring overwrites an unread sample, stays after STOP_RUN and clears at the next START_RUN; unexpected_reset clears at RESET", c_faults),
     ("C18", "RESET of another boot is MISMATCH with the present boot id; RESET restarts, and a retried RESET meets the new boot", c_reset),
 ];
 
@@ -344,7 +359,10 @@ fn c_check_order(p: &mut Probe) -> Result<String, String> {
     expect_nak(&m, MsgType::Rotate, NakReason::BadLength, Some(2))?;
     // Out of range before state: ROTATE 99 while a run is on is OUT_OF_RANGE.
     let run = 0x5A01;
-    p.ask(&Message::StartRun { run_id: run })?;
+    match p.ask(&Message::StartRun { run_id: run })? {
+        Message::StartRunAck { .. } => {}
+        m => return Err(format!("START_RUN answered {m:?}")),
+    }
     let m = raw_ask(p, MsgType::Rotate as u8, &[99]);
     let stop = p.ask(&Message::StopRun { run_id: run });
     expect_nak(&m?, MsgType::Rotate, NakReason::OutOfRange, Some(99))?;
@@ -421,13 +439,28 @@ fn c_rotate(p: &mut Probe) -> Result<String, String> {
         Message::RotateAck { target: t, eta_ms, lock_at_us } if t == target => (lock_at_us, eta_ms),
         m => return Err(format!("ROTATE {target} answered {m:?}")),
     };
-    p.idle(Duration::from_millis(eta as u64));
-    let st = p.until_idle(10.0)?;
-    if st.state != DeviceState::Idle || st.position != target {
-        return Err(format!("after the turn: {st:?}"));
+    // Wait most of the turn, then look until the unit's clock is past lock_at and
+    // the tolerance: from there on it must be Idle at the target.
+    p.idle(Duration::from_millis(eta.saturating_sub(100) as u64));
+    let mut st = p.status()?;
+    for _ in 0..2000 {
+        if st.uptime_us >= lock_at + LOCK_TOLERANCE_US {
+            break;
+        }
+        p.idle(Duration::from_millis(2));
+        st = p.status()?;
     }
-    if st.uptime_us + 200_000 < lock_at {
-        return Err(format!("locked at uptime {} µs, before lock_at {lock_at} µs", st.uptime_us));
+    if st.uptime_us < lock_at + LOCK_TOLERANCE_US {
+        return Err(format!("the unit's clock did not pass lock_at {lock_at} µs"));
+    }
+    if st.state != DeviceState::Idle || st.position != target {
+        return Err(format!(
+            "at uptime {} µs, {} µs after lock_at, the unit is {:?} at position {} (target {target}): it locks later than it said",
+            st.uptime_us,
+            st.uptime_us - lock_at,
+            st.state,
+            st.position
+        ));
     }
     // And back, so the unit ends where it started.
     let back = p.ask(&Message::Rotate { position: (target + 14) % 16 })?;
@@ -435,15 +468,20 @@ fn c_rotate(p: &mut Probe) -> Result<String, String> {
         p.idle(Duration::from_millis(eta_ms as u64));
     }
     p.until_idle(10.0)?;
-    Ok(format!("eta {eta} ms"))
+    Ok(format!("eta {eta} ms, locked within {} ms of lock_at", LOCK_TOLERANCE_US / 1000))
 }
 
-fn c_run(p: &mut Probe) -> Result<String, String> {
-    let period = match p.ask(&Message::Identify)? {
-        Message::IdentifyReply { sample_period_us, .. } => sample_period_us as u64,
-        m => return Err(format!("{m:?}")),
+/// One run of at least `n` samples: (first_index, the samples, STOP_RUN's reply,
+/// the uptime PING gave just before START_RUN).
+fn one_run(
+    p: &mut Probe,
+    run: u16,
+    n: usize,
+) -> Result<(u32, Vec<gyrocompass_protocol::Sample>, Message, u64), String> {
+    let before = match p.ask(&Message::Ping { token: run as u32 })? {
+        Message::Pong { uptime_us, .. } => uptime_us,
+        m => return Err(format!("PING answered {m:?}")),
     };
-    let run = 0x5A02;
     let first = match p.ask(&Message::StartRun { run_id: run })? {
         Message::StartRunAck { first_index, .. } => first_index,
         m => return Err(format!("START_RUN answered {m:?}")),
@@ -451,7 +489,7 @@ fn c_run(p: &mut Probe) -> Result<String, String> {
     let mut got = vec![];
     let mut from = first;
     for _ in 0..400 {
-        if got.len() >= 50 {
+        if got.len() >= n {
             break;
         }
         match p.ask(&Message::ReadSamples { from_index: from, max_count: 8 })? {
@@ -462,32 +500,72 @@ fn c_run(p: &mut Probe) -> Result<String, String> {
                     p.idle(Duration::from_millis(50));
                 }
             }
-            m => return Err(format!("READ_SAMPLES answered {m:?}")),
+            m => {
+                let _ = p.ask(&Message::StopRun { run_id: run });
+                return Err(format!("READ_SAMPLES from {from} answered {m:?}"));
+            }
         }
     }
     let stop = p.ask(&Message::StopRun { run_id: run })?;
-    if got.len() < 50 {
-        return Err(format!("{} samples", got.len()));
+    Ok((first, got, stop, before))
+}
+
+fn c_run(p: &mut Probe) -> Result<String, String> {
+    let period = match p.ask(&Message::Identify)? {
+        Message::IdentifyReply { sample_period_us, .. } => sample_period_us as u64,
+        m => return Err(format!("{m:?}")),
+    };
+    // Five runs with Idle time between them: the indices count stored samples, so
+    // each run's first index is the last run's end, whatever time passed. The idle
+    // times differ by 2 ms, so the runs start at five phases of the period: a unit
+    // that stamps a period's start is seen in a run where START_RUN comes less than
+    // a period, less the PING's round trip, before a period's end.
+    let mut last_end = None;
+    let mut total = 0;
+    for k in 0..5u16 {
+        let run = 0x5A02 + 0x10 * k;
+        let (first, got, stop, before) = one_run(p, run, 50)?;
+        if got.len() < 50 {
+            return Err(format!("{} samples", got.len()));
+        }
+        if let Some(end) = last_end.filter(|e| *e != first) {
+            return Err(format!(
+                "run {k}'s first index is {first}, the last run ended at {end}: indices must count stored samples, not periods"
+            ));
+        }
+        for (i, s) in got.iter().enumerate() {
+            if s.index != first + i as u32 {
+                return Err(format!("sample {i} has index {} (first {first})", s.index));
+            }
+            if s.time_us % period != 0 {
+                return Err(format!("time {} µs is off the {period} µs grid", s.time_us));
+            }
+            if i > 0 && s.time_us != got[i - 1].time_us + period {
+                return Err(format!("samples {} and {} are not one period apart", i - 1, i));
+            }
+        }
+        // The first sample's period begins at or after START_RUN, which came after
+        // the PING: its end, `time_us`, is at least a period after the PING.
+        if got[0].time_us < before + period {
+            return Err(format!(
+                "the run's first sample is stamped {} µs, less than a period after a PING answered at {before} µs just before START_RUN: time_us must be the end of the period",
+                got[0].time_us
+            ));
+        }
+        match stop {
+            Message::StopRunAck { run_id, first_index, end_index }
+                if run_id == run
+                    && first_index == first
+                    && end_index >= first + got.len() as u32 =>
+            {
+                last_end = Some(end_index);
+            }
+            m => return Err(format!("STOP_RUN answered {m:?}")),
+        }
+        total += got.len();
+        p.idle(Duration::from_millis(300 + 2 * k as u64));
     }
-    for (i, s) in got.iter().enumerate() {
-        if s.index != first + i as u32 {
-            return Err(format!("sample {i} has index {} (first {first})", s.index));
-        }
-        if s.time_us % period != 0 {
-            return Err(format!("time {} µs is off the {period} µs grid", s.time_us));
-        }
-        if i > 0 && s.time_us != got[i - 1].time_us + period {
-            return Err(format!("samples {} and {} are not one period apart", i - 1, i));
-        }
-    }
-    match stop {
-        Message::StopRunAck { run_id, first_index, end_index }
-            if run_id == run && first_index == first && end_index >= from =>
-        {
-            Ok(format!("{} samples", got.len()))
-        }
-        m => Err(format!("STOP_RUN answered {m:?}")),
-    }
+    Ok(format!("{total} samples in 5 runs"))
 }
 
 fn c_run_rules(p: &mut Probe) -> Result<String, String> {
@@ -549,6 +627,14 @@ fn c_read_edges(p: &mut Probe) -> Result<String, String> {
 
 fn c_self_test(p: &mut Probe) -> Result<String, String> {
     p.until_idle(20.0)?;
+    // A request's round trip on the unit's clock (on a fast clock a round trip at the
+    // line's rate is a long time to the unit): the reply's bound allows for three.
+    let pong = |m: Message| match m {
+        Message::Pong { uptime_us, .. } => Ok(uptime_us),
+        m => Err(format!("PING answered {m:?}")),
+    };
+    let a = pong(p.ask(&Message::Ping { token: 1 })?)?;
+    let rtt = pong(p.ask(&Message::Ping { token: 2 })?)?.saturating_sub(a);
     let before = p.status()?.uptime_us;
     let seq = p.next_seq();
     let mut out = [0u8; MAX_WIRE];
@@ -567,8 +653,23 @@ fn c_self_test(p: &mut Probe) -> Result<String, String> {
     let after = p.status()?.uptime_us;
     match reply {
         Some(Message::SelfTestReply { failed, duration_ms }) => {
-            if after.saturating_sub(before) > 1_500_000 {
-                return Err(format!("the reply took {} µs of the unit's clock", after - before));
+            // The reply follows the test: not before its 500 ms, and (with a STATUS
+            // round trip after it) within about 1 s.
+            let took = after.saturating_sub(before);
+            if took < SELF_TEST_MIN_US {
+                return Err(format!(
+                    "the reply and a STATUS after it came {} ms of the unit's clock after the request: SELF_TEST replies after its {} ms test",
+                    took / 1000,
+                    SELF_TEST_MIN_US / 1000
+                ));
+            }
+            if took > SELF_TEST_MAX_US + 3 * rtt {
+                return Err(format!(
+                    "the reply and a STATUS after it took {} ms of the unit's clock (a round trip is {} ms): more than the {} ms SELF_TEST may take",
+                    took / 1000,
+                    rtt / 1000,
+                    SELF_TEST_MAX_US / 1000
+                ));
             }
             Ok(format!("failed bits {:#06x} in {duration_ms} ms", failed.0))
         }
@@ -591,28 +692,133 @@ fn c_reset(p: &mut Probe) -> Result<String, String> {
         Ok(Message::ResetAck { boot_id }) if boot_id == st.boot_id => {}
         r => return Err(format!("RESET answered {r:?}")),
     }
-    // The unit restarts: silent for a moment, then Booting, then Idle at 0.
-    p.idle(Duration::from_millis(1500));
-    let mut new = None;
-    for _ in 0..50 {
-        if let Ok(s) = p.status() {
-            new = Some(s);
+    // The unit restarts: silent for a moment, then Booting. The same RESET again,
+    // before any other request (as if its ACK had been lost): the cache went with
+    // the old boot, so it is executed, and MISMATCH names the new boot.
+    p.idle(Duration::from_millis(500));
+    let mut again = None;
+    for _ in 0..20 {
+        if let Ok((h, body)) = p.exchange(&f, seq) {
+            again = Some(Message::decode(h.msg_type, &body).map_err(|e| e.to_string())?);
             break;
         }
         p.idle(Duration::from_millis(200));
     }
-    let new = new.ok_or("no STATUS after RESET")?;
+    let again = again.ok_or("no answer to the retried RESET after the restart")?;
+    let new = p.status()?;
     if new.boot_id == st.boot_id {
         return Err("the boot id did not change".into());
     }
-    // The same RESET again, as if its ACK had been lost: the cache went with the
-    // old boot, and MISMATCH names the new one.
-    let (h, body) = p.exchange(&f, seq)?;
-    let m = Message::decode(h.msg_type, &body).map_err(|e| e.to_string())?;
-    expect_nak(&m, MsgType::Reset, NakReason::Mismatch, Some(new.boot_id as u32))?;
+    if matches!(again, Message::ResetAck { .. }) {
+        return Err("the retried RESET after the restart got the old boot's cached ACK: the retry cache must not survive a restart".into());
+    }
+    expect_nak(&again, MsgType::Reset, NakReason::Mismatch, Some(new.boot_id as u32))?;
     let st = p.until_idle(20.0)?;
     if st.position != 0 {
         return Err(format!("Idle at position {} after the restart, not 0", st.position));
     }
     Ok(String::new())
+}
+
+fn c_faults(p: &mut Probe) -> Result<String, String> {
+    let (period, ring) = match p.ask(&Message::Identify)? {
+        Message::IdentifyReply { sample_period_us, ring_capacity, .. } => {
+            (sample_period_us as u64, ring_capacity as u64)
+        }
+        m => return Err(format!("{m:?}")),
+    };
+    let st = p.until_idle(20.0)?;
+    let had_reset_bit = st.faults.0 & Faults::UNEXPECTED_RESET != 0;
+    // A run left unread for longer than the ring holds.
+    let run = 0x5A0F;
+    p.ask(&Message::StartRun { run_id: run })?;
+    p.idle(Duration::from_micros((ring + ring / 4 + 10) * period));
+    let during = p.status()?;
+    p.ask(&Message::StopRun { run_id: run })?;
+    let after_stop = p.status()?;
+    let run2 = 0x5A10;
+    p.ask(&Message::StartRun { run_id: run2 })?;
+    let next = p.status()?;
+    p.ask(&Message::StopRun { run_id: run2 })?;
+    let bit = |s: &Status| s.faults.0 & Faults::OVERRUN != 0;
+    if !bit(&during) {
+        return Err("the ring overwrote unread samples of the run, and overrun is not set".into());
+    }
+    if !bit(&after_stop) {
+        return Err("overrun was cleared by STOP_RUN: it stays until the next START_RUN".into());
+    }
+    if bit(&next) {
+        return Err("overrun is still set after the next START_RUN".into());
+    }
+    // `unexpected_reset`: only a unit that starts the run with it set (powered off
+    // and on, or dipped, before) shows whether RESET clears it.
+    let st = p.until_idle(20.0)?;
+    if !had_reset_bit {
+        return Ok("overrun; unexpected_reset not seen (the unit did not start with it set)".into());
+    }
+    match p.ask(&Message::Reset { boot_id: st.boot_id })? {
+        Message::ResetAck { .. } => {}
+        m => return Err(format!("RESET answered {m:?}")),
+    }
+    p.idle(Duration::from_millis(500));
+    let mut after = None;
+    for _ in 0..50 {
+        if let Ok(s) = p.status() {
+            after = Some(s);
+            break;
+        }
+        p.idle(Duration::from_millis(200));
+    }
+    let after = after.ok_or("no STATUS after RESET")?;
+    p.until_idle(20.0)?;
+    if after.faults.0 & Faults::UNEXPECTED_RESET != 0 {
+        return Err("unexpected_reset is still set after RESET".into());
+    }
+    Ok("overrun; unexpected_reset cleared by RESET".into())
+}
+
+#[cfg(all(test, feature = "sim"))]
+mod tests {
+    use super::*;
+    use crate::sim::scenario::{Scenario, MUTATIONS};
+    use crate::transport::sim::SimTransport;
+
+    /// `conformance` against the unit of `spec`, after its first 5 s (a power dip
+    /// in them has happened, and the unit is Idle again).
+    fn verdicts(spec: &str) -> Vec<Verdict> {
+        let sc = Scenario::parse(spec).unwrap();
+        let mut t = SimTransport::new(&sc, 55.7);
+        t.idle(Duration::from_secs(5));
+        run(Box::new(t), 1)
+    }
+
+    /// Every rule of §10 has a unit that breaks it, and `conformance` fails that unit
+    /// with that rule; the unit that breaks none passes every rule, with a power dip
+    /// before the run too (the one way `unexpected_reset` can be seen).
+    #[test]
+    fn conformance_catches_a_unit_that_breaks_any_one_rule() {
+        for spec in ["seed=1", "seed=2,power_cycle_at=0.5"] {
+            let v = verdicts(spec);
+            let failed: Vec<String> = v
+                .iter()
+                .filter(|v| !v.passed)
+                .map(|v| format!("{}: {}", v.rule, v.detail))
+                .collect();
+            assert!(failed.is_empty(), "{spec}: {failed:?}");
+        }
+        let rules: Vec<&str> = RULES.iter().map(|r| r.0).collect();
+        for r in &rules {
+            assert!(MUTATIONS.iter().any(|m| m.1 == *r), "no mutation breaks {r}");
+        }
+        let mut missed = vec![];
+        for (id, rule, how) in MUTATIONS {
+            let spec = format!("seed=3,power_cycle_at=0.5,break={id}");
+            let v = verdicts(&spec);
+            let mine = v.iter().find(|v| v.rule == *rule).expect("the rule ran");
+            if mine.passed {
+                missed.push(format!("{id} ({how}): {rule} passed"));
+            }
+        }
+        assert!(missed.is_empty(), "conformance missed: {missed:#?}");
+    }
 }

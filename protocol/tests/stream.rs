@@ -148,6 +148,20 @@ fn a_minor_revision_may_extend_replies_but_never_requests_or_samples() {
         "extra bytes after a reply's layout are ignored"
     );
     assert!(Message::decode(0x89, &buf[..n - 1]).is_err(), "a short reply is still refused");
+    // NAK is a fixed-layout reply too (revision 1.1 settles it): it may grow.
+    let nak = Message::Nak {
+        request_type: 3,
+        reason: gyrocompass_protocol::NakReason::WrongState,
+        detail: 3,
+    };
+    let n = nak.encode_payload(&mut buf);
+    let mut longer = buf[..n].to_vec();
+    longer.push(0x01);
+    assert_eq!(
+        Message::decode(gyrocompass_protocol::MsgType::Nak as u8, &longer),
+        Ok(nak),
+        "a NAK longer than its layout is read as the NAK it begins with"
+    );
     // A longer request is refused: the unit answers it NAK BAD_LENGTH.
     assert_eq!(
         Message::decode(0x09, &[1, 2, 3, 4, 5]),

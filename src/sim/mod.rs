@@ -19,7 +19,7 @@ pub fn describe(sc: &Scenario, lat_deg: f64) -> String {
         sc.azimuth, sc.pitch, sc.roll, lat_deg, sc.profile, sc.seed, sc.speed
     );
     let d = Scenario::default();
-    let extra: [(&str, bool, String); 14] = [
+    let extra: [(&str, bool, String); 15] = [
         ("trend", sc.trend != d.trend, sc.trend.to_string()),
         ("walk", sc.walk != d.walk, sc.walk.to_string()),
         ("mag_oe", sc.mag_oe.is_some(), format!("{}", sc.mag_oe.unwrap_or(0.0))),
@@ -38,6 +38,7 @@ pub fn describe(sc: &Scenario, lat_deg: f64) -> String {
             sc.power_cycle_at.is_some(),
             format!("{}", sc.power_cycle_at.unwrap_or(0.0)),
         ),
+        ("break", sc.break_rule.is_some(), sc.break_rule.unwrap_or("").to_string()),
     ];
     for (k, on, v) in extra {
         if on {

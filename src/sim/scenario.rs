@@ -59,7 +59,39 @@ pub struct Scenario {
     pub counter_stuck_at: Option<f64>,
     /// Device time from which the gyro counter reads its largest value, s (`None`: never).
     pub counter_saturate_at: Option<f64>,
+    /// One rule of `docs/protocol.md` §10 this unit breaks (a [`MUTATIONS`] id), for
+    /// testing `conformance`; `None`: it keeps every rule. (Only in a scenario
+    /// string, `break=ID`.)
+    #[serde(skip)]
+    pub break_rule: Option<&'static str>,
 }
+
+/// The ways a simulated unit can break one rule of `docs/protocol.md` §10
+/// (`sim:break=ID`): (id, the rule it breaks, how). `conformance` must fail each
+/// with its rule, and pass the unit that breaks none (`conformance::tests`).
+pub const MUTATIONS: &[(&str, &str, &str)] = &[
+    ("C1", "C1", "IDENTIFY gives protocol version 2"),
+    ("C2", "C2", "replies carry the request's seq + 1"),
+    ("C3", "C3", "frames to every address are answered"),
+    ("C4", "C4", "a frame with a bad CRC is answered (NAK UNKNOWN_TYPE, seq 0)"),
+    ("C5", "C5", "an unknown type is refused with BAD_LENGTH"),
+    ("C6", "C6", "a wrong length is refused with detail 0"),
+    ("C7", "C7", "the state is checked before the range"),
+    ("C8", "C8", "a field out of range is refused with detail 0"),
+    ("C9", "C9", "no retry cache: a retried request is executed again"),
+    ("C10", "C10", "PONG carries the uptime of the previous request"),
+    ("C11", "C11", "ROTATE to the position held says eta 1 ms"),
+    ("C12", "C12", "the clutch locks 50 ms after lock_at_us"),
+    ("C13", "C13", "time_us is the start of the sample's period, not its end"),
+    ("C13i", "C13", "indices are period numbers, not a count of stored samples"),
+    ("C14", "C14", "START_RUN of the active run again is WRONG_STATE"),
+    ("C15", "C15", "STOP_RUN of an unrelated run while Idle names the run just stopped"),
+    ("C16", "C16", "READ_SAMPLES ignores max_count (up to 8)"),
+    ("C17", "C17", "SELF_TEST replies at once"),
+    ("C18", "C18", "the retry cache survives RESET"),
+    ("F1", "F1", "overrun is cleared at STOP_RUN"),
+    ("F1r", "F1", "unexpected_reset is not cleared at RESET"),
+];
 
 impl Default for Scenario {
     fn default() -> Self {
@@ -89,6 +121,7 @@ impl Default for Scenario {
             power_cycle_at: None,
             counter_stuck_at: None,
             counter_saturate_at: None,
+            break_rule: None,
         }
     }
 }
@@ -128,6 +161,7 @@ pub const KEYS: &[(&str, &str)] = &[
         "counter_saturate_at",
         "device time from which the gyro counter reads i64::MAX, s (default none)",
     ),
+    ("break", "a rule of docs/protocol.md §10 to break, for testing conformance (default none)"),
 ];
 
 fn num(key: &str, v: &str) -> Result<f64, crate::error::InputError> {
@@ -207,6 +241,13 @@ impl Scenario {
             "power_cycle_at" => self.power_cycle_at = Some(num(k, v)?),
             "counter_stuck_at" => self.counter_stuck_at = Some(num(k, v)?),
             "counter_saturate_at" => self.counter_saturate_at = Some(num(k, v)?),
+            "break" => {
+                let id = MUTATIONS.iter().find(|m| m.0 == v).map(|m| m.0).ok_or_else(|| {
+                    let ids: Vec<&str> = MUTATIONS.iter().map(|m| m.0).collect();
+                    format!("sim key `break`: `{v}` is none of {}", ids.join(", "))
+                })?;
+                self.break_rule = Some(id);
+            }
             _ => {
                 let known: Vec<&str> = KEYS.iter().map(|(k, _)| *k).collect();
                 return Err(format!("unknown sim key `{k}`; known: {}", known.join(", ")).into());

@@ -257,18 +257,28 @@ impl SimUnit {
         u
     }
 
+    /// Whether this unit breaks the rule of `docs/protocol.md` §10 that mutation
+    /// `id` names (`sim:break=ID`, [`crate::sim::scenario::MUTATIONS`]).
+    pub(crate) fn broken(&self, id: &str) -> bool {
+        self.sc.break_rule == Some(id)
+    }
+
     fn boot(&mut self, now_us: u64, faults: u16) {
         self.boot_start_us = now_us;
         self.boot_id = self.aux.gen_range(1..=u16::MAX);
         self.state = DeviceState::Booting;
-        self.faults = faults;
+        // (Broken: a RESET leaves `unexpected_reset` as it was.)
+        let kept = if self.broken("F1r") { self.faults & Faults::UNEXPECTED_RESET } else { 0 };
+        self.faults = faults | kept;
         self.theta_rad = 0.0;
         self.run = None;
         self.last_run = None;
         self.ring.clear();
         self.next_index = 0;
         self.served_to = 0;
-        self.cache = None;
+        if !self.broken("C18") {
+            self.cache = None;
+        }
         self.decoder.reset();
         self.motion = None;
         self.position = None;

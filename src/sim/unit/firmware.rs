@@ -24,14 +24,22 @@ impl SimUnit {
             rest = &rest[used..];
             match frame {
                 None => {}
-                Some(Err(_)) => self.stats.rejected += 1,
+                Some(Err(_)) => {
+                    self.stats.rejected += 1;
+                    if self.broken("C4") {
+                        let nak = Self::nak(MsgType::Status, NakReason::UnknownType, 0);
+                        let mut buf = [0u8; MAX_WIRE];
+                        let n = encode_message(self.sc.address, 0, &nak, &mut buf).expect("fits");
+                        out.push(&buf[..n]);
+                    }
+                }
                 Some(Ok(frame)) => {
-                    if frame.header.address != self.sc.address {
+                    if frame.header.address != self.sc.address && !self.broken("C3") {
                         self.stats.other_address += 1;
                         continue;
                     }
                     let (msg_type, seq) = (frame.header.msg_type, frame.header.seq);
-                    if let Some(c) = &self.cache {
+                    if let Some(c) = self.cache.as_ref().filter(|_| !self.broken("C9")) {
                         if (c.msg_type, c.seq, c.request.as_slice())
                             == (msg_type, seq, frame.payload())
                         {
@@ -44,7 +52,8 @@ impl SimUnit {
                     self.reply_delay_us = 0;
                     let reply = self.execute(frame.header.msg_type, frame.payload());
                     let mut buf = [0u8; MAX_WIRE];
-                    let n = encode_message(self.sc.address, frame.header.seq, &reply, &mut buf)
+                    let seq_out = if self.broken("C2") { seq.wrapping_add(1) } else { seq };
+                    let n = encode_message(self.sc.address, seq_out, &reply, &mut buf)
                         .expect("replies fit a frame");
                     // The cache's buffers are reused: no allocation per request.
                     let c = self.cache.get_or_insert_with(|| ReplyCache {
@@ -116,15 +125,14 @@ impl SimUnit {
         let t = match MsgType::from_code(msg_type) {
             Some(t) if t.is_request() => t,
             _ => {
-                return Message::Nak {
-                    request_type: msg_type,
-                    reason: NakReason::UnknownType,
-                    detail: 0,
-                }
+                let reason =
+                    if self.broken("C5") { NakReason::BadLength } else { NakReason::UnknownType };
+                return Message::Nak { request_type: msg_type, reason, detail: 0 };
             }
         };
         match Message::decode(msg_type, payload) {
             Ok(m) => self.respond(t, m),
+            Err(_) if self.broken("C6") => Self::nak(t, NakReason::BadLength, 0),
             Err(_) => Self::nak(t, NakReason::BadLength, payload.len() as u32),
         }
     }
@@ -137,7 +145,8 @@ impl SimUnit {
                 let mut model = [0u8; 12];
                 model[..9].copy_from_slice(b"9A184-SIM");
                 Message::IdentifyReply {
-                    protocol_version: gyrocompass_protocol::PROTOCOL_VERSION,
+                    protocol_version: gyrocompass_protocol::PROTOCOL_VERSION
+                        + self.broken("C1") as u8,
                     model,
                     serial: self.k.serial,
                     firmware: [1, 0, 0],
@@ -165,8 +174,12 @@ impl SimUnit {
                 uptime_us: self.t_us - self.boot_start_us.min(self.t_us),
             },
             Message::Rotate { position } => {
+                if self.broken("C7") && self.state == DeviceState::Accumulating {
+                    return wrong(self.state);
+                }
                 if position >= POSITIONS {
-                    return Self::nak(t, NakReason::OutOfRange, position as u32);
+                    let detail = if self.broken("C8") { 0 } else { position as u32 };
+                    return Self::nak(t, NakReason::OutOfRange, detail);
                 }
                 match self.state {
                     DeviceState::Fault => {
@@ -186,7 +199,7 @@ impl SimUnit {
                 if self.position == Some(position) {
                     return Message::RotateAck {
                         target: position,
-                        eta_ms: 0,
+                        eta_ms: self.broken("C11") as u16,
                         lock_at_us: self.t_us - self.boot_start_us,
                     };
                 }
@@ -205,7 +218,9 @@ impl SimUnit {
                     to_unwrapped -= tau;
                 }
                 let start = self.t_us;
-                let move_end = start + steps * STEP_US;
+                // (Broken: the clutch locks 50 ms after the time the ACK gives.)
+                let late = if self.broken("C12") { 50_000 } else { 0 };
+                let move_end = start + steps * STEP_US + late;
                 self.motion = Some(Motion {
                     from_rad: self.platform_rad,
                     to_rad: to_unwrapped,
@@ -219,8 +234,8 @@ impl SimUnit {
                 self.target = position;
                 Message::RotateAck {
                     target: position,
-                    eta_ms: ((move_end + LOCK_US - start) / 1000) as u16,
-                    lock_at_us: move_end + LOCK_US - self.boot_start_us,
+                    eta_ms: ((move_end - late + LOCK_US - start) / 1000) as u16,
+                    lock_at_us: move_end - late + LOCK_US - self.boot_start_us,
                 }
             }
             Message::StartRun { run_id } => {
@@ -228,7 +243,7 @@ impl SimUnit {
                     return Self::nak(t, NakReason::OutOfRange, 0);
                 }
                 if let Some((id, first)) = self.run {
-                    if id == run_id {
+                    if id == run_id && !self.broken("C14") {
                         return Message::StartRunAck { run_id, first_index: first };
                     }
                     return wrong(self.state);
@@ -253,12 +268,18 @@ impl SimUnit {
                     if self.state == DeviceState::Accumulating {
                         self.state = DeviceState::Idle;
                     }
+                    if self.broken("F1") {
+                        self.faults &= !Faults::OVERRUN;
+                    }
                     Message::StopRunAck { run_id, first_index: first, end_index: self.next_index }
                 }
                 Some((id, _)) => Self::nak(t, NakReason::Mismatch, id as u32),
                 None => match self.last_run {
                     Some((id, first, end)) if id == run_id => {
                         Message::StopRunAck { run_id, first_index: first, end_index: end }
+                    }
+                    Some((id, ..)) if self.broken("C15") => {
+                        Self::nak(t, NakReason::Mismatch, id as u32)
                     }
                     _ => Self::nak(t, NakReason::Mismatch, 0),
                 },
@@ -274,7 +295,9 @@ impl SimUnit {
                 let start = (from_index - oldest) as usize;
                 let mut v = [Sample::default(); MAX_SAMPLES_PER_REPLY];
                 let mut n = 0;
-                for s in self.ring.range(start.min(self.ring.len())..).take(max_count as usize) {
+                let most =
+                    if self.broken("C16") { MAX_SAMPLES_PER_REPLY } else { max_count as usize };
+                for s in self.ring.range(start.min(self.ring.len())..).take(most) {
                     v[n] = *s;
                     n += 1;
                 }
@@ -295,7 +318,7 @@ impl SimUnit {
             // latched faults stay until RESET; the reply names what fails now.
             Message::SelfTest => match self.state {
                 DeviceState::Idle | DeviceState::Fault => {
-                    self.reply_delay_us = SELF_TEST_US;
+                    self.reply_delay_us = if self.broken("C17") { 0 } else { SELF_TEST_US };
                     let latched = Faults::CLUTCH | Faults::ENCODER | Faults::GYRO;
                     Message::SelfTestReply {
                         failed: Faults(self.faults & latched),
@@ -305,7 +328,9 @@ impl SimUnit {
                 s => wrong(s),
             },
             Message::Ping { token } => {
-                Message::Pong { token, uptime_us: self.t_us - self.boot_start_us.min(self.t_us) }
+                let now = self.t_us - self.boot_start_us.min(self.t_us);
+                let uptime_us = if self.broken("C10") { now.saturating_sub(20_000) } else { now };
+                Message::Pong { token, uptime_us }
             }
             _ => Self::nak(t, NakReason::UnknownType, 0),
         }

@@ -146,9 +146,16 @@ impl SimUnit {
             if self.sc.counter_saturate_at.is_some_and(|t| tt >= t) {
                 gyro_pulses = i64::MAX;
             }
+            // (Broken: stamped at the period's start; numbered by period.)
+            let stamp = if self.broken("C13") { SAMPLE_PERIOD_US } else { 0 };
+            let index = if self.broken("C13i") {
+                ((t1 - self.boot_start_us) / SAMPLE_PERIOD_US - 1) as u32
+            } else {
+                self.next_index
+            };
             let sample = Sample {
-                index: self.next_index,
-                time_us: t1 - self.boot_start_us,
+                index,
+                time_us: t1 - self.boot_start_us - stamp,
                 gyro_pulses,
                 accel_a: round_i64(a * 1e9 / ACCEL_LSB_NG as f64) as i32,
                 accel_b: round_i64(b * 1e9 / ACCEL_LSB_NG as f64) as i32,
@@ -156,7 +163,9 @@ impl SimUnit {
             };
             if self.ring.len() == RING_CAPACITY {
                 let dropped = self.ring.pop_front().expect("full");
-                if dropped.index >= self.served_to {
+                // Only a sample of the active run counts (docs/protocol.md §5).
+                let of_this_run = self.run.is_some_and(|(_, first)| dropped.index >= first);
+                if dropped.index >= self.served_to && of_this_run {
                     self.faults |= Faults::OVERRUN;
                 }
             }

@@ -20,6 +20,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "schema": "gyrocompass/conformance/v1",
             "protocol_version": gyrocompass_protocol::PROTOCOL_VERSION,
+            "document": format!("docs/protocol.md {}", gyrocompass::conformance::DOCUMENT_REVISION),
             "passed": failed.is_empty(),
             "rules": verdicts,
         });
@@ -38,7 +39,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             }
             s.push('\n');
         }
-        s.push_str(&format!("{} of {} rules pass", verdicts.len() - failed.len(), verdicts.len()));
+        s.push_str(&format!(
+            "{} of {} rules of docs/protocol.md {} pass",
+            verdicts.len() - failed.len(),
+            verdicts.len(),
+            gyrocompass::conformance::DOCUMENT_REVISION
+        ));
         print_stdout(&s);
     }
     let judged: Vec<&str> =

@@ -1,9 +1,7 @@
 //! The simulated unit's firmware: every rule of docs/protocol.md §4–6 and every
 //! fault kind, shown by what the unit does.
 
-mod common;
-
-use common::Host;
+use crate::common::Host;
 use gyrocompass::sim::{Scenario, SimUnit};
 use gyrocompass_protocol::*;
 

@@ -1,14 +1,12 @@
 //! End to end over real ports: the standalone simulated unit on a pseudo-terminal
 //! (opened through the `serialport` crate, as hardware would be) and on TCP.
 
-mod common;
-
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::bin;
+use crate::common::bin;
 use gyrocompass_protocol::*;
 
 /// `TTYPort::pair()` (used by `sim --pty` and by these tests) is not thread-safe.
@@ -187,17 +185,23 @@ fn a_unit_whose_clock_runs_at_another_speed_than_the_host_was_told_still_measure
 
 #[test]
 fn the_simulated_unit_passes_every_conformance_rule_in_process_and_over_a_pty() {
-    // docs/protocol.md §10: the rules a maker runs against their firmware.
+    // docs/protocol.md §10: the rules a maker runs against their firmware, in
+    // process and over a pty at two clock speeds (at real time it takes about 2 min,
+    // most of it F1 letting the ring overflow: measured by hand, in the notes).
     let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
-    let srv = serve(&["--pty", "--scenario", "speed=20"]);
-    for port in ["sim", srv.1.as_str()] {
-        let out =
-            Command::new(bin()).args(["conformance", "--port", port, "--json"]).output().unwrap();
+    let fast = serve(&["--pty", "--scenario", "speed=20"]);
+    let faster = serve(&["--pty", "--scenario", "speed=200"]);
+    for (port, speed) in [("sim", "1"), (fast.1.as_str(), "20"), (faster.1.as_str(), "200")] {
+        let out = Command::new(bin())
+            .args(["conformance", "--port", port, "--device-speed", speed, "--json"])
+            .output()
+            .unwrap();
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         let failed: Vec<_> =
             v["rules"].as_array().unwrap().iter().filter(|r| r["passed"] != true).collect();
         assert!(out.status.success() && failed.is_empty(), "{port}: {failed:?}");
-        assert_eq!(v["rules"].as_array().unwrap().len(), 18);
+        assert_eq!(v["rules"].as_array().unwrap().len(), 19);
+        assert_eq!(v["document"], "docs/protocol.md 1.1");
     }
 }
 

@@ -1,8 +1,6 @@
 //! `measure` through the host's real code on the in-process simulated unit:
 //! results, error bars, and every line and unit fault.
 
-mod common;
-
 use gyrocompass::job::{Job, JobSpec, Until};
 use gyrocompass::profile::Profile;
 use gyrocompass::report::Measurement;

@@ -1,8 +1,6 @@
 //! `characterise`: the Allan deviation of a simulated unit with known noise, the
 //! profile it writes, and that profile taken by the other commands.
 
-mod common;
-
 use std::process::Command;
 
 use gyrocompass::allan::NoiseTerm;
@@ -91,7 +89,7 @@ fn a_term_the_record_does_not_resolve_keeps_the_base_profiles_figure() {
 }
 
 fn run(args: &[&str]) -> std::process::Output {
-    Command::new(common::bin()).args(args).output().unwrap()
+    Command::new(crate::common::bin()).args(args).output().unwrap()
 }
 
 #[test]
@@ -154,7 +152,7 @@ fn the_profile_file_it_writes_is_taken_by_budget_plan_measure_and_montecarlo() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["profile"], "9a184-sim-184004");
     // The environment's profile is a default: the file wins over it.
-    let o = Command::new(common::bin())
+    let o = Command::new(crate::common::bin())
         .args(["plan", "--lat", "55.7", "--profile-file", p, "--json"])
         .env("GYROCOMPASS_PROFILE", "dup4m")
         .output()

@@ -1,12 +1,10 @@
 //! Shell completions load, the man page renders, and the pages in docs/man are
 //! what the program generates (`UPDATE_DOCS=1` rewrites them).
 
-mod common;
-
 use std::process::Command;
 
 fn gen(args: &[&str]) -> Vec<u8> {
-    let o = Command::new(common::bin()).args(args).output().unwrap();
+    let o = Command::new(crate::common::bin()).args(args).output().unwrap();
     assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
     o.stdout
 }
@@ -69,7 +67,10 @@ fn the_man_page_renders_and_docs_man_is_current() {
     for n in &names {
         let want = std::fs::read(dir.join(n)).unwrap();
         let have = std::fs::read(docs.join(n)).unwrap_or_default();
-        assert!(want == have, "docs/man/{n} is stale: UPDATE_DOCS=1 cargo test --test completions");
+        assert!(
+            want == have,
+            "docs/man/{n} is stale: UPDATE_DOCS=1 cargo test --test cli completions"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

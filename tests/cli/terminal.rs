@@ -3,8 +3,6 @@
 //! past 80 columns, log lines above the bar; and the same command into a pipe
 //! prints JSON and no ANSI codes.
 
-mod common;
-
 use std::process::Command;
 
 fn strip_ansi(s: &str) -> String {
@@ -37,7 +35,7 @@ fn on_a_terminal_one_bar_converges_within_80_columns_with_logs_above_it() {
         return;
     }
     let out = std::env::temp_dir().join(format!("gc-tty-{}.out", std::process::id()));
-    let cmd = format!("stty cols 80 rows 24; {} {ARGS} --format text", common::bin());
+    let cmd = format!("stty cols 80 rows 24; {} {ARGS} --format text", crate::common::bin());
     let o = Command::new("script").args(["-qfec", &cmd]).arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let raw = String::from_utf8_lossy(&std::fs::read(&out).unwrap()).to_string();
@@ -82,7 +80,7 @@ fn on_a_terminal_one_bar_converges_within_80_columns_with_logs_above_it() {
 #[test]
 fn in_a_pipe_the_same_command_prints_json_and_no_ansi() {
     let args: Vec<&str> = ARGS.split(' ').collect();
-    let o = Command::new(common::bin()).args(&args).output().unwrap();
+    let o = Command::new(crate::common::bin()).args(&args).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["schema"], "gyrocompass/measurement/v1");

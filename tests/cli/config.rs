@@ -1,8 +1,6 @@
 //! Site defaults: where the config file, the environment and the flags disagree,
 //! the flag wins over the environment and the environment over the file.
 
-mod common;
-
 use std::process::Command;
 
 const VARS: [&str; 7] = [
@@ -17,7 +15,7 @@ const VARS: [&str; 7] = [
 
 /// The command with a clean environment whose config home is `home`.
 fn cmd(home: &std::path::Path) -> Command {
-    let mut c = Command::new(common::bin());
+    let mut c = Command::new(crate::common::bin());
     for v in VARS {
         c.env_remove(v);
     }

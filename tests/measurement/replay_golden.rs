@@ -1,18 +1,16 @@
 //! Replay every captured session in `fixtures/sessions/` with the host's own code
 //! and diff the result against its golden, as gpsd does with its device logs.
 //!
-//!     UPDATE_GOLDEN=1 cargo test --test replay_golden
+//!     UPDATE_GOLDEN=1 cargo test --test measurement replay_golden
 //!
 //! rewrites every golden from its capture; with `UPDATE_CAPTURES=1` as well, it
 //! first re-records every session listed in `SESSIONS` (with the simulated unit).
 //! A capture without a golden fails.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::bin;
+use crate::common::bin;
 
 /// (name, measure arguments, cut the capture after this many lines).
 const SESSIONS: &[(&str, &str, Option<usize>)] = &[

@@ -2,13 +2,11 @@
 //! message, never a panic, never a run past its bound. The parsers outside the
 //! protocol crate also take arbitrary strings under proptest without a panic.
 
-mod common;
-
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::bin;
+use crate::common::bin;
 use proptest::prelude::*;
 
 fn dir() -> PathBuf {

@@ -115,6 +115,18 @@ fn write_fixes(name: &str, fixes: Vec<(String, String)>) {
     std::fs::write(&p, text).unwrap();
 }
 
+/// The cells of the first markdown table in `text` whose header starts with
+/// `header`, a row each (the cells before the first `|` and after the last are
+/// empty, so a row's first cell is at 1).
+fn table(text: &str, header: &str) -> Vec<Vec<String>> {
+    text.lines()
+        .skip_while(|l| !l.starts_with(header))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect()
+}
+
 fn num(v: &Value, key: &str) -> f64 {
     v[key].as_f64().unwrap_or_else(|| panic!("no number `{key}` in {v}"))
 }
@@ -182,12 +194,9 @@ fn the_monte_carlo_tables_in_the_performance_page_are_what_the_program_prints() 
 fn the_target_table_in_the_performance_page_is_what_the_program_prints() {
     let page = doc("performance.md");
     let start = page.find("`montecarlo --profile P --lat L --target T -n 1000 --seed 1`").unwrap();
-    let rows: Vec<Vec<String>> = page[start..]
-        .lines()
-        .skip_while(|l| !l.starts_with("| profile"))
-        .skip(2)
-        .take_while(|l| l.starts_with('|'))
-        .map(|l| l.split('|').map(|c| c.trim().replace("**", "")).collect::<Vec<_>>())
+    let rows: Vec<Vec<String>> = table(&page[start..], "| profile")
+        .into_iter()
+        .map(|c| c.iter().map(|x| x.replace("**", "")).collect::<Vec<_>>())
         .filter(|c| c.len() >= 8 && c[4].starts_with("2 ×"))
         .collect();
     assert!(rows.len() >= 4, "{rows:?}");
@@ -250,13 +259,7 @@ fn the_target_table_in_the_performance_page_is_what_the_program_prints() {
 fn the_knock_detection_table_is_what_the_program_prints() {
     let page = doc("error-budget.md");
     let start = page.find("**Detection table**").unwrap();
-    let rows: Vec<Vec<String>> = page[start..]
-        .lines()
-        .skip_while(|l| !l.starts_with("| scheme | turn"))
-        .skip(2)
-        .take_while(|l| l.starts_with('|'))
-        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect::<Vec<_>>())
-        .collect();
+    let rows = table(&page[start..], "| scheme | turn");
     assert_eq!(rows.len(), 55, "5 knocks × 11 turns");
     let mut fixes = vec![];
     // By default the knocks of 1° (the goal's cells) and one of 0.25°.

@@ -1,6 +1,6 @@
 //! Tests against a real unit: always compiled, ignored unless asked for.
 //!
-//!     GYROCOMPASS_TEST_PORT=/dev/ttyUSB0 cargo test --test hardware -- --ignored
+//!     GYROCOMPASS_TEST_PORT=/dev/ttyUSB0 cargo test --test cli hardware -- --ignored
 //!
 //! They only identify and read the status; they never turn the platform.
 

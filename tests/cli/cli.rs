@@ -1,14 +1,12 @@
 //! The command line: documented exit codes and clear errors for bad input of every
 //! kind, never a panic; the budget figures of the paper's worked example.
 
-mod common;
-
 use std::io::Write;
 use std::process::{Command, Output};
 use std::sync::Mutex;
 use std::time::Duration;
 
-use common::bin;
+use crate::common::bin;
 
 static PTY: Mutex<()> = Mutex::new(());
 
@@ -391,7 +389,7 @@ fn text_for_people_json_in_a_pipe_and_error_bars_in_the_units_asked() {
 
 #[test]
 fn every_profile_parameter_is_listed_by_the_program_and_in_the_docs() {
-    let o = std::process::Command::new(common::bin())
+    let o = std::process::Command::new(crate::common::bin())
         .args(["budget", "--list-params", "--json"])
         .output()
         .unwrap();
@@ -412,7 +410,7 @@ fn every_profile_parameter_is_listed_by_the_program_and_in_the_docs() {
 fn latitudes_with_a_hemisphere_or_in_dms_are_taken() {
     for (lat, want) in [("55.7N", 55.7), ("55°42′N", 55.7), ("33.9S", -33.9)] {
         let port = format!("sim:lat={want}");
-        let o = std::process::Command::new(common::bin())
+        let o = std::process::Command::new(crate::common::bin())
             .args([
                 "measure",
                 "--lat",
@@ -432,7 +430,7 @@ fn latitudes_with_a_hemisphere_or_in_dms_are_taken() {
         assert!((v["latitude_deg"].as_f64().unwrap() - want).abs() < 1e-9, "{lat}");
         assert_eq!(v["program"]["name"], "gyrocompass");
     }
-    let o = std::process::Command::new(common::bin())
+    let o = std::process::Command::new(crate::common::bin())
         .args(["measure", "--lat", "-33.9S", "--port", "sim"])
         .output()
         .unwrap();

@@ -3,13 +3,11 @@
 //! never interleave, a signal leaves the unit idle and the capture whole, and the
 //! survey journal counts every measurement once.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::bin;
+use crate::common::bin;
 
 const SHORT: [&str; 4] = ["--dwell", "20s", "--preliminary", "3s"];
 

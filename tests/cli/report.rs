@@ -2,13 +2,11 @@
 //! (`--plot`) as valid SVG; rendered in a real headless browser where one is
 //! installed (`.ci/run` installs Debian's chromium).
 
-mod common;
-
 use std::path::Path;
 use std::process::Command;
 
 fn run(args: &[&str]) -> std::process::Output {
-    Command::new(common::bin()).args(args).output().unwrap()
+    Command::new(crate::common::bin()).args(args).output().unwrap()
 }
 
 fn have(tool: &str) -> bool {
@@ -136,7 +134,7 @@ fn a_survey_journal_becomes_a_printable_record() {
         "port = \"sim:azimuth=100\"\ndwell = \"20s\"\npreliminary = \"2s\"\njournal = \"s.jsonl\"\n\n[[station]]\nid = \"A<1>\"\nlat = 55.75\nlon = 37.62\nrepeats = 2\n\n[[station.line]]\nto = \"P&9\"\nangle = 10.0\n",
     )
     .unwrap();
-    let o = Command::new(common::bin())
+    let o = Command::new(crate::common::bin())
         .current_dir(&dir)
         .args(["survey", "plan.toml", "--non-interactive"])
         .output()

@@ -1,12 +1,10 @@
 //! Surveys: a run killed in the middle of a measurement and run again ends with
 //! exactly every planned result; a torn journal line is reported and not trusted.
 
-mod common;
-
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::bin;
+use crate::common::bin;
 
 fn plan(dir: &std::path::Path, speed: u32) -> std::path::PathBuf {
     let p = dir.join("plan.toml");
@@ -372,7 +370,7 @@ fn the_worked_example_in_the_survey_guide_is_what_the_program_prints() {
         std::fs::write(doc_path, new).unwrap();
         return;
     }
-    assert_eq!(shown, got, "docs/survey.md's worked example is stale: UPDATE_DOCS=1 cargo test --test survey worked_example");
+    assert_eq!(shown, got, "docs/survey.md's worked example is stale: UPDATE_DOCS=1 cargo test --test field worked_example");
     exports_of(&dir);
 }
 
