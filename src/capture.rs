@@ -380,7 +380,7 @@ pub fn provenance(
     argv: &[String],
     lat_deg: Option<f64>,
 ) -> Vec<(&'static str, String)> {
-    let date = crate::report::utc_now();
+    let date = crate::units::utc_now();
     let cwd = std::env::current_dir().ok();
     let argv: Vec<String> = argv.iter().map(|a| relative_arg(a, cwd.as_deref())).collect();
     let mut prov = vec![

@@ -427,7 +427,7 @@ fn record_visit(
             return Ok(false);
         }
         match dev.read_samples(from, &mut batch)? {
-            Err(oldest) => {
+            crate::device::Read::Overwritten { oldest } => {
                 let to = oldest.wrapping_add(info.ring_capacity / 4);
                 let visit = rec.visits.last_mut().expect("a visit");
                 visit.lost += to.wrapping_sub(from) as u64;
@@ -435,7 +435,7 @@ fn record_visit(
                 // A gap: the record goes on in a new segment.
                 rec.segments.push(vec![]);
             }
-            Ok(()) if batch.is_empty() => {
+            crate::device::Read::Filled if batch.is_empty() => {
                 empty += 1;
                 if empty.is_multiple_of(50) {
                     let now = dev.status()?.boot_id;
@@ -445,7 +445,7 @@ fn record_visit(
                 }
                 dev.idle(Duration::from_secs_f64(period * 8.0));
             }
-            Ok(()) => {
+            crate::device::Read::Filled => {
                 empty = 0;
                 let short = batch.len() < dev.batch_max();
                 let (done_s, total_s) = (at.done_s, at.total_s);

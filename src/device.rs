@@ -5,8 +5,7 @@
 use std::time::Duration;
 
 use gyrocompass_protocol::{
-    message::model_str, DeviceState, Faults, Message, NakReason, Sample, MAX_SAMPLES_PER_REPLY,
-    PROTOCOL_VERSION,
+    message::model_str, Faults, Message, NakReason, Sample, MAX_SAMPLES_PER_REPLY, PROTOCOL_VERSION,
 };
 use serde::Serialize;
 
@@ -227,15 +226,17 @@ fn unexpected(command: &'static str, m: &Message) -> DeviceError {
     DeviceError::Unexpected { command, got: m.msg_type().name() }
 }
 
-fn state_name(s: DeviceState) -> &'static str {
-    match s {
-        DeviceState::Booting => "booting",
-        DeviceState::Idle => "idle",
-        DeviceState::Rotating => "rotating",
-        DeviceState::Accumulating => "accumulating",
-        DeviceState::Fault => "fault",
-        DeviceState::SelfTest => "self_test",
-    }
+/// What a [`Device::read_samples`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Read {
+    /// The samples from the index asked for (none if none is stored yet) are in
+    /// the batch.
+    Filled,
+    /// The index asked for was overwritten: the oldest the unit holds.
+    Overwritten {
+        /// The oldest index held.
+        oldest: u32,
+    },
 }
 
 impl Device {
@@ -389,7 +390,7 @@ impl Device {
         };
         self.note_uptime(Some(boot_id), uptime_us);
         Ok(Status {
-            state: state_name(state).into(),
+            state: state.name().into(),
             state_code: state as u8,
             position: (position < 16).then_some(position),
             target,
@@ -496,12 +497,8 @@ impl Device {
     /// `BATCH_GROW_AFTER` clean replies.
     ///
     /// The samples go into `out` (a batch is some 400 bytes: filled where it lies,
-    /// not returned); `Ok(Err(oldest))` if `from` was already overwritten.
-    pub fn read_samples(
-        &mut self,
-        from: u32,
-        out: &mut Readings,
-    ) -> Result<Result<(), u32>, DeviceError> {
+    /// not returned); [`Read::Overwritten`] if `from` was already overwritten.
+    pub fn read_samples(&mut self, from: u32, out: &mut Readings) -> Result<Read, DeviceError> {
         loop {
             let m = Message::ReadSamples { from_index: from, max_count: self.batch };
             let retries0 = self.link.stats.retries;
@@ -537,9 +534,11 @@ impl Device {
                         *o = self.scale(s);
                     }
                     out.len = b.len() as u8;
-                    Ok(Ok(()))
+                    Ok(Read::Filled)
                 }
-                Ok(Message::Nak { reason: NakReason::Overwritten, detail, .. }) => Ok(Err(detail)),
+                Ok(Message::Nak { reason: NakReason::Overwritten, detail, .. }) => {
+                    Ok(Read::Overwritten { oldest: detail })
+                }
                 Ok(Message::Nak { reason, detail, .. }) => {
                     Err(nak_err("READ_SAMPLES", reason, detail))
                 }

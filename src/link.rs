@@ -25,11 +25,12 @@ pub struct Policy {
 /// Wire bytes of the longest reply to `msg` (frame overhead, COBS and delimiters
 /// included): what a timeout must allow for.
 fn longest_reply_wire(msg: &Message) -> usize {
+    use gyrocompass_protocol::{LONGEST_FIXED_REPLY, SAMPLE_RECORD_LEN};
     let payload = match msg {
-        Message::ReadSamples { max_count, .. } => 1 + 30 * *max_count as usize,
-        _ => 41,
+        Message::ReadSamples { max_count, .. } => 1 + SAMPLE_RECORD_LEN * *max_count as usize,
+        _ => LONGEST_FIXED_REPLY,
     };
-    payload + 8 + 1 + 2
+    gyrocompass_protocol::frame::frame_wire_len(payload)
 }
 
 /// The policy of `docs/protocol.md` §4.5 for `msg` (its frame `request_wire` bytes

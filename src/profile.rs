@@ -4,59 +4,71 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A priori error figures. Every σ is 1σ unless its name says otherwise.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Profile {
-    /// Profile name.
-    pub name: String,
-    /// Residual gyro drift of the two-position estimate ΔΘ/(2T) after SA reversal,
-    /// °/h, 1σ, at dwell `drift_ref_dwell_s` per position (the paper's "0.01 °/h").
-    pub drift_resid_deg_h: f64,
-    /// Dwell per position at which `drift_resid_deg_h` holds, s.
-    pub drift_ref_dwell_s: f64,
-    /// Magnetic sensitivity of the gyro, °/h per Oe along the SA.
-    pub mag_sens_deg_h_per_oe: f64,
-    /// Magnetic field, Oe, 1σ per horizontal component (the paper: up to 0.8 Oe on a vehicle).
-    pub mag_field_oe: f64,
-    /// Residual accelerometer bias that does not cancel between positions (changes at
-    /// every turn of the platform), g₀, 1σ (the paper's Δa0/g).
-    pub accel_bias_g: f64,
-    /// Accelerometer white noise density, g₀/√Hz.
-    pub accel_noise_g_rthz: f64,
-    /// Error of each position's platform angle as the solver knows it (encoder and
-    /// platform geometry), arcsec, 1σ, independent per position.
-    pub platform_sigma_arcsec: f64,
-    /// Half-width of the clutch's indexing error of each position, arcsec (uniform).
-    pub platform_index_arcsec: f64,
-    /// Linear drift trend, °/h per hour, 1σ (cancelled by symmetric and palindromic schemes).
-    pub trend_deg_h_per_h: f64,
-    /// Bias random walk, °/h/√h.
-    pub walk_deg_h_rth: f64,
-    /// Latitude uncertainty, arcsec, 1σ (GNSS 100 m at 3σ ≈ 3.6″ → 1.2″).
-    pub lat_sigma_arcsec: f64,
-    /// Gyro scale-factor error, ppm, 1σ.
-    pub scale_factor_ppm: f64,
+/// The profile's figures from one table: each field with its documentation and its
+/// one-line meaning, so the struct, [`PARAMS`], [`Profile::set`] and
+/// [`Profile::values`] cannot disagree.
+macro_rules! profile_params {
+    ($( $(#[$m:meta])* $field:ident: $help:literal, )*) => {
+        /// A priori error figures. Every σ is 1σ unless its name says otherwise.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct Profile {
+            /// Profile name.
+            pub name: String,
+            $( $(#[$m])* pub $field: f64, )*
+        }
+
+        /// How many figures a profile has.
+        pub const N_PARAMS: usize = [$(stringify!($field)),*].len();
+
+        /// Every parameter `--set KEY=VALUE` and a profile file take, with its meaning.
+        pub const PARAMS: [(&str, &str); N_PARAMS] = [$((stringify!($field), $help),)*];
+
+        impl Profile {
+            fn slot(&mut self, key: &str) -> Option<&mut f64> {
+                match key {
+                    $(stringify!($field) => Some(&mut self.$field),)*
+                    _ => None,
+                }
+            }
+
+            /// Every parameter's value, in the order of [`PARAMS`].
+            pub fn values(&self) -> [(&'static str, f64); N_PARAMS] {
+                [$((stringify!($field), self.$field),)*]
+            }
+        }
+    };
 }
 
-/// Every parameter `--set KEY=VALUE` and a profile file take, with its meaning.
-pub const PARAMS: [(&str, &str); 12] = [
-    (
-        "drift_resid_deg_h",
-        "residual gyro drift of the two-position estimate, °/h, 1σ, at drift_ref_dwell_s",
-    ),
-    ("drift_ref_dwell_s", "dwell per position at which drift_resid_deg_h holds, s"),
-    ("mag_sens_deg_h_per_oe", "magnetic sensitivity of the gyro, °/h per Oe along the SA"),
-    ("mag_field_oe", "magnetic field, Oe, 1σ per horizontal component"),
-    ("accel_bias_g", "accelerometer bias that changes at every turn, g₀, 1σ"),
-    ("accel_noise_g_rthz", "accelerometer white noise, g₀/√Hz"),
-    ("platform_sigma_arcsec", "error of each position's platform angle, arcsec, 1σ"),
-    ("platform_index_arcsec", "half-width of the clutch's indexing error, arcsec (uniform)"),
-    ("trend_deg_h_per_h", "linear drift trend, °/h per hour, 1σ"),
-    ("walk_deg_h_rth", "bias random walk, °/h/√h"),
-    ("lat_sigma_arcsec", "latitude uncertainty, arcsec, 1σ"),
-    ("scale_factor_ppm", "gyro scale-factor error, ppm, 1σ"),
-];
+profile_params! {
+    /// Residual gyro drift of the two-position estimate ΔΘ/(2T) after SA reversal,
+    /// °/h, 1σ, at dwell `drift_ref_dwell_s` per position (the paper's "0.01 °/h").
+    drift_resid_deg_h: "residual gyro drift of the two-position estimate, °/h, 1σ, at drift_ref_dwell_s",
+    /// Dwell per position at which `drift_resid_deg_h` holds, s.
+    drift_ref_dwell_s: "dwell per position at which drift_resid_deg_h holds, s",
+    /// Magnetic sensitivity of the gyro, °/h per Oe along the SA.
+    mag_sens_deg_h_per_oe: "magnetic sensitivity of the gyro, °/h per Oe along the SA",
+    /// Magnetic field, Oe, 1σ per horizontal component (the paper: up to 0.8 Oe on a vehicle).
+    mag_field_oe: "magnetic field, Oe, 1σ per horizontal component",
+    /// Residual accelerometer bias that does not cancel between positions (changes at
+    /// every turn of the platform), g₀, 1σ (the paper's Δa0/g).
+    accel_bias_g: "accelerometer bias that changes at every turn, g₀, 1σ",
+    /// Accelerometer white noise density, g₀/√Hz.
+    accel_noise_g_rthz: "accelerometer white noise, g₀/√Hz",
+    /// Error of each position's platform angle as the solver knows it (encoder and
+    /// platform geometry), arcsec, 1σ, independent per position.
+    platform_sigma_arcsec: "error of each position's platform angle, arcsec, 1σ",
+    /// Half-width of the clutch's indexing error of each position, arcsec (uniform).
+    platform_index_arcsec: "half-width of the clutch's indexing error, arcsec (uniform)",
+    /// Linear drift trend, °/h per hour, 1σ (cancelled by symmetric and palindromic schemes).
+    trend_deg_h_per_h: "linear drift trend, °/h per hour, 1σ",
+    /// Bias random walk, °/h/√h.
+    walk_deg_h_rth: "bias random walk, °/h/√h",
+    /// Latitude uncertainty, arcsec, 1σ (GNSS 100 m at 3σ ≈ 3.6″ → 1.2″).
+    lat_sigma_arcsec: "latitude uncertainty, arcsec, 1σ",
+    /// Gyro scale-factor error, ppm, 1σ.
+    scale_factor_ppm: "gyro scale-factor error, ppm, 1σ",
+}
 
 /// The names `Profile::named` knows.
 pub const PROFILE_NAMES: [&str; 3] = ["dup4", "dup4m", "precision"];
@@ -129,50 +141,18 @@ impl Profile {
         if !value.is_finite() || !(0.0..=1e6).contains(&value) {
             return Err(format!("{key} = {value}: must be a number from 0 to 1e6").into());
         }
-        let slot = match key {
-            "drift_resid_deg_h" => &mut self.drift_resid_deg_h,
-            "drift_ref_dwell_s" => &mut self.drift_ref_dwell_s,
-            "mag_sens_deg_h_per_oe" => &mut self.mag_sens_deg_h_per_oe,
-            "mag_field_oe" => &mut self.mag_field_oe,
-            "accel_bias_g" => &mut self.accel_bias_g,
-            "accel_noise_g_rthz" => &mut self.accel_noise_g_rthz,
-            "platform_sigma_arcsec" => &mut self.platform_sigma_arcsec,
-            "platform_index_arcsec" => &mut self.platform_index_arcsec,
-            "trend_deg_h_per_h" => &mut self.trend_deg_h_per_h,
-            "walk_deg_h_rth" => &mut self.walk_deg_h_rth,
-            "lat_sigma_arcsec" => &mut self.lat_sigma_arcsec,
-            "scale_factor_ppm" => &mut self.scale_factor_ppm,
-            _ => {
-                return Err(format!(
-                "unknown profile parameter `{key}`; known: {} (`gyrocompass budget --list-params`)",
-                PARAMS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")
-            )
-                .into())
-            }
-        };
         if key == "drift_ref_dwell_s" && value == 0.0 {
             return Err("drift_ref_dwell_s must be > 0".into());
         }
+        let Some(slot) = self.slot(key) else {
+            return Err(format!(
+                "unknown profile parameter `{key}`; known: {} (`gyrocompass budget --list-params`)",
+                PARAMS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")
+            )
+            .into());
+        };
         *slot = value;
         Ok(())
-    }
-
-    /// Every parameter's value, in the order of [`PARAMS`].
-    pub fn values(&self) -> [(&'static str, f64); 12] {
-        [
-            ("drift_resid_deg_h", self.drift_resid_deg_h),
-            ("drift_ref_dwell_s", self.drift_ref_dwell_s),
-            ("mag_sens_deg_h_per_oe", self.mag_sens_deg_h_per_oe),
-            ("mag_field_oe", self.mag_field_oe),
-            ("accel_bias_g", self.accel_bias_g),
-            ("accel_noise_g_rthz", self.accel_noise_g_rthz),
-            ("platform_sigma_arcsec", self.platform_sigma_arcsec),
-            ("platform_index_arcsec", self.platform_index_arcsec),
-            ("trend_deg_h_per_h", self.trend_deg_h_per_h),
-            ("walk_deg_h_rth", self.walk_deg_h_rth),
-            ("lat_sigma_arcsec", self.lat_sigma_arcsec),
-            ("scale_factor_ppm", self.scale_factor_ppm),
-        ]
     }
 
     /// Resolve a profile by name with a clear error listing the names known.

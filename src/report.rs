@@ -163,12 +163,7 @@ fn given() -> String {
     "given".into()
 }
 
-/// The host's time now, UTC, RFC 3339 (empty if the clock cannot be formatted).
-pub fn utc_now() -> String {
-    time::OffsetDateTime::now_utc()
-        .format(&time::format_description::well_known::Rfc3339)
-        .unwrap_or_default()
-}
+pub use crate::units::utc_now;
 
 /// What one run of the method produced, for [`Measurement::from_run`].
 pub struct RunFacts<'a> {

@@ -266,6 +266,14 @@ pub fn format_latitude(deg: f64) -> String {
     }
 }
 
+/// The host's time now, UTC, RFC 3339 (empty if the clock cannot be formatted).
+/// Here, not in `report`, so that a capture can name its date without the solver.
+pub fn utc_now() -> String {
+    time::OffsetDateTime::now_utc()
+        .format(&time::format_description::well_known::Rfc3339)
+        .unwrap_or_default()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -34,5 +34,5 @@ pub use frame::{
 };
 pub use message::{
     encode_message, model_str, DeviceState, Faults, Message, MessageError, MsgType, NakReason,
-    Sample, SampleBatch, MAX_SAMPLES_PER_REPLY, SAMPLE_RECORD_LEN,
+    Sample, SampleBatch, LONGEST_FIXED_REPLY, MAX_SAMPLES_PER_REPLY, SAMPLE_RECORD_LEN,
 };

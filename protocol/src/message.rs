@@ -198,85 +198,77 @@ impl Custom for SampleBatch {
     }
 }
 
-/// The unit's state machine (STATUS_REPLY `state`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[repr(u8)]
-pub enum DeviceState {
-    /// After power-up or reset: homing the platform to position 0, gyro starting.
-    Booting = 0,
-    /// Platform locked at a position, no run active.
-    Idle = 1,
-    /// Platform turning (clutch released) toward `target`.
-    Rotating = 2,
-    /// A run is active: samples are being stored in the ring buffer.
-    Accumulating = 3,
-    /// A fault stops motion and runs; see `faults`. Cleared by RESET.
-    Fault = 4,
-    /// SELF_TEST is executing.
-    SelfTest = 5,
-}
-
-impl DeviceState {
-    fn from_code(code: u8) -> Option<DeviceState> {
-        Some(match code {
-            0 => DeviceState::Booting,
-            1 => DeviceState::Idle,
-            2 => DeviceState::Rotating,
-            3 => DeviceState::Accumulating,
-            4 => DeviceState::Fault,
-            5 => DeviceState::SelfTest,
-            _ => return None,
-        })
-    }
-}
-
-/// Why a request was refused (NAK `reason`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[repr(u8)]
-pub enum NakReason {
-    /// The message type is not a request this firmware knows.
-    UnknownType = 1,
-    /// The payload length does not match the request's layout.
-    BadLength = 2,
-    /// A field is out of its valid range (`detail` = the offending value).
-    OutOfRange = 3,
-    /// The request is not allowed in the present state (`detail` = state code).
-    WrongState = 4,
-    /// READ_SAMPLES asked for samples already overwritten (`detail` = oldest index held).
-    Overwritten = 5,
-    /// A fault prevents the request (`detail` = fault bits).
-    Faulted = 6,
-    /// STOP_RUN or RESET named a run or boot that is not the present one (`detail` = present one).
-    Mismatch = 7,
-}
-
-impl NakReason {
-    fn from_code(code: u8) -> Option<NakReason> {
-        Some(match code {
-            1 => NakReason::UnknownType,
-            2 => NakReason::BadLength,
-            3 => NakReason::OutOfRange,
-            4 => NakReason::WrongState,
-            5 => NakReason::Overwritten,
-            6 => NakReason::Faulted,
-            7 => NakReason::Mismatch,
-            _ => return None,
-        })
-    }
-
-    /// The catalogue name.
-    pub fn name(self) -> &'static str {
-        match self {
-            NakReason::UnknownType => "UNKNOWN_TYPE",
-            NakReason::BadLength => "BAD_LENGTH",
-            NakReason::OutOfRange => "OUT_OF_RANGE",
-            NakReason::WrongState => "WRONG_STATE",
-            NakReason::Overwritten => "OVERWRITTEN",
-            NakReason::Faulted => "FAULTED",
-            NakReason::Mismatch => "MISMATCH",
+/// A wire enum from one table: each variant with its code and its name, so the
+/// code, the decoding and the name cannot disagree (as `catalogue!` does for the
+/// messages).
+macro_rules! code_enum {
+    (
+        $(#[$m:meta])*
+        pub enum $name:ident {
+            $($(#[$vm:meta])* $var:ident = $code:literal, $text:literal;)*
         }
+    ) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+        #[repr(u8)]
+        pub enum $name {
+            $($(#[$vm])* $var = $code,)*
+        }
+
+        impl $name {
+            fn from_code(code: u8) -> Option<$name> {
+                match code {
+                    $($code => Some($name::$var),)*
+                    _ => None,
+                }
+            }
+
+            /// Its name, as `docs/protocol.md` writes it.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($name::$var => $text,)*
+                }
+            }
+        }
+    };
+}
+
+code_enum! {
+    /// The unit's state machine (STATUS_REPLY `state`).
+    pub enum DeviceState {
+        /// After power-up or reset: homing the platform to position 0, gyro starting.
+        Booting = 0, "booting";
+        /// Platform locked at a position, no run active.
+        Idle = 1, "idle";
+        /// Platform turning (clutch released) toward `target`.
+        Rotating = 2, "rotating";
+        /// A run is active: samples are being stored in the ring buffer.
+        Accumulating = 3, "accumulating";
+        /// A fault stops motion and runs; see `faults`. Cleared by RESET.
+        Fault = 4, "fault";
+        /// SELF_TEST is executing.
+        SelfTest = 5, "self_test";
+    }
+}
+
+code_enum! {
+    /// Why a request was refused (NAK `reason`).
+    pub enum NakReason {
+        /// The message type is not a request this firmware knows.
+        UnknownType = 1, "UNKNOWN_TYPE";
+        /// The payload length does not match the request's layout.
+        BadLength = 2, "BAD_LENGTH";
+        /// A field is out of its valid range (`detail` = the offending value).
+        OutOfRange = 3, "OUT_OF_RANGE";
+        /// The request is not allowed in the present state (`detail` = state code).
+        WrongState = 4, "WRONG_STATE";
+        /// READ_SAMPLES asked for samples already overwritten (`detail` = oldest index held).
+        Overwritten = 5, "OVERWRITTEN";
+        /// A fault prevents the request (`detail` = fault bits).
+        Faulted = 6, "FAULTED";
+        /// STOP_RUN or RESET named a run or boot that is not the present one (`detail` = present one).
+        Mismatch = 7, "MISMATCH";
     }
 }
 
@@ -364,6 +356,11 @@ pub struct Sample {
 
 /// Bytes of one [`Sample`] record.
 pub const SAMPLE_RECORD_LEN: usize = 30;
+
+/// The longest fixed-layout reply payload of this revision (IDENTIFY_REPLY's), bytes:
+/// what a host's timeout allows for a reply it cannot size in advance (a test
+/// checks it against every reply's layout).
+pub const LONGEST_FIXED_REPLY: usize = 41;
 /// Most samples one SAMPLES reply carries: 1 + 8 × 30 = 241 ≤ 244 bytes.
 pub const MAX_SAMPLES_PER_REPLY: usize = 8;
 

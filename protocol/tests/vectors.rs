@@ -134,3 +134,16 @@ fn every_hex_example_in_the_document_decodes() {
         assert!(doc.contains(&format!("`{}`", t.name())), "the document names {}", t.name());
     }
 }
+
+/// The longest fixed reply the host allows for is the longest the catalogue has:
+/// the constant is written once, and checked against every reply's layout here.
+#[test]
+fn the_longest_fixed_reply_is_the_catalogues() {
+    let longest = common::examples()
+        .iter()
+        .filter(|(_, _, m)| !m.msg_type().is_request() && m.msg_type() != MsgType::Samples)
+        .map(|(_, _, m)| m.payload_len())
+        .max()
+        .unwrap();
+    assert_eq!(longest, gyrocompass_protocol::LONGEST_FIXED_REPLY);
+}

@@ -371,14 +371,14 @@ impl Sequencer<'_> {
             self.poll_interrupt()?;
             let got = self.dev.read_samples(from, &mut batch).map_err(|e| self.explain(e))?;
             match got {
-                Err(oldest) => {
+                crate::device::Read::Overwritten { oldest } => {
                     // The host fell a whole ring behind. Jump well inside what the
                     // unit holds, or the next request would find it overwritten again.
                     let to = oldest.wrapping_add(ring / 4);
                     lost += to.wrapping_sub(from) as u64;
                     from = to;
                 }
-                Ok(()) if batch.is_empty() => {
+                crate::device::Read::Filled if batch.is_empty() => {
                     polls_empty += 1;
                     if polls_empty.is_multiple_of(50) {
                         // Nothing for 4 s of device time: is the unit still this boot?
@@ -386,7 +386,7 @@ impl Sequencer<'_> {
                     }
                     self.dev.idle(rest);
                 }
-                Ok(()) => {
+                crate::device::Read::Filled => {
                     polls_empty = 0;
                     let short = batch.len() < self.dev.batch_max();
                     let max_end_us = stop.map(|r| {

@@ -208,6 +208,17 @@ impl MeasureError {
     }
 }
 
+/// The preliminary dwells and the fine ones, as acquired.
+type Dwells = (Vec<Acquired>, Vec<Acquired>);
+
+/// Every dwell of a measurement that passed its checks, and its solution.
+struct Checked {
+    pre: Vec<Acquired>,
+    fine: Vec<Acquired>,
+    input: SolveInput,
+    sol: Solution,
+}
+
 struct Acquired {
     dwell: Dwell,
     phase: PhaseOut,
@@ -397,11 +408,7 @@ impl<'a> Sequencer<'a> {
     }
 
     /// The preliminary dwells, the choice of "+", and the fine dwells of the scheme.
-    #[allow(clippy::type_complexity)]
-    fn dwells(
-        &mut self,
-        progress: &mut dyn Progress,
-    ) -> Result<(Vec<Acquired>, Vec<Acquired>), MeasureError> {
+    fn dwells(&mut self, progress: &mut dyn Progress) -> Result<Dwells, MeasureError> {
         // Preliminary: positions 0 and 4 give both horizontal components, so the
         // turn to east-west and the sign of the fine solution are unambiguous.
         let mut pre = vec![];
@@ -496,11 +503,7 @@ impl<'a> Sequencer<'a> {
     /// Every dwell, solved and checked. The whole set of dwells is measured again
     /// (preliminaries included) when the accelerometers say the tilt changed between
     /// dwells and retries are allowed.
-    #[allow(clippy::type_complexity)]
-    fn measure_checked(
-        &mut self,
-        progress: &mut dyn Progress,
-    ) -> Result<(Vec<Acquired>, Vec<Acquired>, SolveInput, Solution), MeasureError> {
+    fn measure_checked(&mut self, progress: &mut dyn Progress) -> Result<Checked, MeasureError> {
         let mut attempt = 0;
         loop {
             let (pre, fine) = self.dwells(progress)?;
@@ -548,7 +551,7 @@ impl<'a> Sequencer<'a> {
                 .cloned()
                 .collect();
             if failed.is_empty() {
-                return Ok((pre, fine, input, sol));
+                return Ok(Checked { pre, fine, input, sol });
             }
             // The housing moved (its tilt, or its heading between dwells at one
             // position): measured again where retries are allowed.
@@ -598,7 +601,7 @@ impl<'a> Sequencer<'a> {
         progress: &mut dyn Progress,
     ) -> Result<Measurement, MeasureError> {
         let wall = Instant::now();
-        let started_utc = crate::report::utc_now();
+        let started_utc = crate::units::utc_now();
         // The job was checked when it was built (`Job::new`): nothing here is
         // asked of the unit that could have been refused before it.
         progress.phase(Phase::Identify, "identify", 0, 0.0);
@@ -607,7 +610,7 @@ impl<'a> Sequencer<'a> {
         let stats0 = self.dev.link_stats();
         self.total_left_s = self.planned_s();
 
-        let (pre, fine, input, sol) = self.measure_checked(progress)?;
+        let Checked { pre, fine, input, sol } = self.measure_checked(progress)?;
         let a_priori = solve::a_priori_budget_timed(
             &input.profile,
             input.lat,

@@ -435,7 +435,7 @@ fn measure_one(
         let code = e.class().exit_code();
         let err = RunError::of(e.class(), msg.clone());
         attempts += 1;
-        let now = crate::report::utc_now();
+        let now = crate::units::utc_now();
         j.write(&Failure {
             schema: FAILURE_SCHEMA.into(),
             id: format!("{}#{r}@{now}", st.id),

@@ -3,20 +3,12 @@
 
 use std::process::Command;
 
-const VARS: [&str; 7] = [
-    "GYROCOMPASS_PORT",
-    "GYROCOMPASS_BAUD",
-    "GYROCOMPASS_LAT",
-    "GYROCOMPASS_UNITS",
-    "GYROCOMPASS_PROFILE",
-    "GYROCOMPASS_SCHEME",
-    "GYROCOMPASS_CONFIG",
-];
-
 /// The command with a clean environment whose config home is `home`.
 fn cmd(home: &std::path::Path) -> Command {
     let mut c = Command::new(crate::common::bin());
-    for v in VARS {
+    // Every variable of the program's, whatever the list is today (the binary's
+    // own list is `config::VARS`; a copy here would drift from it).
+    for (v, _) in std::env::vars().filter(|(k, _)| k.starts_with("GYROCOMPASS_")) {
         c.env_remove(v);
     }
     c.env("XDG_CONFIG_HOME", home).env("HOME", home);
