@@ -419,74 +419,91 @@ pub fn a_priori_budget_timed(
     options: &super::SolveOptions,
     timing: &Timing,
 ) -> Result<Budget, SolveError> {
+    let q = Query {
+        profile: profile.clone(),
+        lat,
+        scheme,
+        dwell_s,
+        pulse_rad,
+        options: options.clone(),
+        timing: timing.clone(),
+    };
     // A pure function of its inputs, asked again and again with the same ones (every
     // measurement of a Monte Carlo configuration, every stop-rule plan): the last
     // few answers are kept.
-    type Key = (Profile, u64, Scheme, u64, u64, super::SolveOptions, Timing);
-    static MEMO: std::sync::Mutex<Vec<(Key, Result<Budget, SolveError>)>> =
+    static MEMO: std::sync::Mutex<Vec<(Query, Result<Budget, SolveError>)>> =
         std::sync::Mutex::new(Vec::new());
     const KEEP: usize = 64;
-    let key: Key = (
-        profile.clone(),
-        lat.deg().to_bits(),
-        scheme,
-        dwell_s.to_bits(),
-        pulse_rad.to_bits(),
-        options.clone(),
-        timing.clone(),
-    );
     if let Some((_, r)) =
-        MEMO.lock().ok().as_ref().and_then(|m| m.iter().find(|(k, _)| *k == key).cloned())
+        MEMO.lock().ok().as_ref().and_then(|m| m.iter().find(|(k, _)| k.same(&q)).cloned())
     {
         return r;
     }
-    let r = a_priori_budget_computed(profile, lat, scheme, dwell_s, pulse_rad, options, timing);
+    let r = q.compute();
     if let Ok(mut m) = MEMO.lock() {
         if m.len() >= KEEP {
             drop(m.remove(0));
         }
-        m.push((key, r.clone()));
+        m.push((q, r.clone()));
     }
     r
 }
 
-/// [`a_priori_budget_timed`] itself, without the memo.
-fn a_priori_budget_computed(
-    profile: &Profile,
+/// What an a priori budget is of: the arguments of [`a_priori_budget_timed`], and
+/// the key of its memo.
+#[derive(Debug, Clone)]
+struct Query {
+    profile: Profile,
     lat: Latitude,
     scheme: Scheme,
     dwell_s: f64,
     pulse_rad: f64,
-    options: &super::SolveOptions,
-    timing: &Timing,
-) -> Result<Budget, SolveError> {
-    if !(dwell_s.is_finite() && dwell_s >= super::MIN_DWELL_S) {
-        return Err(SolveError::TooFew(format!(
-            "a dwell of {dwell_s} s: give at least {} s",
-            super::MIN_DWELL_S
-        )));
+    options: super::SolveOptions,
+    timing: Timing,
+}
+
+impl Query {
+    /// The same question, bit for bit.
+    fn same(&self, o: &Query) -> bool {
+        let bits = |q: &Query| (q.lat.deg().to_bits(), q.dwell_s.to_bits(), q.pulse_rad.to_bits());
+        bits(self) == bits(o)
+            && self.scheme == o.scheme
+            && self.profile == o.profile
+            && self.options == o.options
+            && self.timing == o.timing
     }
-    let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
-    let synth = SynthOptions {
-        preliminary_s: timing.preliminary_s,
-        preliminary_positions: timing.preliminary_positions,
-        ..SynthOptions::default()
-    };
-    let (pre, fine) =
-        synthesize(&truth, lat.rad(), &timing.without_check().order(scheme, 4, dwell_s), &synth);
-    let input = SolveInput {
-        preliminary: pre,
-        dwells: fine,
-        lat,
-        pulse_rad,
-        profile: profile.clone(),
-        options: options.clone(),
-    };
-    let p = super::prepare(&input)?;
-    let (up, _) = super::tilts(&p, profile)?;
-    let rough = super::rough(&p, &up);
-    let c = core(&p, &input, rough.map(|r| r.1), rough.map(|r| r.0))?;
-    sensitivity_budget(&p, &input, &c, None, rough)
+
+    /// [`a_priori_budget_timed`] itself, without the memo.
+    fn compute(&self) -> Result<Budget, SolveError> {
+        let Query { profile, lat, scheme, dwell_s, pulse_rad, options, timing } = self;
+        if !(dwell_s.is_finite() && *dwell_s >= super::MIN_DWELL_S) {
+            return Err(SolveError::TooFew(format!(
+                "a dwell of {dwell_s} s: give at least {} s",
+                super::MIN_DWELL_S
+            )));
+        }
+        let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
+        let synth = SynthOptions {
+            preliminary_s: timing.preliminary_s,
+            preliminary_positions: timing.preliminary_positions,
+            ..SynthOptions::default()
+        };
+        let order = timing.without_check().order(*scheme, 4, *dwell_s);
+        let (pre, fine) = synthesize(&truth, lat.rad(), &order, &synth);
+        let input = SolveInput {
+            preliminary: pre,
+            dwells: fine,
+            lat: *lat,
+            pulse_rad: *pulse_rad,
+            profile: profile.clone(),
+            options: options.clone(),
+        };
+        let p = super::prepare(&input)?;
+        let (up, _) = super::tilts(&p, profile)?;
+        let rough = super::rough(&p, &up);
+        let c = core(&p, &input, rough.map(|r| r.1), rough.map(|r| r.0))?;
+        sensitivity_budget(&p, &input, &c, None, rough)
+    }
 }
 
 /// The paper's eq. (10) with its closed-form terms: drift (13) with the magnetic
