@@ -436,3 +436,79 @@ fn latitudes_with_a_hemisphere_or_in_dms_are_taken() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// In a pipe every command's JSON is one object a line (`jq -c`, `grep`, line
+/// tools), and `--pretty` indents it; `-q` leaves stderr empty on success.
+#[test]
+fn every_commands_json_is_one_object_a_line_and_quiet_is_quiet() {
+    let cap = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/sessions/classic_0.capture");
+    let cases: &[&[&str]] = &[
+        &["plan", "--lat", "55.7", "--json"],
+        &["budget", "--lat", "55.7", "--json"],
+        &["budget", "--list-params", "--json"],
+        &["info", "--port", "sim", "--json"],
+        &["status", "--port", "sim", "--json"],
+        &["ports", "--json"],
+        &[
+            "montecarlo",
+            "-n",
+            "2",
+            "--lat",
+            "55.7",
+            "--scheme",
+            "classic",
+            "--drift",
+            "white",
+            "--json",
+        ],
+        &[
+            "measure",
+            "--lat",
+            "55.7",
+            "--port",
+            "sim",
+            "--dwell",
+            "5s",
+            "--preliminary",
+            "2s",
+            "--json",
+        ],
+        &["decode", cap, "--json"],
+        &["replay", cap],
+        &["conformance", "--port", "sim", "--json"],
+        &["self-test", "--port", "sim", "--json"],
+        &["rotate", "3", "--port", "sim", "--json"],
+        &["reset", "--port", "sim", "--json"],
+        &["characterise", "--port", "sim", "--duration", "2min", "--json"],
+    ];
+    for args in cases {
+        let o = std::process::Command::new(crate::common::bin()).args(*args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8(o.stdout).unwrap();
+        assert!(!out.trim().is_empty(), "{args:?}: nothing on stdout");
+        for l in out.lines().filter(|l| !l.is_empty()) {
+            let v: serde_json::Value =
+                serde_json::from_str(l).unwrap_or_else(|e| panic!("{args:?}: {e}: {l:.80}"));
+            assert!(v.is_object(), "{args:?}: not an object: {l:.80}");
+        }
+    }
+    let pretty = std::process::Command::new(crate::common::bin())
+        .args(["plan", "--lat", "55.7", "--json", "--pretty"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8(pretty.stdout).unwrap();
+    assert!(text.lines().count() > 10, "{text:.200}");
+    assert!(serde_json::from_str::<serde_json::Value>(&text).is_ok());
+    // -q: a measurement that plans aloud (a target) says nothing, and its result
+    // is on stdout.
+    for extra in [["--dwell", "20s"], ["--target", "10′"]] {
+        let o = std::process::Command::new(crate::common::bin())
+            .args(["-q", "measure", "--lat", "55.7", "--port", "sim"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(o.stderr.is_empty(), "-q {extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
+    }
+}

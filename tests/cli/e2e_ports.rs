@@ -228,7 +228,8 @@ fn ports_lists_each_device_with_its_fields_and_the_probe_finds_the_unit() {
     let o = Command::new(bin()).args(["ports", "--json"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for p in v.as_array().unwrap() {
+    assert_eq!(v["schema"], "gyrocompass/ports/v1");
+    for p in v["ports"].as_array().unwrap() {
         for k in ["port", "kind", "vid", "pid", "manufacturer", "product", "serial", "driver"] {
             assert!(p[k].is_string(), "{k} in {p}");
         }
@@ -238,6 +239,7 @@ fn ports_lists_each_device_with_its_fields_and_the_probe_finds_the_unit() {
     let o = Command::new(bin()).args(["ports", "--probe", "--json", &srv.1]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let given = v.as_array().unwrap().iter().find(|p| p["port"] == srv.1.as_str()).unwrap();
+    let given =
+        v["ports"].as_array().unwrap().iter().find(|p| p["port"] == srv.1.as_str()).unwrap();
     assert_eq!(given["unit"]["serial"], 184_003, "{given}");
 }

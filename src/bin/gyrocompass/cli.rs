@@ -19,6 +19,13 @@ pub struct Cli {
     /// GYROCOMPASS_LOG, if set, decide instead).
     #[arg(short, long, action = clap::ArgAction::Count, global = true, help_heading = "Global options")]
     pub verbose: u8,
+    /// Nothing on stderr but errors: no progress, plan or warning lines (a result's
+    /// warnings are still in its JSON).
+    #[arg(short, long, global = true, conflicts_with = "verbose", help_heading = "Global options")]
+    pub quiet: bool,
+    /// JSON indented over several lines (in a pipe it is one object per line).
+    #[arg(long, global = true, help_heading = "Global options")]
+    pub pretty: bool,
     /// Also write logs as JSON lines (one span per phase) to this file.
     #[arg(long, global = true, value_name = "FILE", help_heading = "Global options")]
     pub log_json: Option<std::path::PathBuf>,

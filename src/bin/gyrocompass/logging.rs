@@ -5,10 +5,11 @@ use std::io::Write;
 use std::path::Path;
 
 /// Logs on stderr (compact, human) and optionally as JSON lines to a file.
-pub fn init_logging(verbose: u8, json_file: Option<&Path>) -> anyhow::Result<()> {
+pub fn init_logging(verbose: u8, quiet: bool, json_file: Option<&Path>) -> anyhow::Result<()> {
     use tracing_subscriber::fmt::format::FmtSpan;
     use tracing_subscriber::prelude::*;
     let level = match verbose {
+        _ if quiet => "error",
         0 => "warn",
         1 => "info",
         2 => "debug",

@@ -51,7 +51,9 @@ fn main() -> ExitCode {
         eprintln!("error: interrupted before anything was done");
         return ExitCode::from(EXIT_INTERRUPTED);
     }
-    if let Err(e) = logging::init_logging(cli.verbose, cli.log_json.as_deref()) {
+    output::QUIET.store(cli.quiet, Ordering::Relaxed);
+    output::PRETTY.store(cli.pretty, Ordering::Relaxed);
+    if let Err(e) = logging::init_logging(cli.verbose, cli.quiet, cli.log_json.as_deref()) {
         eprintln!("error: {e:#}");
         return ExitCode::from(EXIT_USAGE);
     }

@@ -11,6 +11,39 @@ use gyrocompass::units::AngleUnit;
 
 use crate::exit::usage;
 
+/// `-q`: nothing on stderr but errors (no progress, no plan lines, no warnings; the
+/// result's JSON still carries its warnings).
+pub static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// `--pretty`: JSON indented over several lines (as on a terminal).
+pub static PRETTY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether `-q` was given.
+pub fn quiet() -> bool {
+    QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// A message for people on stderr (a plan, a warning), unless `-q`.
+pub fn say(msg: impl std::fmt::Display) {
+    if !quiet() {
+        eprintln!("{msg}");
+    }
+}
+
+/// Whether a progress bar may be drawn: stderr is a terminal and no `-q`.
+pub fn bar_allowed() -> bool {
+    !quiet() && std::io::IsTerminal::is_terminal(&std::io::stderr())
+}
+
+/// A JSON value on stdout: one line (so a pipe gets one object per line, for `jq
+/// -c` and line tools), or indented with `--pretty` or on a terminal.
+pub fn print_json(v: &impl serde::Serialize) -> anyhow::Result<()> {
+    let pretty = PRETTY.load(std::sync::atomic::Ordering::Relaxed)
+        || std::io::IsTerminal::is_terminal(&std::io::stdout());
+    let s = if pretty { serde_json::to_string_pretty(v)? } else { serde_json::to_string(v)? };
+    print_stdout(&s);
+    Ok(())
+}
+
 /// Whether stdout failed with something other than a closed pipe.
 pub static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 

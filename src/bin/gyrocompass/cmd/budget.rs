@@ -96,9 +96,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .zip(prof.values())
                 .map(|((k, m), (_, v))| serde_json::json!({"key": k, "value": v, "meaning": m}))
                 .collect();
-            print_stdout(&serde_json::to_string_pretty(
-                &serde_json::json!({"profile": prof.name, "params": v}),
-            )?);
+            print_json(&serde_json::json!({"profile": prof.name, "params": v}))?;
         } else {
             let mut s = format!(
                 "profile {}: the keys of --set KEY=VALUE and of a profile file\n",
@@ -144,7 +142,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "scheme": scheme.name(),
             "dwell_s": dwell_s,
         });
-        print_stdout(&serde_json::to_string_pretty(&v)?);
+        print_json(&v)?;
     } else {
         print_stdout(&budget_table(&b, lat.deg(), &prof, &scheme.name(), dwell_s));
     }

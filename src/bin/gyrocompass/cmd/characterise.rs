@@ -1,7 +1,6 @@
 //! `gyrocompass characterise`: a long static record, its Allan deviation, the fitted
 //! noise terms, and the profile TOML the budget takes (`--profile-file`).
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
@@ -245,7 +244,7 @@ fn setup(a: &Args) -> anyhow::Result<(CharacteriseConfig, PortArgs)> {
 
 /// The recording's bar, on a terminal.
 fn bar() -> Option<indicatif::ProgressBar> {
-    std::io::stderr().is_terminal().then(|| {
+    crate::output::bar_allowed().then(|| {
         let b = indicatif::ProgressBar::new(1000);
         b.set_style(
             indicatif::ProgressStyle::with_template(

@@ -38,11 +38,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         print_stdout(&l);
     }
     if let Some((line, why)) = &cap.torn {
-        eprintln!(
+        say(format!(
             "warning: {}: torn at line {line} ({why}); decoded up to line {}",
             file.display(),
             line - 1
-        );
+        ));
     }
     if cap.end.is_none() && !json {
         print_stdout("# (no `# end:` line: the capture was cut short)");

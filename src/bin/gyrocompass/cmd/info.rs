@@ -12,7 +12,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let json = out.json();
     on_unit(&port, "info", |_, info| {
         if json {
-            print_stdout(&serde_json::to_string_pretty(info)?);
+            print_json(info)?;
         } else {
             print_stdout(&format!(
                 "model {}  serial {}  firmware {}  protocol v{}\npulse {}″  accelerometer LSB {} ng₀  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",

@@ -1,6 +1,5 @@
 //! `gyrocompass measure`: azimuth, pitch and roll, with the error budget.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use clap::Args as ClapArgs;
@@ -103,10 +102,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             ))
         })?;
         if repaired {
-            eprintln!(
+            say(format!(
                 "warning: {}: its last line had no newline (an append cut short by something else); this result starts a new line",
                 path.display()
-            );
+            ));
         }
     }
     if let Some(d) = &a.plot {
@@ -164,31 +163,31 @@ fn say_plan(job: &Job) {
         Until::Target { target_deg: t, confidence: conf, max_time_s } => {
             // A limit shorter than the plan's is taken, and said.
             if let Some(mt) = max_time_s.filter(|mt| *mt < expected) {
-                eprintln!(
+                say(format!(
                     "the plan for {} ≤ {:.2}′ takes {}, more than --max-time {mt}: the measurement stops there, and says so if the target is not reached by then",
                     conf.name(), t * 60.0, format_duration(expected), mt = format_duration(mt)
-                );
+                ));
             }
             let how = if gyrocompass::sequencer::StopRule::applies_to(job.scheme()) {
                 "the first fine dwell follows the noise it shows, and the last ends when the measurement's own bound reaches the target"
             } else {
                 "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
             };
-            eprintln!(
+            say(format!(
                 "plan: dwells of {:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); {how}",
                 job.dwell_s(),
                 conf.name(),
                 t * 60.0,
                 conf.of(b) * 60.0,
                 expected / 60.0
-            );
+            ));
         }
-        Until::MaxTime { max_time_s } => eprintln!(
+        Until::MaxTime { max_time_s } => say(format!(
             "dwell {:.0} s fits {} of device time (a priori p90 {:.2}′)",
             job.dwell_s(),
             format_duration(*max_time_s),
             b.p90_deg * 60.0
-        ),
+        )),
         Until::Dwell { .. } => {}
     }
 }
@@ -216,7 +215,7 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     let mut dev = open_device(&a.port, Some(a.lat.lat), "measure")?;
     let fine = gyrocompass::scheme::plan(job.scheme(), 0, dwell_s).len();
     let mut bar = ProgressBar::for_measurement(
-        std::io::stderr().is_terminal(),
+        crate::output::bar_allowed(),
         2.0 * preliminary_s + 2.0 * dwell_s,
         fine,
     );

@@ -1,7 +1,5 @@
 //! `gyrocompass montecarlo`: The accuracy benchmark: many simulated measurements with random truth.
 
-use std::io::IsTerminal;
-
 use clap::Args as ClapArgs;
 
 use gyrocompass::profile::Profile;
@@ -177,8 +175,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         timing: Timing { check: heading_check, ..timing_of(timing, target.is_some(), None) },
         bytes,
     };
-    let bar = std::io::stderr()
-        .is_terminal()
+    let bar = crate::output::bar_allowed()
         .then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));
     let t0 = std::time::Instant::now();
     let rs = mc::run(&plan, &|done, _| {
@@ -202,7 +199,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "wall_s": wall,
             "measurements_per_s": total as f64 / wall,
         });
-        print_stdout(&serde_json::to_string_pretty(&v)?);
+        print_json(&v)?;
     } else {
         print_stdout(&mc::table(&rs));
         print_stdout(&format!(

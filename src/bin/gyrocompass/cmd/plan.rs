@@ -85,7 +85,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "confidence": "sigma_deg: 1σ; p90_deg: two-sided p = 0.9 bound (1.645σ), a priori",
             "schemes": rows,
         });
-        print_stdout(&serde_json::to_string_pretty(&v)?);
+        print_json(&v)?;
         return Ok(());
     }
     print_stdout(&text(&rows, &profile.name, &a, &timing));

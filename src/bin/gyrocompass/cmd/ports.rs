@@ -80,7 +80,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .collect()
     };
     if a.out.json() {
-        print_stdout(&serde_json::to_string_pretty(&rows)?);
+        // One object, as every command's JSON is (docs/output.md).
+        print_json(&serde_json::json!({ "schema": "gyrocompass/ports/v1", "ports": rows }))?;
         return Ok(());
     }
     if rows.is_empty() {

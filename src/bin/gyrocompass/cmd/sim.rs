@@ -55,7 +55,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             )));
         }
         if every {
-            eprintln!("warning: --tcp {addr}: the simulated unit listens on every interface, without authentication");
+            say(format!("warning: --tcp {addr}: the simulated unit listens on every interface, without authentication"));
         }
     }
     let mut sc = match scenario_file {

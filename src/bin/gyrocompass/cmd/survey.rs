@@ -161,14 +161,14 @@ fn report(
     let j =
         survey::read_journal(journal, false).map_err(|e| fail(Class::Capture, e.to_string()))?;
     for (l, why) in &j.bad_lines {
-        eprintln!("warning: journal line {l}: {why}");
+        say(format!("warning: journal line {l}: {why}"));
     }
     if j.entries.is_empty() {
         return Err(fail(Class::Capture, format!("{}: no survey entries", journal.display())));
     }
     let st = survey::stats(&j.entries);
     if json {
-        print_stdout(&serde_json::to_string_pretty(&serde_json::json!({"stations": st}))?);
+        print_json(&serde_json::json!({"stations": st}))?;
     } else if csv {
         print!("{}", survey::report_csv(&st));
     } else if ex.lines_csv {
@@ -195,13 +195,13 @@ fn report(
             survey::export::gama_local(&st, &format!("gyrocompass {}", env!("CARGO_PKG_VERSION")));
         write(p, &xml)?;
         for s in left_out {
-            eprintln!("warning: {}: the lines of station {s} are left out: it has no grid coordinates (give its lon)", p.display());
+            say(format!("warning: {}: the lines of station {s} are left out: it has no grid coordinates (give its lon)", p.display()));
         }
         if n == 0 {
-            eprintln!(
+            say(format!(
                 "warning: {}: no station has lines ([[station.line]]), so no azimuth was written",
                 p.display()
-            );
+            ));
         }
     }
     if let Some(p) = &ex.geojson {
@@ -260,6 +260,9 @@ impl survey::Hooks for Cli {
     }
 
     fn say(&mut self, msg: &str) {
+        if crate::output::quiet() {
+            return;
+        }
         let _ = crate::progress::write_above(format!("{msg}\n").as_bytes());
     }
 
@@ -269,7 +272,7 @@ impl survey::Hooks for Cli {
     ) -> Box<dyn gyrocompass::sequencer::Progress> {
         let fine = gyrocompass::scheme::plan(job.scheme(), 0, job.dwell_s()).len();
         Box::new(crate::progress::ProgressBar::for_measurement(
-            std::io::stderr().is_terminal(),
+            crate::output::bar_allowed(),
             2.0 * job.timing().preliminary_s + 2.0 * job.dwell_s(),
             fine,
         ))
