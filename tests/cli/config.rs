@@ -73,5 +73,15 @@ fn flags_over_environment_over_file() {
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&o.stderr).contains("config "), "{args:?}");
     }
+    // A latitude the file gives that is no latitude: the error names the file and
+    // the key, not `--lat`; a --lat on the command line does not need it.
+    std::fs::write(&other, "lat = 95\n").unwrap();
+    let o = cmd(&home).args(["--config", other.to_str().unwrap(), "plan"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let first = err.lines().next().unwrap_or("");
+    assert!(first.contains("other.toml") && first.contains("lat = 95"), "{err}");
+    let v = plan(&mut cmd(&home), &["--config", other.to_str().unwrap(), "--lat", "50"]);
+    assert_eq!(v["latitude_deg"], 50.0);
     let _ = std::fs::remove_dir_all(&home);
 }

@@ -96,6 +96,18 @@ pub fn apply(args: &[String]) -> Result<Option<PathBuf>, String> {
             ))
         }
     };
+    // A latitude the command will take from the file is judged here, so that its
+    // error names the file and the key, not `--lat` (unless `--lat` is given, or
+    // the environment sets it).
+    let lat_given = args.iter().any(|a| a == "--lat" || a.starts_with("--lat="))
+        || std::env::var_os("GYROCOMPASS_LAT").is_some();
+    if let (Some(l), false) = (&lat, lat_given) {
+        if !l.trim().starts_with("auto") {
+            if let Err(e) = l.parse::<gyrocompass::site::Latitude>() {
+                return Err(format!("config {}: lat = {l}: {e}", p.display()));
+            }
+        }
+    }
     let values = [
         c.port,
         c.baud.map(|b| b.to_string()),
