@@ -229,7 +229,7 @@ pub fn parse_duration_s(s: &str) -> Result<f64, crate::error::InputError> {
         num.trim().parse().map_err(|_| format!("`{s}` is not a duration (e.g. 230s, 4m)"))?;
     let v = x * mul;
     if !v.is_finite() || v <= 0.0 || v > 86_400.0 {
-        return Err(format!("duration `{s}` must be between 0 and 24 h").into());
+        return Err(format!("duration `{s}`: give more than 0 s and at most 24 h").into());
     }
     Ok(v)
 }
