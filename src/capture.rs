@@ -454,17 +454,28 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
         };
         for &b in cap.bytes(r) {
             let Some(res) = dec[k].push(b) else { continue };
+            // The message's fields as JSON too (docs/protocol.md's names), so a
+            // script reads them with `jq` and not from the text.
+            let mut fields = None;
             let (kind, text, seq) = match res {
                 Err(e) => ("rejected", e.to_string(), None),
                 Ok(f) => {
                     let name =
                         MsgType::from_code(f.header.msg_type).map(|t| t.name()).unwrap_or("?");
                     match Message::from_frame(&f) {
-                        Ok(m) => (
-                            "frame",
-                            format!("{name} {}", readable(&format!("{m:?}"))),
-                            Some(f.header.seq),
-                        ),
+                        Ok(m) => {
+                            if json {
+                                fields = serde_json::to_value(&m)
+                                    .ok()
+                                    .and_then(|v| v.get("fields").cloned())
+                                    .or(Some(serde_json::json!({})));
+                            }
+                            (
+                                "frame",
+                                format!("{name} {}", readable(&format!("{m:?}"))),
+                                Some(f.header.seq),
+                            )
+                        }
                         Err(e) => ("bad_message", format!("{name}: {e}"), Some(f.header.seq)),
                     }
                 }
@@ -475,6 +486,7 @@ pub fn decode(cap: &Capture, json: bool) -> Vec<String> {
                         "line": r.line, "t_s": r.t_s, "dir": d, "kind": kind, "seq": seq,
                         "crc": if kind == "rejected" { "bad" } else { "ok" },
                         "type": if kind == "rejected" { None } else { text.split(' ').next() },
+                        "fields": fields,
                         "text": text,
                     })
                     .to_string(),

@@ -174,7 +174,13 @@ macro_rules! catalogue {
         ///
         /// `Samples` makes the enum ~250 bytes: boxing it would need an allocator,
         /// which this `no_std` crate does without; a message is built, sent and dropped.
+        ///
+        /// With the `serde` feature a message serialises as `{"type": "STATUS_REPLY",
+        /// "fields": {…}}`: the catalogue's name, and each field by its name in
+        /// `docs/protocol.md` (units in the names: `uptime_us`, `gyro_pulses`).
         #[derive(Debug, Clone, PartialEq, Eq)]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize))]
+        #[cfg_attr(feature = "serde", serde(tag = "type", content = "fields", rename_all = "SCREAMING_SNAKE_CASE"))]
         #[allow(missing_docs, clippy::large_enum_variant)]
         pub enum Message {
             $($enum)*

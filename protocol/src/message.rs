@@ -213,7 +213,7 @@ macro_rules! code_enum {
         #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
         #[repr(u8)]
         pub enum $name {
-            $($(#[$vm])* $var = $code,)*
+            $($(#[$vm])* #[cfg_attr(feature = "serde", serde(rename = $text))] $var = $code,)*
         }
 
         impl $name {
@@ -369,6 +369,14 @@ pub const MAX_SAMPLES_PER_REPLY: usize = 8;
 pub struct SampleBatch {
     len: u8,
     items: [Sample; MAX_SAMPLES_PER_REPLY],
+}
+
+/// A batch serialises as the array of its samples.
+#[cfg(feature = "serde")]
+impl serde::Serialize for SampleBatch {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.as_slice())
+    }
 }
 
 impl SampleBatch {

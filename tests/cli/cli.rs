@@ -512,3 +512,56 @@ fn every_commands_json_is_one_object_a_line_and_quiet_is_quiet() {
         assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
     }
 }
+
+/// `decode --json` gives every message's fields by their names in
+/// docs/protocol.md: a script rebuilds the gyro's angle series from them alone,
+/// and it is the series the frames carry.
+#[test]
+fn decode_json_gives_every_field_and_the_angle_series_rebuilds_from_them() {
+    use gyrocompass_protocol::{Decoder, Message};
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/sessions/classic_0.capture");
+    let o = std::process::Command::new(crate::common::bin())
+        .args(["decode", path, "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let mut weight_narcsec = None;
+    let mut series: Vec<(u64, f64)> = vec![];
+    for l in String::from_utf8(o.stdout).unwrap().lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        let f = &v["fields"];
+        match v["type"].as_str() {
+            Some("IDENTIFY_REPLY") => weight_narcsec = f["pulse_weight_narcsec"].as_f64(),
+            Some("SAMPLES") => {
+                for s in f.as_array().unwrap() {
+                    let arcsec =
+                        s["gyro_pulses"].as_f64().unwrap() * weight_narcsec.unwrap() * 1e-9;
+                    series.push((s["time_us"].as_u64().unwrap(), arcsec));
+                }
+            }
+            Some("STATUS_REPLY") => assert!(f["state"].is_string() && f["uptime_us"].is_u64()),
+            _ => {}
+        }
+    }
+    // The same series from the frames themselves.
+    let cap = gyrocompass::capture::Capture::read(path.as_ref()).unwrap();
+    let mut dec = Decoder::new();
+    let mut want = vec![];
+    for r in cap.records.iter().filter(|r| r.dir == gyrocompass::capture::Dir::ToHost) {
+        for &b in cap.bytes(r) {
+            if let Some(Ok(fr)) = dec.push(b) {
+                if let Ok(Message::Samples(batch)) = Message::from_frame(&fr) {
+                    for s in batch.as_slice() {
+                        want.push((s.time_us, s.gyro_pulses as f64 * 0.8237));
+                    }
+                }
+            }
+        }
+    }
+    assert!(series.len() > 1000, "{} samples", series.len());
+    assert_eq!(series.len(), want.len());
+    for (a, b) in series.iter().zip(&want) {
+        assert_eq!(a.0, b.0);
+        assert!((a.1 - b.1).abs() < 1e-6, "{a:?} {b:?}");
+    }
+}
