@@ -28,6 +28,7 @@
 use serde::Serialize;
 
 use crate::error::Class;
+use crate::field::{Field, FieldError, FieldKind, SiteField};
 use crate::profile::Profile;
 use crate::scheme::{Scheme, Timing};
 use crate::sequencer::StopRule;
@@ -84,6 +85,9 @@ pub struct JobSpec {
     /// The gyro pulse's angle the plan assumes, rad (the unit's is read at
     /// identification and used by the solver).
     pub plan_pulse_rad: f64,
+    /// The magnetic field the unit stands in (`vehicle`, the profile's; or
+    /// `earth`, the model's at the site, which needs its longitude).
+    pub field: Field,
 }
 
 impl JobSpec {
@@ -100,6 +104,7 @@ impl JobSpec {
             retry_on_motion: 0,
             return_home: true,
             plan_pulse_rad: crate::units::arcsec_to_rad(NOMINAL_PULSE_ARCSEC),
+            field: Field::vehicle(),
         }
     }
 }
@@ -125,6 +130,13 @@ pub enum JobError {
     /// The a priori budget cannot be computed.
     #[error("{0}")]
     Budget(SolveError),
+    /// The site's magnetic field cannot be had (`--field earth` without a
+    /// longitude, a date beyond the model).
+    #[error("{0}")]
+    Field(FieldError),
+    /// The model's field with the latitude from the gyro.
+    #[error("--field earth needs the site's latitude for the World Magnetic Model, not the gyro's: give --lat")]
+    FieldLatAuto,
 }
 
 impl JobError {
@@ -149,6 +161,8 @@ pub struct Job {
     until: Until,
     a_priori: Option<Budget>,
     expected_device_time_s: f64,
+    field: Field,
+    site_field: Option<SiteField>,
 }
 
 impl Job {
@@ -166,7 +180,9 @@ impl Job {
             retry_on_motion,
             return_home,
             plan_pulse_rad: q,
+            field,
         } = spec;
+        let mut profile = profile;
         if site.lat_auto && !matches!(scheme, Scheme::Multi(_)) {
             return Err(JobError::LatAutoScheme);
         }
@@ -174,6 +190,16 @@ impl Job {
             return Err(JobError::LatAutoUntil);
         }
         check_timing(&timing)?;
+        if site.lat_auto && field.kind == FieldKind::Earth {
+            return Err(JobError::FieldLatAuto);
+        }
+        let site_field = if site.lat_auto {
+            None
+        } else {
+            field.at(site.lat.deg(), site.lon.map(|l| l.deg())).map_err(JobError::Field)?
+        };
+        profile.mag_field_oe =
+            field.budget_oe(profile.mag_field_oe, site_field.as_ref()).map_err(JobError::Field)?;
         let (dwell_s, a_priori) = match &until {
             Until::Dwell { dwell_s } => {
                 check_dwell(scheme, *dwell_s)?;
@@ -233,7 +259,20 @@ impl Job {
             until,
             a_priori,
             expected_device_time_s,
+            field,
+            site_field,
         })
+    }
+
+    /// The field the budget assumes.
+    pub fn field(&self) -> &Field {
+        &self.field
+    }
+
+    /// The model's field at the site, where its longitude is known (whatever the
+    /// field kind): the declination and the magnetic azimuth come from it.
+    pub fn site_field(&self) -> Option<&SiteField> {
+        self.site_field.as_ref()
     }
 
     /// Where.

@@ -131,6 +131,7 @@ pub mod device;
 pub mod durable;
 pub mod earth;
 pub mod error;
+pub mod field;
 pub mod files;
 pub mod geodesy;
 pub mod gnss;

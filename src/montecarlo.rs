@@ -168,6 +168,12 @@ pub struct Plan {
     /// CRC-32C), instead of handed over as messages where the line is clean: the
     /// same results, slower.
     pub bytes: bool,
+    /// The field the units stand in and the host assumes (`vehicle` by default;
+    /// `earth` puts each simulated unit in the model's field at `lon` and the
+    /// field's date, with an anomaly drawn at the field's allowance).
+    pub field: crate::field::Field,
+    /// The sites' longitude (every configuration's), where known.
+    pub lon: Option<crate::site::Longitude>,
 }
 
 impl Plan {
@@ -189,8 +195,9 @@ impl Plan {
             }
             None => Until::Dwell { dwell_s: self.dwell_s },
         };
-        let site = Site { lat_auto: self.lat_auto, ..Site::at(c.lat) };
+        let site = Site { lat_auto: self.lat_auto, lon: self.lon, ..Site::at(c.lat) };
         Job::new(JobSpec {
+            field: self.field.clone(),
             timing: self.timing.clone(),
             until,
             return_home: false,
@@ -249,6 +256,12 @@ fn one(cfg: &Config, plan: &Plan, job: &Job, k: usize) -> Result<Run, Fail> {
         ..Scenario::default()
     };
     sc.lat = Some(cfg.lat.deg() + plan.lat_error_deg);
+    if plan.field.kind == crate::field::FieldKind::Earth {
+        sc.field = crate::field::FieldKind::Earth;
+        sc.lon = plan.lon.map(|l| l.deg());
+        sc.date = Some(plan.field.date.to_string());
+        sc.anomaly_oe = plan.field.anomaly_oe;
+    }
     for item in plan.fault.split(',').map(str::trim).filter(|x| !x.is_empty()) {
         let (k, v) = item.split_once('=').ok_or_else(|| (None, format!("fault `{item}`")))?;
         sc.set(k.trim(), v.trim()).map_err(|e| (None, e.0))?;
@@ -480,6 +493,8 @@ mod tests {
             host_profile: None,
             timing: Timing::fast(5.0),
             bytes,
+            field: crate::field::Field::vehicle(),
+            lon: None,
         };
         (cfg, plan)
     }

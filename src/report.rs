@@ -155,6 +155,10 @@ pub struct Measurement {
     pub wall_s: f64,
     /// Fit quality.
     pub quality: QualityOut,
+    /// The site's magnetic field, where its longitude is known: the declination
+    /// (the model's, with its 1σ) and the magnetic azimuth of the reference axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub magnetic: Option<crate::field::MagneticOut>,
     /// Warnings a user must read.
     pub warnings: Vec<String>,
 }
@@ -195,6 +199,8 @@ pub struct RunFacts<'a> {
     pub link_retries: u64,
     /// Bad frames during the run.
     pub link_bad_frames: u64,
+    /// The declination and the magnetic azimuth, where the longitude is known.
+    pub magnetic: Option<crate::field::MagneticOut>,
     /// Everything a user must read.
     pub warnings: Vec<String>,
 }
@@ -247,6 +253,7 @@ impl Measurement {
                 link_retries: r.link_retries,
                 link_bad_frames: r.link_bad_frames,
             },
+            magnetic: r.magnetic,
             warnings: r.warnings,
         }
     }

@@ -144,6 +144,31 @@ impl Longitude {
     }
 }
 
+/// As people write one: `37.6`, `-122.4`, `37.6E`, `122.4W`, `37°36′E`.
+impl std::str::FromStr for Longitude {
+    type Err = SiteError;
+    fn from_str(s: &str) -> Result<Longitude, SiteError> {
+        // The latitude's reader, with E/W for N/S.
+        let t: String = s
+            .trim()
+            .to_uppercase()
+            .chars()
+            .map(|c| match c {
+                'E' => 'N',
+                'W' => 'S',
+                'N' | 'S' => '?',
+                c => c,
+            })
+            .collect();
+        let deg = crate::units::parse_latitude_deg(&t).map_err(|_| {
+            SiteError::LatitudeText(format!(
+                "`{s}` is not a longitude: give degrees east (37.6, -122.4), with E/W (37.6E, 122.4W) or as d°m′s″ (37°36′E)"
+            ))
+        })?;
+        Longitude::from_deg(deg)
+    }
+}
+
 /// Where a measurement is made.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Site {
@@ -180,5 +205,10 @@ mod tests {
         assert!(matches!("85N".parse::<Latitude>(), Err(SiteError::Latitude(_))));
         assert!(Longitude::from_deg(180.0).is_ok() && Longitude::from_deg(180.5).is_err());
         assert!(Longitude::from_deg(f64::NAN).is_err());
+        assert_eq!("122.4W".parse::<Longitude>().unwrap().deg(), -122.4);
+        assert_eq!("37°36′E".parse::<Longitude>().unwrap().deg(), 37.6);
+        assert_eq!("-0.5".parse::<Longitude>().unwrap().deg(), -0.5);
+        assert!("37.6N".parse::<Longitude>().is_err() && "east".parse::<Longitude>().is_err());
+        assert!(matches!("190E".parse::<Longitude>(), Err(SiteError::Longitude(_))));
     }
 }

@@ -655,7 +655,22 @@ impl<'a> Sequencer<'a> {
         let simulated = simulated.filter(|s| !s.is_empty());
         let first_t = pre.first().map(|a| a.phase.start_s).unwrap_or(0.0);
         let last = fine.last().map(|a| a.phase.start_s + a.phase.duration_s).unwrap_or(0.0);
+        let magnetic = self.job.site_field().map(|f| {
+            crate::field::MagneticOut::new(
+                self.job.field().kind,
+                f,
+                self.job.profile.mag_field_oe,
+                sol.heading_rad.to_degrees(),
+                sol.budget.sigma_deg,
+            )
+        });
+        if let Some(z) = magnetic.as_ref().and_then(|m| m.zone.as_deref()) {
+            warnings.push(format!(
+                "the site is in the World Magnetic Model's {z} zone near a magnetic pole: its declination, and the magnetic azimuth, are unreliable there"
+            ));
+        }
         Ok(Measurement::from_run(RunFacts {
+            magnetic,
             solution: &sol,
             latitude_deg: self.lat_estimate.map_or(self.job.site.lat.deg(), |l| l.0),
             latitude_sigma_deg: self.lat_estimate.map(|l| l.1),

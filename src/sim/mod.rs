@@ -19,10 +19,14 @@ pub fn describe(sc: &Scenario, lat_deg: f64) -> String {
         sc.azimuth, sc.pitch, sc.roll, lat_deg, sc.profile, sc.seed, sc.speed
     );
     let d = Scenario::default();
-    let extra: [(&str, bool, String); 15] = [
+    let extra: [(&str, bool, String); 19] = [
         ("trend", sc.trend != d.trend, sc.trend.to_string()),
         ("walk", sc.walk != d.walk, sc.walk.to_string()),
         ("mag_oe", sc.mag_oe.is_some(), format!("{}", sc.mag_oe.unwrap_or(0.0))),
+        ("field", sc.field != d.field, sc.field.name().to_string()),
+        ("lon", sc.lon.is_some(), format!("{}", sc.lon.unwrap_or(0.0))),
+        ("date", sc.date.is_some(), sc.date.clone().unwrap_or_default()),
+        ("anomaly_oe", sc.anomaly_oe != d.anomaly_oe, sc.anomaly_oe.to_string()),
         ("ber", sc.ber != d.ber, sc.ber.to_string()),
         ("drop", sc.drop != d.drop, sc.drop.to_string()),
         ("insert", sc.insert != d.insert, sc.insert.to_string()),

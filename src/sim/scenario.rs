@@ -31,8 +31,19 @@ pub struct Scenario {
     pub trend: f64,
     /// Bias random walk, °/h/√h (actual).
     pub walk: f64,
-    /// Magnetic field σ per horizontal component, Oe; `None` = the profile's.
+    /// Magnetic field σ per horizontal component, Oe; `None` = the profile's
+    /// (with `field = vehicle`).
     pub mag_oe: Option<f64>,
+    /// The field the unit stands in: `vehicle` (a random field of σ `mag_oe`) or
+    /// `earth` (the World Magnetic Model's at `lat`, `lon` and `date`, plus an
+    /// anomaly drawn with σ `anomaly_oe` per horizontal component).
+    pub field: crate::field::FieldKind,
+    /// Site longitude, degrees east (`field = earth`).
+    pub lon: Option<f64>,
+    /// The field model's date, YYYY-MM-DD (`field = earth`; `None`: today, UTC).
+    pub date: Option<String>,
+    /// σ of the drawn anomaly per horizontal component, Oe (`field = earth`).
+    pub anomaly_oe: f64,
     /// Bit error rate on the line, per bit, both directions.
     pub ber: f64,
     /// Probability that a byte is dropped on the line.
@@ -108,6 +119,10 @@ impl Default for Scenario {
             trend: 0.0,
             walk: 0.0,
             mag_oe: None,
+            field: crate::field::FieldKind::Vehicle,
+            lon: None,
+            date: None,
+            anomaly_oe: crate::field::DEFAULT_ANOMALY_OE,
             ber: 0.0,
             drop: 0.0,
             insert: 0.0,
@@ -145,6 +160,10 @@ pub const KEYS: &[(&str, &str)] = &[
     ("trend", "drift trend, °/h per hour (default 0)"),
     ("walk", "bias random walk, °/h/√h (default 0)"),
     ("mag_oe", "magnetic field σ per horizontal axis, Oe (default: profile)"),
+    ("field", "vehicle (a random field of σ mag_oe) | earth (WMM at lat, lon, date + anomaly) (default vehicle)"),
+    ("lon", "site longitude, deg east (field=earth)"),
+    ("date", "field model date, YYYY-MM-DD (field=earth; default today, UTC)"),
+    ("anomaly_oe", "σ of the drawn field anomaly per horizontal axis, Oe (field=earth; default 0.1)"),
     ("ber", "bit error rate per bit (default 0)"),
     ("drop", "probability a byte is dropped (default 0)"),
     ("insert", "probability a garbage byte is inserted (default 0)"),
@@ -224,6 +243,10 @@ impl Scenario {
             "trend" => self.trend = num(k, v)?,
             "walk" => self.walk = num(k, v)?,
             "mag_oe" => self.mag_oe = Some(num(k, v)?),
+            "field" => self.field = v.parse().map_err(|e| format!("sim key `field`: {e}"))?,
+            "lon" => self.lon = Some(num(k, v)?),
+            "date" => self.date = Some(v.to_string()),
+            "anomaly_oe" => self.anomaly_oe = num(k, v)?,
             "ber" => self.ber = prob(k, v)?,
             "drop" => self.drop = prob(k, v)?,
             "insert" => self.insert = prob(k, v)?,
@@ -267,6 +290,8 @@ impl Scenario {
             ("trend", self.trend, 0.0, 100.0),
             ("walk", self.walk, 0.0, 10.0),
             ("mag_oe", opt(self.mag_oe), 0.0, 10.0),
+            ("lon", opt(self.lon), -180.0, 180.0),
+            ("anomaly_oe", self.anomaly_oe, 0.0, crate::field::MAX_ANOMALY_OE),
             ("late_ms", self.late_ms, 0.0, 10_000.0),
             ("bump_at", opt(self.bump_at), 0.0, 1e9),
             ("bump_az", self.bump_az, -10.0, 10.0),
@@ -318,6 +343,19 @@ impl Scenario {
             if v < 0.0 {
                 return Err(format!("sim key `{k}`: {v} must be ≥ 0").into());
             }
+        }
+        if let Some(d) = &self.date {
+            let d = crate::field::Date::parse(d).map_err(|e| format!("sim key `date`: {e}"))?;
+            let (first, last) = crate::field::Date::validity();
+            if d < first || d > last {
+                return Err(format!(
+                    "sim key `date`: {d} is outside the World Magnetic Model's {first} to {last}"
+                )
+                .into());
+            }
+        }
+        if self.field == crate::field::FieldKind::Earth && self.lon.is_none() {
+            return Err("sim key `field`: earth needs the site's longitude, lon=…".into());
         }
         if let Some(m) = self.mag_oe {
             if m < 0.0 {

@@ -168,6 +168,46 @@ fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     StandardNormal.sample(rng)
 }
 
+/// The gyro's magnetic drift as a rate vector in ENU, rad/s (S times the field):
+/// a random horizontal field of σ `mag_oe` (the profile's by default) on a
+/// vehicle; the World Magnetic Model's field plus a drawn anomaly with
+/// `field = earth`. The vertical is a typical mid-latitude 0.45 Oe on a vehicle,
+/// the model's own with `earth` (it does not reach a horizontal SA).
+fn magnetic_rate_enu(
+    sc: &Scenario,
+    prof: &Profile,
+    lat_deg: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vector3<f64> {
+    let s_rad = deg_h_to_rad_s(prof.mag_sens_deg_h_per_oe);
+    let earth = match (sc.field, sc.lon) {
+        (crate::field::FieldKind::Earth, Some(lon)) => {
+            let date = sc
+                .date
+                .as_deref()
+                .and_then(|d| crate::field::Date::parse(d).ok())
+                .unwrap_or_else(crate::field::Date::today);
+            crate::field::site_field(lat_deg, lon, 0.0, date).ok()
+        }
+        _ => None,
+    };
+    match earth {
+        Some(f) => Vector3::new(
+            s_rad * (f.east_oe + sc.anomaly_oe * gauss(rng)),
+            s_rad * (f.north_oe + sc.anomaly_oe * gauss(rng)),
+            -s_rad * f.down_oe,
+        ),
+        None => {
+            let mag_sigma = sc.mag_oe.unwrap_or(prof.mag_field_oe);
+            Vector3::new(
+                s_rad * mag_sigma * gauss(rng),
+                s_rad * mag_sigma * gauss(rng),
+                s_rad * 0.45,
+            )
+        }
+    }
+}
+
 impl SimUnit {
     /// A unit for `sc` at latitude `lat_deg` (used when the scenario names none),
     /// powered up at device time 0.
@@ -183,14 +223,7 @@ impl SimUnit {
                 arcsec_to_rad(prof.platform_index_arcsec) * rng.gen_range(-1.0..=1.0);
             encoder_err_rad[i] = arcsec_to_rad(prof.platform_sigma_arcsec) * gauss(&mut rng);
         }
-        let mag_sigma = sc.mag_oe.unwrap_or(prof.mag_field_oe);
-        let s_rad = deg_h_to_rad_s(prof.mag_sens_deg_h_per_oe);
-        // Horizontal components random, vertical a typical mid-latitude 0.45 Oe.
-        let mag_rate_enu = Vector3::new(
-            s_rad * mag_sigma * gauss(&mut rng),
-            s_rad * mag_sigma * gauss(&mut rng),
-            s_rad * 0.45,
-        );
+        let mag_rate_enu = magnetic_rate_enu(sc, &prof, lat_deg, &mut rng);
         let k = Constants {
             index_err_rad,
             encoder_err_rad,

@@ -132,6 +132,17 @@ pub struct Plan {
     /// Dwell repeats after motion (default 0).
     #[serde(default)]
     pub retry_on_motion: Option<u32>,
+    /// The magnetic field the unit stands in: `vehicle` (the default) or `earth`
+    /// (the World Magnetic Model's at each station, which needs its `lon`).
+    #[serde(default)]
+    pub field: Option<String>,
+    /// `earth`'s anomaly allowance, Oe, 1σ per horizontal component (default 0.1).
+    #[serde(default)]
+    pub field_anomaly_oe: Option<f64>,
+    /// The date the field model is taken at, YYYY-MM-DD (default: the day of each
+    /// measurement, UTC).
+    #[serde(default)]
+    pub field_date: Option<String>,
     /// What a failed measurement does: `stop` (default), `skip`, `retry:N`.
     pub on_failure: Option<String>,
     /// The stations, in order.

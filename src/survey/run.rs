@@ -140,6 +140,8 @@ struct Setup {
     profile: Profile,
     grid: crate::geodesy::GridSpec,
     on_failure: OnFailure,
+    /// The field the unit stands in (`field`, `field_anomaly_oe`).
+    field: crate::field::Field,
 }
 
 fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
@@ -182,6 +184,29 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         .map_err(|e| u(format!("heading_check: {e}")))?;
     let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
     let on_failure = OnFailure::parse(plan.on_failure.as_deref().unwrap_or("stop")).map_err(u)?;
+    let field = crate::field::Field {
+        kind: plan
+            .field
+            .as_deref()
+            .unwrap_or("vehicle")
+            .parse()
+            .map_err(|e| u(format!("field: {e}")))?,
+        anomaly_oe: plan.field_anomaly_oe.unwrap_or(crate::field::DEFAULT_ANOMALY_OE),
+        date: match plan.field_date.as_deref() {
+            Some(d) => crate::field::Date::parse(d).map_err(|e| u(format!("field_date: {e}")))?,
+            None => crate::field::Date::today(),
+        },
+        ..crate::field::Field::vehicle()
+    };
+    field.validate().map_err(|e| u(format!("field_anomaly_oe: {e}")))?;
+    if field.kind == crate::field::FieldKind::Earth {
+        if let Some(st) = plan.station.iter().find(|s| s.lon.is_none() && opts.gnss.is_none()) {
+            return Err(u(format!(
+                "station `{}`: field = \"earth\" needs the station's lon (or a --gnss receiver) for the World Magnetic Model",
+                st.id
+            )));
+        }
+    }
     if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
         return Err(u(format!("station `{}` has no lat and no --gnss receiver is given", s.id)));
     }
@@ -203,6 +228,7 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         profile,
         grid,
         on_failure,
+        field,
     };
     // A target out of reach at a station whose latitude is known is found before
     // the unit is touched.
@@ -211,7 +237,9 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
             let lat =
                 Latitude::from_deg(lat).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
             let profile = s.profile_with(st.lat_sigma_arcsec).map_err(u)?;
-            s.job_at(lat, profile).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
+            let lon = st.lon.map(crate::site::Longitude::from_deg).transpose();
+            let lon = lon.map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
+            s.job_at(lat, lon, profile).map_err(|e| u(format!("station `{}`: {e}", st.id)))?;
         }
     }
     Ok(s)
@@ -230,7 +258,12 @@ impl Setup {
     /// The job of a measurement at latitude `lat` with the a priori figures of
     /// `profile` (the plan's, with the station's latitude σ). A plan's error names
     /// its key.
-    fn job_at(&self, lat: Latitude, profile: Profile) -> Result<Job, String> {
+    fn job_at(
+        &self,
+        lat: Latitude,
+        lon: Option<crate::site::Longitude>,
+        profile: Profile,
+    ) -> Result<Job, String> {
         let (timing, until) = match self.target_deg {
             None => (Timing::seed(self.preliminary_s), Until::Dwell { dwell_s: self.dwell_s }),
             Some(target_deg) => (
@@ -246,7 +279,8 @@ impl Setup {
             timing: Timing { check: self.check, ..timing },
             until,
             retry_on_motion: self.plan.retry_on_motion.unwrap_or(0),
-            ..JobSpec::new(Site::at(lat), self.scheme, profile)
+            field: self.field.clone(),
+            ..JobSpec::new(Site { lon, ..Site::at(lat) }, self.scheme, profile)
         })
         .map_err(|e| match e {
             JobError::Target(_) => format!("target_p90: {e}"),
@@ -374,8 +408,10 @@ fn measure_one(
     // A simulated unit gets its own seed per station and repeat, as a real setup
     // gets its own noise: distinct for every (station, repeat) of one seed.
     let port = s.port.reseeded(|seed| run_seed(seed, si, r));
+    let lon = position.lon_deg.map(crate::site::Longitude::from_deg).transpose();
+    let lon = lon.map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
     let job = s
-        .job_at(position.lat, profile)
+        .job_at(position.lat, lon, profile)
         .map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
     let how = match job.stop() {
         Some(rule) => format!(
@@ -390,6 +426,7 @@ fn measure_one(
     hooks.say(&format!("station {} repeat {r} of {}: measuring{how}", st.id, st.repeats));
     let mut attempts = 0;
     loop {
+        let port = port.clone().in_field(job.field(), job.site().lon);
         let mut dev = hooks.open(&port, position.lat, s.plan.baud.unwrap_or(115_200))?;
         let mut progress = hooks.progress(&job);
         let run = Sequencer::new(&mut dev, job.clone()).run(&port.to_string(), progress.as_mut());

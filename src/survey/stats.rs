@@ -39,6 +39,25 @@ pub struct StationStats {
     pub lines: Vec<LineStats>,
     /// Where the station is (its first measurement's position), WGS-84.
     pub position: Option<Position>,
+    /// The declination at the station (its first measurement's), the mean
+    /// magnetic azimuth and the grid–magnetic angle, where the longitude is known.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub magnetic: Option<StationMagnetic>,
+}
+
+/// The station's magnetic figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct StationMagnetic {
+    /// The model and date, e.g. `WMM2025 2026-12-22`.
+    pub model: String,
+    /// Declination, east positive, °, and its 1σ (the model's).
+    pub declination_deg: f64,
+    /// Its 1σ, °.
+    pub declination_sigma_deg: f64,
+    /// Mean magnetic azimuth of the reference axis (mean true − declination), °.
+    pub mean_magnetic_azimuth_deg: f64,
+    /// Grid–magnetic angle (declination − convergence), °, where a grid is known.
+    pub grid_magnetic_angle_deg: Option<f64>,
 }
 
 /// A line's azimuths: the station's mean azimuth of the reference axis plus the
@@ -143,6 +162,16 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
                 known_azimuth_deg: known,
                 instrument_constant_deg: known.map(|k| d(k, mean)),
                 position: Some(first.position.clone()),
+                magnetic: first.measurement.magnetic.as_ref().map(|g| StationMagnetic {
+                    model: format!("{} {}", g.model, g.date),
+                    declination_deg: g.declination_deg,
+                    declination_sigma_deg: g.declination_sigma_deg,
+                    mean_magnetic_azimuth_deg: wrap_deg_360(mean - g.declination_deg),
+                    grid_magnetic_angle_deg: first
+                        .grid
+                        .as_ref()
+                        .map(|gp| g.declination_deg - gp.convergence_deg),
+                }),
                 lines: first
                     .lines
                     .iter()
@@ -196,6 +225,18 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
                 g.convergence_deg,
                 g.easting_m,
                 g.northing_m
+            ));
+        }
+        if let Some(g) = &x.magnetic {
+            s.push_str(&format!(
+                "  magnetic      {}\n  declination   {:+.2}° ± {:.2}° ({}){}\n",
+                f(g.mean_magnetic_azimuth_deg),
+                g.declination_deg,
+                g.declination_sigma_deg,
+                g.model,
+                g.grid_magnetic_angle_deg
+                    .map(|a| format!("\n  grid–magnetic angle {a:+.2}°"))
+                    .unwrap_or_default()
             ));
         }
         for l in &x.lines {
@@ -306,10 +347,14 @@ pub fn entry(
     repeat: u32,
     position: Position,
     grid: GridSpec,
-    m: Measurement,
+    mut m: Measurement,
 ) -> Entry {
     let h = position.height_m.unwrap_or(0.0);
     let gp = position.lon_deg.and_then(|lon| to_grid_spec(&grid, position.lat.deg(), lon, h).ok());
+    // The grid–magnetic angle, which crews set a compass or an aiming circle by.
+    if let (Some(g), Some(mag)) = (&gp, m.magnetic.as_mut()) {
+        mag.grid_magnetic_angle_deg = Some(mag.declination_deg - g.convergence_deg);
+    }
     Entry {
         schema: ENTRY_SCHEMA.into(),
         id: format!("{}#{repeat}@{}", station.id, m.started_utc),
@@ -348,6 +393,7 @@ mod tests {
             instrument_constant_deg: None,
             lines: vec![],
             position: None,
+            magnetic: None,
         };
         let text = report_csv(&[st]);
         let mut r = csv::Reader::from_reader(text.as_bytes());

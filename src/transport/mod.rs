@@ -270,6 +270,38 @@ impl PortAddress {
         }
     }
 
+    /// A simulated unit whose scenario names no field of its own (no `field`,
+    /// `lon` or `mag_oe`) is put in the host's: with `--field earth`, the model's
+    /// field at the host's longitude and date, with the host's anomaly allowance
+    /// as the σ of its drawn anomaly. Any other address is returned as it is.
+    pub fn in_field(
+        self,
+        field: &crate::field::Field,
+        lon: Option<crate::site::Longitude>,
+    ) -> PortAddress {
+        match self {
+            #[cfg(feature = "sim")]
+            PortAddress::Sim(mut sc) => {
+                let silent = sc.field == crate::field::FieldKind::Vehicle
+                    && sc.lon.is_none()
+                    && sc.mag_oe.is_none();
+                if silent && field.kind == crate::field::FieldKind::Earth {
+                    if let Some(lon) = lon {
+                        sc.field = crate::field::FieldKind::Earth;
+                        sc.lon = Some(lon.deg());
+                        sc.date = sc.date.or_else(|| Some(field.date.to_string()));
+                        sc.anomaly_oe = field.anomaly_oe;
+                    }
+                }
+                PortAddress::Sim(sc)
+            }
+            other => {
+                let _ = (field, lon);
+                other
+            }
+        }
+    }
+
     /// A simulated unit with its seed replaced by `seed(old)` (each survey station
     /// and repeat gets its own noise, as a real setup does); any other address is
     /// returned as it is.

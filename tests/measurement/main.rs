@@ -7,6 +7,7 @@
 mod common;
 
 mod characterise;
+mod magnetic;
 mod measure;
 mod replay_golden;
 mod sim_firmware;

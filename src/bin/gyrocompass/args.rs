@@ -5,9 +5,10 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 
+use gyrocompass::field::FieldKind;
 use gyrocompass::job::Until;
 use gyrocompass::scheme::{CheckDwell, Timing, FAST_PRELIMINARY_S, SEED_PRELIMINARY_S};
-use gyrocompass::site::{Latitude, Site, SiteError};
+use gyrocompass::site::{Latitude, Longitude, Site, SiteError};
 use gyrocompass::solve::{Method, TrendMode};
 use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
 use gyrocompass::units::AngleUnit;
@@ -258,6 +259,59 @@ impl TargetArgs {
     }
 }
 
+/// The site's longitude and the magnetic field the unit stands in.
+#[derive(Args, Clone, Debug)]
+pub struct FieldArgs {
+    /// Site longitude, east positive (37.6, 37.6E, 122.4W, 37°36′E): gives the
+    /// magnetic declination and azimuth, and `--field earth` its model field
+    #[arg(long, env = "GYROCOMPASS_LON", allow_negative_numbers = true, value_parser = parse_lon)]
+    pub lon: Option<Longitude>,
+    /// The magnetic field: vehicle (on or beside a vehicle: the profile's
+    /// 0.8 Oe) or earth (on its own, away from vehicles and iron: the World
+    /// Magnetic Model's field at --lon and --date, plus --field-anomaly)
+    #[arg(long, env = "GYROCOMPASS_FIELD", default_value = "vehicle", value_parser = parse_field_kind)]
+    pub field: FieldKind,
+    /// `--field earth`'s allowance for crustal fields and nearby iron, Oe, 1σ per
+    /// horizontal component
+    #[arg(long = "field-anomaly", value_name = "OE", default_value_t = gyrocompass::field::DEFAULT_ANOMALY_OE)]
+    pub field_anomaly: f64,
+    /// The field model's date, YYYY-MM-DD [default: today, UTC]
+    #[arg(long, value_parser = parse_date)]
+    pub date: Option<gyrocompass::field::Date>,
+    /// Height above the WGS-84 ellipsoid for the field model, m
+    #[arg(long = "height", value_name = "M", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub height_m: f64,
+}
+
+impl FieldArgs {
+    /// The field these flags name.
+    pub fn field(&self) -> gyrocompass::field::Field {
+        gyrocompass::field::Field {
+            kind: self.field,
+            anomaly_oe: self.field_anomaly,
+            date: self.date.unwrap_or_else(gyrocompass::field::Date::today),
+            height_m: self.height_m,
+        }
+    }
+
+    /// A site with this longitude.
+    pub fn site(&self, site: Site) -> Site {
+        Site { lon: self.lon, ..site }
+    }
+}
+
+pub fn parse_lon(s: &str) -> Result<Longitude, SiteError> {
+    s.parse()
+}
+
+pub fn parse_field_kind(s: &str) -> Result<FieldKind, gyrocompass::field::FieldError> {
+    s.parse()
+}
+
+pub fn parse_date(s: &str) -> Result<gyrocompass::field::Date, gyrocompass::field::FieldError> {
+    s.parse()
+}
+
 /// A job that cannot be run, as a usage error naming the flag it is about.
 pub fn job_error(e: gyrocompass::job::JobError) -> anyhow::Error {
     use gyrocompass::job::JobError;
@@ -266,7 +320,8 @@ pub fn job_error(e: gyrocompass::job::JobError) -> anyhow::Error {
         JobError::MaxTime(_) => usage(format!("--max-time: {e}")),
         JobError::LatAutoScheme => usage(format!("--lat auto: {e} (--scheme multi)")),
         JobError::LatAutoUntil => usage(format!("--lat auto with --target or --max-time: {e}")),
-        JobError::Timing(_) | JobError::Budget(_) => usage(e),
+        JobError::Timing(_) | JobError::Budget(_) | JobError::Field(_) => usage(e),
+        JobError::FieldLatAuto => usage(format!("--lat auto with --field earth: {e}")),
     }
 }
 

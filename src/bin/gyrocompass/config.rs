@@ -26,16 +26,22 @@ pub struct Config {
     pub profile: Option<String>,
     /// `GYROCOMPASS_SCHEME`: the measurement scheme.
     pub scheme: Option<String>,
+    /// `GYROCOMPASS_LON`: the site longitude (a number, or text such as "37.6E").
+    pub lon: Option<toml::Value>,
+    /// `GYROCOMPASS_FIELD`: the magnetic field, "vehicle" or "earth".
+    pub field: Option<String>,
 }
 
 /// The environment variables the file provides defaults for.
-pub const VARS: [&str; 6] = [
+pub const VARS: [&str; 8] = [
     "GYROCOMPASS_PORT",
     "GYROCOMPASS_BAUD",
     "GYROCOMPASS_LAT",
     "GYROCOMPASS_UNITS",
     "GYROCOMPASS_PROFILE",
     "GYROCOMPASS_SCHEME",
+    "GYROCOMPASS_LON",
+    "GYROCOMPASS_FIELD",
 ];
 
 /// The config file to read: (path, whether it was named explicitly).
@@ -79,23 +85,38 @@ pub fn apply(args: &[String]) -> Result<Option<PathBuf>, String> {
     };
     let c: Config = toml::from_str(&text).map_err(|e| {
         format!(
-            "config {}: {} (keys: port, baud, lat, units, profile, scheme)",
+            "config {}: {} (keys: port, baud, lat, lon, field, units, profile, scheme)",
             p.display(),
             e.message()
         )
     })?;
-    let lat = match &c.lat {
-        None => None,
-        Some(toml::Value::Float(x)) => Some(x.to_string()),
-        Some(toml::Value::Integer(x)) => Some(x.to_string()),
-        Some(toml::Value::String(s)) => Some(s.clone()),
-        Some(_) => {
-            return Err(format!(
-                "config {}: `lat` must be a number or a string such as \"55.7N\"",
-                p.display()
-            ))
-        }
+    let coordinate = |key: &str, v: &Option<toml::Value>, example: &str| match v {
+        None => Ok(None),
+        Some(toml::Value::Float(x)) => Ok(Some(x.to_string())),
+        Some(toml::Value::Integer(x)) => Ok(Some(x.to_string())),
+        Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+        Some(_) => Err(format!(
+            "config {}: `{key}` must be a number or a string such as \"{example}\"",
+            p.display()
+        )),
     };
+    let lat = coordinate("lat", &c.lat, "55.7N")?;
+    let lon = coordinate("lon", &c.lon, "37.6E")?;
+    // As the latitude: a file's value is judged here, where its error can name the key.
+    let given = |flag: &str, var: &str| {
+        args.iter().any(|a| a == flag || a.starts_with(&format!("{flag}=")))
+            || std::env::var_os(var).is_some()
+    };
+    if let (Some(l), false) = (&lon, given("--lon", "GYROCOMPASS_LON")) {
+        if let Err(e) = l.parse::<gyrocompass::site::Longitude>() {
+            return Err(format!("config {}: lon = {l}: {e}", p.display()));
+        }
+    }
+    if let (Some(f), false) = (&c.field, given("--field", "GYROCOMPASS_FIELD")) {
+        if let Err(e) = f.parse::<gyrocompass::field::FieldKind>() {
+            return Err(format!("config {}: field = {f}: {e}", p.display()));
+        }
+    }
     // A latitude the command will take from the file is judged here, so that its
     // error names the file and the key, not `--lat` (unless `--lat` is given, or
     // the environment sets it).
@@ -115,6 +136,8 @@ pub fn apply(args: &[String]) -> Result<Option<PathBuf>, String> {
         c.units.map(|u| u.join(",")),
         c.profile,
         c.scheme,
+        lon,
+        c.field,
     ];
     for (var, v) in VARS.iter().zip(values) {
         if let Some(v) = v {

@@ -153,7 +153,7 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
         v.join("  ")
     };
     let mut s = format!(
-        "azimuth   {}\n          {} (1σ);  {} (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}  scheme {}  profile {}  device {} {}{}\n",
+        "azimuth   {}\n          {} (1σ);  {} (p = 0.9)\npitch     {:+.4}° ± {:.2}″ (1σ)\nroll      {:+.4}° ± {:.2}″ (1σ)\nlatitude  {}  scheme {}  profile {}\ndevice    {} {}{}\n",
         az.join("   "),
         bar(m.azimuth.sigma_deg),
         bar(m.azimuth.p90_deg.unwrap_or(f64::NAN)),
@@ -175,6 +175,19 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
         m.device.serial,
         if m.device.simulated { " (SIMULATED)" } else { "" },
     );
+    if let Some(g) = &m.magnetic {
+        s.push_str(&format!(
+            "magnetic  azimuth {:.2}° ± {:.2}° (1σ), declination {:+.2}° ± {:.2}°\n          {} on {}; the budget's field: {} ({:.3} Oe 1σ per axis)\n",
+            g.magnetic_azimuth_deg,
+            g.magnetic_azimuth_sigma_deg,
+            g.declination_deg,
+            g.declination_sigma_deg,
+            g.model,
+            g.date,
+            g.field,
+            g.budget_field_oe,
+        ));
+    }
     for w in &m.warnings {
         s.push_str(&format!("warning: {w}\n"));
     }

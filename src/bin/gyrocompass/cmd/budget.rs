@@ -62,6 +62,11 @@ pub struct Args {
     #[arg(long, default_value_t = 0.82)]
     pub pulse: f64,
     #[command(flatten)]
+    pub site: FieldArgs,
+    /// The p90 bound the field comparison's time to target is for.
+    #[arg(long, value_name = "ANGLE", default_value = "10′", value_parser = parse_angle)]
+    pub target: f64,
+    #[command(flatten)]
     pub out: OutputArgs,
 }
 
@@ -85,6 +90,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         out,
         profile_file,
         list_params,
+        site,
+        target,
     } = a;
     let json = out.json();
     let mut prof = host_profile(profile.as_deref(), "dup4", profile_file.as_deref())?;
@@ -123,6 +130,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     let scheme = Scheme::parse(&scheme).map_err(usage)?;
+    let vehicle_oe = prof.mag_field_oe;
+    let field = site.field();
+    let site_field = field.at(lat.deg(), site.lon.map(|l| l.deg())).map_err(usage)?;
+    prof.mag_field_oe = field.budget_oe(vehicle_oe, site_field.as_ref()).map_err(usage)?;
+    let fields =
+        compare_fields(&prof, vehicle_oe, lat, scheme, target, &field, site_field.as_ref());
     let b = match model {
         BudgetModel::Paper => solve::paper_budget(&prof, lat)?,
         BudgetModel::Sensitivity => solve::a_priori_budget(
@@ -141,10 +154,87 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "profile": prof,
             "scheme": scheme.name(),
             "dwell_s": dwell_s,
+            "field": field.kind.name(),
+            "site_field": site_field,
+            "fields": fields,
         });
         print_json(&v)?;
     } else {
-        print_stdout(&budget_table(&b, lat.deg(), &prof, &scheme.name(), dwell_s));
+        let mut t = budget_table(&b, lat.deg(), &prof, &scheme.name(), dwell_s);
+        if !fields.is_empty() {
+            t.push_str(&format!(
+                "\n\nthe field, side by side ({}, fast timing, to p90 ≤ {:.2}′):\n{:<8} {:>9} {:>11} {:>12}\n",
+                scheme.name(),
+                target * 60.0,
+                "field",
+                "field σ",
+                "magnetic",
+                "device time"
+            ));
+            for f in &fields {
+                t.push_str(&format!(
+                    "{:<8} {:>6.3} Oe {:>10.2}′ {:>12}\n",
+                    f["field"].as_str().unwrap_or(""),
+                    f["field_oe"].as_f64().unwrap_or(f64::NAN),
+                    f["magnetic_sigma_deg"].as_f64().unwrap_or(f64::NAN) * 60.0,
+                    f["device_time_s"]
+                        .as_f64()
+                        .map_or("out of reach".to_string(), |x| format!("{:.1} min", x / 60.0)),
+                ));
+            }
+            t = t.trim_end().to_string();
+        }
+        print_stdout(&t);
     }
     Ok(())
+}
+
+/// With the site's field known (its longitude given), the magnetic term and the
+/// time to the target for both fields, side by side: what a tripod buys.
+fn compare_fields(
+    prof: &gyrocompass::profile::Profile,
+    vehicle_oe: f64,
+    lat: gyrocompass::site::Latitude,
+    scheme: Scheme,
+    target_deg: f64,
+    field: &gyrocompass::field::Field,
+    site_field: Option<&gyrocompass::field::SiteField>,
+) -> Vec<serde_json::Value> {
+    use gyrocompass::field::{Field, FieldKind};
+    let Some(site_field) = site_field else { return vec![] };
+    let timing = gyrocompass::scheme::Timing::fast(gyrocompass::scheme::FAST_PRELIMINARY_S);
+    let q = gyrocompass::units::arcsec_to_rad(gyrocompass::solve::target::NOMINAL_PULSE_ARCSEC);
+    [FieldKind::Vehicle, FieldKind::Earth]
+        .into_iter()
+        .map(|kind| {
+            let f = Field { kind, ..field.clone() };
+            let mut p = prof.clone();
+            p.mag_field_oe = f.budget_oe(vehicle_oe, Some(site_field)).unwrap_or(vehicle_oe);
+            let plan = solve::target::dwell_for_target(
+                &p,
+                lat,
+                scheme,
+                target_deg,
+                solve::target::Confidence::P90,
+                q,
+                &timing,
+            );
+            let (dwell, device, mag) = match &plan {
+                Ok((d, b)) => (
+                    Some(*d),
+                    Some(solve::target::expected_device_time_s(scheme, *d, &timing)),
+                    b.terms.iter().find(|t| t.name == solve::Term::Magnetic).map(|t| t.sigma_deg),
+                ),
+                Err(_) => (None, None, None),
+            };
+            serde_json::json!({
+                "field": kind.name(),
+                "field_oe": p.mag_field_oe,
+                "magnetic_sigma_deg": mag,
+                "dwell_s": dwell,
+                "device_time_s": device,
+                "error": plan.err().map(|e| e.to_string()),
+            })
+        })
+        .collect()
 }

@@ -23,6 +23,8 @@ pub struct Args {
     #[arg(long, env = "GYROCOMPASS_LAT", allow_negative_numbers = true, value_parser = parse_latitude)]
     pub lat: LatArg,
     #[command(flatten)]
+    pub site: FieldArgs,
+    #[command(flatten)]
     pub port: PortArgs,
     /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
     #[arg(long, env = "GYROCOMPASS_SCHEME", default_value = "classic")]
@@ -150,7 +152,8 @@ pub fn job(a: &Args) -> anyhow::Result<Job> {
         solve: SolveOptions { method: a.method, trend: a.trend, ..SolveOptions::default() },
         retry_on_motion: a.retry_on_motion,
         return_home: !a.no_return,
-        ..JobSpec::new(a.lat.site(), scheme, profile)
+        field: a.site.field(),
+        ..JobSpec::new(a.site.site(a.lat.site()), scheme, profile)
     })
     .map_err(job_error)
 }
@@ -212,7 +215,11 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     if let Some(d) = &a.plot {
         plot_dir(d).map_err(usage)?;
     }
-    let mut dev = open_device(&a.port, Some(a.lat.lat), "measure")?;
+    let port = PortArgs {
+        port: a.port.port.clone().in_field(job.field(), job.site().lon),
+        ..a.port.clone()
+    };
+    let mut dev = open_device(&port, Some(a.lat.lat), "measure")?;
     let fine = gyrocompass::scheme::plan(job.scheme(), 0, dwell_s).len();
     let mut bar = ProgressBar::for_measurement(
         crate::output::bar_allowed(),

@@ -75,6 +75,8 @@ pub struct Args {
     #[arg(long = "heading-check", value_name = "auto|DURATION|0", default_value = "auto", value_parser = parse_check_dwell)]
     pub heading_check: gyrocompass::scheme::CheckDwell,
     #[command(flatten)]
+    pub site: FieldArgs,
+    #[command(flatten)]
     pub out: OutputArgs,
 }
 
@@ -141,6 +143,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         timing,
         bytes,
         heading_check,
+        site,
     } = a;
     let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
@@ -174,6 +177,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         host_profile,
         timing: Timing { check: heading_check, ..timing_of(timing, target.is_some(), None) },
         bytes,
+        field: site.field(),
+        lon: site.lon,
     };
     let bar = crate::output::bar_allowed()
         .then(|| indicatif::ProgressBar::new((plan.configs.len() * n) as u64));

@@ -4,6 +4,7 @@
 
 use clap::Args as ClapArgs;
 
+use gyrocompass::field::FieldKind;
 use gyrocompass::job::{Job, JobSpec};
 use gyrocompass::scheme::Scheme;
 use gyrocompass::site::{Latitude, Site};
@@ -36,6 +37,8 @@ pub struct Args {
     #[arg(long, default_value = "classic,symmetric,multi")]
     pub scheme: String,
     #[command(flatten)]
+    pub site: FieldArgs,
+    #[command(flatten)]
     pub out: OutputArgs,
 }
 
@@ -50,23 +53,44 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.scheme
         )));
     }
+    // With the longitude known, both fields side by side (the one asked for
+    // first), so a crew sees what standing clear of the vehicle buys.
+    let other = match a.site.field {
+        FieldKind::Vehicle => FieldKind::Earth,
+        FieldKind::Earth => FieldKind::Vehicle,
+    };
+    let mut fields = vec![a.site.field];
+    if a.site.lon.is_some() {
+        fields.push(other);
+    }
     for name in a.scheme.split(',').map(str::trim).filter(|s| !s.is_empty()) {
         let scheme = Scheme::parse(name).map_err(usage)?;
-        // The job `measure` would run with these flags, planned as it plans it.
-        let chosen = Job::new(JobSpec {
-            timing: timing.clone(),
-            until: a.until.until(a.dwell_s),
-            ..JobSpec::new(Site::at(a.lat), scheme, profile.clone())
-        });
-        rows.push(match chosen {
-            Ok(job) => row(&job),
-            Err(e) => serde_json::json!({"scheme": scheme.name(), "error": e.to_string()}),
-        });
+        for &kind in &fields {
+            // The job `measure` would run with these flags, planned as it plans it.
+            let chosen = Job::new(JobSpec {
+                timing: timing.clone(),
+                until: a.until.until(a.dwell_s),
+                field: gyrocompass::field::Field { kind, ..a.site.field() },
+                ..JobSpec::new(a.site.site(Site::at(a.lat)), scheme, profile.clone())
+            });
+            let mut r = match chosen {
+                Ok(job) => row(&job),
+                Err(e) => {
+                    serde_json::json!({"scheme": scheme.name(), "field": kind.name(), "error": e.to_string()})
+                }
+            };
+            if kind != a.site.field {
+                // The comparison: its failure is no reason to fail the plan asked for.
+                r["comparison"] = true.into();
+            }
+            rows.push(r);
+        }
     }
     // Nothing to plan is an error, as `measure --target` makes it: a script that
     // asks `plan` first learns it from the exit code.
-    if !rows.is_empty() && rows.iter().all(|r| r["error"].is_string()) {
-        let mut why: Vec<&str> = rows.iter().filter_map(|r| r["error"].as_str()).collect();
+    let asked: Vec<&serde_json::Value> = rows.iter().filter(|r| r["comparison"] != true).collect();
+    if !asked.is_empty() && asked.iter().all(|r| r["error"].is_string()) {
+        let mut why: Vec<&str> = asked.iter().filter_map(|r| r["error"].as_str()).collect();
         why.dedup();
         let flag = match (a.until.target, a.until.max_time_s) {
             (Some(_), _) => "--target",
@@ -79,6 +103,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "schema": "gyrocompass/plan/v1",
             "latitude_deg": a.lat.deg(),
+            "longitude_deg": a.site.lon.map(|l| l.deg()),
             "profile": profile.name,
             "target_deg": a.until.target,
             "max_time_s": a.until.max_time_s,
@@ -105,6 +130,10 @@ fn row(job: &Job) -> serde_json::Value {
             "dwell_s": p.dwell_s,
         })).collect::<Vec<_>>(),
         "device_time_s": job.expected_device_time_s(),
+        "field": job.field().kind.name(),
+        "field_oe": job.profile().mag_field_oe,
+        "magnetic_sigma_deg": b.and_then(|b| b.terms.iter().find(|t| t.name == gyrocompass::solve::Term::Magnetic)).map(|t| t.sigma_deg),
+        "declination_deg": job.site_field().map(|f| f.declination_deg),
         "sigma_deg": b.map(|b| b.sigma_deg),
         "p90_deg": b.map(|b| b.p90_deg),
     })
@@ -117,18 +146,24 @@ fn text(
     a: &Args,
     timing: &gyrocompass::scheme::Timing,
 ) -> String {
-    let mut s = format!(
-        "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)\n",
-        profile,
-        a.lat.deg()
+    let mut s = wrap(
+        &format!(
+            "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)",
+            profile,
+            a.lat.deg()
+        ),
+        80,
+        0,
     );
     s.push_str(&format!(
-        "{:<10} {:>9} {:>12} {:>9} {:>9}  dwells\n",
-        "scheme", "dwell", "device time", "σ", "p90"
+        "{:<10} {:<8} {:>7} {:>12} {:>8} {:>8} {:>9}\n",
+        "scheme", "field", "dwell", "device time", "σ", "p90", "magnetic"
     ));
     for r in rows {
+        let (scheme, field) =
+            (r["scheme"].as_str().unwrap_or(""), r["field"].as_str().unwrap_or(""));
         if let Some(e) = r["error"].as_str() {
-            s.push_str(&format!("{:<10} {e}\n", r["scheme"].as_str().unwrap_or("")));
+            s.push_str(&wrap(&format!("{scheme:<10} {field:<8} {e}"), 80, 20));
             continue;
         }
         let dwells: Vec<String> = r["dwells"]
@@ -147,20 +182,58 @@ fn text(
             })
             .unwrap_or_default();
         s.push_str(&format!(
-            "{:<10} {:>7.0} s {:>8.1} min {:>7.2}′ {:>7.2}′  {}\n",
-            r["scheme"].as_str().unwrap_or(""),
+            "{scheme:<10} {field:<8} {:>5.0} s {:>8.1} min {:>7.2}′ {:>7.2}′ {:>8.2}′\n",
             r["dwell_s"].as_f64().unwrap_or(0.0),
             r["device_time_s"].as_f64().unwrap_or(0.0) / 60.0,
             r["sigma_deg"].as_f64().unwrap_or(0.0) * 60.0,
             r["p90_deg"].as_f64().unwrap_or(0.0) * 60.0,
-            dwells.join(", ")
+            r["magnetic_sigma_deg"].as_f64().unwrap_or(0.0) * 60.0,
         ));
+        let lens: Vec<f64> = r["dwells"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|d| d["dwell_s"].as_f64()).collect())
+            .unwrap_or_default();
+        let listed = if dwells.len() > 4 && lens.windows(2).all(|w| w[0] == w[1]) {
+            format!(
+                "{} × {:.0} s, {} … {}",
+                dwells.len(),
+                lens[0],
+                dwells.first().map_or("", |d| d.as_str()),
+                dwells.last().map_or("", |d| d.as_str())
+            )
+        } else {
+            dwells.join(", ")
+        };
+        s.push_str(&wrap(&format!("  dwells: {listed}"), 80, 10));
     }
     let [p0, p1] = timing.preliminary_positions;
-    s.push_str(&format!(
-        "plus 2 preliminary dwells of {:.0} s at positions {p0} and {p1}; σ and p90 a priori (the profile's noise); device time with turns, from the first dwell's start to the last one's end{}",
+    s.push_str(&wrap(&format!(
+        "plus 2 preliminary dwells of {:.0} s at positions {p0} and {p1}; σ and p90 a priori (the profile's noise), magnetic: its 1σ term (field vehicle: the profile's {:.2} Oe per axis; earth: the model's east component and the anomaly allowance); device time with turns, from the first dwell's start to the last one's end{}",
         timing.preliminary_s,
+        a.site.field().budget_oe(0.8, None).unwrap_or(0.8),
         if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic), and the last ends when the measurement's own bound reaches the target" } else { "" }
-    ));
-    s
+    ), 80, 0));
+    s.trim_end().to_string()
+}
+
+/// A line broken at spaces into lines of at most `width` characters, the
+/// continuations indented by `indent`.
+pub fn wrap(text: &str, width: usize, indent: usize) -> String {
+    let mut out = String::new();
+    let lead = text.len() - text.trim_start_matches(' ').len();
+    let mut line = " ".repeat(lead);
+    for word in text[lead..].split(' ') {
+        let len = line.chars().count();
+        if len > indent.max(lead) && len + 1 + word.chars().count() > width {
+            out.push_str(line.trim_end());
+            out.push('\n');
+            line = " ".repeat(indent);
+        } else if !line.is_empty() && !line.ends_with(' ') {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    out.push_str(line.trim_end());
+    out.push('\n');
+    out
 }

@@ -1,0 +1,132 @@
+//! The site's magnetic field (`--field earth`): the model's field in the budget and
+//! in the simulated unit, the declination and the magnetic azimuth in the result,
+//! and the refusals when the model cannot be had.
+
+use std::process::Command;
+
+use gyrocompass::field::{Date, Field, FieldKind};
+use gyrocompass::montecarlo::{self, Config, Drift, Plan};
+use gyrocompass::scheme::{Scheme, Timing};
+use gyrocompass::site::{Latitude, Longitude};
+
+/// The command with none of the program's variables and no config file.
+fn gc(args: &[&str]) -> std::process::Output {
+    let mut c = Command::new(crate::common::bin());
+    for (v, _) in std::env::vars().filter(|(k, _)| k.starts_with("GYROCOMPASS_")) {
+        c.env_remove(v);
+    }
+    c.args(args).env("XDG_CONFIG_HOME", "/nonexistent").output().unwrap()
+}
+
+#[test]
+fn earth_needs_a_longitude_and_a_date_within_the_model_and_says_so_with_exit_2() {
+    let o =
+        gc(&["measure", "--lat", "55.7", "--port", "sim", "--field", "earth", "--dwell", "20s"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--lon"), "{err}");
+    let o =
+        gc(&["plan", "--lat", "55.7", "--lon", "37.6", "--field", "earth", "--date", "2031-01-01"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("validity"));
+    let o = gc(&["budget", "--lat", "55.7", "--lon", "200"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = gc(&["budget", "--lat", "55.7", "--field", "tripod"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("vehicle"));
+}
+
+#[test]
+fn a_measurement_with_a_longitude_reports_the_declination_and_the_magnetic_azimuth() {
+    let run = |field: &str| {
+        let o = gc(&[
+            "measure",
+            "--lat",
+            "55.7",
+            "--lon",
+            "37.6",
+            "--date",
+            "2026-12-22",
+            "--port",
+            "sim",
+            "--dwell",
+            "40s",
+            "--field",
+            field,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let (vehicle, earth) = (run("vehicle"), run("earth"));
+    for m in [&vehicle, &earth] {
+        let g = &m["magnetic"];
+        // WMM2025 at 55.7° N 37.6° E at the end of 2026: about 12.1° east.
+        let d = g["declination_deg"].as_f64().unwrap();
+        assert!((d - 12.13).abs() < 0.05, "{d}");
+        assert!(g["declination_sigma_deg"].as_f64().unwrap() > 0.1);
+        let az = m["azimuth"]["deg"].as_f64().unwrap();
+        let mag = g["magnetic_azimuth_deg"].as_f64().unwrap();
+        assert!(((az - d - mag).rem_euclid(360.0)).min((mag - az + d).rem_euclid(360.0)) < 1e-9);
+    }
+    assert_eq!(vehicle["magnetic"]["field"], "vehicle");
+    assert_eq!(earth["magnetic"]["field"], "earth");
+    // The simulated unit stood in the model's field (the host's, its scenario silent).
+    let sc = earth["device"]["scenario"].as_str().unwrap();
+    assert!(sc.contains("field=earth") && sc.contains("lon=37.6"), "{sc}");
+    // The magnetic term of the bar: 1.30′ on a vehicle, about 0.17′ standing clear.
+    let mag_term = |m: &serde_json::Value| {
+        m["budget"]["terms"].as_array().unwrap().iter().find(|t| t["name"] == "magnetic").unwrap()
+            ["sigma_deg"]
+            .as_f64()
+            .unwrap()
+            * 60.0
+    };
+    assert!(mag_term(&vehicle) > 1.0, "{}", mag_term(&vehicle));
+    assert!(mag_term(&earth) < 0.25 && mag_term(&earth) > 0.1, "{}", mag_term(&earth));
+    // The text names it too.
+    let o = gc(&[
+        "measure", "--lat", "55.7", "--lon", "37.6E", "--port", "sim", "--dwell", "20s",
+        "--format", "text",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("declination +12."), "{text}");
+}
+
+#[test]
+fn standing_clear_of_the_vehicle_the_bar_holds_and_a_target_run_is_shorter() {
+    // The Monte Carlo of the goal, small: the model's field and a drawn
+    // anomaly in every unit, the host budgeting the east component and the
+    // allowance. The bar must hold, and the run must be shorter than on a vehicle.
+    let cfg = Config {
+        profile: "dup4".into(),
+        lat: Latitude::from_deg(55.7).unwrap(),
+        scheme: Scheme::Classic,
+        drift: Drift::White,
+    };
+    let plan = |kind: FieldKind| Plan {
+        configs: vec![cfg.clone()],
+        n: 300,
+        seed: 3,
+        dwell_s: 230.0,
+        threads: 2,
+        fault: String::new(),
+        lat_error_deg: 0.0,
+        lat_auto: false,
+        target: Some((10.0 / 60.0, gyrocompass::solve::target::Confidence::P90)),
+        host_profile: None,
+        timing: Timing::fast(gyrocompass::scheme::FAST_PRELIMINARY_S),
+        bytes: false,
+        field: Field { kind, date: Date::parse("2026-12-22").unwrap(), ..Field::vehicle() },
+        lon: Some(Longitude::from_deg(37.6).unwrap()),
+    };
+    let earth = montecarlo::run(&plan(FieldKind::Earth), &|_, _| {}).unwrap().remove(0);
+    let vehicle = montecarlo::run(&plan(FieldKind::Vehicle), &|_, _| {}).unwrap().remove(0);
+    assert!((0.85..=0.95).contains(&earth.coverage_p90), "{}", earth.coverage_p90);
+    assert!(earth.dwell_s < vehicle.dwell_s, "{} {}", earth.dwell_s, vehicle.dwell_s);
+    assert!(
+        earth.device_time_s < vehicle.device_time_s - 8.0,
+        "{} against {}",
+        earth.device_time_s,
+        vehicle.device_time_s
+    );
+}
