@@ -140,6 +140,7 @@ pub mod job;
 pub mod link;
 #[cfg(feature = "sim")]
 pub mod montecarlo;
+pub mod nmea_out;
 #[cfg(feature = "plot")]
 pub mod plot;
 pub mod ports;

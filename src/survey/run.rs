@@ -57,6 +57,8 @@ pub trait Hooks {
     fn progress(&mut self, _job: &Job) -> Box<dyn crate::sequencer::Progress> {
         Box::new(NoProgress)
     }
+    /// A measurement is journalled (hand it on: `--nmea-out`); nothing by default.
+    fn measured(&mut self, _entry: &Entry) {}
 }
 
 /// Why a survey stopped.
@@ -436,6 +438,7 @@ fn measure_one(
                 let mut e = entry(st, r, position.clone(), s.grid, m);
                 e.units = s.plan.units.clone();
                 j.write(&e)?;
+                hooks.measured(&e);
                 let (az, p90) = (e.measurement.azimuth.deg, e.measurement.azimuth.p90_deg);
                 j.entries.push(e);
                 let mine: Vec<Entry> =

@@ -300,6 +300,12 @@ impl FieldArgs {
     }
 }
 
+pub fn parse_nmea_target(
+    s: &str,
+) -> Result<gyrocompass::nmea_out::Target, gyrocompass::error::InputError> {
+    s.parse()
+}
+
 pub fn parse_lon(s: &str) -> Result<Longitude, SiteError> {
     s.parse()
 }

@@ -75,6 +75,17 @@ pub struct Args {
     /// into this directory.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<PathBuf>,
+    /// Hand the result on as NMEA 0183 ($HEHDT and $PGYCA): serial:PATH[:BAUD],
+    /// udp:HOST:PORT or file:PATH (docs/output.md)
+    #[arg(long, value_name = "TARGET", value_parser = parse_nmea_target)]
+    pub nmea_out: Option<gyrocompass::nmea_out::Target>,
+}
+
+/// Send a result's sentences; a failure is a warning (the result is on stdout).
+pub fn send_nmea(t: &gyrocompass::nmea_out::Target, m: &gyrocompass::report::Measurement) {
+    if let Err(e) = gyrocompass::nmea_out::send(t, &gyrocompass::nmea_out::sentences(m)) {
+        say(format!("warning: --nmea-out: the result is on stdout, but it was not sent: {e}"));
+    }
 }
 
 /// A measurement that ran, before it is printed.
@@ -95,6 +106,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     match a.format.resolve(a.json) {
         Format::Text => print_stdout(&measurement_text(&m, &a.units)),
         _ => print_stdout(&line),
+    }
+    if let Some(t) = &a.nmea_out {
+        send_nmea(t, &m);
     }
     if let (Some(f), Some(path)) = (out_file.as_mut(), &a.output) {
         let repaired = gyrocompass::durable::append_record(f, &line).map_err(|e| {

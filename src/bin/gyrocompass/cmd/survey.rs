@@ -45,6 +45,10 @@ pub struct Args {
     /// speed factor.
     #[arg(long, default_value_t = 1.0, hide_short_help = true)]
     pub device_speed: f64,
+    /// Hand each measurement on as NMEA 0183 ($HEHDT and $PGYCA): serial:PATH[:BAUD],
+    /// udp:HOST:PORT or file:PATH (docs/output.md)
+    #[arg(long, value_name = "TARGET", value_parser = parse_nmea_target)]
+    pub nmea_out: Option<gyrocompass::nmea_out::Target>,
     #[command(subcommand)]
     pub report: Option<SurveyCmd>,
 }
@@ -114,6 +118,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             gnss_override,
             port,
             device_speed,
+            nmea_out,
             report: None,
         } => {
             if !(device_speed.is_finite() && device_speed > 0.0) {
@@ -128,7 +133,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 port,
                 default_port: std::env::var("GYROCOMPASS_PORT").ok().filter(|p| !p.is_empty()),
             };
-            survey_run(&plan, &opts, device_speed)
+            survey_run(&plan, &opts, Cli { device_speed, nmea_out })
         }
     }
 }
@@ -221,6 +226,7 @@ fn report(
 /// the crew prompted on the terminal, progress on stderr.
 struct Cli {
     device_speed: f64,
+    nmea_out: Option<gyrocompass::nmea_out::Target>,
 }
 
 impl survey::Hooks for Cli {
@@ -266,6 +272,12 @@ impl survey::Hooks for Cli {
         let _ = crate::progress::write_above(format!("{msg}\n").as_bytes());
     }
 
+    fn measured(&mut self, e: &gyrocompass::survey::Entry) {
+        if let Some(t) = &self.nmea_out {
+            crate::cmd::measure::send_nmea(t, &e.measurement);
+        }
+    }
+
     fn progress(
         &mut self,
         job: &gyrocompass::job::Job,
@@ -279,23 +291,18 @@ impl survey::Hooks for Cli {
     }
 }
 
-fn survey_run(
-    plan_path: &std::path::Path,
-    opts: &RunOptions,
-    device_speed: f64,
-) -> anyhow::Result<()> {
-    let out =
-        survey::run::run(plan_path, opts, &mut Cli { device_speed }).map_err(|e| match e {
-            RunError::Output { msg, line } => {
-                // The record is not lost: it goes to stdout.
-                if let Some(l) = line {
-                    print_stdout(&l);
-                }
-                fail(Class::Output, format!("{msg}; the record is on stdout"))
+fn survey_run(plan_path: &std::path::Path, opts: &RunOptions, mut cli: Cli) -> anyhow::Result<()> {
+    let out = survey::run::run(plan_path, opts, &mut cli).map_err(|e| match e {
+        RunError::Output { msg, line } => {
+            // The record is not lost: it goes to stdout.
+            if let Some(l) = line {
+                print_stdout(&l);
             }
-            // Every other survey error carries its class (`exit::class_of`).
-            e => anyhow::Error::new(e),
-        })?;
+            fail(Class::Output, format!("{msg}; the record is on stdout"))
+        }
+        // Every other survey error carries its class (`exit::class_of`).
+        e => anyhow::Error::new(e),
+    })?;
     let plan = survey::load_plan(plan_path).map_err(usage)?;
     let units = plan.units.unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
     print_stdout(&survey::report_text(&survey::stats(&out.journal.entries), &units));
