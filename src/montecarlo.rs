@@ -469,6 +469,48 @@ pub fn table(rs: &[ConfigResult]) -> String {
     s.trim_end().to_string()
 }
 
+/// The results stacked for a narrow terminal: each configuration in four lines
+/// of at most 80 characters, the same figures as [`table`].
+pub fn table_narrow(rs: &[ConfigResult]) -> String {
+    let mut s = String::new();
+    for r in rs {
+        s.push_str(&format!(
+            "{} {:.1}° {} {}: n {}, failed {}, refused {}\n",
+            r.profile,
+            r.latitude_deg,
+            r.scheme,
+            format!("{:?}", r.drift).to_lowercase(),
+            r.n,
+            r.failures,
+            r.rejected
+        ));
+        s.push_str(&format!(
+            "  error  bias {:+.2}′ (±{:.2}), rms {:.2}′, p90 of |e| {:.2}′\n",
+            r.bias_deg * 60.0,
+            r.bias_se_deg * 60.0,
+            r.rms_deg * 60.0,
+            r.p90_abs_deg * 60.0
+        ));
+        s.push_str(&format!(
+            "  bar    mean σ {:.2}′, mean p90 {:.2}′, coverage {:.3}{}\n",
+            r.mean_sigma_deg * 60.0,
+            r.mean_p90_deg * 60.0,
+            r.coverage_p90,
+            r.within_target.map_or(String::new(), |w| format!(", in target {w:.3}")),
+        ));
+        s.push_str(&format!(
+            "  limit  {:.2}′ (efficiency {:.2}); device {:.2} / {:.2} / {:.2} min\n",
+            r.limit_deg * 60.0,
+            r.efficiency,
+            r.device_time_s / 60.0,
+            r.device_time_p90_s / 60.0,
+            r.device_time_max_s / 60.0,
+        ));
+    }
+    s.push_str("(device time mean / p90 / max; arcminutes, 1σ unless p90)");
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -144,7 +144,7 @@ pub fn parse_angle_deg(s: &str) -> Result<f64, crate::error::InputError> {
     let Some((num, mul)) = units.iter().find_map(|(u, m)| t.strip_suffix(u).map(|n| (n, *m)))
     else {
         return Err(format!(
-            "`{s}`: give the angle with its unit, e.g. 10′ (or 10arcmin), 30″ (30arcsec), 2mil, 0.1deg"
+            "`{s}`: give the angle with its unit, e.g. 10′ (or 10arcmin), 30″ (30arcsec), 2mil, 0.1deg; a bare number is refused for every duration and angle"
         )
         .into());
     };
@@ -223,7 +223,14 @@ pub fn parse_duration_s(s: &str) -> Result<f64, crate::error::InputError> {
     } else if let Some(n) = t.strip_suffix('h') {
         (n, 3600.0)
     } else {
-        (t, 1.0)
+        // One rule for every duration and angle: the unit is written. A bare
+        // number would be seconds here and arcminutes to a crew's ear.
+        return Err(if t.parse::<f64>().is_ok() {
+            format!("`{s}`: give the duration with its unit, e.g. {t}s (or {t}min, {t}h, {t}ms); a bare number is refused for every duration and angle")
+        } else {
+            format!("`{s}` is not a duration (e.g. 230s, 4m, 1.5h, 500ms)")
+        }
+        .into());
     };
     let x: f64 =
         num.trim().parse().map_err(|_| format!("`{s}` is not a duration (e.g. 230s, 4m)"))?;
@@ -326,7 +333,8 @@ mod tests {
         assert_eq!(parse_duration_s("230s").unwrap(), 230.0);
         assert_eq!(parse_duration_s("4m").unwrap(), 240.0);
         assert_eq!(parse_duration_s("500ms").unwrap(), 0.5);
-        assert_eq!(parse_duration_s("10").unwrap(), 10.0);
+        let bare = parse_duration_s("10").unwrap_err().to_string();
+        assert!(bare.contains("10s") && bare.contains("bare number"), "{bare}");
         for bad in ["", "-3s", "abc", "nan", "1e9h", "0"] {
             assert!(parse_duration_s(bad).is_err(), "{bad}");
         }

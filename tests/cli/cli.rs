@@ -481,16 +481,35 @@ fn every_commands_json_is_one_object_a_line_and_quiet_is_quiet() {
         &["reset", "--port", "sim", "--json"],
         &["characterise", "--port", "sim", "--duration", "2min", "--json"],
     ];
+    let mut schemas = vec![];
     for args in cases {
         let o = std::process::Command::new(crate::common::bin()).args(*args).output().unwrap();
         assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
         let out = String::from_utf8(o.stdout).unwrap();
         assert!(!out.trim().is_empty(), "{args:?}: nothing on stdout");
-        for l in out.lines().filter(|l| !l.is_empty()) {
+        for (i, l) in out.lines().filter(|l| !l.is_empty()).enumerate() {
             let v: serde_json::Value =
                 serde_json::from_str(l).unwrap_or_else(|e| panic!("{args:?}: {e}: {l:.80}"));
             assert!(v.is_object(), "{args:?}: not an object: {l:.80}");
+            // The envelope (docs/output.md): the schema and the program, on the
+            // first line (decode's frames follow their header line).
+            if i == 0 {
+                let schema = v["schema"].as_str().unwrap_or_default();
+                assert!(
+                    schema.starts_with("gyrocompass/") && schema.ends_with("/v1"),
+                    "{args:?}: schema {schema:?}"
+                );
+                assert_eq!(v["program"]["name"], "gyrocompass", "{args:?}");
+                assert!(v["program"]["version"].is_string(), "{args:?}");
+                schemas.push(schema.to_string());
+            }
         }
+    }
+    // Every schema is in docs/output.md's envelope table.
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/output.md")).unwrap();
+    for s in &schemas {
+        assert!(doc.contains(&format!("`{s}`")), "docs/output.md does not name {s}");
     }
     let pretty = std::process::Command::new(crate::common::bin())
         .args(["plan", "--lat", "55.7", "--json", "--pretty"])
@@ -564,4 +583,47 @@ fn decode_json_gives_every_field_and_the_angle_series_rebuilds_from_them() {
         assert_eq!(a.0, b.0);
         assert!((a.1 - b.1).abs() < 1e-6, "{a:?} {b:?}");
     }
+}
+
+#[test]
+fn a_bare_number_is_refused_for_every_duration_and_angle_with_the_unit_named() {
+    let dir = std::env::temp_dir().join(format!("gc-bare-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = dir.join("plan.toml");
+    std::fs::write(&plan, "port = \"sim\"\ndwell = \"60\"\n[[station]]\nid = \"A\"\nlat = 55.7\n")
+        .unwrap();
+    let cases: Vec<Vec<String>> = [
+        &["measure", "--lat", "55.7", "--port", "sim", "--dwell", "5"][..],
+        &["measure", "--lat", "55.7", "--port", "sim", "--target", "10"],
+        &["measure", "--lat", "55.7", "--port", "sim", "--max-time", "3"],
+        &["plan", "--lat", "55.7", "--preliminary", "3"],
+        &["montecarlo", "-n", "2", "--dwell", "30"],
+        &["characterise", "--port", "sim", "--duration", "60"],
+        &[
+            "survey",
+            "--non-interactive",
+            "--gnss",
+            "file:/dev/null",
+            "--gnss-timeout",
+            "5",
+            "x.toml",
+        ],
+    ]
+    .iter()
+    .map(|a| a.iter().map(|s| s.to_string()).collect())
+    .chain([vec!["survey".into(), plan.display().to_string(), "--non-interactive".into()]])
+    .collect();
+    for args in &cases {
+        let o = std::process::Command::new(crate::common::bin()).args(args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("bare number") || err.contains("with its unit"), "{args:?}: {err}");
+    }
+    // With the unit, the same values are taken; `--heading-check 0` (off) needs none.
+    let o = std::process::Command::new(crate::common::bin())
+        .args(["plan", "--lat", "55.7", "--dwell", "5s", "--heading-check", "0", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -119,7 +119,7 @@ fn bad_input_of_every_kind_gets_its_exit_code_and_a_clear_message() {
         (sv(&["survey", "report", "/no/such/journal"]), 5, "no survey entries"),
         (vec!["survey".into(), journal_plan("/dev/null"), "--non-interactive".into()], 2, "not a regular file"),
         (vec!["survey".into(), plan("p1.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/null".into(), "--gnss-timeout".into(), "1e30".into()], 2, "gnss-timeout"),
-        (vec!["survey".into(), plan("p2.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/null".into(), "--gnss-timeout".into(), "1".into()], 3, "a character device"),
+        (vec!["survey".into(), plan("p2.toml", PLAN_HEAD, STATION), "--non-interactive".into(), "--gnss".into(), "file:/dev/null".into(), "--gnss-timeout".into(), "1s".into()], 3, "a character device"),
         (vec!["survey".into(), plan("p3.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 95\n"), "--non-interactive".into()], 2, "latitude"),
         (vec!["survey".into(), plan("p4.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 55\nheight = 1e300\n"), "--non-interactive".into()], 2, "height"),
         (vec!["survey".into(), plan("p5.toml", PLAN_HEAD, "\n[[station]]\nid = \"A\"\nlat = 55\nrepeats = 0\n"), "--non-interactive".into()], 2, "repeats"),

@@ -88,3 +88,76 @@ fn in_a_pipe_the_same_command_prints_json_and_no_ansi() {
     // The logs still come, plain.
     assert!(String::from_utf8_lossy(&o.stderr).contains("INFO"));
 }
+
+/// The lines a command prints on an 80-column terminal (a pseudo-terminal through
+/// `script`), ANSI codes and the progress bar's redraws stripped; `None` without
+/// `script`.
+fn at_80_columns(args: &str) -> Option<Vec<String>> {
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("skipped: util-linux `script` is not installed; no pseudo-terminal to test on");
+        return None;
+    }
+    let out = std::env::temp_dir().join(format!("gc-80-{}-{}.out", std::process::id(), args.len()));
+    let cmd = format!("stty cols 80 rows 24; {} {args}", crate::common::bin());
+    let o = Command::new("script")
+        .args(["-qfec", &cmd])
+        .arg(&out)
+        .env_remove("COLUMNS")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{args}: {}", String::from_utf8_lossy(&o.stderr));
+    let raw = String::from_utf8_lossy(&std::fs::read(&out).unwrap()).to_string();
+    let _ = std::fs::remove_file(&out);
+    Some(
+        raw.split(['\r', '\n'])
+            .map(|l| strip_ansi(l).trim_end().to_string())
+            .filter(|l| !l.trim().is_empty() && !l.starts_with("Script "))
+            .collect(),
+    )
+}
+
+#[test]
+fn help_plan_montecarlo_and_measure_fit_80_columns() {
+    let runs = [
+        "--help",
+        "measure --help",
+        "plan --help",
+        "montecarlo --help",
+        "survey --help",
+        "plan --lat 55.7 --lon 37.6 --target 10′",
+        "plan --lat 55.7",
+        "montecarlo -n 20 --lat 35,55.7 --format text",
+        "montecarlo -n 20 --target 10′ --format text",
+        "measure --lat 55.7 --lon 37.6 --port sim --dwell 30s --format text",
+        // A result with a warning: the target not reached in the time allowed.
+        "-q measure --lat 55.7 --port sim --target 7′ --max-time 3min --format text",
+    ];
+    for args in runs {
+        let Some(lines) = at_80_columns(args) else { return };
+        assert!(lines.len() > 3, "{args}: {lines:#?}");
+        for l in &lines {
+            assert!(l.chars().count() <= 80, "{args}: {} columns: {l}", l.chars().count());
+        }
+    }
+    // The warning wrapped, not cut.
+    let lines =
+        at_80_columns("-q measure --lat 55.7 --port sim --target 7′ --max-time 3min --format text")
+            .unwrap();
+    assert!(lines.iter().any(|l| l.starts_with("warning: the target")), "{lines:#?}");
+    assert!(lines.iter().any(|l| l.contains("characterise")), "{lines:#?}");
+    // The stacked Monte Carlo table says what the wide one says.
+    let lines = at_80_columns("montecarlo -n 20 --format text").unwrap();
+    assert!(lines.iter().any(|l| l.contains("coverage")), "{lines:#?}");
+}
+
+#[test]
+fn a_file_keeps_the_full_tables() {
+    let o = Command::new(crate::common::bin())
+        .args(["montecarlo", "-n", "20", "--format", "text"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    let widest = text.lines().map(|l| l.chars().count()).max().unwrap();
+    assert!(widest > 150, "the full table in a file: {widest} columns\n{text}");
+}

@@ -14,7 +14,7 @@ use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
 use gyrocompass::units::AngleUnit;
 
 use crate::exit::*;
-use crate::output::{print_json, print_stdout};
+use crate::output::print_stdout;
 
 #[derive(Args, Clone)]
 pub struct PortArgs {
@@ -477,7 +477,7 @@ pub fn on_unit(
 /// A unit's status on stdout, as JSON or for people.
 pub fn print_status(st: &gyrocompass::device::Status, json: bool) -> anyhow::Result<()> {
     if json {
-        print_json(st)?;
+        crate::output::emit("gyrocompass/status/v1", st)?;
     } else {
         print_stdout(&crate::output::status_text(st));
     }

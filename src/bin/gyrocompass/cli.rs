@@ -47,6 +47,11 @@ Examples:
   gyrocompass survey plan.toml                             stations × repeats, journalled
   gyrocompass characterise --port sim --duration 24h --profile-out unit.toml
 
+Numbers: a duration or an angle carries its unit, on every flag, plan key and
+config key (230s, 4m, 1.5h, 500ms; 10′, 10arcmin, 30″, 2mil, 0.1deg): a bare
+number is refused. Coordinates (--lat, --lon) are degrees, bare or 55°42′N;
+a value whose flag names its unit (--field-anomaly OE) is a plain number.
+
 Exit codes:
   0 success · 1 internal error · 2 usage · 3 port, link or unit failure ·
   4 the measurement failed a self-check · 5 capture mismatch or unreadable ·

@@ -36,12 +36,40 @@ pub fn bar_allowed() -> bool {
 
 /// A JSON value on stdout: one line (so a pipe gets one object per line, for `jq
 /// -c` and line tools), or indented with `--pretty` or on a terminal.
+/// Print a command's JSON result in the envelope every command shares
+/// (`docs/output.md`, "The envelope"): `schema` (the given one, where the value
+/// has none of its own) and `program` (`{name, version}`) beside its own keys.
+pub fn emit(schema: &str, v: &impl serde::Serialize) -> anyhow::Result<()> {
+    let mut v = serde_json::to_value(v)?;
+    if let Some(o) = v.as_object_mut() {
+        o.entry("schema").or_insert_with(|| schema.into());
+        o.entry("program").or_insert_with(|| {
+            serde_json::to_value(gyrocompass::report::Program::this()).unwrap_or_default()
+        });
+    }
+    print_json(&v)
+}
+
 pub fn print_json(v: &impl serde::Serialize) -> anyhow::Result<()> {
     let pretty = PRETTY.load(std::sync::atomic::Ordering::Relaxed)
         || std::io::IsTerminal::is_terminal(&std::io::stdout());
     let s = if pretty { serde_json::to_string_pretty(v)? } else { serde_json::to_string(v)? };
     print_stdout(&s);
     Ok(())
+}
+
+/// The width of the terminal stdout is, in columns (`COLUMNS` where set, as
+/// terminals and `script` set it; else the terminal's own); `None` when stdout
+/// is no terminal (a pipe or a file gets the full table).
+pub fn terminal_width() -> Option<usize> {
+    if !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+        return None;
+    }
+    std::env::var("COLUMNS")
+        .ok()
+        .and_then(|c| c.trim().parse::<usize>().ok())
+        .filter(|c| *c > 0)
+        .or_else(|| terminal_size::terminal_size().map(|(w, _)| w.0 as usize))
 }
 
 /// Whether stdout failed with something other than a closed pipe.
@@ -177,7 +205,7 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
     );
     if let Some(g) = &m.magnetic {
         s.push_str(&format!(
-            "magnetic  azimuth {:.2}° ± {:.2}° (1σ), declination {:+.2}° ± {:.2}°\n          {} on {}; the budget's field: {} ({:.3} Oe 1σ per axis)\n",
+            "magnetic  azimuth {:.2}° ± {:.2}° (1σ), declination {:+.2}° ± {:.2}°\n          {} on {}; budget field {} ({:.3} Oe 1σ per axis)\n",
             g.magnetic_azimuth_deg,
             g.magnetic_azimuth_sigma_deg,
             g.declination_deg,
@@ -188,8 +216,32 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
             g.budget_field_oe,
         ));
     }
+    // On a terminal a warning wraps at its width; in a file it stays one line.
+    let width = terminal_width().unwrap_or(usize::MAX);
     for w in &m.warnings {
-        s.push_str(&format!("warning: {w}\n"));
+        s.push_str(&wrap(&format!("warning: {w}"), width, 9));
     }
     s.trim_end().to_string()
+}
+
+/// A line broken at spaces into lines of at most `width` characters, the
+/// continuations indented by `indent`.
+pub fn wrap(text: &str, width: usize, indent: usize) -> String {
+    let mut out = String::new();
+    let lead = text.len() - text.trim_start_matches(' ').len();
+    let mut line = " ".repeat(lead);
+    for word in text[lead..].split(' ') {
+        let len = line.chars().count();
+        if len > indent.max(lead) && len + 1 + word.chars().count() > width {
+            out.push_str(line.trim_end());
+            out.push('\n');
+            line = " ".repeat(indent);
+        } else if !line.is_empty() && !line.ends_with(' ') {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    out.push_str(line.trim_end());
+    out.push('\n');
+    out
 }

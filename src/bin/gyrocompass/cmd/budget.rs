@@ -103,7 +103,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .zip(prof.values())
                 .map(|((k, m), (_, v))| serde_json::json!({"key": k, "value": v, "meaning": m}))
                 .collect();
-            print_json(&serde_json::json!({"profile": prof.name, "params": v}))?;
+            emit(
+                "gyrocompass/profile-params/v1",
+                &serde_json::json!({"profile": prof.name, "params": v}),
+            )?;
         } else {
             let mut s = format!(
                 "profile {}: the keys of --set KEY=VALUE and of a profile file\n",
@@ -158,7 +161,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "site_field": site_field,
             "fields": fields,
         });
-        print_json(&v)?;
+        emit("gyrocompass/budget/v1", &v)?;
     } else {
         let mut t = budget_table(&b, lat.deg(), &prof, &scheme.name(), dwell_s);
         if !fields.is_empty() {

@@ -168,10 +168,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(f) = &checkpoint_failed {
         c.warnings.push(format!("{f}: the record could not be kept for --resume"));
     }
-    let line = serde_json::to_string(&c)?;
     match a.format.resolve(a.json) {
         Format::Text => print_stdout(&characterisation_text(&c)),
-        _ => print_stdout(&line),
+        _ => emit("gyrocompass/characterisation/v1", &c)?,
     }
     // Files after stdout: the result is out whatever happens to them.
     write_files(&a, &c, &info, force)?;

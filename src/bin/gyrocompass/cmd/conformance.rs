@@ -24,7 +24,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "passed": failed.is_empty(),
             "rules": verdicts,
         });
-        print_stdout(&v.to_string());
+        emit("gyrocompass/conformance/v1", &v)?;
     } else {
         let mut s = String::new();
         for v in &verdicts {

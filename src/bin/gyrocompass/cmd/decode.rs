@@ -28,7 +28,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .iter()
             .map(|(k, v)| (k.clone(), serde_json::Value::String(v.clone())))
             .collect();
-        print_stdout(&serde_json::json!({"kind": "header", "header": header}).to_string());
+        emit("gyrocompass/decode/v1", &serde_json::json!({"kind": "header", "header": header}))?;
     } else {
         for (k, v) in &cap.header {
             print_stdout(&format!("# {k}: {v}"));

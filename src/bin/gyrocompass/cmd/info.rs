@@ -12,7 +12,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let json = out.json();
     on_unit(&port, "info", |_, info| {
         if json {
-            print_json(info)?;
+            emit("gyrocompass/info/v1", info)?;
         } else {
             print_stdout(&format!(
                 "model {}  serial {}  firmware {}  protocol v{}\npulse {}″  accelerometer LSB {} ng₀  encoder {} counts/rev  sample period {} ms  ring {} samples  {} positions",

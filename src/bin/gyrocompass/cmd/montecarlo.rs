@@ -204,9 +204,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "wall_s": wall,
             "measurements_per_s": total as f64 / wall,
         });
-        print_json(&v)?;
+        emit("gyrocompass/montecarlo/v1", &v)?;
     } else {
-        print_stdout(&mc::table(&rs));
+        // The full table is about 170 columns: stacked on a narrower terminal.
+        let narrow = terminal_width().is_some_and(|w| w < 172);
+        print_stdout(&if narrow { mc::table_narrow(&rs) } else { mc::table(&rs) });
         print_stdout(&format!(
             "{total} measurements in {wall:.1} s on {threads} threads: {:.1} measurements/s",
             total as f64 / wall

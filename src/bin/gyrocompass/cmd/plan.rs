@@ -110,7 +110,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "confidence": "sigma_deg: 1σ; p90_deg: two-sided p = 0.9 bound (1.645σ), a priori",
             "schemes": rows,
         });
-        print_json(&v)?;
+        emit("gyrocompass/plan/v1", &v)?;
         return Ok(());
     }
     print_stdout(&text(&rows, &profile.name, &a, &timing));
@@ -214,26 +214,4 @@ fn text(
         if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic), and the last ends when the measurement's own bound reaches the target" } else { "" }
     ), 80, 0));
     s.trim_end().to_string()
-}
-
-/// A line broken at spaces into lines of at most `width` characters, the
-/// continuations indented by `indent`.
-pub fn wrap(text: &str, width: usize, indent: usize) -> String {
-    let mut out = String::new();
-    let lead = text.len() - text.trim_start_matches(' ').len();
-    let mut line = " ".repeat(lead);
-    for word in text[lead..].split(' ') {
-        let len = line.chars().count();
-        if len > indent.max(lead) && len + 1 + word.chars().count() > width {
-            out.push_str(line.trim_end());
-            out.push('\n');
-            line = " ".repeat(indent);
-        } else if !line.is_empty() && !line.ends_with(' ') {
-            line.push(' ');
-        }
-        line.push_str(word);
-    }
-    out.push_str(line.trim_end());
-    out.push('\n');
-    out
 }

@@ -81,7 +81,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     if a.out.json() {
         // One object, as every command's JSON is (docs/output.md).
-        print_json(&serde_json::json!({ "schema": "gyrocompass/ports/v1", "ports": rows }))?;
+        emit("gyrocompass/ports/v1", &serde_json::json!({ "ports": rows }))?;
         return Ok(());
     }
     if rows.is_empty() {

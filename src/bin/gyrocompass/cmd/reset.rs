@@ -21,7 +21,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 "new_boot_id": new,
                 "cleared_faults": st.faults,
             });
-            print_stdout(&v.to_string());
+            emit("gyrocompass/reset/v1", &v)?;
         } else {
             print_stdout(&format!(
                 "the unit restarted (boot {:#06x} → {new:#06x}) and is ready",

@@ -17,7 +17,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let failed = dev.self_test().map_err(device_err)?;
         if json {
             let v = serde_json::json!({"passed": failed.is_empty(), "failed": failed});
-            print_stdout(&v.to_string());
+            emit("gyrocompass/self-test/v1", &v)?;
         } else if failed.is_empty() {
             print_stdout("self-test passed");
         } else {

@@ -29,8 +29,8 @@ pub struct Args {
     /// GNSS serial rate, baud.
     #[arg(long, default_value_t = 4800, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
     pub gnss_baud: u32,
-    /// Longest wait for a GNSS fix, s.
-    #[arg(long, default_value_t = 120.0)]
+    /// Longest wait for a GNSS fix (e.g. 2min, 30s).
+    #[arg(long, value_name = "DURATION", default_value = "2min", value_parser = parse_seconds)]
     pub gnss_timeout: f64,
     /// The GNSS fix replaces the coordinates a station has in the plan too (with a
     /// warning naming each); without it, the fix only fills what a station lacks.
@@ -173,7 +173,7 @@ fn report(
     }
     let st = survey::stats(&j.entries);
     if json {
-        print_json(&serde_json::json!({"stations": st}))?;
+        emit("gyrocompass/survey-report/v1", &serde_json::json!({"stations": st}))?;
     } else if csv {
         print!("{}", survey::report_csv(&st));
     } else if ex.lines_csv {
