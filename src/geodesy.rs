@@ -133,6 +133,20 @@ pub struct GridPoint {
     /// Meridian convergence γ, degrees: grid north is γ clockwise of true north, so
     /// grid azimuth = true azimuth − γ.
     pub convergence_deg: f64,
+    /// The datum's share of the Laplace correction, degrees: a line's geodetic
+    /// azimuth on the grid's datum minus its WGS-84 geodetic azimuth (about
+    /// Δλ·sin φ, Δλ the datum's longitude shift; 0 on WGS-84 and, to 10⁻⁶″,
+    /// GSK-2011). Absent (0) in journals written before it.
+    #[serde(default)]
+    pub datum_azimuth_deg: f64,
+}
+
+impl GridPoint {
+    /// The grid azimuth of a line whose WGS-84 geodetic azimuth is `geodetic_deg`:
+    /// on the grid's datum (+ the datum's term), then − the convergence.
+    pub fn grid_azimuth(&self, geodetic_deg: f64) -> f64 {
+        crate::units::wrap_deg_360(geodetic_deg + self.datum_azimuth_deg - self.convergence_deg)
+    }
 }
 
 struct Ellipsoid {
@@ -189,7 +203,40 @@ pub fn to_grid_spec(
     };
     let mut p = project_on(spec.grid, spec.datum, lat, lon, spec.zone)?;
     p.datum = Some(spec.datum);
+    let h = if h_m.is_finite() { h_m } else { 0.0 };
+    p.datum_azimuth_deg = datum_azimuth_shift_deg(spec.datum, lat_deg, lon_deg, h, 0.0);
     Ok(p)
+}
+
+/// A line's geodetic azimuth on datum `d` minus its WGS-84 geodetic azimuth
+/// `az_deg`, at a WGS-84 point (degrees, height m), degrees: the datum's share of
+/// the Laplace correction. The line's direction in space is carried through the
+/// datum transformation's linear part (rotation and scale) and read in the local
+/// datum's own north and east at the transformed point, whose normal is the
+/// datum ellipsoid's. It does not depend on the azimuth to 10⁻⁷″.
+pub fn datum_azimuth_shift_deg(d: Datum, lat_deg: f64, lon_deg: f64, h_m: f64, az_deg: f64) -> f64 {
+    use nalgebra::{Matrix3, Vector3};
+    let frame = |lat: f64, lon: f64| {
+        let (sl, cl, so, co) = (lat.sin(), lat.cos(), lon.sin(), lon.cos());
+        (Vector3::new(-sl * co, -sl * so, cl), Vector3::new(-so, co, 0.0))
+    };
+    let a_inv: Matrix3<f64> = match d {
+        Datum::Wgs84 => return 0.0,
+        Datum::Gsk2011 => Matrix3::identity(),
+        Datum::Sk42 | Datum::Sk95 => {
+            let local = if d == Datum::Sk42 { &SK42_TO_PZ9011 } else { &SK95_TO_PZ9011 };
+            (PZ9011_TO_WGS84.matrix() * local.matrix())
+                .try_inverse()
+                .expect("a rotation near the identity")
+        }
+    };
+    let (n, e) = frame(lat_deg.to_radians(), lon_deg.to_radians());
+    let az = az_deg.to_radians();
+    let u = a_inv * (n * az.cos() + e * az.sin());
+    let (la, lo, _) = wgs84_to_local(d, lat_deg, lon_deg, h_m);
+    let (n2, e2) = frame(la.to_radians(), lo.to_radians());
+    let shift = u.dot(&e2).atan2(u.dot(&n2)) - az;
+    shift.sin().atan2(shift.cos()).to_degrees()
 }
 
 fn check_position(lat_deg: f64, lon_deg: f64) -> Result<(), crate::error::InputError> {
@@ -240,6 +287,12 @@ fn project_on(
     let (gk_ell, gk3_fe) =
         if datum == Datum::Gsk2011 { (&GSK2011, 250_000.0) } else { (&KRASOVSKY, 500_000.0) };
     let wrap = |cm: f64| if cm > 180.0 { cm - 360.0 } else { cm };
+    // One rule for every grid: a longitude on a zone's edge belongs to the zone
+    // east of it (UTM's rule, and EPSG's zone extents, west edge included). The
+    // longitude is snapped to 10⁻⁹° (0.1 mm) first, so that a datum's round trip
+    // through geocentric coordinates (GSK-2011's 30° E coming back as
+    // 29.999999999999996°) does not move a point on the edge into the zone west.
+    let edge = (lon_deg * 1e9).round() / 1e9;
     let (ell, k0, fe, fn_, zone, cm) = match grid {
         Grid::Utm => {
             let z = zone.unwrap_or_else(|| utm_zone_of(lat_deg, lon_deg));
@@ -248,13 +301,13 @@ fn project_on(
         }
         Grid::Gk => {
             // GK zone n has its central meridian at 6n − 3 degrees east.
-            let z = zone.unwrap_or(((lon_deg.rem_euclid(360.0)) / 6.0).floor() as u32 + 1);
+            let z = zone.unwrap_or(((edge.rem_euclid(360.0)) / 6.0).floor() as u32 + 1);
             (gk_ell, 1.0, z as f64 * 1e6 + 500_000.0, 0.0, z, wrap(z as f64 * 6.0 - 3.0))
         }
         Grid::Gk3 => {
             // 3° zone n has its central meridian at 3n degrees east (zone 0 is 120).
             let z = zone.unwrap_or_else(|| {
-                let n = (lon_deg.rem_euclid(360.0) / 3.0).round() as u32;
+                let n = (edge.rem_euclid(360.0) / 3.0).round() as u32;
                 if n == 0 {
                     120
                 } else {
@@ -283,6 +336,7 @@ fn project_on(
         easting_m: fe + k0 * x,
         northing_m: fn_ + k0 * y,
         convergence_deg: gamma.to_degrees(),
+        datum_azimuth_deg: 0.0,
     })
 }
 

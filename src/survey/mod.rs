@@ -155,14 +155,16 @@ pub struct Plan {
 pub struct Station {
     /// Station id.
     pub id: String,
-    /// Latitude, degrees (or from `--gnss`).
-    #[serde(default)]
+    /// Latitude, degrees (or from `--gnss`): a number, or text as `--lat` takes it
+    /// ("55°42′N", "33.9S").
+    #[serde(default, deserialize_with = "coordinate::lat")]
     pub lat: Option<f64>,
     /// Latitude 1σ, arcsec (default: the profile's).
     #[serde(default)]
     pub lat_sigma_arcsec: Option<f64>,
-    /// Longitude, degrees (for the grid bearing).
-    #[serde(default)]
+    /// Longitude, degrees east (for the grid bearing and the field): a number, or
+    /// text as `--lon` takes it ("37°36′E", "122.4W").
+    #[serde(default, deserialize_with = "coordinate::lon")]
     pub lon: Option<f64>,
     /// Height, m.
     #[serde(default)]
@@ -179,6 +181,15 @@ pub struct Station {
     /// A note.
     #[serde(default)]
     pub note: Option<String>,
+    /// Deflection of the vertical, north–south component ξ, arcsec (a geoid
+    /// model's or the map sheet's): it does not enter a horizontal line's azimuth,
+    /// and is kept with the station.
+    #[serde(default)]
+    pub xi_arcsec: Option<f64>,
+    /// Deflection of the vertical, east–west component η, arcsec: the gyro's
+    /// astronomic azimuth is the geodetic one plus η·tan φ (Laplace's equation).
+    #[serde(default)]
+    pub eta_arcsec: Option<f64>,
     /// Lines to other points, read at this station (`[[station.line]]`): the report
     /// gives each one's true and grid azimuth, to orient a traverse.
     #[serde(default, rename = "line", skip_serializing_if = "Vec::is_empty")]
@@ -198,7 +209,18 @@ pub struct Line {
     /// The angle's 1σ, arcsec (default 5″).
     #[serde(default = "five")]
     pub sigma_arcsec: f64,
+    /// Horizontal distance to the point, m, reduced to the grid's plane (a polar
+    /// survey: the report gives the point's grid coordinates, and the gama-local
+    /// export adjusts them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
+    /// The distance's 1σ, m (default 0.003 m, with a distance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance_sigma_m: Option<f64>,
 }
+
+/// The 1σ of a line's distance when the plan gives none, m.
+pub const DEFAULT_DISTANCE_SIGMA_M: f64 = 0.003;
 
 fn five() -> f64 {
     5.0
@@ -245,7 +267,11 @@ pub struct Entry {
     pub known_azimuth_deg: Option<f64>,
     /// Grid position and convergence, if the longitude is known.
     pub grid: Option<GridPoint>,
-    /// Grid azimuth = true azimuth − convergence, degrees.
+    /// The station's deflection of the vertical (ξ, η), arcsec, where the plan gave it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deflection_arcsec: Option<(f64, f64)>,
+    /// Grid azimuth, degrees: the astronomic (gyro) azimuth − η·tan φ (the WGS-84
+    /// geodetic azimuth), + the datum's Laplace term, − the convergence.
     pub grid_azimuth_deg: Option<f64>,
     /// Lines read at the station (from the plan).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -299,5 +325,36 @@ impl Entry {
             return Err(format!("known azimuth {}° is not in 0–360°", g(k)));
         }
         Ok(())
+    }
+}
+
+/// A station's coordinates as a number or as text, read by the same parsers as
+/// `--lat` and `--lon` (one rule for every place a coordinate is written).
+mod coordinate {
+    use serde::{Deserialize, Deserializer};
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum NumberOrText {
+        Number(f64),
+        Text(String),
+    }
+
+    fn read<'de, D: Deserializer<'de>>(
+        d: D,
+        parse: fn(&str) -> Result<f64, String>,
+    ) -> Result<Option<f64>, D::Error> {
+        match NumberOrText::deserialize(d)? {
+            NumberOrText::Number(x) => Ok(Some(x)),
+            NumberOrText::Text(t) => parse(&t).map(Some).map_err(serde::de::Error::custom),
+        }
+    }
+
+    pub fn lat<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        read(d, |t| t.parse::<crate::site::Latitude>().map(|l| l.deg()).map_err(|e| e.to_string()))
+    }
+
+    pub fn lon<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        read(d, |t| t.parse::<crate::site::Longitude>().map(|l| l.deg()).map_err(|e| e.to_string()))
     }
 }

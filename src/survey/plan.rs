@@ -114,6 +114,25 @@ fn check_station(s: &Station) -> Result<(), crate::error::InputError> {
             )
             .into());
         }
+        for (k, v, lo, hi) in [
+            ("distance_m", l.distance_m, 0.0, 100_000.0),
+            ("distance_sigma_m", l.distance_sigma_m, 0.0, 1_000.0),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > lo && *v <= hi)) {
+                return Err(format!(
+                    "station `{}`, line to `{}`: {k} = {v} is not above {lo} and at most {hi} m",
+                    s.id, l.to
+                )
+                .into());
+            }
+        }
+        if l.distance_sigma_m.is_some() && l.distance_m.is_none() {
+            return Err(format!(
+                "station `{}`, line to `{}`: distance_sigma_m without distance_m",
+                s.id, l.to
+            )
+            .into());
+        }
         if l.to.is_empty() || l.to.len() > 100 || l.to.chars().any(char::is_control) {
             return Err(format!(
                 "station `{}`: a line's `to` must be 1–100 printable characters",

@@ -28,6 +28,9 @@ pub struct StationStats {
     pub grid: Option<GridPoint>,
     /// Mean grid azimuth, degrees.
     pub mean_grid_azimuth_deg: Option<f64>,
+    /// The station's deflection of the vertical (ξ, η), arcsec, where given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deflection_arcsec: Option<(f64, f64)>,
     /// Target.
     pub target: Option<String>,
     /// Known azimuth of the target, degrees.
@@ -72,6 +75,57 @@ pub struct LineStats {
     pub grid_azimuth_deg: Option<f64>,
     /// 1σ, degrees: the station mean's s.e. and the angle's σ combined.
     pub sigma_deg: f64,
+    /// The line's distance and its 1σ, m, where the plan gives it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<(f64, f64)>,
+    /// The point's grid coordinates by the polar method (station + distance at the
+    /// grid azimuth): northing and easting, m, where the station has a grid point
+    /// and the line a distance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub polar: Option<Polar>,
+}
+
+/// A point's grid coordinates from a station, an azimuth and a distance, with
+/// their 1σ along the line (the distance's) and across it (the azimuth's × d).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Polar {
+    /// Northing, m.
+    pub northing_m: f64,
+    /// Easting, m.
+    pub easting_m: f64,
+    /// 1σ along the line, m.
+    pub sigma_along_m: f64,
+    /// 1σ across the line, m.
+    pub sigma_across_m: f64,
+}
+
+impl Polar {
+    /// From a station's grid point, a grid azimuth (degrees, 1σ degrees) and a
+    /// distance (m, 1σ m).
+    pub fn of(g: &GridPoint, az_deg: f64, az_sigma_deg: f64, d_m: f64, d_sigma_m: f64) -> Polar {
+        let a = az_deg.to_radians();
+        Polar {
+            northing_m: g.northing_m + d_m * a.cos(),
+            easting_m: g.easting_m + d_m * a.sin(),
+            sigma_along_m: d_sigma_m,
+            sigma_across_m: d_m * az_sigma_deg.to_radians(),
+        }
+    }
+
+    /// The σ of its northing and easting, m.
+    pub fn sigma_ne_m(&self, az_deg: f64) -> (f64, f64) {
+        let (s, c) = az_deg.to_radians().sin_cos();
+        let (l, t) = (self.sigma_along_m, self.sigma_across_m);
+        ((c * c * l * l + s * s * t * t).sqrt(), (s * s * l * l + c * c * t * t).sqrt())
+    }
+}
+
+/// The WGS-84 geodetic azimuth of an astronomic (gyro) one, degrees: Laplace's
+/// equation for a horizontal line, A_geodetic = A_astronomic − η·tan φ (ξ does not
+/// enter). Without a deflection it is taken as zero, and the report says so.
+pub fn geodetic(astronomic_deg: f64, lat_deg: f64, deflection_arcsec: Option<(f64, f64)>) -> f64 {
+    let eta = deflection_arcsec.map_or(0.0, |d| d.1);
+    astronomic_deg - eta / 3600.0 * lat_deg.to_radians().tan()
 }
 
 /// Outlier rule: a repeat is flagged if it differs from the circular median of the
@@ -154,9 +208,14 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
                 sd_deg: sd,
                 se_deg: se,
                 mean_reported_sigma_deg: mean_sig,
-                mean_grid_azimuth_deg: grid
-                    .as_ref()
-                    .map(|g| wrap_deg_360(mean - g.convergence_deg)),
+                mean_grid_azimuth_deg: grid.as_ref().map(|g| {
+                    g.grid_azimuth(geodetic(
+                        mean,
+                        first.position.lat.deg(),
+                        first.deflection_arcsec,
+                    ))
+                }),
+                deflection_arcsec: first.deflection_arcsec,
                 grid,
                 target: first.target.clone(),
                 known_azimuth_deg: known,
@@ -177,14 +236,30 @@ pub fn stats(entries: &[Entry]) -> Vec<StationStats> {
                     .iter()
                     .map(|l| {
                         let az = wrap_deg_360(mean + l.angle);
+                        let sigma_deg = (se * se + (l.sigma_arcsec / 3600.0).powi(2)).sqrt();
+                        let distance = l.distance_m.map(|d| {
+                            (d, l.distance_sigma_m.unwrap_or(super::DEFAULT_DISTANCE_SIGMA_M))
+                        });
+                        let grid_az = first.grid.as_ref().map(|g| {
+                            g.grid_azimuth(geodetic(
+                                az,
+                                first.position.lat.deg(),
+                                first.deflection_arcsec,
+                            ))
+                        });
+                        let polar = match (&first.grid, grid_az, distance) {
+                            (Some(g), Some(ga), Some((d, ds))) => {
+                                Some(Polar::of(g, ga, sigma_deg, d, ds))
+                            }
+                            _ => None,
+                        };
                         LineStats {
+                            distance_m: distance,
+                            polar,
                             to: l.to.clone(),
                             azimuth_deg: az,
-                            grid_azimuth_deg: first
-                                .grid
-                                .as_ref()
-                                .map(|g| wrap_deg_360(az - g.convergence_deg)),
-                            sigma_deg: (se * se + (l.sigma_arcsec / 3600.0).powi(2)).sqrt(),
+                            grid_azimuth_deg: grid_az,
+                            sigma_deg,
                         }
                     })
                     .collect(),
@@ -226,6 +301,21 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
                 g.easting_m,
                 g.northing_m
             ));
+            // Each step from the gyro's azimuth to the grid's (docs/survey.md).
+            let lat = x.position.as_ref().map_or(0.0, |p| p.lat.deg());
+            let vertical = (x.mean_azimuth_deg
+                - geodetic(x.mean_azimuth_deg, lat, x.deflection_arcsec))
+                * 3600.0;
+            s.push_str(&format!(
+                "  steps         astronomic (the gyro's) {:+.2}″ ({}) = WGS-84 geodetic;\n                {:+.2}″ = geodetic on {}; − convergence = grid\n",
+                0.0 - vertical + 0.0,
+                match x.deflection_arcsec {
+                    Some((xi, eta)) => format!("ξ {xi:+.1}″, η {eta:+.1}″"),
+                    None => "no deflection given: taken as 0".into(),
+                },
+                g.datum_azimuth_deg * 3600.0,
+                g.datum.map(|d| d.name()).unwrap_or("WGS-84"),
+            ));
         }
         if let Some(g) = &x.magnetic {
             s.push_str(&format!(
@@ -247,6 +337,16 @@ pub fn report_text(st: &[StationStats], units: &[AngleUnit]) -> String {
                 l.grid_azimuth_deg.map(|g| format!("  grid {}", f(g))).unwrap_or_default(),
                 e(l.sigma_deg)
             ));
+            if let Some(p) = &l.polar {
+                s.push_str(&format!(
+                    "    at {:.3} m: N {:.4} m, E {:.4} m (1σ {:.4} m along, {:.4} m across)\n",
+                    l.distance_m.map_or(f64::NAN, |d| d.0),
+                    p.northing_m,
+                    p.easting_m,
+                    p.sigma_along_m,
+                    p.sigma_across_m
+                ));
+            }
         }
         if let (Some(k), Some(c)) = (x.known_azimuth_deg, x.instrument_constant_deg) {
             s.push_str(&format!(
@@ -352,6 +452,11 @@ pub fn entry(
     let h = position.height_m.unwrap_or(0.0);
     let gp = position.lon_deg.and_then(|lon| to_grid_spec(&grid, position.lat.deg(), lon, h).ok());
     // The grid–magnetic angle, which crews set a compass or an aiming circle by.
+    let deflection = match (station.xi_arcsec, station.eta_arcsec) {
+        (None, None) => None,
+        (xi, eta) => Some((xi.unwrap_or(0.0), eta.unwrap_or(0.0))),
+    };
+    let lat = position.lat.deg();
     if let (Some(g), Some(mag)) = (&gp, m.magnetic.as_mut()) {
         mag.grid_magnetic_angle_deg = Some(mag.declination_deg - g.convergence_deg);
     }
@@ -360,7 +465,10 @@ pub fn entry(
         id: format!("{}#{repeat}@{}", station.id, m.started_utc),
         station: station.id.clone(),
         repeat,
-        grid_azimuth_deg: gp.as_ref().map(|g| wrap_deg_360(m.azimuth.deg - g.convergence_deg)),
+        grid_azimuth_deg: gp
+            .as_ref()
+            .map(|g| g.grid_azimuth(geodetic(m.azimuth.deg, lat, deflection))),
+        deflection_arcsec: deflection,
         grid: gp,
         position,
         target: station.target.clone(),
@@ -388,6 +496,7 @@ mod tests {
             mean_reported_sigma_deg: 0.02,
             grid: None,
             mean_grid_azimuth_deg: None,
+            deflection_arcsec: None,
             target: None,
             known_azimuth_deg: None,
             instrument_constant_deg: None,

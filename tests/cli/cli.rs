@@ -442,6 +442,22 @@ fn latitudes_with_a_hemisphere_or_in_dms_are_taken() {
 #[test]
 fn every_commands_json_is_one_object_a_line_and_quiet_is_quiet() {
     let cap = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/sessions/classic_0.capture");
+    // A survey's journal for `survey report --json`.
+    let dir = std::env::temp_dir().join(format!("gc-json-lines-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("plan.toml"),
+        "port = \"sim\"\ndwell = \"10s\"\npreliminary = \"2s\"\n[[station]]\nid = \"A\"\nlat = 55.7\nlon = 37.6\n",
+    )
+    .unwrap();
+    let o = std::process::Command::new(crate::common::bin())
+        .args(["survey", "--non-interactive"])
+        .arg(dir.join("plan.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let journal_s = dir.join("plan.jsonl").display().to_string();
     let cases: &[&[&str]] = &[
         &["plan", "--lat", "55.7", "--json"],
         &["budget", "--lat", "55.7", "--json"],
@@ -480,6 +496,7 @@ fn every_commands_json_is_one_object_a_line_and_quiet_is_quiet() {
         &["rotate", "3", "--port", "sim", "--json"],
         &["reset", "--port", "sim", "--json"],
         &["characterise", "--port", "sim", "--duration", "2min", "--json"],
+        &["survey", "report", journal_s.as_str(), "--json"],
     ];
     let mut schemas = vec![];
     for args in cases {

@@ -142,3 +142,71 @@ fn utm_norway_and_svalbard_zones_and_a_forced_zone() {
     assert!(GridSpec { zone: Some(61), ..GridSpec::new(Grid::Gk) }.validate().is_err());
     assert!(GridSpec { zone: Some(120), ..GridSpec::new(Grid::Gk3) }.validate().is_ok());
 }
+
+/// The grid azimuth of a short line, against PROJ: on SK-42 and SK-95 the datum
+/// turns every line by its share of the Laplace correction (up to about 26″ over
+/// the CIS), which the grid azimuth must carry; on UTM and GSK-2011 nothing turns
+/// (fixtures/geodesy/azimuth_reference.csv, made by make_azimuth_reference.py).
+#[test]
+fn a_short_lines_grid_azimuth_agrees_with_proj_to_a_hundredth_of_an_arcsecond() {
+    use gyrocompass::geodesy::{to_grid_spec, Datum, GridSpec};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/geodesy/azimuth_reference.csv"
+    ))
+    .unwrap();
+    let mut worst = std::collections::BTreeMap::<&str, f64>::new();
+    let mut turned: f64 = 0.0;
+    let mut n = 0;
+    for line in text.lines().filter(|l| !l.starts_with('#') && !l.starts_with("datum")) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (datum, grid) = match (f[0], f[1]) {
+            ("sk42", _) => (Datum::Sk42, Grid::Gk),
+            ("sk95", _) => (Datum::Sk95, Grid::Gk),
+            ("gsk2011", _) => (Datum::Gsk2011, Grid::Gk),
+            _ => (Datum::Wgs84, Grid::Utm),
+        };
+        let num = |i: usize| f[i].parse::<f64>().unwrap();
+        let spec = GridSpec { datum, zone: Some(f[4].parse().unwrap()), ..GridSpec::new(grid) };
+        let p = to_grid_spec(&spec, num(2), num(3), 0.0).unwrap();
+        let got = p.grid_azimuth(num(5));
+        let d = ((got - num(6) + 180.0).rem_euclid(360.0) - 180.0).abs() * 3600.0;
+        let w = worst.entry(f[0]).or_default();
+        *w = w.max(d);
+        if matches!(datum, Datum::Sk42 | Datum::Sk95) {
+            turned = turned.max(p.datum_azimuth_deg.abs() * 3600.0);
+        } else {
+            assert!(p.datum_azimuth_deg.abs() * 3600.0 < 1e-3, "{line}: {}", p.datum_azimuth_deg);
+        }
+        n += 1;
+    }
+    assert!(n >= 400, "{n} rows");
+    eprintln!("{n} lines; worst against PROJ, arcsec: {worst:?}; largest datum term {turned:.2}″");
+    for (datum, w) in &worst {
+        assert!(*w < 0.01, "{datum}: worst {w:.4}″ against PROJ");
+    }
+    // Without the datum's term SK-42 is off by up to about 26″: the term is real.
+    assert!(turned > 10.0, "{turned}″");
+}
+
+/// A point on a zone's edge goes to the zone east of it, on every grid and datum
+/// (GSK-2011's geocentric round trip used to put 30° E into zone 5).
+#[test]
+fn a_longitude_on_a_zone_edge_belongs_to_the_zone_east_of_it_on_every_grid() {
+    use gyrocompass::geodesy::{to_grid_spec, Datum, GridSpec};
+    for (lon, gk, utm) in [(30.0, 6, 36), (60.0, 11, 41), (120.0, 21, 51)] {
+        for datum in [Datum::Gsk2011, Datum::Sk42, Datum::Sk95] {
+            let spec = GridSpec { datum, ..GridSpec::new(Grid::Gk) };
+            let p = to_grid_spec(&spec, 55.0, lon, 0.0).unwrap();
+            // SK-42 and SK-95 shift the longitude by seconds: their edge is their own.
+            if datum == Datum::Gsk2011 {
+                assert_eq!(p.zone, gk, "{datum:?} at {lon}° E");
+            }
+        }
+        assert_eq!(to_grid(Grid::Utm, 55.0, lon).unwrap().zone, utm, "UTM at {lon}° E");
+        assert_eq!(to_grid(Grid::Gk, 55.0, lon).unwrap().zone, gk, "GK at {lon}° E");
+    }
+    // 3° zones: zone n is centred on 3n° E, an edge (3n + 1.5°) goes east.
+    assert_eq!(to_grid(Grid::Gk3, 55.0, 31.5).unwrap().zone, 11);
+    assert_eq!(to_grid(Grid::Gk3, 55.0, 28.5).unwrap().zone, 10);
+}

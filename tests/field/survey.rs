@@ -434,6 +434,7 @@ fn exports_of(dir: &std::path::Path) {
         assert!((o.2 - w.2).abs() < 0.006, "{} vs {}", o.2, w.2);
     }
     assert!(xml.contains("<gama-local xmlns=\"http://www.gnu.org/software/gama/gama-local\">"));
+    crate::gama::validate(&dir.join("net.xml"));
     let gj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("st.geojson")).unwrap()).unwrap();
     assert_eq!(gj["type"], "FeatureCollection");

@@ -76,6 +76,13 @@ pub enum SurveyCmd {
         /// degrees d-m-s, σ in arcseconds) to this file, for a network adjustment.
         #[arg(long, value_name = "FILE")]
         gama: Option<PathBuf>,
+        /// Add the line azimuths (and distances) to an existing gama-local network,
+        /// matching points by id; the result goes to --output, never into NETWORK.
+        #[arg(long, value_name = "NETWORK", requires = "output")]
+        gama_into: Option<PathBuf>,
+        /// The file --gama-into writes.
+        #[arg(long, value_name = "FILE", requires = "gama_into")]
+        output: Option<PathBuf>,
         /// Also write the stations as GeoJSON (WGS-84 points, azimuths as properties).
         #[arg(long, value_name = "FILE")]
         geojson: Option<PathBuf>,
@@ -100,12 +107,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     lines_csv,
                     units,
                     gama,
+                    gama_into,
+                    output,
                     geojson,
                     plot,
                     force,
                 }),
             ..
-        } => report(&journal, json, csv, units, &Exports { gama, geojson, plot, lines_csv, force }),
+        } => report(
+            &journal,
+            json,
+            csv,
+            units,
+            &Exports { gama, gama_into: gama_into.zip(output), geojson, plot, lines_csv, force },
+        ),
         Args { plan: None, .. } => {
             Err(usage("give a plan (gyrocompass survey PLAN.toml) or `survey report JOURNAL`"))
         }
@@ -142,6 +157,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 struct Exports {
     lines_csv: bool,
     gama: Option<PathBuf>,
+    /// `--gama-into NETWORK --output OUT`.
+    gama_into: Option<(PathBuf, PathBuf)>,
     geojson: Option<PathBuf>,
     plot: Option<PathBuf>,
     force: bool,
@@ -163,6 +180,22 @@ fn report(
                 .map_err(|e| usage(format!("{flag} {e}")))?;
         }
     }
+    // The user's network: read (a regular file, at most 64 MiB) and checked before
+    // the report; the result goes to --output, which may be neither input.
+    let network = match &ex.gama_into {
+        Some((net, out)) => {
+            gyrocompass::files::check_output(
+                out,
+                ex.force,
+                &[("the survey's journal", journal), ("the --gama-into network", net)],
+            )
+            .map_err(|e| usage(format!("--output {e}")))?;
+            let text = gyrocompass::files::read_text(net, 64 << 20)
+                .map_err(|e| usage(format!("--gama-into {e}")))?;
+            Some(text)
+        }
+        None => None,
+    };
     let j =
         survey::read_journal(journal, false).map_err(|e| fail(Class::Capture, e.to_string()))?;
     for (l, why) in &j.bad_lines {
@@ -172,6 +205,15 @@ fn report(
         return Err(fail(Class::Capture, format!("{}: no survey entries", journal.display())));
     }
     let st = survey::stats(&j.entries);
+    // A network that cannot take the observations is refused before the report.
+    let into = match (&ex.gama_into, &network) {
+        (Some((net, out)), Some(text)) => Some((
+            out,
+            survey::export::gama_into(text, &st)
+                .map_err(|e| usage(format!("--gama-into {}: {e}", net.display())))?,
+        )),
+        _ => None,
+    };
     if json {
         emit("gyrocompass/survey-report/v1", &serde_json::json!({"stations": st}))?;
     } else if csv {
@@ -206,6 +248,16 @@ fn report(
             say(format!(
                 "warning: {}: no station has lines ([[station.line]]), so no azimuth was written",
                 p.display()
+            ));
+        }
+    }
+    if let Some((out, (xml, n))) = &into {
+        let n = *n;
+        write(out, xml)?;
+        if n == 0 {
+            say(format!(
+                "warning: {}: no line had a grid azimuth, so nothing was added",
+                out.display()
             ));
         }
     }
