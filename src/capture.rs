@@ -70,8 +70,10 @@ pub enum CaptureError {
         msg: String,
     },
     /// A line is malformed.
-    #[error("capture line {line}: {msg}")]
+    #[error("capture {}line {line}: {msg}", if path.is_empty() { String::new() } else { format!("{path} ") })]
     Line {
+        /// The capture's path (empty for text parsed in memory).
+        path: String,
         /// Line number.
         line: usize,
         /// What is wrong.
@@ -111,8 +113,19 @@ impl CaptureError {
         }
     }
 
+    /// The same error, naming the capture's file where it named none.
+    fn in_file(self, file: &Path) -> CaptureError {
+        match self {
+            CaptureError::Line { path, line, msg } if path.is_empty() => {
+                CaptureError::Line { path: file.display().to_string(), line, msg }
+            }
+            e => e,
+        }
+    }
+
     fn empty_file() -> CaptureError {
         CaptureError::Line {
+            path: String::new(),
             line: 1,
             msg: format!("the file is empty: not a gyrocompass capture (expected `{MAGIC}`)"),
         }
@@ -120,6 +133,7 @@ impl CaptureError {
 
     fn not_magic() -> CaptureError {
         CaptureError::Line {
+            path: String::new(),
             line: 1,
             msg: format!("not a gyrocompass capture (expected `{MAGIC}`)"),
         }
@@ -160,7 +174,9 @@ impl Capture {
             c.lines = line;
             match c.parse_line(line, raw.strip_suffix('\r').unwrap_or(raw)) {
                 Ok(()) => {}
-                Err(CaptureError::Line { line, msg }) if torn_ok && line == last && line > 1 => {
+                Err(CaptureError::Line { line, msg, .. })
+                    if torn_ok && line == last && line > 1 =>
+                {
                     c.torn = Some((line, msg));
                 }
                 Err(e) => return Err(e),
@@ -171,7 +187,7 @@ impl Capture {
 
     fn parse_line(&mut self, line: usize, raw: &str) -> Result<(), CaptureError> {
         let c = self;
-        let err = |line, msg: String| CaptureError::Line { line, msg };
+        let err = |line, msg: String| CaptureError::Line { path: String::new(), line, msg };
         {
             if raw.len() > MAX_LINE_BYTES {
                 return Err(err(
@@ -273,7 +289,7 @@ impl Capture {
             let raw = text.trim_end_matches('\n').trim_end_matches('\r');
             if line == 1 {
                 if raw != MAGIC {
-                    return Err(CaptureError::not_magic());
+                    return Err(CaptureError::not_magic().in_file(path));
                 }
                 saw_magic = true;
                 continue;
@@ -281,10 +297,10 @@ impl Capture {
             if !raw.is_empty() && !raw.starts_with("# ") {
                 break;
             }
-            c.parse_line(line, raw)?;
+            c.parse_line(line, raw).map_err(|e| e.in_file(path))?;
         }
         if !saw_magic {
-            return Err(CaptureError::empty_file());
+            return Err(CaptureError::empty_file().in_file(path));
         }
         Ok(c)
     }
@@ -320,10 +336,11 @@ impl Capture {
         }
         bytes.truncate(got);
         if got == 0 {
-            return Capture::parse("");
+            return Capture::parse("").map_err(|e| e.in_file(path));
         }
         if bytes != MAGIC.as_bytes() {
             return Err(CaptureError::Line {
+                path: path.display().to_string(),
                 line: 1,
                 msg: format!("not a gyrocompass capture (expected `{MAGIC}`)"),
             });
@@ -344,12 +361,13 @@ impl Capture {
                 let at = e.valid_up_to();
                 let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
                 return Err(CaptureError::Line {
+                    path: path.display().to_string(),
                     line,
                     msg: format!("not UTF-8 text at byte {at}: not a gyrocompass capture"),
                 });
             }
         };
-        let c = Capture::parse(text)?;
+        let c = Capture::parse(text).map_err(|e| e.in_file(path))?;
         if pipe {
             PIPED.lock().unwrap_or_else(|e| e.into_inner()).push((path.to_path_buf(), c.clone()));
         }

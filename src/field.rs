@@ -83,7 +83,7 @@ pub enum FieldError {
     #[error("field `{0}`: give `vehicle` (on or beside a vehicle, the default) or `earth` (standing on its own, away from vehicles and iron)")]
     Kind(String),
     /// `earth` without a longitude.
-    #[error("--field earth needs the site's longitude for the World Magnetic Model: give --lon (or the plan's `lon`, or a GNSS fix), or use --field vehicle")]
+    #[error("the Earth's field needs the site's longitude for the World Magnetic Model")]
     NoLongitude,
     /// A date that is not one, or outside the bundled models.
     #[error("{0}")]
@@ -212,7 +212,7 @@ pub fn site_field(
     let (first, last) = Date::validity();
     if date < first || date > last {
         return Err(FieldError::Date(format!(
-            "date {date} is outside the World Magnetic Model's validity ({first} to {last}): the model is not to be used beyond its five-year span; give --date within it, or use --field vehicle"
+            "date {date} is outside the World Magnetic Model's validity ({first} to {last}): the model is not to be used beyond its span"
         )));
     }
     let g = world_magnetic_model::GeomagneticField::new(

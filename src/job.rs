@@ -135,7 +135,9 @@ pub enum JobError {
     #[error("{0}")]
     Field(FieldError),
     /// The model's field with the latitude from the gyro.
-    #[error("--field earth needs the site's latitude for the World Magnetic Model, not the gyro's: give --lat")]
+    #[error(
+        "the Earth's field needs the site's latitude for the World Magnetic Model, not the gyro's"
+    )]
     FieldLatAuto,
 }
 

@@ -499,9 +499,10 @@ pub fn table_narrow(rs: &[ConfigResult]) -> String {
             r.within_target.map_or(String::new(), |w| format!(", in target {w:.3}")),
         ));
         s.push_str(&format!(
-            "  limit  {:.2}′ (efficiency {:.2}); device {:.2} / {:.2} / {:.2} min\n",
+            "  limit  {:.2}′ (efficiency {:.2}); {:.1} ms each; device {:.2} / {:.2} / {:.2} min\n",
             r.limit_deg * 60.0,
             r.efficiency,
+            r.wall_ms_per_measurement,
             r.device_time_s / 60.0,
             r.device_time_p90_s / 60.0,
             r.device_time_max_s / 60.0,

@@ -45,7 +45,7 @@ impl std::str::FromStr for Target {
     type Err = crate::error::InputError;
     fn from_str(s: &str) -> Result<Target, Self::Err> {
         let bad = |why: &str| -> crate::error::InputError {
-            format!("--nmea-out `{s}`: {why}; give serial:PATH[:BAUD] (e.g. serial:/dev/ttyUSB1:4800), udp:HOST:PORT or file:PATH").into()
+            format!("`{s}`: {why}; give serial:PATH[:BAUD] (e.g. serial:/dev/ttyUSB1:4800), udp:HOST:PORT or file:PATH").into()
         };
         if let Some(rest) = s.strip_prefix("udp:") {
             let ok = rest

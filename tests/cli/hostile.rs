@@ -113,6 +113,9 @@ fn bad_input_of_every_kind_gets_its_exit_code_and_a_clear_message() {
         (vec!["decode".into(), file("bin.capture", b"# gyrocompass capture v1\n\xff\xfe\n")], 5, "UTF-8"),
         (vec!["decode".into(), file("dir.capture", b"# gyrocompass capture v1\n0.1 ? 00\n0.2 > 00\n")], 5, "direction"),
         (vec!["replay".into(), file("noargv.capture", b"# gyrocompass capture v1\n0.1 > 00 01\n")], 5, "argv"),
+        // A file that is no capture: the error names it.
+        (vec!["replay".into(), file("garbage.capture", b"garbage\n")], 5, "garbage.capture line 1"),
+        (vec!["decode".into(), file("garbage2.capture", b"# gyrocompass capture v1\nzz\n")], 5, "garbage2.capture line 2"),
         (vec!["decode".into(), file("long.capture", format!("# gyrocompass capture v1\n0.1 > {}\n0.2 < 00\n", "00 ".repeat(100_000)).as_bytes())], 5, "bytes"),
         // survey
         (sv(&["survey", "report", "/dev/null"]), 5, "a character device"),

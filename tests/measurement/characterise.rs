@@ -224,6 +224,18 @@ fn a_recorded_characterisation_is_analysed_again_from_its_capture() {
         assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(strip(&o.stdout), first, "{args:?}");
     }
+    // Its profile again, over the last one (--force needs no unit), with a site
+    // default unit in the environment that the capture stands in for.
+    let prof = dir.join("unit.toml");
+    std::fs::write(&prof, "# an earlier profile\n").unwrap();
+    let o = std::process::Command::new(crate::common::bin())
+        .args(["characterise", "--from-capture", cap.to_str().unwrap(), "--duration", "3min"])
+        .args(["--profile-out", prof.to_str().unwrap(), "--force", "--json"])
+        .env("GYROCOMPASS_PORT", "/dev/ttyUSB9")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read_to_string(&prof).unwrap().contains("drift_resid_deg_h"));
     // A capture cut at 60 % (a power cut at hour 14 of 24): what it holds is
     // analysed and printed, and the exit code says the capture ended (5).
     let text = std::fs::read_to_string(&cap).unwrap();

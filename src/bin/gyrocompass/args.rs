@@ -326,8 +326,25 @@ pub fn job_error(e: gyrocompass::job::JobError) -> anyhow::Error {
         JobError::MaxTime(_) => usage(format!("--max-time: {e}")),
         JobError::LatAutoScheme => usage(format!("--lat auto: {e} (--scheme multi)")),
         JobError::LatAutoUntil => usage(format!("--lat auto with --target or --max-time: {e}")),
-        JobError::Timing(_) | JobError::Budget(_) | JobError::Field(_) => usage(e),
-        JobError::FieldLatAuto => usage(format!("--lat auto with --field earth: {e}")),
+        JobError::Timing(_) | JobError::Budget(_) => usage(e),
+        JobError::Field(f) => field_error(f.clone()),
+        JobError::FieldLatAuto => usage(format!("--lat auto with --field earth: {e}: give --lat")),
+    }
+}
+
+/// The site's field that cannot be had, as a usage error naming its flag.
+pub fn field_error(e: gyrocompass::field::FieldError) -> anyhow::Error {
+    use gyrocompass::field::FieldError;
+    match &e {
+        FieldError::NoLongitude => usage(format!(
+            "--field earth: {e}: give --lon (or the config file's `lon`), or use --field vehicle"
+        )),
+        FieldError::Anomaly(_) => usage(format!("--field-anomaly: {e}")),
+        FieldError::Date(_) => {
+            usage(format!("--date: {e}; give a date within it, or use --field vehicle"))
+        }
+        FieldError::Kind(_) => usage(format!("--field: {e}")),
+        FieldError::Model(_) => usage(format!("--field earth: {e}")),
     }
 }
 

@@ -135,8 +135,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let scheme = Scheme::parse(&scheme).map_err(usage)?;
     let vehicle_oe = prof.mag_field_oe;
     let field = site.field();
-    let site_field = field.at(lat.deg(), site.lon.map(|l| l.deg())).map_err(usage)?;
-    prof.mag_field_oe = field.budget_oe(vehicle_oe, site_field.as_ref()).map_err(usage)?;
+    let site_field = field.at(lat.deg(), site.lon.map(|l| l.deg())).map_err(field_error)?;
+    prof.mag_field_oe = field.budget_oe(vehicle_oe, site_field.as_ref()).map_err(field_error)?;
     let fields =
         compare_fields(&prof, vehicle_oe, lat, scheme, target, &field, site_field.as_ref());
     let b = match model {

@@ -16,7 +16,7 @@ use crate::output::*;
 #[derive(ClapArgs, Clone)]
 pub struct Args {
     #[command(flatten)]
-    pub port: Option<PortArgs>,
+    pub port: UnitOrCapture,
     /// Device time recorded in all, split equally over the visits, e.g. 2h.
     #[arg(long = "duration", value_name = "DURATION", default_value = "2h", value_parser = parse_seconds)]
     pub duration_s: f64,
@@ -55,13 +55,43 @@ pub struct Args {
     pub json: bool,
 }
 
+/// The unit's flags, as every command's ([`PortArgs`]), but `--port` optional:
+/// `--from-capture` stands in for it, and `--force` (for `--profile-out`) needs
+/// no unit.
+#[derive(ClapArgs, Clone)]
+pub struct UnitOrCapture {
+    /// The unit: a serial port (/dev/ttyUSB0), auto, tcp:HOST:PORT, sim or
+    /// sim:KEY=VALUE,…, replay:FILE (or --from-capture) [env: GYROCOMPASS_PORT,
+    /// unless --from-capture is given]
+    #[arg(long, value_parser = parse_port)]
+    pub port: Option<gyrocompass::transport::PortAddress>,
+    /// Serial line rate, baud.
+    #[arg(long, env = "GYROCOMPASS_BAUD", default_value_t = 115_200, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
+    pub baud: u32,
+    /// Unit address on the RS-485 bus.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=247))]
+    pub address: u8,
+    /// Device time per wall time of the unit (a standalone simulated unit's speed).
+    #[arg(long, default_value_t = 1.0, hide_short_help = true)]
+    pub device_speed: f64,
+    /// Record every byte on the wire to this capture file (`docs/capture.md`).
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Replace an existing file this command writes whole: --record and --profile-out.
+    #[arg(long)]
+    pub force: bool,
+    /// Put the serial port in the kernel's RS-485 mode (docs/protocol.md §1.1).
+    #[arg(long)]
+    pub rs485: bool,
+}
+
 /// The checkpoint and the profile's paths, before any work: the checkpoint is
 /// new (or, with --resume, an existing regular file), the profile's path takes
 /// a new file (an existing one with --force), and each one's directory is
 /// writable.
 fn check_files(a: &Args, force: bool) -> anyhow::Result<()> {
     use gyrocompass::files;
-    let record = a.port.as_ref().and_then(|p| p.record.as_ref());
+    let record = a.port.record.as_ref();
     if force && record.is_none() && a.profile_out.is_none() {
         return Err(usage(
             "--force replaces an existing --record or --profile-out file: give one of them",
@@ -225,17 +255,44 @@ fn setup(a: &Args) -> anyhow::Result<(CharacteriseConfig, PortArgs)> {
         visit_s: a.duration_s / a.positions.len() as f64,
         base,
     };
-    let port = match (&a.port, &a.from_capture) {
-        (Some(p), None) => p.clone(),
-        (None, Some(f)) => PortArgs {
-            port: parse_port(&format!("replay:{}", f.display())).map_err(usage)?,
-            baud: 115_200,
-            address: 1,
-            device_speed: 1.0,
-            record: None,
-            force: false,
-            rs485: false,
+    let u = &a.port;
+    // The environment's (or the config file's) unit stands in for --port only
+    // where no capture is given: a site default never conflicts with a replay.
+    let from_env = match (&u.port, &a.from_capture) {
+        (None, None) => std::env::var("GYROCOMPASS_PORT")
+            .ok()
+            .filter(|p| !p.is_empty())
+            .map(|p| parse_port(&p).map_err(|e| usage(format!("GYROCOMPASS_PORT: {e}"))))
+            .transpose()?,
+        _ => None,
+    };
+    let port = match (u.port.as_ref().or(from_env.as_ref()), &a.from_capture) {
+        (Some(p), None) => PortArgs {
+            port: p.clone(),
+            baud: u.baud,
+            address: u.address,
+            device_speed: u.device_speed,
+            record: u.record.clone(),
+            force: u.force,
+            rs485: u.rs485,
         },
+        (None, Some(f)) => {
+            if u.record.is_some() {
+                return Err(usage(
+                    "--record records a unit: --from-capture replays one already recorded",
+                ));
+            }
+            PortArgs {
+                port: parse_port(&format!("replay:{}", f.display())).map_err(usage)?,
+                baud: 115_200,
+                address: 1,
+                device_speed: 1.0,
+                record: None,
+                force: u.force,
+                rs485: false,
+            }
+        }
+        (None, None) => return Err(usage("give the unit (--port) or a capture (--from-capture)")),
         _ => return Err(usage("give the unit (--port) or a capture (--from-capture), not both")),
     };
     Ok((cfg, port))

@@ -59,6 +59,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         FieldKind::Vehicle => FieldKind::Earth,
         FieldKind::Earth => FieldKind::Vehicle,
     };
+    // The field asked for must be had before anything is planned with it.
+    a.site.field().at(a.lat.deg(), a.site.lon.map(|l| l.deg())).map_err(field_error)?;
     let mut fields = vec![a.site.field];
     if a.site.lon.is_some() {
         fields.push(other);
