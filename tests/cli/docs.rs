@@ -311,3 +311,60 @@ fn the_knock_detection_table_is_what_the_program_prints() {
     }
     write_fixes("error-budget.md", fixes);
 }
+
+/// "Standing clear of the vehicle": `montecarlo --profile dup4 --lat L --lon 37.6
+/// --field F --target 10′ -n 1000 --seed 1 --date 2026-12-22`, one row each (the
+/// 70° rows only in a full run).
+#[test]
+fn the_field_table_in_the_performance_page_is_what_the_program_prints() {
+    let page = doc("performance.md");
+    let start = page.find("## Standing clear of the vehicle").unwrap();
+    let rows: Vec<Vec<String>> = table(&page[start..], "| latitude")
+        .into_iter()
+        .map(|c| c.iter().map(|x| x.replace("**", "")).collect::<Vec<_>>())
+        .collect();
+    assert!(rows.len() >= 10, "{rows:?}");
+    let rows: Vec<_> = rows.into_iter().filter(|c| full() || c[1] != "70°").collect();
+    for c in rows {
+        let lat = c[1].trim_end_matches('°');
+        let mut args: Vec<String> =
+            ["montecarlo", "--profile", "dup4", "--lat", lat, "--lon", "37.6"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+        let (field, scheme) = match c[2].split_once(", `--scheme ") {
+            Some((f, s)) => (f.to_string(), Some(s.trim_end_matches('`').to_string())),
+            None => (c[2].clone(), None),
+        };
+        args.extend(["--field".into(), field]);
+        if let Some(s) = scheme {
+            args.extend(["--scheme".into(), s]);
+        }
+        if c[3] == "0" {
+            args.extend(["--heading-check".into(), "0".into()]);
+        }
+        args.extend(
+            ["--target", "10′", "-n", "1000", "--seed", "1", "--date", "2026-12-22", "--json"]
+                .iter()
+                .map(|s| s.to_string()),
+        );
+        let v: Value = serde_json::from_str(&run(&args)).unwrap();
+        let r = &v["configs"][0];
+        let times: Vec<&str> = c[7].trim_end_matches(" min").split(" / ").collect();
+        let got = vec![
+            as_shown(num(r, "coverage_p90"), &c[5]),
+            as_shown(num(r, "within_target"), &c[6]),
+            as_shown(num(r, "device_time_s") / 60.0, times[0]),
+            as_shown(num(r, "device_time_p90_s") / 60.0, times[1]),
+            as_shown(num(r, "device_time_max_s") / 60.0, times[2]),
+        ];
+        let shown =
+            vec![c[5].clone(), c[6].clone(), times[0].into(), times[1].into(), times[2].into()];
+        assert_eq!(
+            shown,
+            got,
+            "performance.md's field row {c:?} no longer matches `gyrocompass {}`",
+            args.join(" ")
+        );
+    }
+}
