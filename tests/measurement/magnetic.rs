@@ -130,3 +130,51 @@ fn standing_clear_of_the_vehicle_the_bar_holds_and_a_target_run_is_shorter() {
         vehicle.device_time_s
     );
 }
+
+#[test]
+fn a_replay_takes_the_field_on_the_day_of_the_capture_and_an_older_captures_bare_seconds() {
+    let dir = std::env::temp_dir().join(format!("gc-mag-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cap = dir.join("m.capture");
+    let o = gc(&[
+        "measure",
+        "--lat",
+        "55.7",
+        "--lon",
+        "37.6",
+        "--port",
+        "sim",
+        "--dwell",
+        "20s",
+        "--record",
+        cap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // As if recorded on 2 July 2025, by a version that wrote durations bare.
+    let text = std::fs::read_to_string(&cap).unwrap();
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("# date: ") {
+                "# date: 2025-07-02T10:00:00Z".to_string()
+            } else if l.starts_with("# argv: ") {
+                l.replace("\"20s\"", "\"20\"")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n";
+    std::fs::write(&cap, text).unwrap();
+    let o = gc(&["replay", cap.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(m["magnetic"]["date"], "2025-07-02");
+    let then = gyrocompass::field::site_field(55.7, 37.6, 0.0, Date::parse("2025-07-02").unwrap())
+        .unwrap();
+    let d = m["magnetic"]["declination_deg"].as_f64().unwrap();
+    assert!((d - then.declination_deg).abs() < 1e-12, "{d} against {}", then.declination_deg);
+    let _ = std::fs::remove_dir_all(&dir);
+}

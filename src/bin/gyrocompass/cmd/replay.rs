@@ -118,9 +118,27 @@ pub fn replay_args(
     let old_method = header.get("method").is_none()
         && argv.iter().any(|a| a == "measure")
         && !argv.iter().any(|a| a.starts_with("--heading-check"));
+    let measure = argv.iter().any(|a| a == "measure");
+    let dated = argv.iter().any(|a| a == "--date" || a.starts_with("--date="));
     let mut args = vec!["gyrocompass".to_string()];
     let mut it = argv.into_iter();
+    // Before durations took their unit, a bare number was seconds: an older
+    // capture's `--dwell 230` replays as the `--dwell 230s` it meant.
+    let seconds = |v: String| if v.trim().parse::<f64>().is_ok() { format!("{v}s") } else { v };
+    const DURATIONS: [&str; 5] =
+        ["--dwell", "--preliminary", "--max-time", "--heading-check", "--duration"];
     while let Some(a) = it.next() {
+        if DURATIONS.contains(&a.as_str()) {
+            args.push(a);
+            if let Some(v) = it.next() {
+                args.push(seconds(v));
+            }
+            continue;
+        }
+        if let Some((flag, v)) = a.split_once('=').filter(|(f, _)| DURATIONS.contains(f)) {
+            args.push(format!("{flag}={}", seconds(v.to_string())));
+            continue;
+        }
         if a == "--port"
             || a == "--record"
             || a == "--output"
@@ -147,6 +165,16 @@ pub fn replay_args(
     if old_method {
         args.push("--heading-check".into());
         args.push("0s".into());
+    }
+    // The field model is taken on the day the capture was made, not the day it is
+    // replayed, so the declination is what the measurement gave.
+    if measure && !dated {
+        if let Some(day) = header.get("date").and_then(|d| d.trim().get(..10)) {
+            if gyrocompass::field::Date::parse(day).is_ok() {
+                args.push("--date".into());
+                args.push(day.to_string());
+            }
+        }
     }
     args.push("--port".into());
     args.push(format!("replay:{}", file.display()));
