@@ -139,6 +139,29 @@ fn help_plan_montecarlo_and_measure_fit_80_columns() {
             assert!(l.chars().count() <= 80, "{args}: {} columns: {l}", l.chars().count());
         }
     }
+    // A survey's report, its long grid lines wrapped under the value column.
+    let dir = std::env::temp_dir().join(format!("gc-80-survey-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = dir.join("plan.toml");
+    std::fs::write(
+        &plan,
+        "port = \"sim\"\ndwell = \"10s\"\npreliminary = \"2s\"\ngrid = \"gk\"\n[[station]]\nid = \"A\"\nlat = 55.7\nlon = 37.6\n[[station.line]]\nto = \"T\"\nangle = 10.0\ndistance_m = 100.0\n",
+    )
+    .unwrap();
+    let o = Command::new(crate::common::bin())
+        .args(["survey", "--non-interactive"])
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let journal = dir.join("plan.jsonl");
+    let lines = at_80_columns(&format!("survey report {}", journal.display())).unwrap();
+    assert!(lines.iter().any(|l| l.contains("grid azimuth")), "{lines:#?}");
+    for l in &lines {
+        assert!(l.chars().count() <= 80, "survey report: {} columns: {l}", l.chars().count());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
     // The warning wrapped, not cut.
     let lines =
         at_80_columns("-q measure --lat 55.7 --port sim --target 7′ --max-time 3min --format text")

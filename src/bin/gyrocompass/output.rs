@@ -225,18 +225,26 @@ pub fn measurement_text(m: &Measurement, units: &[AngleUnit]) -> String {
 }
 
 /// A line broken at spaces into lines of at most `width` characters, the
-/// continuations indented by `indent`.
+/// continuations indented by `indent`. A line that fits is left as it is, its runs
+/// of spaces (a table's alignment) included; a word longer than the width is not
+/// broken.
 pub fn wrap(text: &str, width: usize, indent: usize) -> String {
+    if text.chars().count() <= width {
+        return format!("{text}\n");
+    }
     let mut out = String::new();
     let lead = text.len() - text.trim_start_matches(' ').len();
-    let mut line = " ".repeat(lead);
+    let mut line = text[..lead].to_string();
+    let mut first = true;
     for word in text[lead..].split(' ') {
         let len = line.chars().count();
-        if len > indent.max(lead) && len + 1 + word.chars().count() > width {
+        let start = if first { lead } else { indent };
+        if !word.is_empty() && len > start && len + 1 + word.chars().count() > width {
             out.push_str(line.trim_end());
             out.push('\n');
             line = " ".repeat(indent);
-        } else if !line.is_empty() && !line.ends_with(' ') {
+            first = false;
+        } else if len > start || (!first && len > indent) {
             line.push(' ');
         }
         line.push_str(word);

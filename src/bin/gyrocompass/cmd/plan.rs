@@ -115,7 +115,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         emit("gyrocompass/plan/v1", &v)?;
         return Ok(());
     }
-    print_stdout(&text(&rows, &profile.name, &a, &timing));
+    print_stdout(&text(&rows, &profile, &a, &timing));
     Ok(())
 }
 
@@ -144,14 +144,14 @@ fn row(job: &Job) -> serde_json::Value {
 /// The rows for people.
 fn text(
     rows: &[serde_json::Value],
-    profile: &str,
+    profile: &gyrocompass::profile::Profile,
     a: &Args,
     timing: &gyrocompass::scheme::Timing,
 ) -> String {
     let mut s = wrap(
         &format!(
             "{} at {:.4}°; positions counted from the \"+\" one (chosen at the site: near east–west)",
-            profile,
+            profile.name,
             a.lat.deg()
         ),
         80,
@@ -212,7 +212,7 @@ fn text(
     s.push_str(&wrap(&format!(
         "plus 2 preliminary dwells of {:.0} s at positions {p0} and {p1}; σ and p90 a priori (the profile's noise), magnetic: its 1σ term (field vehicle: the profile's {:.2} Oe per axis; earth: the model's east component and the anomaly allowance); device time with turns, from the first dwell's start to the last one's end{}",
         timing.preliminary_s,
-        a.site.field().budget_oe(0.8, None).unwrap_or(0.8),
+        profile.mag_field_oe,
         if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic), and the last ends when the measurement's own bound reaches the target" } else { "" }
     ), 80, 0));
     s.trim_end().to_string()

@@ -224,7 +224,7 @@ fn report(
         let units = units
             .or_else(|| j.entries.iter().find_map(|e| e.units.clone()))
             .unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
-        print_stdout(&survey::report_text(&st, &units));
+        print_stdout(&for_terminal(&survey::report_text(&st, &units)));
     }
     // The files after stdout; each written whole.
     let write_as = |p: &std::path::Path, text: &str, replace: bool| {
@@ -357,7 +357,7 @@ fn survey_run(plan_path: &std::path::Path, opts: &RunOptions, mut cli: Cli) -> a
     })?;
     let plan = survey::load_plan(plan_path).map_err(usage)?;
     let units = plan.units.unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
-    print_stdout(&survey::report_text(&survey::stats(&out.journal.entries), &units));
+    print_stdout(&for_terminal(&survey::report_text(&survey::stats(&out.journal.entries), &units)));
     if out.skipped > 0 {
         return Err(fail(Class::SelfCheck, format!(
             "{} measurement(s) failed and were skipped (on_failure = \"skip\"); each is recorded in {}",
@@ -366,4 +366,15 @@ fn survey_run(plan_path: &std::path::Path, opts: &RunOptions, mut cli: Cli) -> a
         )));
     }
     Ok(())
+}
+
+/// A report for people: on a terminal each line wraps at its width (continuations
+/// under the value column); in a file or a pipe the lines stay whole.
+fn for_terminal(text: &str) -> String {
+    let Some(width) = terminal_width() else { return text.to_string() };
+    let mut out = String::new();
+    for line in text.lines() {
+        out.push_str(&wrap(line, width, 16));
+    }
+    out.trim_end().to_string()
 }
