@@ -373,6 +373,9 @@ pub fn report_lines_csv(st: &[StationStats]) -> String {
         "grid",
         "zone",
         "sigma_deg",
+        "distance_m",
+        "northing_m",
+        "easting_m",
     ])
     .expect("in memory");
     for x in st {
@@ -386,6 +389,9 @@ pub fn report_lines_csv(st: &[StationStats]) -> String {
                 g.map(|g| g.grid.name().to_string()).unwrap_or_default(),
                 g.map(|g| g.zone.to_string()).unwrap_or_default(),
                 format!("{:.9}", l.sigma_deg),
+                l.distance_m.map(|d| format!("{:.4}", d.0)).unwrap_or_default(),
+                l.polar.map(|p| format!("{:.4}", p.northing_m)).unwrap_or_default(),
+                l.polar.map(|p| format!("{:.4}", p.easting_m)).unwrap_or_default(),
             ])
             .expect("in memory");
         }
@@ -413,6 +419,10 @@ pub fn report_csv(st: &[StationStats]) -> String {
         "mean_grid_azimuth_deg",
         "known_azimuth_deg",
         "instrument_constant_deg",
+        "datum_azimuth_arcsec",
+        "declination_deg",
+        "mean_magnetic_azimuth_deg",
+        "grid_magnetic_angle_deg",
     ];
     let o = |v: Option<f64>| v.map(|x| format!("{x:.9}")).unwrap_or_default();
     // Writing to a Vec cannot fail.
@@ -435,6 +445,10 @@ pub fn report_csv(st: &[StationStats]) -> String {
             o(x.mean_grid_azimuth_deg),
             o(x.known_azimuth_deg),
             o(x.instrument_constant_deg),
+            o(g.map(|g| g.datum_azimuth_deg * 3600.0)),
+            o(x.magnetic.as_ref().map(|m| m.declination_deg)),
+            o(x.magnetic.as_ref().map(|m| m.mean_magnetic_azimuth_deg)),
+            o(x.magnetic.as_ref().and_then(|m| m.grid_magnetic_angle_deg)),
         ])
         .expect("in memory");
     }
@@ -508,7 +522,7 @@ mod tests {
         let mut r = csv::Reader::from_reader(text.as_bytes());
         let header = r.headers().unwrap().len();
         let rows: Vec<csv::StringRecord> = r.records().map(|x| x.unwrap()).collect();
-        assert_eq!((header, rows[0].len()), (15, 15), "{text}");
+        assert_eq!((header, rows[0].len()), (19, 19), "{text}");
         assert_eq!(&rows[0][0], "A,1 \"north\"");
     }
 
