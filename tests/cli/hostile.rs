@@ -238,6 +238,11 @@ proptest! {
         let _ = gyrocompass::units::parse_duration_s(&s);
         let _ = gyrocompass::scheme::Scheme::parse(&s);
         let _ = gyrocompass::survey::OnFailure::parse(&s);
+        let _ = s.parse::<gyrocompass::site::Longitude>();
+        let _ = gyrocompass::field::Date::parse(&s);
+        let _ = s.parse::<gyrocompass::field::FieldKind>();
+        let _ = s.parse::<gyrocompass::nmea_out::Target>();
+        let _ = gyrocompass::survey::export::gama_into(&s, &[]);
         let p = gyrocompass::gnss::FixPolicy::default();
         let _ = gyrocompass::gnss::judge(&s, &p, "t");
         let _ = gyrocompass::gnss::wait_for_fix(&mut s.as_bytes(), "t", &p, Duration::from_secs(1));
