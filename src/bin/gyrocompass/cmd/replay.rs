@@ -57,6 +57,29 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
 }
 
+/// A capture's measurement run again against it, without printing: the result
+/// and its traces (what `report` draws), the header checked as `replay` checks it.
+/// A capture of any other command is a usage error.
+pub fn recorded_measurement(
+    file: &std::path::Path,
+    cap: &gyrocompass::capture::Capture,
+) -> anyhow::Result<super::measure::Done> {
+    let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
+        fail(Class::Capture, format!("{}: no `# argv:` line to replay", file.display()))
+    })?;
+    let args = replay_args(argv, file, cap);
+    let cli = <Cli as clap::Parser>::try_parse_from(&args)
+        .map_err(|e| fail(Class::Capture, format!("the recorded command does not parse: {e}")))?;
+    check_header(cap, &cli.cmd, file)?;
+    let Cmd::Measure(m_args) = cli.cmd else {
+        return Err(usage(format!(
+            "{}: not a capture of `measure` (a report is a measurement's record)",
+            file.display()
+        )));
+    };
+    super::measure::execute(&m_args)
+}
+
 /// A capture is evidence: its header's own fields must agree with each other, or
 /// it was edited. The recorded command (`# command:`) is the one `# argv:` runs,
 /// and a measurement's `# latitude_deg:` is the latitude its `--lat` gives.

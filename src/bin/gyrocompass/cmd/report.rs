@@ -10,7 +10,6 @@ use gyrocompass::report::{xml_escape as esc, Measurement};
 use gyrocompass::sequencer::DwellTrace;
 use gyrocompass::units::AngleUnit;
 
-use crate::cli::{Cli, Cmd};
 use crate::exit::*;
 use crate::output::print_stdout;
 
@@ -61,21 +60,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         drop(input);
         gyrocompass::capture::Capture::read(&a.file).map_err(capture_err)?
     };
-    let argv: Vec<String> = serde_json::from_str(cap.get("argv").unwrap_or("")).map_err(|_| {
-        fail(Class::Capture, format!("{}: no `# argv:` line to replay", a.file.display()))
-    })?;
     // The recorded measurement, against its capture (as `replay` does).
-    let args = super::replay::replay_args(argv, &a.file, &cap);
-    let cli = <Cli as clap::Parser>::try_parse_from(&args)
-        .map_err(|e| fail(Class::Capture, format!("the recorded command does not parse: {e}")))?;
-    super::replay::check_header(&cap, &cli.cmd, &a.file)?;
-    let Cmd::Measure(m_args) = cli.cmd else {
-        return Err(usage(format!(
-            "{}: not a capture of `measure` (a report is a measurement's record)",
-            a.file.display()
-        )));
-    };
-    let mut done = super::measure::execute(&m_args)?;
+    let mut done = super::replay::recorded_measurement(&a.file, &cap)?;
     // The measurement's own start, not the replay's.
     if let Some(d) = cap.get("date") {
         done.m.started_utc = d.to_string();
