@@ -124,18 +124,6 @@ impl Profile {
         self.drift_resid_deg_h * (2.0 * self.drift_ref_dwell_s / 3600.0).sqrt()
     }
 
-    /// Set one parameter by its field name; the keys are the field names above.
-    /// Apply `KEY=VALUE` overrides (`--set`).
-    pub fn apply_sets(&mut self, sets: &[String]) -> Result<(), crate::error::InputError> {
-        for kv in sets {
-            let (k, v) = kv.split_once('=').ok_or_else(|| format!("--set {kv}: not KEY=VALUE"))?;
-            let x: f64 =
-                v.trim().parse().map_err(|_| format!("--set {kv}: `{v}` is not a number"))?;
-            self.set(k.trim(), x)?;
-        }
-        Ok(())
-    }
-
     /// Set one parameter by name.
     pub fn set(&mut self, key: &str, value: f64) -> Result<(), crate::error::InputError> {
         if !value.is_finite() || !(0.0..=1e6).contains(&value) {
