@@ -353,15 +353,15 @@ pub enum OpenError {
         source: serialport::Error,
     },
     /// The port cannot be put in the kernel's RS-485 mode.
-    #[error("`{path}`: the kernel's RS-485 mode could not be set ({why}). Use an adapter with automatic send-data control and no --rs485, or enable RS-485 for this UART (device tree `linux,rs485-enabled-at-boot-time`)")]
+    #[error("`{path}`: the kernel's RS-485 mode could not be set ({why}). Use an adapter with automatic send-data control without asking for the mode, or enable RS-485 for this UART (device tree `linux,rs485-enabled-at-boot-time`)")]
     Rs485 {
         /// Port path.
         path: String,
         /// Why.
         why: String,
     },
-    /// --rs485 on something that is not a serial port.
-    #[error("--rs485 applies to a serial port, not to `{0}`")]
+    /// The kernel's RS-485 mode asked of something that is not a serial port.
+    #[error("the kernel's RS-485 mode applies to a serial port, not to `{0}`")]
     Rs485NotSerial(String),
     /// The TCP connection failed.
     #[error("cannot connect to `{addr}`: {source}")]

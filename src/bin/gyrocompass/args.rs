@@ -383,7 +383,13 @@ pub fn open_transport(
         other => other.clone(),
     };
     // A capture that cannot be replayed is the capture's failure, not a unit's.
-    let t = port.at_latitude(lat).open(&opts).map_err(|e| fail(e.class(), e))?;
+    let t = port.at_latitude(lat).open(&opts).map_err(|e| match e {
+        // The library says what failed; the flag that asked for it is the binary's to name.
+        OpenError::Rs485 { .. } | OpenError::Rs485NotSerial(_) => {
+            fail(e.class(), format!("--rs485: {e}"))
+        }
+        e => fail(e.class(), e),
+    })?;
     let lat = lat.filter(|_| command == "measure").map(|l| l.deg());
     let t = wrap_recorder(t, p.record.as_deref(), p.force, command, lat)?;
     Ok(t)
