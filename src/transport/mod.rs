@@ -95,16 +95,90 @@ pub trait Transport: Send {
 /// over the protocol's 1 ms for the host's own timestamping.
 pub const HOST_TURNAROUND: Duration = Duration::from_micros(1050);
 
-/// What serial and TCP lines share: the wall clock since opening, quiet waits
-/// scaled by the unit's device speed, and a read timeout that is no error.
-pub(crate) struct WallClock {
+/// A byte line to a unit that runs in wall time: what a serial port and a TCP
+/// connection each do their own way. [`Wired`] makes a [`Transport`] of one.
+pub trait Line: Send {
+    /// Write all of `bytes`.
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Read what arrives within `timeout` (at least 1 ms); a timeout may be an
+    /// error of kind `TimedOut` or `WouldBlock` (it is read as no bytes), a closed
+    /// line is an error.
+    fn read_within(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize>;
+    /// What this line is, for logs and the capture header.
+    fn describe(&self) -> String;
+    /// Its baud rate, for the link's timeouts (a TCP device server's serial side
+    /// is not known: the protocol's default).
+    fn baud(&self) -> u32 {
+        115_200
+    }
+}
+
+/// A [`Line`] as a [`Transport`]: the wall clock since opening, quiet waits scaled
+/// by the unit's device speed, the bus turnaround, and a read timeout that is no
+/// error, written once for every real line.
+pub struct Wired<L> {
+    line: L,
+    wall: WallClock,
+}
+
+impl<L: Line> Wired<L> {
+    /// `line`, whose unit runs `device_speed` × wall time (1 for hardware).
+    pub fn new(line: L, device_speed: f64) -> Wired<L> {
+        Wired { line, wall: WallClock::new(device_speed) }
+    }
+}
+
+impl<L: Line> Transport for Wired<L> {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.line.write_all(bytes)
+    }
+
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        let r = self.line.read_within(buf, timeout.max(Duration::from_millis(1)));
+        let n = timeout_is_empty(r)?;
+        self.wall.note_rx(n);
+        Ok(n)
+    }
+
+    fn idle(&mut self, d: Duration) {
+        self.wall.idle(d)
+    }
+
+    fn turnaround(&mut self) {
+        self.wall.turnaround()
+    }
+
+    fn rx_clock(&self) -> Option<Duration> {
+        self.wall.rx_clock()
+    }
+
+    fn baud(&self) -> u32 {
+        self.line.baud()
+    }
+
+    fn set_unit_rate(&mut self, rate: f64) {
+        self.wall.set_unit_rate(rate)
+    }
+
+    fn clock(&self) -> Duration {
+        self.wall.clock()
+    }
+
+    fn describe(&self) -> String {
+        self.line.describe()
+    }
+}
+
+/// A real line's clock: the wall time since opening, quiet waits scaled by the
+/// unit's device speed.
+struct WallClock {
     opened: std::time::Instant,
     device_speed: f64,
     last_rx: Option<std::time::Instant>,
 }
 
 impl WallClock {
-    pub(crate) fn new(device_speed: f64) -> WallClock {
+    fn new(device_speed: f64) -> WallClock {
         WallClock {
             opened: std::time::Instant::now(),
             device_speed: device_speed.max(1e-3),
@@ -112,17 +186,17 @@ impl WallClock {
         }
     }
     /// Bytes arrived now.
-    pub(crate) fn note_rx(&mut self, n: usize) {
+    fn note_rx(&mut self, n: usize) {
         if n > 0 {
             self.last_rx = Some(std::time::Instant::now());
         }
     }
     /// When the last bytes arrived, since opening.
-    pub(crate) fn rx_clock(&self) -> Option<Duration> {
+    fn rx_clock(&self) -> Option<Duration> {
         self.last_rx.map(|t| t - self.opened)
     }
     /// Wait out the rest of [`HOST_TURNAROUND`] since the last bytes arrived.
-    pub(crate) fn turnaround(&self) {
+    fn turnaround(&self) {
         if let Some(t) = self.last_rx {
             let since = t.elapsed();
             if since < HOST_TURNAROUND {
@@ -130,20 +204,20 @@ impl WallClock {
             }
         }
     }
-    pub(crate) fn idle(&self, d: Duration) {
+    fn idle(&self, d: Duration) {
         std::thread::sleep(d.div_f64(self.device_speed));
     }
     /// The unit's clock, as measured, replaces the speed the host was told.
-    pub(crate) fn set_unit_rate(&mut self, rate: f64) {
+    fn set_unit_rate(&mut self, rate: f64) {
         self.device_speed = rate.clamp(1e-3, 1e4);
     }
-    pub(crate) fn clock(&self) -> Duration {
+    fn clock(&self) -> Duration {
         self.opened.elapsed()
     }
 }
 
 /// A read that timed out is an empty read, not an error.
-pub(crate) fn timeout_is_empty(r: io::Result<usize>) -> io::Result<usize> {
+fn timeout_is_empty(r: io::Result<usize>) -> io::Result<usize> {
     match r {
         // A signal (Ctrl-C) interrupting the wait is no error: the sequencer polls for it.
         Err(e)
@@ -328,9 +402,13 @@ impl PortAddress {
         Ok(match self {
             #[cfg(feature = "sim")]
             PortAddress::Sim(sc) => Box::new(sim::SimTransport::new(sc, sc.lat.unwrap_or(0.0))),
-            PortAddress::Tcp(a) => Box::new(tcp::TcpTransport::connect(a, opts.device_speed)?),
+            PortAddress::Tcp(a) => {
+                Box::new(Wired::new(tcp::TcpLine::connect(a)?, opts.device_speed))
+            }
             PortAddress::Replay(p) => Box::new(replay::ReplayTransport::open(p)?),
-            PortAddress::Serial(p) => Box::new(serial::SerialTransport::open(p, opts)?),
+            PortAddress::Serial(p) => {
+                Box::new(Wired::new(serial::SerialLine::open(p, opts)?, opts.device_speed))
+            }
         })
     }
 }

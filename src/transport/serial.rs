@@ -5,20 +5,19 @@
 use std::io::{self, Read, Write};
 use std::time::Duration;
 
-use super::{OpenError, Transport};
+use super::{Line, OpenError};
 
-/// A serial port.
-pub struct SerialTransport {
+/// A serial port (a [`Line`]; [`super::Wired`] makes it a transport).
+pub struct SerialLine {
     port: Box<dyn serialport::SerialPort>,
     path: String,
     baud: u32,
-    wall: super::WallClock,
 }
 
-impl SerialTransport {
+impl SerialLine {
     /// Open `path` at the options' baud rate, 8N1, no flow control; in the kernel's
     /// RS-485 mode if asked.
-    pub fn open(path: &str, opts: &super::OpenOptions) -> Result<SerialTransport, OpenError> {
+    pub fn open(path: &str, opts: &super::OpenOptions) -> Result<SerialLine, OpenError> {
         let builder = serialport::new(path, opts.baud)
             .data_bits(serialport::DataBits::Eight)
             .parity(serialport::Parity::None)
@@ -45,50 +44,23 @@ impl SerialTransport {
             builder.open().map_err(serial_err)?
         };
         let _ = port.clear(serialport::ClearBuffer::All);
-        Ok(SerialTransport {
-            port,
-            path: path.to_string(),
-            baud: opts.baud,
-            wall: super::WallClock::new(opts.device_speed),
-        })
+        Ok(SerialLine { port, path: path.to_string(), baud: opts.baud })
     }
 }
 
-impl Transport for SerialTransport {
-    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+impl Line for SerialLine {
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
         self.port.write_all(bytes)?;
         self.port.flush()
     }
 
-    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        self.port.set_timeout(timeout.max(Duration::from_millis(1)))?;
-        let n = super::timeout_is_empty(self.port.read(buf))?;
-        self.wall.note_rx(n);
-        Ok(n)
-    }
-
-    fn idle(&mut self, d: Duration) {
-        self.wall.idle(d)
-    }
-
-    fn turnaround(&mut self) {
-        self.wall.turnaround()
-    }
-
-    fn rx_clock(&self) -> Option<Duration> {
-        self.wall.rx_clock()
+    fn read_within(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        self.port.set_timeout(timeout)?;
+        self.port.read(buf)
     }
 
     fn baud(&self) -> u32 {
         self.baud
-    }
-
-    fn set_unit_rate(&mut self, rate: f64) {
-        self.wall.set_unit_rate(rate)
-    }
-
-    fn clock(&self) -> Duration {
-        self.wall.clock()
     }
 
     fn describe(&self) -> String {
