@@ -173,94 +173,8 @@ impl SimUnit {
                 next_index: self.next_index,
                 uptime_us: self.t_us - self.boot_start_us.min(self.t_us),
             },
-            Message::Rotate { position } => {
-                if self.broken("C7") && self.state == DeviceState::Accumulating {
-                    return wrong(self.state);
-                }
-                if position >= POSITIONS {
-                    let detail = if self.broken("C8") { 0 } else { position as u32 };
-                    return Self::nak(t, NakReason::OutOfRange, detail);
-                }
-                match self.state {
-                    DeviceState::Fault => {
-                        return Self::nak(t, NakReason::Faulted, self.faults as u32)
-                    }
-                    DeviceState::Rotating if self.target == position => {
-                        let lock = self.motion.as_ref().map(|m| m.lock_end_us).unwrap_or(self.t_us);
-                        return Message::RotateAck {
-                            target: position,
-                            eta_ms: ((lock - self.t_us) / 1000) as u16,
-                            lock_at_us: lock - self.boot_start_us,
-                        };
-                    }
-                    DeviceState::Idle => {}
-                    s => return wrong(s),
-                }
-                if self.position == Some(position) {
-                    return Message::RotateAck {
-                        target: position,
-                        eta_ms: self.broken("C11") as u16,
-                        lock_at_us: self.t_us - self.boot_start_us,
-                    };
-                }
-                let from = self.position.unwrap_or(0);
-                let steps = steps_between(from, position) as u64;
-                let to_rad = (position as f64 * STEP_DEG).to_radians()
-                    + self.k.index_err_rad[position as usize];
-                // The shorter way; a reversal (8 steps) turns clockwise.
-                let fwd = (position as i16 - from as i16).rem_euclid(POSITIONS as i16) as u8;
-                let mut to_unwrapped = to_rad;
-                let tau = std::f64::consts::TAU;
-                while to_unwrapped < self.platform_rad - 1e-9 && fwd <= POSITIONS / 2 {
-                    to_unwrapped += tau;
-                }
-                while to_unwrapped > self.platform_rad + 1e-9 && fwd > POSITIONS / 2 {
-                    to_unwrapped -= tau;
-                }
-                let start = self.t_us;
-                // (Broken: the clutch locks 50 ms after the time the ACK gives.)
-                let late = if self.broken("C12") { 50_000 } else { 0 };
-                let move_end = start + steps * STEP_US + late;
-                self.motion = Some(Motion {
-                    from_rad: self.platform_rad,
-                    to_rad: to_unwrapped,
-                    start_us: start,
-                    move_end_us: move_end,
-                    lock_end_us: move_end + LOCK_US,
-                    target: position,
-                });
-                self.state = DeviceState::Rotating;
-                self.position = None;
-                self.target = position;
-                Message::RotateAck {
-                    target: position,
-                    eta_ms: ((move_end - late + LOCK_US - start) / 1000) as u16,
-                    lock_at_us: move_end - late + LOCK_US - self.boot_start_us,
-                }
-            }
-            Message::StartRun { run_id } => {
-                if run_id == 0 {
-                    return Self::nak(t, NakReason::OutOfRange, 0);
-                }
-                if let Some((id, first)) = self.run {
-                    if id == run_id && !self.broken("C14") {
-                        return Message::StartRunAck { run_id, first_index: first };
-                    }
-                    return wrong(self.state);
-                }
-                match self.state {
-                    DeviceState::Idle => {}
-                    DeviceState::Fault => {
-                        return Self::nak(t, NakReason::Faulted, self.faults as u32)
-                    }
-                    s => return wrong(s),
-                }
-                self.run = Some((run_id, self.next_index));
-                self.state = DeviceState::Accumulating;
-                // `overrun` is about the run it happened in: a new run clears it.
-                self.faults &= !Faults::OVERRUN;
-                Message::StartRunAck { run_id, first_index: self.next_index }
-            }
+            Message::Rotate { position } => self.rotate(t, position),
+            Message::StartRun { run_id } => self.start_run(t, run_id),
             Message::StopRun { run_id } => match self.run {
                 Some((id, first)) if id == run_id => {
                     self.run = None;
@@ -285,26 +199,7 @@ impl SimUnit {
                 },
             },
             Message::ReadSamples { from_index, max_count } => {
-                if max_count == 0 || max_count as usize > MAX_SAMPLES_PER_REPLY {
-                    return Self::nak(t, NakReason::OutOfRange, max_count as u32);
-                }
-                let oldest = self.ring.front().map(|s| s.index).unwrap_or(self.next_index);
-                if from_index < oldest {
-                    return Self::nak(t, NakReason::Overwritten, oldest);
-                }
-                let start = (from_index - oldest) as usize;
-                let mut v = [Sample::default(); MAX_SAMPLES_PER_REPLY];
-                let mut n = 0;
-                let most =
-                    if self.broken("C16") { MAX_SAMPLES_PER_REPLY } else { max_count as usize };
-                for s in self.ring.range(start.min(self.ring.len())..).take(most) {
-                    v[n] = *s;
-                    n += 1;
-                }
-                if let Some(last) = v[..n].last() {
-                    self.served_to = self.served_to.max(last.index + 1);
-                }
-                Message::Samples(SampleBatch::from_slice(&v[..n]).expect("at most 8"))
+                self.read_samples(t, from_index, max_count)
             }
             Message::Reset { boot_id } => {
                 if boot_id != self.boot_id {
@@ -334,5 +229,120 @@ impl SimUnit {
             }
             _ => Self::nak(t, NakReason::UnknownType, 0),
         }
+    }
+    /// ROTATE: refused where the state does not allow it; a turn by the shorter way
+    /// (a reversal clockwise), locked after its steps.
+    fn rotate(&mut self, t: MsgType, position: u8) -> Message {
+        let wrong = |s: DeviceState| Self::nak(t, NakReason::WrongState, s as u32);
+
+        if self.broken("C7") && self.state == DeviceState::Accumulating {
+            return wrong(self.state);
+        }
+        if position >= POSITIONS {
+            let detail = if self.broken("C8") { 0 } else { position as u32 };
+            return Self::nak(t, NakReason::OutOfRange, detail);
+        }
+        match self.state {
+            DeviceState::Fault => return Self::nak(t, NakReason::Faulted, self.faults as u32),
+            DeviceState::Rotating if self.target == position => {
+                let lock = self.motion.as_ref().map(|m| m.lock_end_us).unwrap_or(self.t_us);
+                return Message::RotateAck {
+                    target: position,
+                    eta_ms: ((lock - self.t_us) / 1000) as u16,
+                    lock_at_us: lock - self.boot_start_us,
+                };
+            }
+            DeviceState::Idle => {}
+            s => return wrong(s),
+        }
+        if self.position == Some(position) {
+            return Message::RotateAck {
+                target: position,
+                eta_ms: self.broken("C11") as u16,
+                lock_at_us: self.t_us - self.boot_start_us,
+            };
+        }
+        let from = self.position.unwrap_or(0);
+        let steps = steps_between(from, position) as u64;
+        let to_rad =
+            (position as f64 * STEP_DEG).to_radians() + self.k.index_err_rad[position as usize];
+        // The shorter way; a reversal (8 steps) turns clockwise.
+        let fwd = (position as i16 - from as i16).rem_euclid(POSITIONS as i16) as u8;
+        let mut to_unwrapped = to_rad;
+        let tau = std::f64::consts::TAU;
+        while to_unwrapped < self.platform_rad - 1e-9 && fwd <= POSITIONS / 2 {
+            to_unwrapped += tau;
+        }
+        while to_unwrapped > self.platform_rad + 1e-9 && fwd > POSITIONS / 2 {
+            to_unwrapped -= tau;
+        }
+        let start = self.t_us;
+        // (Broken: the clutch locks 50 ms after the time the ACK gives.)
+        let late = if self.broken("C12") { 50_000 } else { 0 };
+        let move_end = start + steps * STEP_US + late;
+        self.motion = Some(Motion {
+            from_rad: self.platform_rad,
+            to_rad: to_unwrapped,
+            start_us: start,
+            move_end_us: move_end,
+            lock_end_us: move_end + LOCK_US,
+            target: position,
+        });
+        self.state = DeviceState::Rotating;
+        self.position = None;
+        self.target = position;
+        Message::RotateAck {
+            target: position,
+            eta_ms: ((move_end - late + LOCK_US - start) / 1000) as u16,
+            lock_at_us: move_end - late + LOCK_US - self.boot_start_us,
+        }
+    }
+
+    /// START_RUN: a new run from Idle; the same run again is acknowledged as it was.
+    fn start_run(&mut self, t: MsgType, run_id: u16) -> Message {
+        let wrong = |s: DeviceState| Self::nak(t, NakReason::WrongState, s as u32);
+
+        if run_id == 0 {
+            return Self::nak(t, NakReason::OutOfRange, 0);
+        }
+        if let Some((id, first)) = self.run {
+            if id == run_id && !self.broken("C14") {
+                return Message::StartRunAck { run_id, first_index: first };
+            }
+            return wrong(self.state);
+        }
+        match self.state {
+            DeviceState::Idle => {}
+            DeviceState::Fault => return Self::nak(t, NakReason::Faulted, self.faults as u32),
+            s => return wrong(s),
+        }
+        self.run = Some((run_id, self.next_index));
+        self.state = DeviceState::Accumulating;
+        // `overrun` is about the run it happened in: a new run clears it.
+        self.faults &= !Faults::OVERRUN;
+        Message::StartRunAck { run_id, first_index: self.next_index }
+    }
+
+    /// READ_SAMPLES: up to `max_count` from `from_index`, if the ring still holds it.
+    fn read_samples(&mut self, t: MsgType, from_index: u32, max_count: u8) -> Message {
+        if max_count == 0 || max_count as usize > MAX_SAMPLES_PER_REPLY {
+            return Self::nak(t, NakReason::OutOfRange, max_count as u32);
+        }
+        let oldest = self.ring.front().map(|s| s.index).unwrap_or(self.next_index);
+        if from_index < oldest {
+            return Self::nak(t, NakReason::Overwritten, oldest);
+        }
+        let start = (from_index - oldest) as usize;
+        let mut v = [Sample::default(); MAX_SAMPLES_PER_REPLY];
+        let mut n = 0;
+        let most = if self.broken("C16") { MAX_SAMPLES_PER_REPLY } else { max_count as usize };
+        for s in self.ring.range(start.min(self.ring.len())..).take(most) {
+            v[n] = *s;
+            n += 1;
+        }
+        if let Some(last) = v[..n].last() {
+            self.served_to = self.served_to.max(last.index + 1);
+        }
+        Message::Samples(SampleBatch::from_slice(&v[..n]).expect("at most 8"))
     }
 }

@@ -97,27 +97,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut prof = host_profile(profile.as_deref(), "dup4", profile_file.as_deref())?;
     apply_profile_sets(&mut prof, &set)?;
     if list_params {
-        if json {
-            let v: Vec<serde_json::Value> = gyrocompass::profile::PARAMS
-                .iter()
-                .zip(prof.values())
-                .map(|((k, m), (_, v))| serde_json::json!({"key": k, "value": v, "meaning": m}))
-                .collect();
-            emit(
-                "gyrocompass/profile-params/v1",
-                &serde_json::json!({"profile": prof.name, "params": v}),
-            )?;
-        } else {
-            let mut s = format!(
-                "profile {}: the keys of --set KEY=VALUE and of a profile file\n",
-                prof.name
-            );
-            for ((k, m), (_, v)) in gyrocompass::profile::PARAMS.iter().zip(prof.values()) {
-                s.push_str(&format!("{k:<22} {v:>10}  {m}\n"));
-            }
-            print_stdout(s.trim_end());
-        }
-        return Ok(());
+        return print_params(&prof, json);
     }
     let lat = lat.expect("required unless --list-params");
     for (k, v) in [
@@ -165,31 +145,57 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         let mut t = budget_table(&b, lat.deg(), &prof, &scheme.name(), dwell_s);
         if !fields.is_empty() {
-            t.push_str(&format!(
-                "\n\nthe field, side by side ({}, fast timing, to p90 ≤ {:.2}′):\n{:<8} {:>9} {:>11} {:>12}\n",
-                scheme.name(),
-                target * 60.0,
-                "field",
-                "field σ",
-                "magnetic",
-                "device time"
-            ));
-            for f in &fields {
-                t.push_str(&format!(
-                    "{:<8} {:>6.3} Oe {:>10.2}′ {:>12}\n",
-                    f["field"].as_str().unwrap_or(""),
-                    f["field_oe"].as_f64().unwrap_or(f64::NAN),
-                    f["magnetic_sigma_deg"].as_f64().unwrap_or(f64::NAN) * 60.0,
-                    f["device_time_s"]
-                        .as_f64()
-                        .map_or("out of reach".to_string(), |x| format!("{:.1} min", x / 60.0)),
-                ));
-            }
-            t = t.trim_end().to_string();
+            t.push_str(&fields_table(&fields, &scheme.name(), target));
         }
         print_stdout(&t);
     }
     Ok(())
+}
+
+/// `--list-params`: the profile's keys, values and meanings.
+fn print_params(prof: &gyrocompass::profile::Profile, json: bool) -> anyhow::Result<()> {
+    if json {
+        let v: Vec<serde_json::Value> = gyrocompass::profile::PARAMS
+            .iter()
+            .zip(prof.values())
+            .map(|((k, m), (_, v))| serde_json::json!({"key": k, "value": v, "meaning": m}))
+            .collect();
+        return emit(
+            "gyrocompass/profile-params/v1",
+            &serde_json::json!({"profile": prof.name, "params": v}),
+        );
+    }
+    let mut s =
+        format!("profile {}: the keys of --set KEY=VALUE and of a profile file\n", prof.name);
+    for ((k, m), (_, v)) in gyrocompass::profile::PARAMS.iter().zip(prof.values()) {
+        s.push_str(&format!("{k:<22} {v:>10}  {m}\n"));
+    }
+    print_stdout(s.trim_end());
+    Ok(())
+}
+
+/// The fields side by side, as text, after the budget's table.
+fn fields_table(fields: &[serde_json::Value], scheme: &str, target: f64) -> String {
+    let mut t = format!(
+        "\n\nthe field, side by side ({scheme}, fast timing, to p90 ≤ {:.2}′):\n{:<8} {:>9} {:>11} {:>12}\n",
+        target * 60.0,
+        "field",
+        "field σ",
+        "magnetic",
+        "device time"
+    );
+    for f in fields {
+        t.push_str(&format!(
+            "{:<8} {:>6.3} Oe {:>10.2}′ {:>12}\n",
+            f["field"].as_str().unwrap_or(""),
+            f["field_oe"].as_f64().unwrap_or(f64::NAN),
+            f["magnetic_sigma_deg"].as_f64().unwrap_or(f64::NAN) * 60.0,
+            f["device_time_s"]
+                .as_f64()
+                .map_or("out of reach".to_string(), |x| format!("{:.1} min", x / 60.0)),
+        ));
+    }
+    t.trim_end().to_string()
 }
 
 /// With the site's field known (its longitude given), the magnetic term and the
