@@ -163,15 +163,87 @@ pub enum CharacteriseError {
     /// The unit or the link failed.
     #[error(transparent)]
     Device(#[from] DeviceError),
-    /// The configuration cannot be run (or does not fit the record to resume).
-    #[error("{0}")]
-    Config(String),
-    /// The unit broke the protocol's rules.
-    #[error("{0}")]
-    Unit(String),
+    /// A position the unit does not have.
+    #[error("positions must be 0–{max}")]
+    Position {
+        /// The unit's last position.
+        max: u8,
+    },
+    /// The record to resume does not fit this configuration or this unit.
+    #[error("the record to resume {what}")]
+    Resume {
+        /// How it differs, in words ("visited position 8 where the positions asked
+        /// have 0").
+        what: String,
+    },
     /// Too little was recorded to say anything.
-    #[error("{0}")]
-    TooShort(String),
+    #[error(
+        "{samples} samples recorded: too few for an Allan deviation (record at least a minute)"
+    )]
+    TooShort {
+        /// The samples recorded.
+        samples: usize,
+    },
+    /// The unit sent samples out of the protocol's order.
+    #[error("the unit sent sample index {got} where {asked} was asked: it breaks the sample order of docs/protocol.md; reset the unit and resume from the checkpoint")]
+    SampleOrder {
+        /// The index received.
+        got: u32,
+        /// The index asked for.
+        asked: u32,
+    },
+}
+
+/// Why a checkpoint cannot be resumed from.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// It cannot be read (missing, not a regular file, too large).
+    #[error(transparent)]
+    File(#[from] crate::files::FileError),
+    /// It is not a checkpoint of this version, or it was changed or damaged after
+    /// it was written.
+    #[error("{path}: {what}")]
+    Damaged {
+        /// The file.
+        path: String,
+        /// What is wrong, in words.
+        what: String,
+    },
+    /// It was recorded on another unit.
+    #[error("{path}: recorded on unit {recorded}, this is unit {this}")]
+    OtherUnit {
+        /// The file.
+        path: String,
+        /// The serial number it holds.
+        recorded: u32,
+        /// This unit's.
+        this: u32,
+    },
+    /// It was recorded with other positions or another visit length.
+    #[error("{path}: recorded with positions {positions:?} and {visit_s} s per visit; give the same to resume")]
+    OtherPlan {
+        /// The file.
+        path: String,
+        /// Its positions.
+        positions: Vec<u8>,
+        /// Its visit, s.
+        visit_s: f64,
+    },
+}
+
+impl CheckpointError {
+    /// Its class: always bad input (the file given to resume from).
+    pub fn class(&self) -> crate::error::Class {
+        crate::error::Class::Usage
+    }
+
+    /// What would let the resume go on, where known.
+    pub fn remedy(&self) -> Option<crate::error::Remedy> {
+        match self {
+            CheckpointError::OtherPlan { .. } => Some(crate::error::Remedy::SameRecordPlan),
+            _ => None,
+        }
+    }
 }
 
 impl CharacteriseError {
@@ -180,9 +252,19 @@ impl CharacteriseError {
     pub fn class(&self) -> crate::error::Class {
         match self {
             CharacteriseError::Device(d) => d.class(),
-            CharacteriseError::Config(_) => crate::error::Class::Usage,
-            CharacteriseError::Unit(_) => crate::error::Class::Unit,
-            CharacteriseError::TooShort(_) => crate::error::Class::SelfCheck,
+            CharacteriseError::Position { .. } | CharacteriseError::Resume { .. } => {
+                crate::error::Class::Usage
+            }
+            CharacteriseError::SampleOrder { .. } => crate::error::Class::Unit,
+            CharacteriseError::TooShort { .. } => crate::error::Class::SelfCheck,
+        }
+    }
+
+    /// What would let it go on, where known.
+    pub fn remedy(&self) -> Option<crate::error::Remedy> {
+        match self {
+            CharacteriseError::Resume { .. } => Some(crate::error::Remedy::SameRecordPlan),
+            _ => None,
         }
     }
 }
@@ -323,17 +405,13 @@ fn resume_point(
     info: &crate::device::DeviceInfo,
 ) -> Result<usize, CharacteriseError> {
     if cfg.positions.iter().any(|p| *p >= info.positions) {
-        return Err(CharacteriseError::Config(format!(
-            "positions must be 0–{}",
-            info.positions.saturating_sub(1)
-        )));
+        return Err(CharacteriseError::Position { max: info.positions.saturating_sub(1) });
     }
     let period = info.sample_period_s;
     if rec.period_s > 0.0 && (rec.period_s - period).abs() > 1e-12 {
-        return Err(CharacteriseError::Config(format!(
-            "the record to resume was sampled every {} s, this unit every {period} s",
-            rec.period_s
-        )));
+        return Err(CharacteriseError::Resume {
+            what: format!("was sampled every {} s, this unit every {period} s", rec.period_s),
+        });
     }
     rec.period_s = period;
     // What the resumed record already holds: its whole visits, and how much of an
@@ -341,22 +419,21 @@ fn resume_point(
     let whole = |v: &Visit| v.duration_s >= cfg.visit_s - 1.5 * period;
     let done_visits = rec.visits.iter().take_while(|v| whole(v)).count();
     if rec.visits.len() > done_visits + 1 {
-        return Err(CharacteriseError::Config(
-            "the record to resume has visits after an unfinished one".into(),
-        ));
+        return Err(CharacteriseError::Resume {
+            what: "has visits after an unfinished one".into(),
+        });
     }
     for (v, p) in rec.visits.iter().zip(&cfg.positions) {
         if v.position != *p {
-            return Err(CharacteriseError::Config(format!(
-                "the record to resume visited position {} where --positions has {p}",
-                v.position
-            )));
+            return Err(CharacteriseError::Resume {
+                what: format!("visited position {} where the positions asked have {p}", v.position),
+            });
         }
     }
     if rec.visits.len() > cfg.positions.len() {
-        return Err(CharacteriseError::Config(
-            "the record to resume has more visits than --positions".into(),
-        ));
+        return Err(CharacteriseError::Resume {
+            what: "has more visits than the positions asked".into(),
+        });
     }
     Ok(done_visits)
 }
@@ -495,10 +572,7 @@ impl VisitRead {
     ) -> Result<bool, CharacteriseError> {
         for &s in batch.iter() {
             if s.index != *from {
-                return Err(CharacteriseError::Unit(format!(
-                    "the unit sent sample index {} where {from} was asked: it breaks the sample order of docs/protocol.md; `gyrocompass reset` it and run again with --checkpoint … --resume",
-                    s.index
-                )));
+                return Err(CharacteriseError::SampleOrder { got: s.index, asked: *from });
             }
             *from = from.wrapping_add(1);
             if s.time_us <= self.last_us && self.last_us > 0 {
@@ -619,18 +693,17 @@ impl Checkpoint {
         path: &std::path::Path,
         cfg: &CharacteriseConfig,
         serial: u32,
-    ) -> Result<Record, crate::error::InputError> {
-        let bytes = crate::files::read(path, crate::files::Accept::Regular, MAX_CHECKPOINT_BYTES)
-            .map_err(|e| format!("--resume {e}"))?;
-        let nl = bytes.iter().take(1 << 20).position(|b| *b == b'\n').ok_or_else(|| {
-            format!("--resume {}: not a characterise checkpoint (no header line)", path.display())
-        })?;
-        let h: CheckpointHeader = serde_json::from_slice(&bytes[..nl]).map_err(|e| {
-            format!("--resume {}: not a characterise checkpoint: {e}", path.display())
-        })?;
-        let bad = |what: String| -> crate::error::InputError {
-            format!("--resume {}: {what}", path.display()).into()
-        };
+    ) -> Result<Record, CheckpointError> {
+        let bytes = crate::files::read(path, crate::files::Accept::Regular, MAX_CHECKPOINT_BYTES)?;
+        let shown = path.display().to_string();
+        let bad = |what: String| CheckpointError::Damaged { path: shown.clone(), what };
+        let nl = bytes
+            .iter()
+            .take(1 << 20)
+            .position(|b| *b == b'\n')
+            .ok_or_else(|| bad("not a characterise checkpoint (no header line)".into()))?;
+        let h: CheckpointHeader = serde_json::from_slice(&bytes[..nl])
+            .map_err(|e| bad(format!("not a characterise checkpoint: {e}")))?;
         if h.schema != CHECKPOINT_SCHEMA {
             return Err(bad(format!(
                 "schema `{}`, not `{CHECKPOINT_SCHEMA}` (a checkpoint of another version, without the digest this one checks)",
@@ -647,17 +720,22 @@ impl Checkpoint {
             ));
         }
         if h.serial != serial {
-            return Err(bad(format!("recorded on unit {}, this is unit {serial}", h.serial)));
+            return Err(CheckpointError::OtherUnit {
+                path: shown,
+                recorded: h.serial,
+                this: serial,
+            });
         }
         if h.positions != cfg.positions || (h.visit_s - cfg.visit_s).abs() > 1e-6 {
-            return Err(bad(format!(
-                "recorded with --positions {:?} and {} s per visit; give the same to resume",
-                h.positions, h.visit_s
-            )));
+            return Err(CheckpointError::OtherPlan {
+                path: shown,
+                positions: h.positions,
+                visit_s: h.visit_s,
+            });
         }
         if h.visits.len() > cfg.positions.len() {
             return Err(bad(format!(
-                "{} visits recorded, more than the {} of --positions {:?}",
+                "{} visits recorded, more than the {} of positions {:?}",
                 h.visits.len(),
                 cfg.positions.len(),
                 cfg.positions
@@ -738,7 +816,7 @@ fn bias_figures(
         .then(|| (diffs.iter().sum::<f64>() / diffs.len() as f64 / 2.0).max(0.0).sqrt());
     if diffs.is_empty() {
         not_estimated.push(
-            "turn-to-turn bias: needs a position visited twice (e.g. --positions 0,8,0,8)".into(),
+            "turn-to-turn bias: needs a position visited twice (e.g. positions 0,8,0,8)".into(),
         );
     }
     (bias_deg_h, turn_to_turn_deg_h)
@@ -804,10 +882,9 @@ pub fn analyse(
     let segs: Vec<&[f64]> = rec.segments.iter().map(|s| s.as_slice()).collect();
     let points = allan(&segs, rec.period_s);
     if points.len() < 3 {
-        return Err(CharacteriseError::TooShort(format!(
-            "{} samples recorded: too few for an Allan deviation (record at least a minute)",
-            rec.segments.iter().map(|s| s.len()).sum::<usize>()
-        )));
+        return Err(CharacteriseError::TooShort {
+            samples: rec.segments.iter().map(|s| s.len()).sum::<usize>(),
+        });
     }
     let fit = fit_terms(&points, &TERMS);
     let terms: Vec<TermOut> = fit
@@ -902,7 +979,7 @@ mod checkpoint_tests {
         assert_eq!(back.segments, rec(0.01).segments);
         // A period of 0 (its digest intact) is named as such, not as a byte count.
         Checkpoint::write(&p, &rec(0.0), &cfg(), 7).unwrap();
-        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
+        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().to_string();
         assert!(e.contains("sample period of 0 s"), "{e}");
         // One flipped bit anywhere: the digest says so.
         Checkpoint::write(&p, &rec(0.01), &cfg(), 7).unwrap();
@@ -910,7 +987,7 @@ mod checkpoint_tests {
         let last = b.len() - 1;
         b[last] ^= 0x40;
         std::fs::write(&p, &b).unwrap();
-        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
+        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().to_string();
         assert!(e.contains("SHA-256"), "{e}");
         // More visits than --positions (a file written whole, its digest intact):
         // named, not taken.
@@ -925,7 +1002,7 @@ mod checkpoint_tests {
         };
         let three = Record { visits: vec![visit.clone(), visit.clone(), visit], ..rec(0.01) };
         Checkpoint::write(&p, &three, &cfg(), 7).unwrap();
-        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().0;
+        let e = Checkpoint::read(&p, &cfg(), 7).err().unwrap().to_string();
         assert!(e.contains("3 visits recorded, more than the 2"), "{e}");
     }
 }

@@ -72,3 +72,28 @@ impl Class {
         }
     }
 }
+
+/// What would let a failed operation go on, in the library's own terms. A library
+/// error that knows one says it (a `remedy()` method); the command line names each
+/// as its flag, a script as its own setting, so no library message names a flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Remedy {
+    /// Give the unit's port.
+    Port,
+    /// Give the site's latitude.
+    Latitude,
+    /// Give the site's longitude (for the World Magnetic Model).
+    Longitude,
+    /// Give a station's position: its coordinates, or a GNSS receiver.
+    Position,
+    /// Let the measurement repeat what the housing moved in (`retry_on_motion`).
+    RetryOnMotion,
+    /// A scheme of more positions (the latitude from the gyro needs both
+    /// horizontal Earth-rate components).
+    MorePositions,
+    /// Allow an existing file to be replaced.
+    Replace,
+    /// Resume with the positions and the visit length the record was made with.
+    SameRecordPlan,
+}

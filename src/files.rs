@@ -63,7 +63,7 @@ pub enum FileError {
         max: u64,
     },
     /// The output exists and was not to be replaced.
-    #[error("{path}: the file exists; give another name, or --force to replace it")]
+    #[error("{path}: the file exists; give another name")]
     Exists {
         /// The path.
         path: String,
@@ -101,6 +101,11 @@ pub enum FileError {
 }
 
 impl FileError {
+    /// What would let the write go on, where known: replacing a file that exists.
+    pub fn remedy(&self) -> Option<crate::error::Remedy> {
+        matches!(self, FileError::Exists { .. }).then_some(crate::error::Remedy::Replace)
+    }
+
     /// Whether a stop request ended the read.
     pub fn is_interrupted(&self) -> bool {
         matches!(self, FileError::Interrupted { .. })

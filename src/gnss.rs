@@ -269,20 +269,86 @@ pub fn wait_for_fix(
     })
 }
 
-/// Open a receiver: `file:PATH` (a log or a pipe), or a serial port at `baud`.
-pub fn open_receiver(spec: &str, baud: u32) -> Result<Box<dyn Read>, GnssError> {
-    let err = |msg: String| GnssError::Io { source_name: spec.into(), msg };
-    if let Some(path) = spec.strip_prefix("file:") {
-        // A log, or a pipe (`gpspipe -r | …`), read in waits a signal ends.
-        let f = crate::files::open(std::path::Path::new(path), crate::files::Accept::RegularOrPipe)
-            .map_err(|e| err(e.to_string()))?;
-        return Ok(Box::new(std::io::BufReader::new(f)));
+/// Where the GNSS receiver is: the unit's own address scheme
+/// ([`crate::transport::PortAddress`]: a serial port, `serial:PATH` or
+/// `tcp:HOST:PORT`, an NMEA stream over TCP), and `file:PATH` for a log or a pipe.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReceiverAddress {
+    /// A serial port.
+    Serial(String),
+    /// `tcp:HOST:PORT`: a receiver's (or a bridge's) NMEA stream over TCP.
+    Tcp(String),
+    /// `file:PATH`: a log, or a pipe (`gpspipe -r | …`).
+    File(std::path::PathBuf),
+}
+
+impl std::str::FromStr for ReceiverAddress {
+    type Err = crate::transport::OpenError;
+
+    fn from_str(s: &str) -> Result<ReceiverAddress, Self::Err> {
+        use crate::transport::{OpenError, PortAddress};
+        if let Some(path) = s.trim().strip_prefix("file:") {
+            return Ok(ReceiverAddress::File(path.into()));
+        }
+        match s.parse::<PortAddress>()? {
+            PortAddress::Serial(p) => Ok(ReceiverAddress::Serial(p)),
+            PortAddress::Tcp(a) => Ok(ReceiverAddress::Tcp(a)),
+            other => Err(OpenError::Address(format!(
+                "`{other}` is no GNSS receiver: give a serial port, tcp:HOST:PORT or file:PATH"
+            ))),
+        }
     }
-    let port = serialport::new(spec, baud)
-        .timeout(Duration::from_millis(200))
-        .open()
-        .map_err(|e| err(format!("cannot open: {e}")))?;
-    Ok(Box::new(std::io::BufReader::new(port)))
+}
+
+impl std::fmt::Display for ReceiverAddress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReceiverAddress::Serial(p) => write!(f, "{p}"),
+            ReceiverAddress::Tcp(a) => write!(f, "tcp:{a}"),
+            ReceiverAddress::File(p) => write!(f, "file:{}", p.display()),
+        }
+    }
+}
+
+impl ReceiverAddress {
+    /// Whether it is a stream read once to its end (a log or a pipe), kept open
+    /// from station to station; a port is opened anew for each fix.
+    pub fn is_stream(&self) -> bool {
+        matches!(self, ReceiverAddress::File(_))
+    }
+
+    /// Open it: a serial port at `baud`, a TCP stream, a log or a pipe (read in
+    /// waits a signal ends).
+    pub fn open(&self, baud: u32) -> Result<Box<dyn Read>, GnssError> {
+        let err = |msg: String| GnssError::Io { source_name: self.to_string(), msg };
+        Ok(match self {
+            ReceiverAddress::File(path) => {
+                let f = crate::files::open(path, crate::files::Accept::RegularOrPipe)
+                    .map_err(|e| err(e.to_string()))?;
+                Box::new(std::io::BufReader::new(f))
+            }
+            ReceiverAddress::Serial(p) => {
+                let port = serialport::new(p, baud)
+                    .timeout(Duration::from_millis(200))
+                    .open()
+                    .map_err(|e| err(format!("cannot open: {e}")))?;
+                Box::new(std::io::BufReader::new(port))
+            }
+            ReceiverAddress::Tcp(a) => {
+                use std::net::ToSocketAddrs;
+                let sa = a
+                    .to_socket_addrs()
+                    .map_err(|e| err(e.to_string()))?
+                    .next()
+                    .ok_or_else(|| err("no address".into()))?;
+                let s = std::net::TcpStream::connect_timeout(&sa, Duration::from_secs(5))
+                    .map_err(|e| err(format!("cannot connect: {e}")))?;
+                s.set_read_timeout(Some(Duration::from_millis(200)))
+                    .map_err(|e| err(e.to_string()))?;
+                Box::new(std::io::BufReader::new(s))
+            }
+        })
+    }
 }
 
 #[cfg(test)]
@@ -292,6 +358,33 @@ mod tests {
     fn with_checksum(body: &str) -> String {
         let c = body.bytes().fold(0u8, |a, b| a ^ b);
         format!("${body}*{c:02X}")
+    }
+
+    #[test]
+    fn a_receiver_is_addressed_as_the_unit_is_and_read_over_tcp() {
+        let a = |s: &str| s.parse::<ReceiverAddress>();
+        assert_eq!(a("/dev/ttyUSB1").unwrap(), ReceiverAddress::Serial("/dev/ttyUSB1".into()));
+        assert_eq!(a("serial:/dev/ttyS0").unwrap(), ReceiverAddress::Serial("/dev/ttyS0".into()));
+        assert_eq!(a("file:log.nmea").unwrap(), ReceiverAddress::File("log.nmea".into()));
+        assert!(a("tcp:host").is_err() && a("").is_err());
+        assert!(a("replay:x.capture").unwrap_err().to_string().contains("no GNSS receiver"));
+        // A receiver's NMEA stream over TCP: a fix is read from it.
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = a(&format!("tcp:{}", l.local_addr().unwrap())).unwrap();
+        assert_eq!(addr.to_string(), format!("tcp:{}", l.local_addr().unwrap()));
+        let server = std::thread::spawn(move || {
+            use std::io::Write;
+            let (mut s, _) = l.accept().unwrap();
+            let gga = "$GPGGA,123519,4807.038,N,01131.000,E,1,08,0.9,545.4,M,46.9,M,,*47";
+            s.write_all(format!("{gga}\r\n").as_bytes()).unwrap();
+            std::thread::sleep(Duration::from_millis(300));
+        });
+        let mut r = addr.open(4800).unwrap();
+        let f =
+            wait_for_fix(r.as_mut(), "t", &FixPolicy::default(), Duration::from_secs(5)).unwrap();
+        assert!((f.lat_deg - 48.1173).abs() < 1e-4);
+        assert!(!addr.is_stream());
+        server.join().unwrap();
     }
 
     #[test]

@@ -125,8 +125,8 @@ pub enum JobError {
     #[error("{0}")]
     MaxTime(SolveError),
     /// A dwell, a preliminary dwell or the preliminary positions cannot be run.
-    #[error("{0}")]
-    Timing(String),
+    #[error(transparent)]
+    Timing(#[from] TimingError),
     /// The a priori budget cannot be computed.
     #[error("{0}")]
     Budget(SolveError),
@@ -321,27 +321,44 @@ impl Job {
     }
 }
 
+/// Why a job's timing cannot be run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TimingError {
+    /// A preliminary dwell under 1 s.
+    #[error("a preliminary dwell of {0} s is too short: give at least 1 s")]
+    PreliminaryTooShort(f64),
+    /// Preliminary positions that are equal, opposite or not on the platform.
+    #[error("preliminary positions {0} and {1}: two positions 0–15, neither equal nor opposite")]
+    PreliminaryPositions(u8, u8),
+    /// A dwell under [`MIN_DWELL_S`].
+    #[error("a dwell of {0} s is too short: give at least {MIN_DWELL_S} s")]
+    DwellTooShort(f64),
+    /// A multi-position scheme whose share of the dwell per position is too short.
+    #[error("the multi:{n} scheme splits a dwell of {dwell_s} s into {} dwells of {each_s:.2} s; each needs at least {MIN_DWELL_S} s: give a dwell of at least {} s", 2 * .n, MIN_DWELL_S * *.n as f64)]
+    MultiTooShort {
+        /// The scheme's positions per half.
+        n: u8,
+        /// The dwell asked, s.
+        dwell_s: f64,
+        /// Each position's share, s.
+        each_s: f64,
+    },
+}
+
 fn check_timing(t: &Timing) -> Result<(), JobError> {
     if t.preliminary_s.is_nan() || t.preliminary_s < 1.0 {
-        return Err(JobError::Timing(format!(
-            "a preliminary dwell of {} s is too short: give at least 1 s",
-            t.preliminary_s
-        )));
+        return Err(TimingError::PreliminaryTooShort(t.preliminary_s).into());
     }
     let [p0, p1] = t.preliminary_positions;
     if p0 >= 16 || p1 >= 16 || crate::scheme::steps_between(p0, p1).is_multiple_of(8) {
-        return Err(JobError::Timing(format!(
-            "preliminary positions {p0} and {p1}: two positions 0–15, neither equal nor opposite"
-        )));
+        return Err(TimingError::PreliminaryPositions(p0, p1).into());
     }
     Ok(())
 }
 
 fn check_dwell(scheme: Scheme, dwell_s: f64) -> Result<(), JobError> {
     if dwell_s.is_nan() || dwell_s < MIN_DWELL_S {
-        return Err(JobError::Timing(format!(
-            "a dwell of {dwell_s} s is too short: give at least {MIN_DWELL_S} s"
-        )));
+        return Err(TimingError::DwellTooShort(dwell_s).into());
     }
     // A multi-position scheme splits the dwell over its positions, and each turn and
     // lock costs about a second of the short dwell that follows: each needs the
@@ -352,11 +369,7 @@ fn check_dwell(scheme: Scheme, dwell_s: f64) -> Result<(), JobError> {
             .map(|d| d.dwell_s)
             .fold(f64::INFINITY, f64::min);
         if each < MIN_DWELL_S {
-            return Err(JobError::Timing(format!(
-                "the multi:{n} scheme splits a dwell of {dwell_s} s into {} dwells of {each:.2} s; each needs at least {MIN_DWELL_S} s: give a dwell of at least {} s",
-                2 * n,
-                MIN_DWELL_S * n as f64
-            )));
+            return Err(TimingError::MultiTooShort { n, dwell_s, each_s: each }.into());
         }
     }
     Ok(())

@@ -134,7 +134,7 @@ impl Profile {
         }
         let Some(slot) = self.slot(key) else {
             return Err(format!(
-                "unknown profile parameter `{key}`; known: {} (`gyrocompass budget --list-params`)",
+                "unknown profile parameter `{key}`; known: {}",
                 PARAMS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")
             )
             .into());
@@ -161,7 +161,10 @@ mod tests {
         assert!((p.arw_deg_rth() - 0.003_575).abs() < 1e-6);
         let mut q = p.clone();
         let e = q.set("nonsense", 1.0).unwrap_err().0;
-        assert!(e.contains("walk_deg_h_rth") && e.contains("--list-params"), "{e}");
+        assert!(
+            e.contains("walk_deg_h_rth") && e.contains("unknown profile parameter `nonsense`"),
+            "{e}"
+        );
         // Every listed parameter can be set, and `values` names them in order.
         for ((k, _), (v, _)) in PARAMS.iter().zip(p.values()) {
             assert_eq!(*k, v);

@@ -191,7 +191,7 @@ impl Sequencer<'_> {
         // (Within a sample of the limit: the window ends on the first sample at it.)
         if elapsed >= rule.max_time_s - 0.02 {
             let msg = format!(
-                "the target {:.2}′ was not reached within {} of device time: the measured {} is {:.2}′; allow more time (--max-time; `max_time` in a survey plan), accept a wider target, or check the unit's noise against its profile (`gyrocompass characterise`)",
+                "the target {:.2}′ was not reached within {} of device time: the measured {} is {:.2}′; allow more time, accept a wider target, or check the unit's noise against its profile (a characterisation)",
                 rule.target_deg * 60.0,
                 crate::units::format_duration(rule.max_time_s),
                 rule.confidence.name(),

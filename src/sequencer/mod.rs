@@ -131,7 +131,7 @@ pub enum MeasureError {
     #[error("no azimuth: {0}")]
     Solve(#[from] SolveError),
     /// The housing moved during a dwell.
-    #[error("the housing moved during `{phase}` at device time {time_s:.1} s ({what}); set it steady and measure again, or use --retry-on-motion N")]
+    #[error("the housing moved during `{phase}` at device time {time_s:.1} s ({what}); set it steady and measure again")]
     Motion {
         /// Phase label.
         phase: String,
@@ -148,13 +148,14 @@ pub enum MeasureError {
         /// What is wrong.
         what: String,
     },
-    /// Bad configuration.
-    #[error("{0}")]
-    Config(String),
     /// Ctrl-C, SIGTERM or SIGHUP: the unit's run was stopped and the platform
     /// returned (as far as the unit answered).
-    #[error("interrupted{0}")]
-    Interrupted(String),
+    #[error("interrupted{}", if .left.is_empty() { String::new() } else { format!(": {}", .left.join("; ")) })]
+    Interrupted {
+        /// What was done to leave the unit idle, a step each ("run 3 stopped",
+        /// "platform returned to position 0").
+        left: Vec<String>,
+    },
     /// The measurement ran but failed one or more of its self-checks.
     #[error("{}", .0.iter().map(Check::message).collect::<Vec<_>>().join("; "))]
     Rejected(Vec<Check>),
@@ -185,7 +186,28 @@ impl MeasureError {
             | MeasureError::Motion { .. }
             | MeasureError::Samples { .. }
             | MeasureError::Rejected(_) => true,
-            MeasureError::Config(_) | MeasureError::Interrupted(_) => false,
+            MeasureError::Interrupted { .. } => false,
+        }
+    }
+
+    /// True if the housing moved: during a dwell, or between dwells as the motion
+    /// checks saw it. A measurement may be repeated for it (`MeasureJob`'s
+    /// `retry_on_motion`).
+    pub fn is_motion(&self) -> bool {
+        match self {
+            MeasureError::Motion { .. } => true,
+            MeasureError::Rejected(cs) => !cs.is_empty() && cs.iter().all(Check::is_motion),
+            _ => false,
+        }
+    }
+
+    /// What would let it go on, where known: a repeat after motion, or what the
+    /// solver names.
+    pub fn remedy(&self) -> Option<crate::error::Remedy> {
+        match self {
+            e if e.is_motion() => Some(crate::error::Remedy::RetryOnMotion),
+            MeasureError::Solve(s) => s.remedy(),
+            _ => None,
         }
     }
 
@@ -199,10 +221,9 @@ impl MeasureError {
     pub fn class(&self) -> crate::error::Class {
         use crate::error::Class;
         match self {
-            MeasureError::Interrupted(_) => Class::Interrupted,
+            MeasureError::Interrupted { .. } => Class::Interrupted,
             e if e.is_replay_mismatch() => Class::Capture,
             e if e.is_quality() => Class::SelfCheck,
-            MeasureError::Config(_) => Class::Usage,
             _ => Class::Unit,
         }
     }
@@ -283,7 +304,7 @@ impl<'a> Sequencer<'a> {
     fn poll_interrupt(&mut self) -> Result<(), MeasureError> {
         if crate::interrupt::requested() || self.dev.interrupt_due() {
             self.dev.mark("interrupted");
-            return Err(MeasureError::Interrupted(String::new()));
+            return Err(MeasureError::Interrupted { left: vec![] });
         }
         Ok(())
     }
@@ -291,7 +312,7 @@ impl<'a> Sequencer<'a> {
     /// After an interruption or a failure: stop the unit's run and return the
     /// platform to position 0, each bounded by the link's own timeouts and retries
     /// (no turn once the unit did not answer the stop).
-    fn leave_idle(&mut self) -> String {
+    fn leave_idle(&mut self) -> Vec<String> {
         let mut done = vec![];
         let mut answers = true;
         if let Some(run) = self.active_run.take() {
@@ -309,11 +330,7 @@ impl<'a> Sequencer<'a> {
                 Err(e) => done.push(format!("platform not returned: {e}")),
             }
         }
-        if done.is_empty() {
-            String::new()
-        } else {
-            format!(": {}", done.join("; "))
-        }
+        done
     }
 
     fn info(&self) -> &DeviceInfo {
@@ -555,8 +572,7 @@ impl<'a> Sequencer<'a> {
             }
             // The housing moved (its tilt, or its heading between dwells at one
             // position): measured again where retries are allowed.
-            let tilt_only =
-                failed.iter().all(|c| c.name == "tilt_consistency" || c.name == "heading_change");
+            let tilt_only = failed.iter().all(Check::is_motion);
             if tilt_only && attempt < self.job.retry_on_motion {
                 attempt += 1;
                 let msg = format!(
@@ -581,13 +597,15 @@ impl<'a> Sequencer<'a> {
         progress: &mut dyn Progress,
     ) -> Result<Measurement, MeasureError> {
         match self.run_inner(port, progress) {
-            Err(MeasureError::Interrupted(_)) => Err(MeasureError::Interrupted(self.leave_idle())),
+            Err(MeasureError::Interrupted { .. }) => {
+                Err(MeasureError::Interrupted { left: self.leave_idle() })
+            }
             Err(e) if e.unit_answers() => {
                 let _s = tracing::info_span!("return").entered();
                 self.dev.mark("return");
                 let done = self.leave_idle();
                 if !done.is_empty() {
-                    tracing::info!("after the failure{done}");
+                    tracing::info!("after the failure: {}", done.join("; "));
                 }
                 Err(e)
             }

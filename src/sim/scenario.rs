@@ -151,7 +151,7 @@ pub const KEYS: &[(&str, &str)] = &[
     ("azimuth", "true azimuth of the reference axis, deg (default 37.5)"),
     ("pitch", "pitch, deg, |pitch| ≤ 10 (default 0.8)"),
     ("roll", "roll, deg, |roll| ≤ 10 (default -0.4)"),
-    ("lat", "site latitude, deg (default: the host's --lat)"),
+    ("lat", "site latitude, deg (default: the host's site latitude)"),
     ("profile", "dup4 | dup4m | precision (default dup4)"),
     ("seed", "seed of all random draws (default 1)"),
     ("speed", "0 virtual clock, 1 real time, s = s × real time (default 0)"),

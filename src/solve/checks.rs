@@ -84,6 +84,12 @@ impl Check {
         }
     }
 
+    /// True for the checks that see the housing move (its tilt, or its heading
+    /// between dwells at one position): a failure a repeat may cure.
+    pub fn is_motion(&self) -> bool {
+        self.name == "tilt_consistency" || self.name == "heading_change"
+    }
+
     /// One line for people: what failed, where, by how much, what to do.
     pub fn message(&self) -> String {
         let at = self.phase.as_deref().map(|p| format!(" in `{p}`")).unwrap_or_default();
@@ -170,7 +176,7 @@ pub(super) fn tilt_consistency(p: &Prepared, profile: &Profile) -> Option<Check>
             wr.asin().to_degrees(),
             wc.sqrt()
         ),
-        "the housing's tilt changed between dwells or during a turn: set it steady, re-level and measure again, or use --retry-on-motion N",
+        "the housing's tilt changed between dwells or during a turn: set it steady, re-level and measure again",
     ))
 }
 
@@ -456,7 +462,7 @@ pub fn heading_change(
             moved.join(", "),
             k_rad.abs().to_degrees(),
         ),
-        "the housing turned about the vertical during a turn of the platform (a knock, a kicked tripod leg, soft ground): set it steady and measure again, or use --retry-on-motion N",
+        "the housing turned about the vertical during a turn of the platform (a knock, a kicked tripod leg, soft ground): set it steady and measure again",
     ))
 }
 

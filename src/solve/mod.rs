@@ -310,6 +310,18 @@ pub enum SolveError {
     /// The sign of the azimuth cannot be resolved.
     #[error("the azimuth's sign is ambiguous: {0}")]
     Ambiguous(String),
+    /// The latitude from the gyro was asked of positions that do not give both
+    /// horizontal Earth-rate components (a scheme of more positions does).
+    #[error("the latitude from the gyro needs positions that give both horizontal Earth-rate components")]
+    LatitudeUnobservable,
+    /// The latitude from the gyro is too uncertain to use (near the equator).
+    #[error("the latitude from the gyro, {lat_deg:.2}°, is uncertain by {sigma_deg:.1}°: too near the equator for this method; give the site's latitude")]
+    LatitudeUncertain {
+        /// The latitude found, degrees.
+        lat_deg: f64,
+        /// Its 1σ, degrees.
+        sigma_deg: f64,
+    },
     /// The accelerometers give no plausible tilt.
     #[error("implausible tilt: {0}")]
     Tilt(String),
@@ -321,9 +333,17 @@ impl SolveError {
     pub fn class(&self) -> crate::error::Class {
         crate::error::Class::Usage
     }
+
+    /// What would let the solution go on, where known.
+    pub fn remedy(&self) -> Option<crate::error::Remedy> {
+        match self {
+            SolveError::LatitudeUnobservable => Some(crate::error::Remedy::MorePositions),
+            SolveError::LatitudeUncertain { .. } => Some(crate::error::Remedy::Latitude),
+            _ => None,
+        }
+    }
 }
 
-/// Validate a latitude in degrees for the method.
 /// The site latitude from the gyro alone: the horizontal Earth rate it measured is
 /// Ω·cos φ, so |φ| = acos(|Ω_h|/Ω), with the hemisphere given (`north`). Iterated,
 /// since the vertical Earth rate's share through the tilts depends on φ. Returns
@@ -342,11 +362,7 @@ pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64),
         p.lat = lat;
         let (up, _) = tilts(&p, &inp.profile)?;
         let (r, sr) = checks::horizontal_rate(&p, &up, &inp.profile, inp.pulse_rad, noise)
-            .ok_or_else(|| {
-                SolveError::Degenerate(
-                    "the latitude from the gyro needs positions that give both horizontal Earth-rate components (--scheme multi)".into(),
-                )
-            })?;
+            .ok_or(SolveError::LatitudeUnobservable)?;
         let c = r * lat.cos();
         if !(c.is_finite() && c > 0.0 && c < 1.0) {
             return Err(SolveError::Degenerate(format!(
@@ -364,11 +380,10 @@ pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64),
     }
     let lat = Latitude::from_rad(lat)?.rad();
     if !(sigma.is_finite() && sigma < 2f64.to_radians()) {
-        return Err(SolveError::Degenerate(format!(
-            "the latitude from the gyro, {:.2}°, is uncertain by {:.1}°: too near the equator for this method; give --lat",
-            lat.to_degrees(),
-            sigma.to_degrees()
-        )));
+        return Err(SolveError::LatitudeUncertain {
+            lat_deg: lat.to_degrees(),
+            sigma_deg: sigma.to_degrees(),
+        });
     }
     Ok((lat, sigma))
 }

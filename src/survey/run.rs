@@ -14,7 +14,7 @@ use super::{
     OnFailure, Plan, Position, Station, FAILURE_SCHEMA,
 };
 use crate::device::Device;
-use crate::error::Class;
+use crate::error::{Class, Remedy};
 use crate::job::{Job, JobError, JobSpec, Until};
 use crate::profile::Profile;
 use crate::scheme::{Scheme, Timing};
@@ -28,7 +28,7 @@ use crate::units::parse_duration_s;
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// A GNSS receiver for each station's position (`--gnss`).
-    pub gnss: Option<String>,
+    pub gnss: Option<crate::gnss::ReceiverAddress>,
     /// Its serial rate, baud.
     pub gnss_baud: u32,
     /// Longest wait for its fix, s.
@@ -61,57 +61,43 @@ pub trait Hooks {
     fn measured(&mut self, _entry: &Entry) {}
 }
 
-/// Why a survey stopped.
+/// Why a survey stopped: its class (the plan's or the options', the unit's, a
+/// self-check's, the journal's or a capture's, an output's, a stop), what failed
+/// at which station, and what would let it go on where the survey knows.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum RunError {
-    /// The plan or the options are wrong; nothing was measured.
-    #[error("{0}")]
-    Usage(String),
-    /// The unit, the link or the GNSS receiver failed.
-    #[error("{0}")]
-    Device(String),
-    /// A measurement failed its self-checks.
-    #[error("{0}")]
-    Quality(String),
-    /// The journal cannot be read, or a replayed unit's capture does not match.
-    #[error("{0}")]
-    Journal(String),
-    /// A record could not be written; `line` is the record, for stdout.
-    #[error("{msg}")]
-    Output {
-        /// What failed.
-        msg: String,
-        /// The record that could not be written, as JSON, if any.
-        line: Option<String>,
-    },
-    /// Ctrl-C, SIGTERM or SIGHUP.
-    #[error("{0}")]
-    Interrupted(String),
+#[error("{msg}")]
+pub struct RunError {
+    /// Its class.
+    pub class: Class,
+    /// What failed, in words.
+    pub msg: String,
+    /// What would let the survey go on (the command line names it as a flag).
+    pub remedy: Option<crate::error::Remedy>,
+    /// The record that could not be written, as JSON (an output failure), so that
+    /// it is not lost.
+    pub line: Option<String>,
 }
 
 impl RunError {
     /// A survey error of `class` with `msg`.
-    pub fn of(class: Class, msg: String) -> RunError {
-        match class {
-            Class::Usage => RunError::Usage(msg),
-            Class::Unit => RunError::Device(msg),
-            Class::SelfCheck => RunError::Quality(msg),
-            Class::Capture => RunError::Journal(msg),
-            Class::Output => RunError::Output { msg, line: None },
-            Class::Interrupted => RunError::Interrupted(msg),
-        }
+    pub fn of(class: Class, msg: impl Into<String>) -> RunError {
+        RunError { class, msg: msg.into(), remedy: None, line: None }
+    }
+
+    /// The same, with what would cure it.
+    pub fn with_remedy(mut self, remedy: Option<crate::error::Remedy>) -> RunError {
+        self.remedy = remedy;
+        self
     }
 
     /// Its class.
     pub fn class(&self) -> Class {
-        match self {
-            RunError::Usage(_) => Class::Usage,
-            RunError::Device(_) => Class::Unit,
-            RunError::Quality(_) => Class::SelfCheck,
-            RunError::Journal(_) => Class::Capture,
-            RunError::Output { .. } => Class::Output,
-            RunError::Interrupted(_) => Class::Interrupted,
-        }
+        self.class
+    }
+
+    /// What would let the survey go on, if the survey knows.
+    pub fn remedy(&self) -> Option<crate::error::Remedy> {
+        self.remedy
     }
 }
 
@@ -148,21 +134,19 @@ struct Setup {
 
 fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     fn u(e: impl Into<String>) -> RunError {
-        RunError::Usage(e.into())
+        RunError::of(Class::Usage, e)
     }
     if !(opts.gnss_timeout_s.is_finite() && (0.1..=86_400.0).contains(&opts.gnss_timeout_s)) {
-        return Err(u(format!("--gnss-timeout {}: 0.1 s to 24 h", opts.gnss_timeout_s)));
+        return Err(u(format!("a GNSS timeout of {} s: give 0.1 s to 24 h", opts.gnss_timeout_s)));
     }
     let plan = load_plan(plan_path).map_err(u)?;
     let (from, port) = match (&opts.port, &plan.port, &opts.default_port) {
-        (Some(p), _, _) => ("--port", p),
+        (Some(p), _, _) => ("the port given", p),
         (None, Some(p), _) => ("plan `port`", p),
-        (None, None, Some(p)) => ("GYROCOMPASS_PORT", p),
+        (None, None, Some(p)) => ("the default port", p),
         _ => {
-            return Err(u(
-                "no unit: give `port` in the plan, --port, or GYROCOMPASS_PORT (or `port` in the config file)"
-                    .to_string(),
-            ))
+            return Err(u("no unit: give `port` in the plan, or a port with the command")
+                .with_remedy(Some(Remedy::Port)))
         }
     };
     let port: PortAddress = port.parse().map_err(|e| u(format!("{from}: {e}")))?;
@@ -204,13 +188,15 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     if field.kind == crate::field::FieldKind::Earth {
         if let Some(st) = plan.station.iter().find(|s| s.lon.is_none() && opts.gnss.is_none()) {
             return Err(u(format!(
-                "station `{}`: field = \"earth\" needs the station's lon (or a --gnss receiver) for the World Magnetic Model",
+                "station `{}`: field = \"earth\" needs the station's lon (or a GNSS receiver) for the World Magnetic Model",
                 st.id
-            )));
+            ))
+            .with_remedy(Some(Remedy::Longitude)));
         }
     }
     if let Some(s) = plan.station.iter().find(|s| s.lat.is_none() && opts.gnss.is_none()) {
-        return Err(u(format!("station `{}` has no lat and no --gnss receiver is given", s.id)));
+        return Err(u(format!("station `{}` has no lat and no GNSS receiver is given", s.id))
+            .with_remedy(Some(Remedy::Position)));
     }
     let mut grid = crate::geodesy::GridSpec::new(plan.grid.unwrap_or(crate::geodesy::Grid::Utm));
     if let Some(d) = plan.datum {
@@ -303,7 +289,8 @@ fn position(
     receiver: &mut Option<Box<dyn std::io::Read>>,
     hooks: &mut dyn Hooks,
 ) -> Result<Position, RunError> {
-    let usage = |e: crate::site::SiteError| RunError::Usage(format!("station `{}`: {e}", st.id));
+    let usage =
+        |e: crate::site::SiteError| RunError::of(Class::Usage, format!("station `{}`: {e}", st.id));
     let plan_lat = st.lat.map(Latitude::from_deg).transpose().map_err(usage)?;
     let planned = |lat: Latitude, source: &str| Position {
         lat,
@@ -314,26 +301,31 @@ fn position(
     };
     let Some(g) = &opts.gnss else {
         let lat = plan_lat.ok_or_else(|| {
-            RunError::Usage(format!("station `{}` has no lat and no GNSS receiver is given", st.id))
+            RunError::of(
+                Class::Usage,
+                format!("station `{}` has no lat and no GNSS receiver is given", st.id),
+            )
+            .with_remedy(Some(Remedy::Position))
         })?;
         return Ok(planned(lat, "plan"));
     };
     if let (Some(lat), Some(_), false) = (plan_lat, st.lon, opts.gnss_override) {
         return Ok(planned(lat, "plan (surveyed coordinates; the GNSS receiver is not used)"));
     }
-    let dev = |e: crate::gnss::GnssError| RunError::Device(e.to_string());
-    if receiver.is_none() || !g.starts_with("file:") {
-        *receiver = Some(crate::gnss::open_receiver(g, opts.gnss_baud).map_err(dev)?);
+    let dev = |e: crate::gnss::GnssError| RunError::of(Class::Unit, e.to_string());
+    if receiver.is_none() || !g.is_stream() {
+        *receiver = Some(g.open(opts.gnss_baud).map_err(dev)?);
     }
     let r = receiver.as_mut().expect("opened above");
     let f = crate::gnss::wait_for_fix(
         r.as_mut(),
-        g,
+        &g.to_string(),
         &crate::gnss::FixPolicy::default(),
         std::time::Duration::from_secs_f64(opts.gnss_timeout_s),
     )
     .map_err(dev)?;
-    let fix_lat = Latitude::from_deg(f.lat_deg).map_err(|e| RunError::Quality(e.to_string()))?;
+    let fix_lat =
+        Latitude::from_deg(f.lat_deg).map_err(|e| RunError::of(Class::SelfCheck, e.to_string()))?;
     let hdop = f.hdop.map(|h| format!("{h}")).unwrap_or_else(|| "–".into());
     let from_gnss = format!(
         "gnss {} ({}, {} satellites, HDOP {hdop}): {}",
@@ -345,7 +337,7 @@ fn position(
     if opts.gnss_override {
         if st.lat.is_some() || st.lon.is_some() {
             hooks.say(&format!(
-                "warning: station `{}`: the planned coordinates ({}, {}) are replaced by the GNSS fix ({:.6}, {:.6}) (--gnss-override)",
+                "warning: station `{}`: the planned coordinates ({}, {}) are replaced by the GNSS fix ({:.6}, {:.6}) (the fix overrides the plan)",
                 st.id,
                 st.lat.map(|v| v.to_string()).unwrap_or_else(|| "–".into()),
                 st.lon.map(|v| v.to_string()).unwrap_or_else(|| "–".into()),
@@ -390,9 +382,9 @@ struct Open {
 
 impl Open {
     fn write<T: serde::Serialize>(&mut self, record: &T) -> Result<(), RunError> {
-        append(&mut self.file, &self.path, record).map(|_| ()).map_err(|msg| RunError::Output {
-            msg: msg.0,
+        append(&mut self.file, &self.path, record).map(|_| ()).map_err(|msg| RunError {
             line: serde_json::to_string(record).ok(),
+            ..RunError::of(Class::Output, msg.0)
         })
     }
 }
@@ -406,15 +398,16 @@ fn measure_one(
     (si, st, r): (usize, &Station, u32),
     position: &Position,
 ) -> Result<bool, RunError> {
-    let profile = s.profile_with(position.lat_sigma_arcsec).map_err(RunError::Usage)?;
+    let profile =
+        s.profile_with(position.lat_sigma_arcsec).map_err(|e| RunError::of(Class::Usage, e))?;
     // A simulated unit gets its own seed per station and repeat, as a real setup
     // gets its own noise: distinct for every (station, repeat) of one seed.
     let port = s.port.reseeded(|seed| run_seed(seed, si, r));
     let lon = position.lon_deg.map(crate::site::Longitude::from_deg).transpose();
-    let lon = lon.map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
+    let lon = lon.map_err(|e| RunError::of(Class::Usage, format!("station `{}`: {e}", st.id)))?;
     let job = s
         .job_at(position.lat, lon, profile)
-        .map_err(|e| RunError::Usage(format!("station `{}`: {e}", st.id)))?;
+        .map_err(|e| RunError::of(Class::Usage, format!("station `{}`: {e}", st.id)))?;
     let how = match job.stop() {
         Some(rule) => format!(
             " to p90 ≤ {:.2}′ (planned dwells {:.0} s, about {}; at most {})",
@@ -463,17 +456,17 @@ fn measure_one(
                 }
                 return Ok(true);
             }
-            Err(e @ MeasureError::Interrupted(_)) => {
-                return Err(RunError::Interrupted(format!(
-                    "station {} repeat {r}: {e}; run the survey again to resume",
-                    st.id
-                )));
+            Err(e @ MeasureError::Interrupted { .. }) => {
+                return Err(RunError::of(
+                    Class::Interrupted,
+                    format!("station {} repeat {r}: {e}; run the survey again to resume", st.id),
+                ));
             }
             Err(e) => e,
         };
         let msg = format!("station {} repeat {r}: {e}", st.id);
         let code = e.class().exit_code();
-        let err = RunError::of(e.class(), msg.clone());
+        let err = RunError::of(e.class(), msg.clone()).with_remedy(e.remedy());
         attempts += 1;
         let now = crate::units::utc_now();
         j.write(&Failure {
@@ -509,8 +502,8 @@ pub fn run(
     let path = journal_path(&s.plan, plan_path);
     // Opened and locked before anything is measured: a bad journal costs nothing,
     // and a second survey of it refuses at once.
-    let file = open_journal(&path, plan_path).map_err(|e| RunError::Usage(e.into()))?;
-    let journal = read_journal(&path, true).map_err(|e| RunError::Journal(e.into()))?;
+    let file = open_journal(&path, plan_path).map_err(|e| RunError::of(Class::Usage, e))?;
+    let journal = read_journal(&path, true).map_err(|e| RunError::of(Class::Capture, e))?;
     let mut j = Open { file, path: path.clone(), entries: journal.entries.clone() };
     for (l, why) in &journal.bad_lines {
         hooks.say(&format!("warning: journal {} line {l}: {why}", path.display()));
@@ -543,7 +536,7 @@ pub fn run(
             }
         }
     }
-    let journal = read_journal(&path, false).map_err(|e| RunError::Journal(e.into()))?;
+    let journal = read_journal(&path, false).map_err(|e| RunError::of(Class::Capture, e))?;
     Ok(Outcome { journal, journal_path: path, skipped })
 }
 

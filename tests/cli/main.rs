@@ -13,6 +13,7 @@ mod docs;
 mod e2e_ports;
 mod hardware;
 mod hostile;
+mod house;
 mod nmea;
 mod no_lost_results;
 mod report;

@@ -167,7 +167,7 @@ fn help_plan_montecarlo_and_measure_fit_80_columns() {
         at_80_columns("-q measure --lat 55.7 --port sim --target 7′ --max-time 3min --format text")
             .unwrap();
     assert!(lines.iter().any(|l| l.starts_with("warning: the target")), "{lines:#?}");
-    assert!(lines.iter().any(|l| l.contains("characterise")), "{lines:#?}");
+    assert!(lines.iter().any(|l| l.contains("characterisation")), "{lines:#?}");
     // The stacked Monte Carlo table says what the wide one says.
     let lines = at_80_columns("montecarlo -n 20 --format text").unwrap();
     assert!(lines.iter().any(|l| l.contains("coverage")), "{lines:#?}");

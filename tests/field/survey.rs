@@ -337,7 +337,10 @@ lat = 49.5
     let (pos, err) = run(&["--gnss-override"]);
     let s = pos.iter().find(|p| p.0 == "SURVEYED").unwrap();
     assert!((s.1 - 48.1173).abs() < 1e-4, "{s:?}");
-    assert!(err.contains("station `SURVEYED`") && err.contains("--gnss-override"), "{err}");
+    assert!(
+        err.contains("station `SURVEYED`") && err.contains("the fix overrides the plan"),
+        "{err}"
+    );
 }
 
 /// docs/survey.md's worked example: its plan is run as written, and the statistics

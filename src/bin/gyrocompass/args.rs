@@ -153,7 +153,9 @@ pub fn apply_profile_sets(
     sets: &[(String, f64)],
 ) -> anyhow::Result<()> {
     for (k, v) in sets {
-        p.set(k, *v).map_err(usage)?;
+        p.set(k, *v).map_err(|e| {
+            usage(format!("--set: {e} (`gyrocompass budget --list-params` says what each is)"))
+        })?;
     }
     Ok(())
 }

@@ -14,7 +14,7 @@ pub const EXIT_INTERRUPTED: u8 = Class::Interrupted.exit_code();
 // The other classes' codes (3 unit, 4 self-check, 5 capture) are
 // `gyrocompass::error::Class::exit_code`'s, documented in docs/output.md.
 
-pub use gyrocompass::error::Class;
+pub use gyrocompass::error::{Class, Remedy};
 
 /// A failure the command line names itself, with its class (a library error
 /// carries its own, and `class_of` reads it).
@@ -23,11 +23,75 @@ pub use gyrocompass::error::Class;
 pub struct Failure {
     pub class: Class,
     pub msg: String,
+    /// What the library said would cure it, where the message was built here.
+    pub remedy: Option<Remedy>,
 }
 
 /// A failure of `class`.
 pub fn fail(class: Class, msg: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::Error::new(Failure { class, msg: msg.to_string() })
+    anyhow::Error::new(Failure { class, msg: msg.to_string(), remedy: None })
+}
+
+/// A failure of `class` whose cure the library named.
+pub fn fail_with(
+    class: Class,
+    msg: impl std::fmt::Display,
+    remedy: Option<Remedy>,
+) -> anyhow::Error {
+    anyhow::Error::new(Failure { class, msg: msg.to_string(), remedy })
+}
+
+/// A file's failure of `class`, after `prefix` (the flag that named the file),
+/// with the library's remedy (replacing a file that exists).
+pub fn file_fail(class: Class, prefix: &str, e: gyrocompass::files::FileError) -> anyhow::Error {
+    let remedy = e.remedy();
+    fail_with(class, format!("{prefix}{e}"), remedy)
+}
+
+/// The flags that do what a library error's remedy says in words: the one place
+/// the command line's advice is added to the library's messages.
+pub fn advice(e: &anyhow::Error) -> Option<&'static str> {
+    use gyrocompass as g;
+    let remedy = e.chain().find_map(|c| {
+        if let Some(f) = c.downcast_ref::<Failure>() {
+            f.remedy
+        } else if let Some(x) = c.downcast_ref::<g::sequencer::MeasureError>() {
+            x.remedy()
+        } else if let Some(x) = c.downcast_ref::<g::survey::run::RunError>() {
+            x.remedy()
+        } else if let Some(x) = c.downcast_ref::<g::solve::SolveError>() {
+            x.remedy()
+        } else if let Some(x) = c.downcast_ref::<g::files::FileError>() {
+            x.remedy()
+        } else if let Some(x) = c.downcast_ref::<g::characterise::CharacteriseError>() {
+            x.remedy()
+        } else {
+            c.downcast_ref::<g::characterise::CheckpointError>().and_then(|x| x.remedy())
+        }
+    })?;
+    Some(match remedy {
+        Remedy::Port => "give --port, GYROCOMPASS_PORT, or `port` in the config file",
+        Remedy::Latitude => "give --lat",
+        Remedy::Longitude => {
+            "give --lon, `lon` in the plan or the config file, or a --gnss receiver"
+        }
+        Remedy::Position => "give the station's lat and lon, or a --gnss receiver",
+        Remedy::RetryOnMotion => "or use --retry-on-motion N",
+        Remedy::MorePositions => "use --scheme multi",
+        Remedy::Replace => "or --force to replace it",
+        Remedy::SameRecordPlan => "give the --positions and --duration it was recorded with",
+        _ => return None,
+    })
+}
+
+/// An error's message for people, with the command line's advice after it (an
+/// alternative after a comma: "…measure again, or use --retry-on-motion N").
+pub fn message(e: &anyhow::Error) -> String {
+    match advice(e) {
+        Some(a) if a.starts_with("or ") => format!("{e:#}, {a}"),
+        Some(a) => format!("{e:#}; {a}"),
+        None => format!("{e:#}"),
+    }
 }
 
 /// Wrap a message as a usage error.
@@ -71,6 +135,10 @@ pub fn class_of(e: &anyhow::Error) -> Option<Class> {
         } else if let Some(x) = c.downcast_ref::<g::site::SiteError>() {
             Some(x.class())
         } else if let Some(x) = c.downcast_ref::<g::error::InputError>() {
+            Some(x.class())
+        } else if let Some(x) = c.downcast_ref::<g::characterise::CharacteriseError>() {
+            Some(x.class())
+        } else if let Some(x) = c.downcast_ref::<g::characterise::CheckpointError>() {
             Some(x.class())
         } else {
             c.downcast_ref::<std::io::Error>().map(|_| Class::Unit)

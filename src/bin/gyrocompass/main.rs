@@ -63,11 +63,12 @@ fn main() -> ExitCode {
         Ok(()) => EXIT_OK,
         Err(e) => {
             let code = exit_code(&e);
-            eprintln!("error: {e:#}");
+            let msg = message(&e);
+            eprintln!("error: {msg}");
             if json_errors {
                 let mut v = serde_json::json!({
                     "schema": "gyrocompass/error/v1",
-                    "error": format!("{e:#}"),
+                    "error": msg,
                     "exit_code": code,
                 });
                 if code == EXIT_INTERRUPTED {

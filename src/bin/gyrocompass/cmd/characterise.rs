@@ -122,7 +122,8 @@ fn check_files(a: &Args, force: bool) -> anyhow::Result<()> {
         if let Some(c) = &a.from_capture {
             inputs.push(("the --from-capture file", c.as_path()));
         }
-        files::check_output(p, force, &inputs).map_err(|e| usage(format!("--profile-out {e}")))?;
+        files::check_output(p, force, &inputs)
+            .map_err(|e| crate::exit::file_fail(Class::Usage, "--profile-out ", e))?;
     }
     Ok(())
 }
@@ -151,7 +152,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let checkpoint_failed = std::cell::Cell::new(None::<String>);
     let rec = info.and_then(|info| {
         let resume = match (&a.checkpoint, a.resume) {
-            (Some(c), true) => Some(Checkpoint::read(c, &cfg, info.serial).map_err(usage)?),
+            (Some(c), true) => Some(Checkpoint::read(c, &cfg, info.serial).map_err(|e| {
+                let remedy = e.remedy();
+                fail_with(e.class(), format!("--resume {e}"), remedy)
+            })?),
             _ => None,
         };
         let serial = info.serial;
@@ -162,8 +166,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 }
             }
         };
-        let r =
-            record(&mut dev, &cfg, resume, &mut tick, &mut save).map_err(|e| fail(e.class(), e))?;
+        let r = record(&mut dev, &cfg, resume, &mut tick, &mut save).map_err(anyhow::Error::new)?;
         Ok((info, r))
     });
     if let Some(b) = &bar {
@@ -322,7 +325,7 @@ fn write_files(
 ) -> anyhow::Result<()> {
     if let Some(p) = &a.profile_out {
         gyrocompass::files::write_output(p, c.profile.to_toml().as_bytes(), force, &[]).map_err(
-            |e| fail(Class::Output, format!("the result is on stdout, but --profile-out {e}")),
+            |e| file_fail(Class::Output, "the result is on stdout, but --profile-out ", e),
         )?;
     }
     if let Some(d) = &a.plot {

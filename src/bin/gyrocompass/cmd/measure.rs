@@ -245,7 +245,7 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
     bar.finish();
     let outcome = match &result {
         Ok(_) => "ok".to_string(),
-        Err(MeasureError::Interrupted(_)) => "interrupted".to_string(),
+        Err(MeasureError::Interrupted { .. }) => "interrupted".to_string(),
         Err(e) => format!("error: {e}"),
     };
     let finished = dev.finish(&outcome);
@@ -254,7 +254,7 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         // A mismatch found during the run says more than "left over" at its end.
         if capture_fault.is_none()
             && !matches!(&result, Err(e) if e.is_replay_mismatch())
-            && !matches!(&result, Err(MeasureError::Interrupted(_)))
+            && !matches!(&result, Err(MeasureError::Interrupted { .. }))
         {
             return Err(fail(Class::Capture, format!("capture: {e}")));
         }

@@ -35,7 +35,7 @@ fn write_page(a: &Args, page: &str) -> anyhow::Result<()> {
         a.force,
         &[("the report's input", &a.file)],
     )
-    .map_err(|e| fail(Class::Output, format!("--html {e}")))
+    .map_err(|e| file_fail(Class::Output, "--html ", e))
 }
 
 /// Run it.

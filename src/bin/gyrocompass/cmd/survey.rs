@@ -23,9 +23,10 @@ pub struct Args {
     /// Do not wait for Enter between stations.
     #[arg(long)]
     pub non_interactive: bool,
-    /// Latitude (and longitude) from a GNSS receiver: a serial port or file:LOG.
-    #[arg(long, value_name = "PORT")]
-    pub gnss: Option<String>,
+    /// Latitude (and longitude) from a GNSS receiver's NMEA: a serial port,
+    /// tcp:HOST:PORT, or file:LOG (a log or a pipe).
+    #[arg(long, value_name = "PORT", value_parser = parse_receiver)]
+    pub gnss: Option<gyrocompass::gnss::ReceiverAddress>,
     /// GNSS serial rate, baud.
     #[arg(long, default_value_t = 4800, value_parser = clap::value_parser!(u32).range(300..=4_000_000))]
     pub gnss_baud: u32,
@@ -153,6 +154,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
 }
 
+/// `--gnss`: a receiver's address.
+fn parse_receiver(s: &str) -> Result<gyrocompass::gnss::ReceiverAddress, String> {
+    s.parse().map_err(|e: gyrocompass::transport::OpenError| e.to_string())
+}
+
 /// What `survey report` writes beside stdout.
 struct Exports {
     lines_csv: bool,
@@ -172,30 +178,7 @@ fn report(
     ex: &Exports,
 ) -> anyhow::Result<()> {
     use gyrocompass::survey;
-    // The files' paths before anything is read: a path that cannot take its file
-    // is said before the report, not after it.
-    for (flag, p) in [("--gama", &ex.gama), ("--geojson", &ex.geojson)] {
-        if let Some(p) = p {
-            gyrocompass::files::check_output(p, ex.force, &[("the survey's journal", journal)])
-                .map_err(|e| usage(format!("{flag} {e}")))?;
-        }
-    }
-    // The user's network: read (a regular file, at most 64 MiB) and checked before
-    // the report; the result goes to --output, which may be neither input.
-    let network = match &ex.gama_into {
-        Some((net, out)) => {
-            gyrocompass::files::check_output(
-                out,
-                ex.force,
-                &[("the survey's journal", journal), ("the --gama-into network", net)],
-            )
-            .map_err(|e| usage(format!("--output {e}")))?;
-            let text = gyrocompass::files::read_text(net, 64 << 20)
-                .map_err(|e| usage(format!("--gama-into {e}")))?;
-            Some(text)
-        }
-        None => None,
-    };
+    let network = check_exports(journal, ex)?;
     let j =
         survey::read_journal(journal, false).map_err(|e| fail(Class::Capture, e.to_string()))?;
     for (l, why) in &j.bad_lines {
@@ -226,7 +209,42 @@ fn report(
             .unwrap_or_else(|| vec![AngleUnit::Deg, AngleUnit::Dms]);
         print_stdout(&for_terminal(&survey::report_text(&st, &units)));
     }
-    // The files after stdout; each written whole.
+    write_exports(journal, ex, &j.entries, &st, into)
+}
+
+/// The export files' paths, before anything is read (a path that cannot take its
+/// file is said before the report, not after it), and the crew's network for
+/// `--gama-into` (a regular file, at most 64 MiB; the result goes to `--output`,
+/// which may be neither input).
+fn check_exports(journal: &std::path::Path, ex: &Exports) -> anyhow::Result<Option<String>> {
+    for (flag, p) in [("--gama", &ex.gama), ("--geojson", &ex.geojson)] {
+        if let Some(p) = p {
+            gyrocompass::files::check_output(p, ex.force, &[("the survey's journal", journal)])
+                .map_err(|e| file_fail(Class::Usage, &format!("{flag} "), e))?;
+        }
+    }
+    let Some((net, out)) = &ex.gama_into else { return Ok(None) };
+    gyrocompass::files::check_output(
+        out,
+        ex.force,
+        &[("the survey's journal", journal), ("the --gama-into network", net)],
+    )
+    .map_err(|e| file_fail(Class::Usage, "--output ", e))?;
+    let text = gyrocompass::files::read_text(net, 64 << 20)
+        .map_err(|e| usage(format!("--gama-into {e}")))?;
+    Ok(Some(text))
+}
+
+/// The files after stdout, each written whole: the Gama network, the crew's
+/// network with our observations, the GeoJSON, the plot.
+fn write_exports(
+    journal: &std::path::Path,
+    ex: &Exports,
+    entries: &[gyrocompass::survey::Entry],
+    st: &[gyrocompass::survey::StationStats],
+    into: Option<(&PathBuf, (String, usize))>,
+) -> anyhow::Result<()> {
+    use gyrocompass::survey;
     let write_as = |p: &std::path::Path, text: &str, replace: bool| {
         gyrocompass::files::write_output(
             p,
@@ -234,12 +252,12 @@ fn report(
             replace,
             &[("the survey's journal", journal)],
         )
-        .map_err(|e| fail(Class::Output, format!("the report is on stdout, but {e}")))
+        .map_err(|e| file_fail(Class::Output, "the report is on stdout, but ", e))
     };
     let write = |p: &std::path::Path, text: &str| write_as(p, text, ex.force);
     if let Some(p) = &ex.gama {
         let (xml, n, left_out) =
-            survey::export::gama_local(&st, &format!("gyrocompass {}", env!("CARGO_PKG_VERSION")));
+            survey::export::gama_local(st, &format!("gyrocompass {}", env!("CARGO_PKG_VERSION")));
         write(p, &xml)?;
         for s in left_out {
             say(format!("warning: {}: the lines of station {s} are left out: it has no grid coordinates (give its lon)", p.display()));
@@ -252,9 +270,8 @@ fn report(
         }
     }
     if let Some((out, (xml, n))) = &into {
-        let n = *n;
         write(out, xml)?;
-        if n == 0 {
+        if *n == 0 {
             say(format!(
                 "warning: {}: no line had a grid azimuth, so nothing was added",
                 out.display()
@@ -262,12 +279,11 @@ fn report(
         }
     }
     if let Some(p) = &ex.geojson {
-        write(p, &serde_json::to_string_pretty(&survey::export::geojson(&st))?)?;
+        write(p, &serde_json::to_string_pretty(&survey::export::geojson(st))?)?;
     }
     if let Some(d) = &ex.plot {
         plot_dir(d).map_err(|e| fail(Class::Output, e))?;
-        let svg =
-            gyrocompass::plot::survey_svg(&j.entries, &st).map_err(|e| fail(Class::Output, e))?;
+        let svg = gyrocompass::plot::survey_svg(entries, st).map_err(|e| fail(Class::Output, e))?;
         // The plot directory is the program's: its survey.svg is drawn anew.
         write_as(&d.join("survey.svg"), &svg, true)?;
     }
@@ -313,7 +329,7 @@ impl survey::Hooks for Cli {
         let mut line = String::new();
         std::io::stdin()
             .read_line(&mut line)
-            .map_err(|e| RunError::Device(format!("stdin: {e}")))?;
+            .map_err(|e| RunError::of(Class::Unit, format!("stdin: {e}")))?;
         Ok(())
     }
 
@@ -345,7 +361,7 @@ impl survey::Hooks for Cli {
 
 fn survey_run(plan_path: &std::path::Path, opts: &RunOptions, mut cli: Cli) -> anyhow::Result<()> {
     let out = survey::run::run(plan_path, opts, &mut cli).map_err(|e| match e {
-        RunError::Output { msg, line } => {
+        RunError { class: Class::Output, msg, line, .. } => {
             // The record is not lost: it goes to stdout.
             if let Some(l) = line {
                 print_stdout(&l);
