@@ -27,6 +27,9 @@ pub enum SiteError {
     /// A latitude written in a way that is not one (the parser's message).
     #[error("{0}")]
     LatitudeText(String),
+    /// A latitude beyond ±90° for a place on the Earth (a simulated unit's world).
+    #[error("latitude {0}° is not a latitude (−90…90°)")]
+    WorldLatitude(f64),
     /// A longitude beyond ±180°, or not a number.
     #[error("longitude {0}° is not within ±180°")]
     Longitude(f64),
@@ -108,6 +111,41 @@ impl std::str::FromStr for Latitude {
     fn from_str(s: &str) -> Result<Latitude, SiteError> {
         let deg = crate::units::parse_latitude_deg(s).map_err(|e| SiteError::LatitudeText(e.0))?;
         Latitude::from_deg(deg)
+    }
+}
+
+/// Any latitude on the Earth, ±90°: where a simulated unit stands, whose world may
+/// be one the method is not used in (near a pole). The method's own range is
+/// [`Latitude`]'s, which converts into this one.
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+pub struct WorldLatitude(f64);
+
+impl WorldLatitude {
+    /// From degrees: finite and within ±90°.
+    pub fn from_deg(deg: f64) -> Result<WorldLatitude, SiteError> {
+        if !deg.is_finite() || deg.abs() > 90.0 {
+            return Err(SiteError::WorldLatitude(deg));
+        }
+        Ok(WorldLatitude(deg))
+    }
+
+    /// Degrees.
+    pub fn deg(self) -> f64 {
+        self.0
+    }
+}
+
+impl From<Latitude> for WorldLatitude {
+    fn from(l: Latitude) -> WorldLatitude {
+        WorldLatitude(l.0)
+    }
+}
+
+impl std::str::FromStr for WorldLatitude {
+    type Err = SiteError;
+    fn from_str(s: &str) -> Result<WorldLatitude, SiteError> {
+        let deg = crate::units::parse_latitude_deg(s).map_err(|e| SiteError::LatitudeText(e.0))?;
+        WorldLatitude::from_deg(deg)
     }
 }
 

@@ -323,9 +323,7 @@ impl Scenario {
             .into());
         }
         if let Some(l) = self.lat {
-            if !(l.is_finite() && (-90.0..=90.0).contains(&l)) {
-                return Err(format!("sim key `lat`: {l}° is not a latitude").into());
-            }
+            crate::site::WorldLatitude::from_deg(l).map_err(|e| format!("sim key `lat`: {e}"))?;
         }
         Profile::by_name(&self.profile).map_err(|e| format!("sim key `profile`: {e}"))?;
         if !(1..=247).contains(&self.address) {

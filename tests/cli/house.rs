@@ -90,3 +90,22 @@ fn the_command_line_adds_the_flag_the_library_means() {
     assert!(err.contains("has no lat") && err.contains("--gnss receiver"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A simulated unit's world may be anywhere on the Earth (±90°), and its latitude
+/// is checked by the one constructor for it, as the method's is by `Latitude`'s.
+#[test]
+fn the_simulated_world_takes_any_latitude_on_the_earth_and_no_other() {
+    for (lat, why) in [("95", "not a latitude (−90…90°)"), ("nan", "not a latitude")] {
+        let o = Command::new(crate::common::bin()).args(["sim", "--lat", lat]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(why), "{lat}: {err}");
+    }
+    let o = Command::new(crate::common::bin())
+        .args(["measure", "--lat", "55.7", "--port", "sim:lat=91", "--json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("sim key `lat`"), "{err}");
+}

@@ -34,9 +34,14 @@ pub struct Args {
     /// Set one scenario key (repeatable), e.g. --set azimuth=120.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_key_value)]
     pub set: Vec<(String, String)>,
-    /// Latitude when the scenario names none, degrees.
-    #[arg(long, default_value_t = 55.7, allow_negative_numbers = true)]
-    pub lat: f64,
+    /// Latitude when the scenario names none, degrees (any on the Earth, ±90°).
+    #[arg(long, default_value = "55.7", allow_negative_numbers = true, value_parser = parse_world_lat)]
+    pub lat: gyrocompass::site::WorldLatitude,
+}
+
+/// `--lat`: any latitude on the Earth.
+fn parse_world_lat(s: &str) -> Result<gyrocompass::site::WorldLatitude, String> {
+    s.parse().map_err(|e: gyrocompass::site::SiteError| e.to_string())
 }
 
 /// Run it.
@@ -81,18 +86,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         sc.set(k, v).map_err(usage)?;
     }
     sc.validate().map_err(usage)?;
-    if !(lat.is_finite() && lat.abs() <= 90.0) {
-        return Err(usage(format!("--lat {lat}: not a latitude (−90…90°)")));
-    }
     gyrocompass::sim::server::check_speed(&sc).map_err(usage)?;
     let ready = |where_: &str| {
         print_stdout(where_);
         let _ = std::io::stdout().flush();
     };
     let r = if pty {
-        gyrocompass::sim::server::serve_pty(&sc, lat, ready)
+        gyrocompass::sim::server::serve_pty(&sc, lat.deg(), ready)
     } else if let Some(addr) = tcp {
-        gyrocompass::sim::server::serve_tcp(&sc, lat, &addr, ready)
+        gyrocompass::sim::server::serve_tcp(&sc, lat.deg(), &addr, ready)
     } else {
         return Err(usage("give --pty or --tcp ADDR"));
     };
