@@ -724,5 +724,40 @@ pub fn measure_on(
     progress: &mut dyn Progress,
 ) -> Result<Measurement, MeasureError> {
     let mut dev = Device::new(crate::link::Link::new(transport, address));
-    Sequencer::new(&mut dev, job).run(port, progress)
+    run_to_end(&mut dev, job, port, progress).0
+}
+
+/// Run `job` on `dev`, then close its transport with the outcome: a recorder
+/// writes its `# end:` line, a replayer checks that nothing recorded is left
+/// over. A replay with bytes left over is a capture that does not match (unless
+/// the run already said so, or was interrupted); a recorder that could not keep
+/// its capture leaves the measurement standing, with a warning, and says why in
+/// the second value.
+pub fn run_to_end(
+    dev: &mut Device,
+    job: Job,
+    port: &str,
+    progress: &mut dyn Progress,
+) -> (Result<Measurement, MeasureError>, Option<String>) {
+    let result = Sequencer::new(dev, job).run(port, progress);
+    let outcome = match &result {
+        Ok(_) => "ok".to_string(),
+        Err(MeasureError::Interrupted { .. }) => "interrupted".to_string(),
+        Err(e) => format!("error: {e}"),
+    };
+    let finished = dev.finish(&outcome);
+    let fault = dev.transport_fault();
+    if let Err(e) = finished {
+        let said = matches!(&result, Err(e) if e.is_replay_mismatch())
+            || matches!(&result, Err(MeasureError::Interrupted { .. }));
+        if fault.is_none() && !said {
+            let e = LinkError::Replay(format!("capture: {e}"));
+            return (Err(MeasureError::Device(DeviceError::Link(e))), fault);
+        }
+    }
+    let result = result.map(|mut m| {
+        m.warnings.extend(fault.clone());
+        m
+    });
+    (result, fault)
 }

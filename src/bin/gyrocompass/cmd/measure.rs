@@ -6,7 +6,6 @@ use clap::Args as ClapArgs;
 
 use gyrocompass::job::{Job, JobSpec, Until};
 use gyrocompass::scheme::Scheme;
-use gyrocompass::sequencer::MeasureError;
 use gyrocompass::solve::{Method, SolveOptions, TrendMode};
 use gyrocompass::units::{format_duration, AngleUnit};
 
@@ -240,29 +239,10 @@ pub fn execute(a: &Args) -> anyhow::Result<Done> {
         2.0 * preliminary_s + 2.0 * dwell_s,
         fine,
     );
-    let result = gyrocompass::sequencer::Sequencer::new(&mut dev, job)
-        .run(&a.port.port.to_string(), &mut bar);
+    let (result, capture_fault) =
+        gyrocompass::sequencer::run_to_end(&mut dev, job, &a.port.port.to_string(), &mut bar);
     bar.finish();
-    let outcome = match &result {
-        Ok(_) => "ok".to_string(),
-        Err(MeasureError::Interrupted { .. }) => "interrupted".to_string(),
-        Err(e) => format!("error: {e}"),
-    };
-    let finished = dev.finish(&outcome);
-    let capture_fault = dev.transport_fault();
-    if let Err(e) = &finished {
-        // A mismatch found during the run says more than "left over" at its end.
-        if capture_fault.is_none()
-            && !matches!(&result, Err(e) if e.is_replay_mismatch())
-            && !matches!(&result, Err(MeasureError::Interrupted { .. }))
-        {
-            return Err(fail(Class::Capture, format!("capture: {e}")));
-        }
-    }
     // The error carries its class (`MeasureError::class`, read by `exit::class_of`).
-    let mut m = result?;
-    if let Some(f) = &capture_fault {
-        m.warnings.push(f.clone());
-    }
+    let m = result?;
     Ok(Done { m, traces: std::mem::take(&mut bar.traces), capture_fault, out_file })
 }
