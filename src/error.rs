@@ -83,7 +83,7 @@ pub enum Remedy {
     Port,
     /// Give the site's latitude.
     Latitude,
-    /// Give the site's longitude (for the World Magnetic Model).
+    /// Give the station's longitude (for the World Magnetic Model).
     Longitude,
     /// Give a station's position: its coordinates, or a GNSS receiver.
     Position,

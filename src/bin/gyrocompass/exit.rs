@@ -71,11 +71,9 @@ pub fn advice(e: &anyhow::Error) -> Option<&'static str> {
     })?;
     Some(match remedy {
         Remedy::Port => "give --port, GYROCOMPASS_PORT, or `port` in the config file",
-        Remedy::Latitude => "give --lat",
-        Remedy::Longitude => {
-            "give --lon, `lon` in the plan or the config file, or a --gnss receiver"
-        }
-        Remedy::Position => "give the station's lat and lon, or a --gnss receiver",
+        Remedy::Latitude => "--lat gives it",
+        Remedy::Longitude => "give the station's `lon` in the plan, or a --gnss receiver",
+        Remedy::Position => "give the station's `lat` and `lon` in the plan, or a --gnss receiver",
         Remedy::RetryOnMotion => "or use --retry-on-motion N",
         Remedy::MorePositions => "use --scheme multi",
         Remedy::Replace => "or --force to replace it",
