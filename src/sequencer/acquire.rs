@@ -260,7 +260,7 @@ impl Sequencer<'_> {
                 let st = self.dev.status()?;
                 st.encoder_deg
             };
-            self.dev.mark(&format!("{label} position {position} dwell {dwell_s} s"));
+            self.dev.mark(&format!("{label} position {position} dwell {dwell_s:.1} s"));
             let span = tracing::info_span!("dwell", phase = label, position, dwell_s);
             let _s = span.enter();
             progress.phase(
