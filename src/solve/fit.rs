@@ -317,14 +317,7 @@ fn choose_fit<'a>(
             let d = fitter.design(rows, with_trend, prior)?;
             Some((d, rows, with_trend.then_some(ncol_h + 1)))
         })
-        .ok_or_else(|| {
-            SolveError::Degenerate(if trend == TrendMode::Samples {
-                "the drift trend cannot be estimated from these dwells".into()
-            } else {
-                "the dwells' positions do not determine the Earth-rate components and the drift"
-                    .into()
-            })
-        })
+        .ok_or(SolveError::Undetermined { trend: trend == TrendMode::Samples })
 }
 
 /// The gyro estimate and the azimuth.
@@ -366,10 +359,7 @@ pub(super) fn core(
     // The fine dwells alone must determine the Earth rate and the drift (a reversal):
     // the preliminary rows refine that estimate, they do not stand in for it.
     if fitter.design(&fine_whole, false, None).is_none() {
-        return Err(SolveError::Degenerate(
-            "the fine dwells' positions do not determine the Earth-rate components and the drift"
-                .into(),
-        ));
+        return Err(SolveError::FineUndetermined);
     }
     let (design, rows, trend_col) =
         choose_fit(&fitter, &fine_whole, (&whole, &blocks), input.options.trend, prior_a)?;

@@ -46,11 +46,7 @@ pub(super) fn heading_from_h(
             }
             let r1 = (-b + disc.sqrt()) / (2.0 * a);
             let r2 = (-b - disc.sqrt()) / (2.0 * a);
-            let xr = x_ref.ok_or_else(|| {
-                SolveError::Ambiguous(
-                    "two opposite positions give the Earth rate along the SA only; a preliminary dwell at another position is needed".into(),
-                )
-            })?;
+            let xr = x_ref.ok_or(SolveError::OppositeOnly)?;
             let x = if (r1 - xr).abs() <= (r2 - xr).abs() { r1 } else { r2 };
             let nf = c1 * s_plus.x + x * w_plus.x;
             let nl = c1 * s_plus.y + x * w_plus.y;
@@ -64,9 +60,7 @@ pub(super) fn heading_from_h(
                 cpsi = cpsi.clamp(-1.0, 1.0);
             }
             let psi = cpsi.acos();
-            let r = rough.ok_or_else(|| {
-                SolveError::Ambiguous("the paper method needs a rough azimuth".into())
-            })?;
+            let r = rough.ok_or(SolveError::NoRoughAzimuth)?;
             // The SA azimuth is ψ₊ = heading + α₊ to first order in the tilts.
             let c1h = wrap_rad_pi(psi - a0);
             let c2h = wrap_rad_pi(-psi - a0);
@@ -138,9 +132,5 @@ pub fn preliminary_heading(
     };
     let p = prepare(&input)?;
     let (up, _) = tilts(&p, profile)?;
-    rough(&p, &up).map(|r| r.0).ok_or_else(|| {
-        SolveError::Degenerate(
-            "the preliminary positions do not give both horizontal Earth-rate components".into(),
-        )
-    })
+    rough(&p, &up).map(|r| r.0).ok_or(SolveError::PreliminaryComponents)
 }

@@ -295,21 +295,82 @@ pub enum SolveError {
     /// |latitude| beyond [`MAX_LATITUDE_DEG`] (the latitude from the gyro).
     #[error(transparent)]
     Latitude(#[from] crate::site::SiteError),
-    /// An input is NaN or infinite.
+    /// An input is NaN or infinite (its name: "accelerometer A of dwell `plus`").
     #[error("input `{0}` is not a finite number")]
     NonFinite(String),
-    /// Not enough dwells, or dwells too short.
-    #[error("too few dwells: {0}")]
-    TooFew(String),
-    /// A target or a time limit no plan meets (the message says what would).
-    #[error("{0}")]
-    Unreachable(String),
-    /// The positions do not determine the unknowns.
+    /// Fewer than two fine dwells.
+    #[error("too few dwells: {0} fine dwell(s); at least two opposite positions are needed")]
+    TooFew(usize),
+    /// A dwell shorter than a second.
+    #[error("too few dwells: dwell `{label}` lasts {duration_s:.3} s")]
+    ShortDwell {
+        /// The dwell.
+        label: String,
+        /// Its span, s.
+        duration_s: f64,
+    },
+    /// A planned dwell shorter than the method takes ([`MIN_DWELL_S`]).
+    #[error("too few dwells: a dwell of {0} s: give at least {MIN_DWELL_S} s")]
+    PlannedDwell(f64),
+    /// A target that is not a positive angle, degrees.
+    #[error("a target of {0}°: give a positive angle")]
+    TargetNotPositive(f64),
+    /// A target no dwell reaches a priori.
+    #[error("a target of {} ({}) is out of reach for {profile} at {lat_deg}° with the {scheme} scheme: the best a priori {} is {} at a dwell of {}", target::small_angle(*.target_deg), .confidence.name(), .confidence.name(), target::small_angle(*.best_deg), crate::units::format_duration(*.best_dwell_s))]
+    TargetOutOfReach {
+        /// The target, degrees.
+        target_deg: f64,
+        /// Which figure it bounds.
+        confidence: target::Confidence,
+        /// The profile's name.
+        profile: String,
+        /// The latitude, degrees.
+        lat_deg: f64,
+        /// The scheme's name.
+        scheme: String,
+        /// The best bound a priori, degrees.
+        best_deg: f64,
+        /// At this dwell, s.
+        best_dwell_s: f64,
+    },
+    /// A time limit that leaves no dwell after the turns and preliminary dwells.
+    #[error("{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {:.0} s; allow at least {}", crate::units::format_duration(*.max_time_s), crate::units::format_duration(*.fixed_s), target::MIN_DWELL_WITHIN_LIMIT_S, crate::units::format_duration((*.fixed_s + 2.0 * target::MIN_DWELL_WITHIN_LIMIT_S).ceil()))]
+    NoDwellWithin {
+        /// The limit, s.
+        max_time_s: f64,
+        /// What the turns and the preliminary dwells take, s.
+        fixed_s: f64,
+    },
+    /// A dwell's gyro points go back in time.
+    #[error("degenerate positions: gyro points of dwell `{0}` are not ascending in time")]
+    NotAscending(String),
+    /// The dwells' positions do not determine the Earth-rate components and the
+    /// drift (`trend`: with the drift's trend from the samples).
+    #[error("degenerate positions: {}", if *.trend { "the drift trend cannot be estimated from these dwells" } else { "the dwells' positions do not determine the Earth-rate components and the drift" })]
+    Undetermined {
+        /// Whether the trend was to be estimated from the samples.
+        trend: bool,
+    },
+    /// The fine dwells alone do not determine the Earth rate and the drift (the
+    /// preliminary dwells refine them, they do not stand in for a reversal).
+    #[error("degenerate positions: the fine dwells' positions do not determine the Earth-rate components and the drift")]
+    FineUndetermined,
+    /// The preliminary positions do not give both horizontal Earth-rate components.
+    #[error("degenerate positions: the preliminary positions do not give both horizontal Earth-rate components")]
+    PreliminaryComponents,
+    /// The accelerometers' fit has no solution (the linear algebra's reason).
     #[error("degenerate positions: {0}")]
-    Degenerate(String),
-    /// The sign of the azimuth cannot be resolved.
-    #[error("the azimuth's sign is ambiguous: {0}")]
-    Ambiguous(String),
+    TiltFit(&'static str),
+    /// The gyro's horizontal Earth rate, over Ω, fits no latitude.
+    #[error("degenerate positions: the gyro's horizontal Earth rate is {0:.4} × Ω: no latitude fits it (the equator, or a fault)")]
+    NoLatitudeFits(f64),
+    /// Two opposite positions without a preliminary dwell elsewhere: the sign of
+    /// the azimuth cannot be resolved.
+    #[error("the azimuth's sign is ambiguous: two opposite positions give the Earth rate along the SA only; a preliminary dwell at another position is needed")]
+    OppositeOnly,
+    /// The paper's method without a rough azimuth.
+    #[error("the azimuth's sign is ambiguous: the paper method needs a rough azimuth")]
+    NoRoughAzimuth,
     /// The latitude from the gyro was asked of positions that do not give both
     /// horizontal Earth-rate components (a scheme of more positions does).
     #[error("the latitude from the gyro needs positions that give both horizontal Earth-rate components")]
@@ -322,9 +383,9 @@ pub enum SolveError {
         /// Its 1σ, degrees.
         sigma_deg: f64,
     },
-    /// The accelerometers give no plausible tilt.
-    #[error("implausible tilt: {0}")]
-    Tilt(String),
+    /// The accelerometers give a tilt over 30°, degrees.
+    #[error("implausible tilt: the accelerometers give a tilt of {0:.1}° (> 30°): not a static setup, or an accelerometer fault")]
+    Tilt(f64),
 }
 
 impl SolveError {
@@ -365,9 +426,7 @@ pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64),
             .ok_or(SolveError::LatitudeUnobservable)?;
         let c = r * lat.cos();
         if !(c.is_finite() && c > 0.0 && c < 1.0) {
-            return Err(SolveError::Degenerate(format!(
-                "the gyro's horizontal Earth rate is {c:.4} × Ω: no latitude fits it (the equator, or a fault)"
-            )));
+            return Err(SolveError::NoLatitudeFits(c));
         }
         let new = c.acos().copysign(if north { 1.0 } else { -1.0 });
         // σ(φ) = σ(cos φ)/sin φ, σ(cos φ) = σ_r·cos φ.

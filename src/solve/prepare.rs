@@ -52,10 +52,7 @@ pub(super) fn check_finite(name: &str, x: f64) -> Result<(), SolveError> {
 pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
     check_finite("pulse weight", input.pulse_rad)?;
     if input.dwells.len() < 2 {
-        return Err(SolveError::TooFew(format!(
-            "{} fine dwell(s); at least two opposite positions are needed",
-            input.dwells.len()
-        )));
+        return Err(SolveError::TooFew(input.dwells.len()));
     }
     let block = input.options.block_s;
     let mut p = Prepared {
@@ -85,16 +82,13 @@ pub(super) fn prepare(input: &SolveInput) -> Result<Prepared, SolveError> {
             return Err(SolveError::NonFinite(format!("gyro points of dwell `{}`", d.label)));
         }
         if d.gyro.windows(2).any(|w| w[1].0 <= w[0].0) {
-            return Err(SolveError::Degenerate(format!(
-                "gyro points of dwell `{}` are not ascending in time",
-                d.label
-            )));
+            return Err(SolveError::NotAscending(d.label.clone()));
         }
         let dur = d.duration_s();
         // 1 s is allowed (`--preliminary 1s`); the µs grid's times in f64 seconds
         // can make its span 0.9999999999 s, which is not a shorter dwell.
         if dur < 1.0 - 1e-6 {
-            return Err(SolveError::TooFew(format!("dwell `{}` lasts {dur:.3} s", d.label)));
+            return Err(SolveError::ShortDwell { label: d.label.clone(), duration_s: dur });
         }
         p.labels.push(d.label.clone());
         p.accel_noise.push(d.accel_noise_g_rthz.filter(|x| x.is_finite()).unwrap_or(0.0));

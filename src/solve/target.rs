@@ -96,9 +96,7 @@ pub fn dwell_for_target(
     timing: &Timing,
 ) -> Result<(f64, Budget), SolveError> {
     if !(target_deg.is_finite() && target_deg > 0.0) {
-        return Err(SolveError::Unreachable(format!(
-            "a target of {target_deg}°: give a positive angle"
-        )));
+        return Err(SolveError::TargetNotPositive(target_deg));
     }
     let opts = SolveOptions::default();
     let at = |d: f64| a_priori_budget_timed(profile, lat, scheme, d, pulse_rad, &opts, timing);
@@ -138,22 +136,20 @@ pub fn dwell_for_target(
         lo = Some(d);
         d *= 1.15;
     }
-    Err(SolveError::Unreachable(format!(
-        "a target of {} ({}) is out of reach for {} at {}° with the {} scheme: the best a priori {} is {} at a dwell of {}",
-        small_angle(target_deg),
-        conf.name(),
-        profile.name,
-        lat.deg(),
-        scheme.name(),
-        conf.name(),
-        small_angle(best.0),
-        crate::units::format_duration(best.1)
-    )))
+    Err(SolveError::TargetOutOfReach {
+        target_deg,
+        confidence: conf,
+        profile: profile.name.clone(),
+        lat_deg: lat.deg(),
+        scheme: scheme.name(),
+        best_deg: best.0,
+        best_dwell_s: best.1,
+    })
 }
 
 /// An angle of a target's size, degrees, as a surveyor reads it: arcseconds under
 /// an arcminute, arcminutes to a degree, then degrees.
-fn small_angle(deg: f64) -> String {
+pub(crate) fn small_angle(deg: f64) -> String {
     let a = deg.abs();
     if a < 1.0 / 60.0 {
         format!("{:.1}″", deg * 3600.0)
@@ -165,7 +161,7 @@ fn small_angle(deg: f64) -> String {
 }
 
 /// Shortest "+" dwell a time limit may leave, s.
-const MIN_DWELL_WITHIN_LIMIT_S: f64 = 10.0;
+pub(crate) const MIN_DWELL_WITHIN_LIMIT_S: f64 = 10.0;
 
 /// The longest "+" dwell, s (whole seconds), that `max_time_s` of device time leaves
 /// after the scheme's turns and preliminary dwells; an error if that is under
@@ -186,12 +182,7 @@ pub fn longest_dwell_within(
         d -= 1.0;
     }
     if d.is_nan() || d < MIN_DWELL_WITHIN_LIMIT_S {
-        return Err(SolveError::Unreachable(format!(
-            "{} leaves no dwell: the turns and preliminary dwells take {}, and each dwell needs {MIN_DWELL_WITHIN_LIMIT_S:.0} s; allow at least {}",
-            crate::units::format_duration(max_time_s),
-            crate::units::format_duration(fixed),
-            crate::units::format_duration((fixed + 2.0 * MIN_DWELL_WITHIN_LIMIT_S).ceil())
-        )));
+        return Err(SolveError::NoDwellWithin { max_time_s, fixed_s: fixed });
     }
     Ok(d)
 }

@@ -204,24 +204,27 @@ fn bad_inputs_are_typed_errors() {
     assert!(Latitude::from_rad(f64::NAN).is_err());
     let mut i = good.clone();
     i.dwells.truncate(1);
-    assert!(matches!(solve(&i), Err(SolveError::TooFew(_))));
+    assert!(matches!(solve(&i), Err(SolveError::TooFew(1))));
     let mut i = good.clone();
     i.dwells[0].accel_a_g = f64::INFINITY;
     assert!(matches!(solve(&i), Err(SolveError::NonFinite(_))));
     let mut i = good.clone();
     i.preliminary.clear();
     let r = solve(&i);
-    assert!(matches!(r, Err(SolveError::Ambiguous(_))), "{r:?}");
+    assert!(matches!(r, Err(SolveError::OppositeOnly)), "{r:?}");
     let mut i = good.clone();
     i.dwells[1].platform_rad = i.dwells[0].platform_rad;
-    assert!(matches!(solve(&i), Err(SolveError::Degenerate(_))));
+    assert!(matches!(
+        solve(&i),
+        Err(SolveError::FineUndetermined | SolveError::Undetermined { .. })
+    ));
     let mut i = good;
     for d in i.dwells.iter_mut().chain(i.preliminary.iter_mut()) {
         // A forward tilt of 64°: the housing is not standing, or the accelerometers fail.
         d.accel_a_g = 0.9 * d.platform_rad.cos();
         d.accel_b_g = -0.9 * d.platform_rad.sin();
     }
-    assert!(matches!(solve(&i), Err(SolveError::Tilt(_))));
+    assert!(matches!(solve(&i), Err(SolveError::Tilt(t)) if t > 30.0));
 }
 
 #[test]

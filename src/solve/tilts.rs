@@ -57,20 +57,13 @@ pub(super) fn tilt_fit(
     let svd = a.clone().svd(true, true);
     let with_bias = a.nrows() >= 4 && svd.singular_values.min() > 1e-9 * svd.singular_values.max();
     let (a, y, w) = if with_bias { (a, y, w) } else { build(false) };
-    let x = a
-        .clone()
-        .svd(true, true)
-        .solve(&y, 1e-12)
-        .map_err(|e| SolveError::Degenerate(e.to_string()))?;
+    let x = a.clone().svd(true, true).solve(&y, 1e-12).map_err(SolveError::TiltFit)?;
     let r = &y - &a * &x;
     let resid = (0..n).map(|k| (r[2 * k] / w[k], r[2 * k + 1] / w[k])).collect();
     let (uf, ul) = (x[0], x[1]);
     let h2 = uf * uf + ul * ul;
     if h2.is_nan() || h2 >= 0.25 {
-        return Err(SolveError::Tilt(format!(
-            "the accelerometers give a tilt of {:.1}° (> 30°): not a static setup, or an accelerometer fault",
-            h2.sqrt().min(1.0).asin().to_degrees()
-        )));
+        return Err(SolveError::Tilt(h2.sqrt().min(1.0).asin().to_degrees()));
     }
     Ok(TiltFit { up: Vector3::new(uf, ul, (1.0 - h2).sqrt()), with_bias, resid })
 }
