@@ -148,6 +148,12 @@ pub enum GnssError {
         /// Message.
         msg: String,
     },
+    /// A stop was requested (Ctrl-C, SIGTERM, SIGHUP) while waiting for a fix.
+    #[error("GNSS receiver {source_name}: interrupted while waiting for a fix")]
+    Interrupted {
+        /// Port.
+        source_name: String,
+    },
     /// No sentence met the policy in time.
     #[error("GNSS receiver {source_name}: no fix of the required quality {} ({lines} lines; rejected: {rejected})", if *.ended { "before its data ended".to_string() } else { format!("in {waited_s:.0} s") })]
     NoFix {
@@ -162,6 +168,16 @@ pub enum GnssError {
         /// Rejections by reason.
         rejected: String,
     },
+}
+
+impl GnssError {
+    /// Its class: a stop, or the receiver's failure (as the unit's).
+    pub fn class(&self) -> crate::error::Class {
+        match self {
+            GnssError::Interrupted { .. } => crate::error::Class::Interrupted,
+            _ => crate::error::Class::Unit,
+        }
+    }
 }
 
 /// Longest NMEA line kept, bytes (the standard's is 82; some receivers send more).
@@ -192,6 +208,11 @@ pub fn wait_for_fix(
     let mut chunk = [0u8; 1];
     let mut ended = false;
     'read: while start.elapsed() < timeout {
+        // A stop request ends the wait (a live receiver's reads time out every
+        // 200 ms, so it is seen at once; a file's reader ends its own waits).
+        if crate::interrupt::requested() {
+            return Err(GnssError::Interrupted { source_name: source.into() });
+        }
         let n = match r.read(&mut chunk) {
             Ok(0) => {
                 ended = true;
@@ -207,6 +228,9 @@ pub fn wait_for_fix(
                 ) =>
             {
                 continue
+            }
+            Err(_) if crate::interrupt::requested() => {
+                return Err(GnssError::Interrupted { source_name: source.into() })
             }
             Err(e) => return Err(GnssError::Io { source_name: source.into(), msg: e.to_string() }),
         };

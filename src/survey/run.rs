@@ -312,7 +312,7 @@ fn position(
     if let (Some(lat), Some(_), false) = (plan_lat, st.lon, opts.gnss_override) {
         return Ok(planned(lat, "plan (surveyed coordinates; the GNSS receiver is not used)"));
     }
-    let dev = |e: crate::gnss::GnssError| RunError::of(Class::Unit, e.to_string());
+    let dev = |e: crate::gnss::GnssError| RunError::of(e.class(), e.to_string());
     if receiver.is_none() || !g.is_stream() {
         *receiver = Some(g.open(opts.gnss_baud).map_err(dev)?);
     }

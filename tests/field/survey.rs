@@ -563,3 +563,37 @@ fn a_plan_sets_the_classic_schemes_check_dwell() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("heading_check"), "{err}");
 }
+
+/// A live receiver (here over TCP) that gives no fix: Ctrl-C ends the wait at once
+/// with exit 130, not after the GNSS timeout with exit 3.
+#[test]
+fn ctrl_c_ends_the_wait_for_a_live_receivers_fix() {
+    let dir = tmp("gnss-int");
+    let plan = dir.join("plan.toml");
+    std::fs::write(&plan, "port = \"sim\"\ndwell = \"10s\"\n[[station]]\nid = \"A\"\n").unwrap();
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = format!("tcp:{}", l.local_addr().unwrap());
+    // The receiver accepts and sends nothing.
+    std::thread::spawn(move || {
+        let (s, _) = l.accept().unwrap();
+        std::thread::sleep(Duration::from_secs(30));
+        drop(s);
+    });
+    let child = Command::new(bin())
+        .args(["survey", "--non-interactive", "--gnss", &addr, "--gnss-timeout", "20s"])
+        .arg(&plan)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let t = Instant::now();
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted while waiting for a fix"), "{err}");
+    // At once (the reads time out every 200 ms), not after the 20 s.
+    assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
+    let _ = std::fs::remove_dir_all(&dir);
+}
