@@ -216,11 +216,29 @@ impl Read for Input {
     }
 }
 
+/// A line from standard input (the crew's Enter at a prompt), waited for in
+/// [`POLL_STEP`]s that a stop request ends: `Ok(None)` when one was requested,
+/// else the line (empty at the input's end). A blocking read would hold a Ctrl-C
+/// until the line came.
+pub fn stdin_line() -> io::Result<Option<String>> {
+    use std::io::BufRead;
+    let stdin = io::stdin();
+    loop {
+        if crate::interrupt::requested() {
+            return Ok(None);
+        }
+        if poll_readable(&stdin, POLL_STEP)? {
+            let mut line = String::new();
+            stdin.lock().read_line(&mut line)?;
+            return Ok(Some(line));
+        }
+    }
+}
+
 /// Wait up to `step` for `f` to be readable (or at its end): whether it is.
-fn poll_readable(f: &File, step: Duration) -> io::Result<bool> {
-    use std::os::fd::AsRawFd;
+fn poll_readable(f: &impl std::os::fd::AsRawFd, step: Duration) -> io::Result<bool> {
     let mut p = libc::pollfd { fd: f.as_raw_fd(), events: libc::POLLIN, revents: 0 };
-    // SAFETY: one valid pollfd, for a descriptor this File owns.
+    // SAFETY: one valid pollfd, for a descriptor the caller holds open.
     let r = unsafe { libc::poll(&mut p, 1, step.as_millis() as libc::c_int) };
     if r < 0 {
         let e = io::Error::last_os_error();

@@ -597,3 +597,75 @@ fn ctrl_c_ends_the_wait_for_a_live_receivers_fix() {
     assert!(t.elapsed() < Duration::from_secs(10), "{:?}", t.elapsed());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The crew's prompt between stations, on a terminal: Enter goes on to the next
+/// station, and Ctrl-C there stops the survey at once with exit 130 (a blocking
+/// read held it until the line came), the stations measured kept for the resume.
+#[test]
+fn the_prompt_between_stations_takes_enter_and_ctrl_c() {
+    use std::io::Write;
+    use std::os::fd::FromRawFd;
+    let dir = tmp("prompt");
+    let plan = dir.join("plan.toml");
+    let stations = "[[station]]\nid = \"A\"\nlat = 55.7\n[[station]]\nid = \"B\"\nlat = 55.7\n[[station]]\nid = \"C\"\nlat = 55.7\n";
+    std::fs::write(
+        &plan,
+        format!("port = \"sim\"\ndwell = \"10s\"\npreliminary = \"2s\"\n{stations}"),
+    )
+    .unwrap();
+    let (mut master, mut slave): (libc::c_int, libc::c_int) = (0, 0);
+    // SAFETY: two out-pointers to live ints; no name, termios or size asked.
+    let r = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(r, 0, "openpty");
+    // SAFETY: each descriptor was just opened by openpty and is owned here once.
+    let (mut master, slave) =
+        unsafe { (std::fs::File::from_raw_fd(master), std::fs::File::from_raw_fd(slave)) };
+    let mut child = Command::new(bin())
+        .args(["survey"])
+        .arg(&plan)
+        .stdin(slave)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let journal = dir.join("plan.jsonl");
+    let entries = || std::fs::read_to_string(&journal).map_or(0, |s| s.lines().count());
+    let wait_for = |n: usize| {
+        let t = Instant::now();
+        while entries() < n {
+            assert!(t.elapsed() < Duration::from_secs(60), "{} entries", entries());
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    // A measured, the prompt for B: Enter; B measured, the prompt for C: Ctrl-C.
+    wait_for(1);
+    std::thread::sleep(Duration::from_millis(300));
+    master.write_all(b"\n").unwrap();
+    wait_for(2);
+    std::thread::sleep(Duration::from_millis(500));
+    let t = Instant::now();
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    // At once; a survey still waiting for its line after 10 s is killed and fails.
+    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if child.try_wait().unwrap().is_none() {
+        let _ = child.kill();
+        panic!("Ctrl-C at the prompt did not stop the survey in 10 s");
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted at the prompt for station C"), "{err}");
+    assert_eq!(entries(), 2, "A and B journalled, C not measured");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -326,11 +326,17 @@ impl survey::Hooks for Cli {
             st.id,
             note.map(|n| format!(" ({n})")).unwrap_or_default()
         );
-        let mut line = String::new();
-        std::io::stdin()
-            .read_line(&mut line)
-            .map_err(|e| RunError::of(Class::Unit, format!("stdin: {e}")))?;
-        Ok(())
+        match gyrocompass::files::stdin_line() {
+            Ok(Some(_)) => Ok(()),
+            Ok(None) => Err(RunError::of(
+                Class::Interrupted,
+                format!(
+                    "interrupted at the prompt for station {}; run the survey again to resume",
+                    st.id
+                ),
+            )),
+            Err(e) => Err(RunError::of(Class::Unit, format!("stdin: {e}"))),
+        }
     }
 
     fn say(&mut self, msg: &str) {
