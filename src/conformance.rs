@@ -53,6 +53,9 @@ struct Probe {
     /// Frames the line damaged (a bad CRC from the unit) and requests that
     /// needed another attempt: the line's trouble, not the unit's.
     trouble: u32,
+    /// A stop was requested and the unit is being left idle: requests go out
+    /// again, the rules' do not.
+    stopping: bool,
 }
 
 /// A reply frame: its header and payload.
@@ -67,6 +70,10 @@ impl Probe {
     }
 
     fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), String> {
+        // A stop request ends the rule under way at its next request.
+        if !self.stopping && crate::interrupt::requested() {
+            return Err("interrupted".into());
+        }
         self.t.turnaround();
         self.t.send(bytes).map_err(|e| format!("the port failed: {e}"))
     }
@@ -207,6 +214,9 @@ fn expect_nak(
 type Check = fn(&mut Probe) -> Result<String, String>;
 
 /// The rules, in the order they run. Their numbers are `docs/protocol.md` §10's.
+/// How many rules a whole run checks.
+pub const RULE_COUNT: usize = RULES.len();
+
 const RULES: &[(&str, &str, Check)] = &[
     ("C1", "IDENTIFY is answered in every state with protocol version 1 and plausible constants", c_identify),
     ("C2", "a reply carries its request's seq and the unit's address", c_seq_address),
@@ -231,9 +241,21 @@ const RULES: &[(&str, &str, Check)] = &[
     ("C18", "RESET of another boot is MISMATCH with the present boot id; RESET restarts, and a retried RESET meets the new boot", c_reset),
 ];
 
+/// A conformance run: each rule's verdict, in order, and, when a stop request
+/// (Ctrl-C, SIGTERM, SIGHUP) ended it early, what was done to leave the unit idle
+/// (the rule under way and those after it are not reported).
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// The verdicts of the rules run.
+    pub verdicts: Vec<Verdict>,
+    /// `Some` when a stop request ended the run: how the unit was left.
+    pub interrupted: Option<String>,
+}
+
 /// Run every rule against the unit behind `t` at `address`.
-pub fn run(t: Box<dyn Transport>, address: u8) -> Vec<Verdict> {
-    let mut p = Probe { t, address, seq: 0x40, decoder: Decoder::new(), trouble: 0 };
+pub fn run(t: Box<dyn Transport>, address: u8) -> Run {
+    let mut p =
+        Probe { t, address, seq: 0x40, decoder: Decoder::new(), trouble: 0, stopping: false };
     // A unit still busy from an earlier session is waited for, a run stopped.
     if let Ok(st) = p.until_idle(20.0) {
         if st.run_id != 0 {
@@ -241,8 +263,18 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Vec<Verdict> {
         }
     }
     let mut out = vec![];
+    let mut interrupted = None;
     for (rule, title, check) in RULES {
+        if crate::interrupt::requested() {
+            interrupted = Some(leave_idle(&mut p));
+            break;
+        }
         let r = check(&mut p);
+        if crate::interrupt::requested() {
+            // Cut short: no verdict.
+            interrupted = Some(leave_idle(&mut p));
+            break;
+        }
         tracing::info!(rule, passed = r.is_ok(), "conformance");
         let (passed, detail) = match r {
             Ok(d) => (true, d),
@@ -250,7 +282,7 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Vec<Verdict> {
         };
         out.push(Verdict { rule, title, passed, detail, judged: true });
     }
-    let _ = p.t.finish("conformance");
+    let _ = p.t.finish(if interrupted.is_some() { "interrupted" } else { "conformance" });
     // On a line that damaged or lost frames, a failure may be the line's (and a
     // rule after it may find the unit in a state a lost reply left): not judged.
     if p.trouble > 0 {
@@ -262,7 +294,32 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Vec<Verdict> {
             );
         }
     }
-    out
+    Run { verdicts: out, interrupted }
+}
+
+/// After a stop request: the unit's run stopped and its platform at position 0,
+/// as far as it answers; what was done, in words.
+fn leave_idle(p: &mut Probe) -> String {
+    p.stopping = true;
+    let mut done = vec![];
+    let r = (|| -> Result<(), String> {
+        let st = p.until_idle(20.0)?;
+        if st.run_id != 0 {
+            p.ask(&Message::StopRun { run_id: st.run_id })?;
+            done.push(format!("run {} stopped", st.run_id));
+        }
+        if st.position != 0 {
+            p.ask(&Message::Rotate { position: 0 })?;
+            p.until_idle(20.0)?;
+            done.push("platform returned to position 0".to_string());
+        }
+        Ok(())
+    })();
+    match r {
+        Ok(()) if done.is_empty() => "the unit is idle at position 0".into(),
+        Ok(()) => format!("{}; the unit is idle", done.join("; ")),
+        Err(e) => format!("the unit could not be left idle: {e}"),
+    }
 }
 
 fn c_identify(p: &mut Probe) -> Result<String, String> {
@@ -789,7 +846,7 @@ mod tests {
         let sc = Scenario::parse(spec).unwrap();
         let mut t = SimTransport::new(&sc, 55.7);
         t.idle(Duration::from_secs(5));
-        run(Box::new(t), 1)
+        run(Box::new(t), 1).verdicts
     }
 
     /// Every rule of §10 has a unit that breaks it, and `conformance` fails that unit

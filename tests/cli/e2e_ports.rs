@@ -205,6 +205,49 @@ fn the_simulated_unit_passes_every_conformance_rule_in_process_and_over_a_pty() 
     }
 }
 
+/// Ctrl-C during `conformance` (a long run at real time) ends it at the request
+/// under way, leaves the unit idle at position 0 with no run, and exits 130 with the
+/// rules done so far; it was ignored until the last rule.
+#[test]
+fn ctrl_c_during_conformance_leaves_the_unit_idle_at_position_0() {
+    let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
+    let unit = serve(&["--pty"]);
+    let mut child = Command::new(bin())
+        .args(["conformance", "--port", &unit.1, "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Some rules in, before the whole run's 2 min.
+    std::thread::sleep(Duration::from_secs(5));
+    let t = Instant::now();
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if child.try_wait().unwrap().is_none() {
+        let _ = child.kill();
+        panic!("conformance did not stop within 30 s of Ctrl-C");
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted after") && err.contains("of 19 rules"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["passed"], false);
+    assert!(v["interrupted"].as_str().unwrap().contains("idle"), "{v}");
+    let done = v["rules"].as_array().unwrap().len();
+    assert!((1..19).contains(&done), "{done} rules");
+    let st = Command::new(bin()).args(["status", "--port", &unit.1, "--json"]).output().unwrap();
+    let st: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!((st["state"].as_str(), st["position"].as_u64()), (Some("idle"), Some(0)), "{st}");
+    assert!(st["run_id"].is_null(), "{st}");
+}
+
 #[test]
 fn rs485_mode_is_set_on_a_serial_port_or_refused_clearly() {
     // docs/protocol.md §1.1. A pseudo-terminal has no RS-485 mode: the kernel's

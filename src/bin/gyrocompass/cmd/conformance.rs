@@ -14,14 +14,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let Args { port, out } = a;
     let json = out.json();
     let t = open_transport(&port, None, "conformance")?;
-    let verdicts = gyrocompass::conformance::run(t, port.address);
+    let gyrocompass::conformance::Run { verdicts, interrupted } =
+        gyrocompass::conformance::run(t, port.address);
     let failed: Vec<&str> = verdicts.iter().filter(|v| !v.passed).map(|v| v.rule).collect();
     if json {
         let v = serde_json::json!({
             "schema": "gyrocompass/conformance/v1",
             "protocol_version": gyrocompass_protocol::PROTOCOL_VERSION,
             "document": format!("docs/protocol.md {}", gyrocompass::conformance::DOCUMENT_REVISION),
-            "passed": failed.is_empty(),
+            "passed": failed.is_empty() && interrupted.is_none(),
+            "interrupted": interrupted,
             "rules": verdicts,
         });
         emit("gyrocompass/conformance/v1", &v)?;
@@ -42,10 +44,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         s.push_str(&format!(
             "{} of {} rules of docs/protocol.md {} pass",
             verdicts.len() - failed.len(),
-            verdicts.len(),
+            gyrocompass::conformance::RULE_COUNT,
             gyrocompass::conformance::DOCUMENT_REVISION
         ));
         print_stdout(&s);
+    }
+    if let Some(how) = interrupted {
+        return Err(fail(
+            Class::Interrupted,
+            format!(
+                "interrupted after {} of {} rules: {how}",
+                verdicts.len(),
+                gyrocompass::conformance::RULE_COUNT
+            ),
+        ));
     }
     let judged: Vec<&str> =
         verdicts.iter().filter(|v| !v.passed && v.judged).map(|v| v.rule).collect();
