@@ -68,25 +68,12 @@ fn the_sentences_reach_a_listener_on_udp_and_say_what_the_json_says() {
 #[test]
 fn the_sentences_reach_a_serial_line_and_say_what_the_json_says() {
     // A pseudo-terminal stands in for the serial line to the next device.
-    let (mut master, mut slave): (libc::c_int, libc::c_int) = (0, 0);
-    let r = unsafe {
-        libc::openpty(
-            &mut master,
-            &mut slave,
-            std::ptr::null_mut(),
-            std::ptr::null(),
-            std::ptr::null(),
-        )
-    };
-    assert_eq!(r, 0, "openpty");
-    let name =
-        unsafe { std::ffi::CStr::from_ptr(libc::ttyname(slave)) }.to_string_lossy().to_string();
+    let (mut master, slave, name) = crate::common::pty();
     let reader = std::thread::spawn(move || {
-        let mut f = unsafe { <std::fs::File as std::os::fd::FromRawFd>::from_raw_fd(master) };
         let mut all = String::new();
         let mut buf = [0u8; 256];
         while all.matches("\r\n").count() < 2 {
-            let n = f.read(&mut buf).unwrap();
+            let n = master.read(&mut buf).unwrap();
             assert!(n > 0, "the line closed before two sentences: {all:?}");
             all.push_str(&String::from_utf8_lossy(&buf[..n]));
         }
@@ -94,7 +81,7 @@ fn the_sentences_reach_a_serial_line_and_say_what_the_json_says() {
     });
     let m = measure(&format!("serial:{name}:4800"));
     let all = reader.join().unwrap();
-    unsafe { libc::close(slave) };
+    drop(slave);
     let got: Vec<String> = all.split_inclusive("\r\n").map(String::from).collect();
     check(&got, &m);
 }

@@ -38,3 +38,30 @@ impl Host {
 pub fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_gyrocompass")
 }
+
+/// A pseudo-terminal pair: the master (the test's end), the slave (the program's:
+/// a serial line, or a terminal as stdin) and the slave's path.
+#[cfg(unix)]
+pub fn pty() -> (std::fs::File, std::fs::File, String) {
+    use std::os::fd::FromRawFd;
+    let (mut master, mut slave): (libc::c_int, libc::c_int) = (0, 0);
+    // SAFETY: two out-pointers to live ints; no name buffer, termios or size asked.
+    let r = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert_eq!(r, 0, "openpty");
+    // SAFETY: `slave` is an open terminal; ttyname returns a static C string or null.
+    let name = unsafe {
+        let p = libc::ttyname(slave);
+        assert!(!p.is_null(), "ttyname");
+        std::ffi::CStr::from_ptr(p).to_string_lossy().to_string()
+    };
+    // SAFETY: each descriptor was just opened by openpty and is owned once, here.
+    unsafe { (std::fs::File::from_raw_fd(master), std::fs::File::from_raw_fd(slave), name) }
+}

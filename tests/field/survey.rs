@@ -604,7 +604,6 @@ fn ctrl_c_ends_the_wait_for_a_live_receivers_fix() {
 #[test]
 fn the_prompt_between_stations_takes_enter_and_ctrl_c() {
     use std::io::Write;
-    use std::os::fd::FromRawFd;
     let dir = tmp("prompt");
     let plan = dir.join("plan.toml");
     let stations = "[[station]]\nid = \"A\"\nlat = 55.7\n[[station]]\nid = \"B\"\nlat = 55.7\n[[station]]\nid = \"C\"\nlat = 55.7\n";
@@ -613,21 +612,7 @@ fn the_prompt_between_stations_takes_enter_and_ctrl_c() {
         format!("port = \"sim\"\ndwell = \"10s\"\npreliminary = \"2s\"\n{stations}"),
     )
     .unwrap();
-    let (mut master, mut slave): (libc::c_int, libc::c_int) = (0, 0);
-    // SAFETY: two out-pointers to live ints; no name, termios or size asked.
-    let r = unsafe {
-        libc::openpty(
-            &mut master,
-            &mut slave,
-            std::ptr::null_mut(),
-            std::ptr::null(),
-            std::ptr::null(),
-        )
-    };
-    assert_eq!(r, 0, "openpty");
-    // SAFETY: each descriptor was just opened by openpty and is owned here once.
-    let (mut master, slave) =
-        unsafe { (std::fs::File::from_raw_fd(master), std::fs::File::from_raw_fd(slave)) };
+    let (mut master, slave, _) = crate::common::pty();
     let mut child = Command::new(bin())
         .args(["survey"])
         .arg(&plan)
