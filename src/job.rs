@@ -325,14 +325,20 @@ impl Job {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TimingError {
     /// A preliminary dwell under 1 s.
-    #[error("a preliminary dwell of {0} s is too short: give at least 1 s")]
-    PreliminaryTooShort(f64),
+    #[error("a preliminary dwell of {preliminary_s} s is too short: give at least 1 s")]
+    PreliminaryTooShort {
+        /// The preliminary dwell, s.
+        preliminary_s: f64,
+    },
     /// Preliminary positions that are equal, opposite or not on the platform.
     #[error("preliminary positions {0} and {1}: two positions 0–15, neither equal nor opposite")]
     PreliminaryPositions(u8, u8),
     /// A dwell under [`MIN_DWELL_S`].
-    #[error("a dwell of {0} s is too short: give at least {MIN_DWELL_S} s")]
-    DwellTooShort(f64),
+    #[error("a dwell of {dwell_s} s is too short: give at least {MIN_DWELL_S} s")]
+    DwellTooShort {
+        /// The dwell, s.
+        dwell_s: f64,
+    },
     /// A multi-position scheme whose share of the dwell per position is too short.
     #[error("the multi:{n} scheme splits a dwell of {dwell_s} s into {} dwells of {each_s:.2} s; each needs at least {MIN_DWELL_S} s: give a dwell of at least {} s", 2 * .n, MIN_DWELL_S * *.n as f64)]
     MultiTooShort {
@@ -347,7 +353,7 @@ pub enum TimingError {
 
 fn check_timing(t: &Timing) -> Result<(), JobError> {
     if t.preliminary_s.is_nan() || t.preliminary_s < 1.0 {
-        return Err(TimingError::PreliminaryTooShort(t.preliminary_s).into());
+        return Err(TimingError::PreliminaryTooShort { preliminary_s: t.preliminary_s }.into());
     }
     let [p0, p1] = t.preliminary_positions;
     if p0 >= 16 || p1 >= 16 || crate::scheme::steps_between(p0, p1).is_multiple_of(8) {
@@ -358,7 +364,7 @@ fn check_timing(t: &Timing) -> Result<(), JobError> {
 
 fn check_dwell(scheme: Scheme, dwell_s: f64) -> Result<(), JobError> {
     if dwell_s.is_nan() || dwell_s < MIN_DWELL_S {
-        return Err(TimingError::DwellTooShort(dwell_s).into());
+        return Err(TimingError::DwellTooShort { dwell_s }.into());
     }
     // A multi-position scheme splits the dwell over its positions, and each turn and
     // lock costs about a second of the short dwell that follows: each needs the

@@ -28,8 +28,11 @@ pub enum SiteError {
     #[error("{0}")]
     LatitudeText(String),
     /// A latitude beyond ±90° for a place on the Earth (a simulated unit's world).
-    #[error("latitude {0}° is not a latitude (−90…90°)")]
-    WorldLatitude(f64),
+    #[error("latitude {lat_deg}° is not a latitude (−90…90°)")]
+    WorldLatitude {
+        /// The value given, degrees.
+        lat_deg: f64,
+    },
     /// A longitude beyond ±180°, or not a number.
     #[error("longitude {0}° is not within ±180°")]
     Longitude(f64),
@@ -124,7 +127,7 @@ impl WorldLatitude {
     /// From degrees: finite and within ±90°.
     pub fn from_deg(deg: f64) -> Result<WorldLatitude, SiteError> {
         if !deg.is_finite() || deg.abs() > 90.0 {
-            return Err(SiteError::WorldLatitude(deg));
+            return Err(SiteError::WorldLatitude { lat_deg: deg });
         }
         Ok(WorldLatitude(deg))
     }

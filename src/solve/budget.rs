@@ -477,7 +477,7 @@ impl Query {
     fn compute(&self) -> Result<Budget, SolveError> {
         let Query { profile, lat, scheme, dwell_s, pulse_rad, options, timing } = self;
         if !(dwell_s.is_finite() && *dwell_s >= super::MIN_DWELL_S) {
-            return Err(SolveError::PlannedDwell(*dwell_s));
+            return Err(SolveError::PlannedDwell { dwell_s: *dwell_s });
         }
         let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
         let synth = SynthOptions {

@@ -310,11 +310,17 @@ pub enum SolveError {
         duration_s: f64,
     },
     /// A planned dwell shorter than the method takes ([`MIN_DWELL_S`]).
-    #[error("too few dwells: a dwell of {0} s: give at least {MIN_DWELL_S} s")]
-    PlannedDwell(f64),
-    /// A target that is not a positive angle, degrees.
-    #[error("a target of {0}°: give a positive angle")]
-    TargetNotPositive(f64),
+    #[error("too few dwells: a dwell of {dwell_s} s: give at least {MIN_DWELL_S} s")]
+    PlannedDwell {
+        /// The dwell planned, s.
+        dwell_s: f64,
+    },
+    /// A target that is not a positive angle.
+    #[error("a target of {target_deg}°: give a positive angle")]
+    TargetNotPositive {
+        /// The target, degrees.
+        target_deg: f64,
+    },
     /// A target no dwell reaches a priori.
     #[error("a target of {} ({}) is out of reach for {profile} at {lat_deg}° with the {scheme} scheme: the best a priori {} is {} at a dwell of {}", target::small_angle(*.target_deg), .confidence.name(), .confidence.name(), target::small_angle(*.best_deg), crate::units::format_duration(*.best_dwell_s))]
     TargetOutOfReach {
@@ -361,9 +367,12 @@ pub enum SolveError {
     /// The accelerometers' fit has no solution (the linear algebra's reason).
     #[error("degenerate positions: {0}")]
     TiltFit(&'static str),
-    /// The gyro's horizontal Earth rate, over Ω, fits no latitude.
-    #[error("degenerate positions: the gyro's horizontal Earth rate is {0:.4} × Ω: no latitude fits it (the equator, or a fault)")]
-    NoLatitudeFits(f64),
+    /// The gyro's horizontal Earth rate fits no latitude.
+    #[error("degenerate positions: the gyro's horizontal Earth rate is {over_omega:.4} × Ω: no latitude fits it (the equator, or a fault)")]
+    NoLatitudeFits {
+        /// The horizontal rate over the Earth's rate Ω (a ratio).
+        over_omega: f64,
+    },
     /// Two opposite positions without a preliminary dwell elsewhere: the sign of
     /// the azimuth cannot be resolved.
     #[error("the azimuth's sign is ambiguous: two opposite positions give the Earth rate along the SA only; a preliminary dwell at another position is needed")]
@@ -383,9 +392,12 @@ pub enum SolveError {
         /// Its 1σ, degrees.
         sigma_deg: f64,
     },
-    /// The accelerometers give a tilt over 30°, degrees.
-    #[error("implausible tilt: the accelerometers give a tilt of {0:.1}° (> 30°): not a static setup, or an accelerometer fault")]
-    Tilt(f64),
+    /// The accelerometers give a tilt over 30°.
+    #[error("implausible tilt: the accelerometers give a tilt of {tilt_deg:.1}° (> 30°): not a static setup, or an accelerometer fault")]
+    Tilt {
+        /// The tilt, degrees.
+        tilt_deg: f64,
+    },
 }
 
 impl SolveError {
@@ -426,7 +438,7 @@ pub fn latitude_from_gyro(input: &SolveInput, north: bool) -> Result<(f64, f64),
             .ok_or(SolveError::LatitudeUnobservable)?;
         let c = r * lat.cos();
         if !(c.is_finite() && c > 0.0 && c < 1.0) {
-            return Err(SolveError::NoLatitudeFits(c));
+            return Err(SolveError::NoLatitudeFits { over_omega: c });
         }
         let new = c.acos().copysign(if north { 1.0 } else { -1.0 });
         // σ(φ) = σ(cos φ)/sin φ, σ(cos φ) = σ_r·cos φ.

@@ -96,7 +96,7 @@ pub fn dwell_for_target(
     timing: &Timing,
 ) -> Result<(f64, Budget), SolveError> {
     if !(target_deg.is_finite() && target_deg > 0.0) {
-        return Err(SolveError::TargetNotPositive(target_deg));
+        return Err(SolveError::TargetNotPositive { target_deg });
     }
     let opts = SolveOptions::default();
     let at = |d: f64| a_priori_budget_timed(profile, lat, scheme, d, pulse_rad, &opts, timing);

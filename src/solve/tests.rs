@@ -224,7 +224,7 @@ fn bad_inputs_are_typed_errors() {
         d.accel_a_g = 0.9 * d.platform_rad.cos();
         d.accel_b_g = -0.9 * d.platform_rad.sin();
     }
-    assert!(matches!(solve(&i), Err(SolveError::Tilt(t)) if t > 30.0));
+    assert!(matches!(solve(&i), Err(SolveError::Tilt { tilt_deg }) if tilt_deg > 30.0));
 }
 
 #[test]

@@ -63,7 +63,7 @@ pub(super) fn tilt_fit(
     let (uf, ul) = (x[0], x[1]);
     let h2 = uf * uf + ul * ul;
     if h2.is_nan() || h2 >= 0.25 {
-        return Err(SolveError::Tilt(h2.sqrt().min(1.0).asin().to_degrees()));
+        return Err(SolveError::Tilt { tilt_deg: h2.sqrt().min(1.0).asin().to_degrees() });
     }
     Ok(TiltFit { up: Vector3::new(uf, ul, (1.0 - h2).sqrt()), with_bias, resid })
 }
