@@ -303,11 +303,41 @@ fn one(cfg: &Config, plan: &Plan, job: &Job, k: usize) -> Result<Run, Fail> {
     })
 }
 
+/// Why a Monte Carlo run gave no figures.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum McError {
+    /// A configuration that cannot be run.
+    #[error(transparent)]
+    Input(#[from] crate::error::InputError),
+    /// A stop request (Ctrl-C, SIGTERM, SIGHUP) ended it: figures from part of the
+    /// runs would be another experiment's, so none are given.
+    #[error(
+        "interrupted after {done} of {total} measurements: no figures are given from part of a run"
+    )]
+    Interrupted {
+        /// Measurements done.
+        done: usize,
+        /// Measurements planned.
+        total: usize,
+    },
+}
+
+impl McError {
+    /// Its class: bad input, or a stop.
+    pub fn class(&self) -> crate::error::Class {
+        match self {
+            McError::Input(_) => crate::error::Class::Usage,
+            McError::Interrupted { .. } => crate::error::Class::Interrupted,
+        }
+    }
+}
+
 /// Run the plan on `plan.threads` threads; `tick` is called after every measurement.
+/// A stop request ends it after the measurements under way.
 pub fn run(
     plan: &Plan,
     tick: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<ConfigResult>, crate::error::InputError> {
+) -> Result<Vec<ConfigResult>, McError> {
     let jobs: Vec<Job> = plan.configs.iter().map(|c| plan.job_for(c)).collect::<Result<_, _>>()?;
     let total = plan.configs.len() * plan.n;
     let next = AtomicUsize::new(0);
@@ -319,6 +349,9 @@ pub fn run(
     std::thread::scope(|s| {
         for _ in 0..plan.threads.max(1) {
             s.spawn(|| loop {
+                if crate::interrupt::requested() {
+                    break;
+                }
                 let j = next.fetch_add(1, Ordering::Relaxed);
                 if j >= total {
                     break;
@@ -330,12 +363,18 @@ pub fn run(
             });
         }
     });
+    if crate::interrupt::requested() {
+        return Err(McError::Interrupted { done: done.load(Ordering::Relaxed), total });
+    }
     let results = results.into_inner().expect("threads joined");
     plan.configs
         .iter()
         .zip(results)
         .zip(&jobs)
-        .map(|((c, runs), j)| summarise(c, plan, j.dwell_s(), runs.into_iter().flatten().collect()))
+        .map(|((c, runs), j)| {
+            summarise(c, plan, j.dwell_s(), runs.into_iter().flatten().collect())
+                .map_err(McError::from)
+        })
         .collect()
 }
 

@@ -457,3 +457,26 @@ fn a_failed_measurement_is_recorded_and_the_plan_says_what_happens_next() {
     let p = plan(&d, "sim", "on_failure = \"sometimes\"");
     assert_eq!(survey(&[p.to_str().unwrap()]).status.code(), Some(2));
 }
+
+/// Ctrl-C during a Monte Carlo run stops it after the measurements under way, with
+/// exit 130 and no figures: the runs a stop cut short were counted as failures, and
+/// a partial run's coverage printed with exit 0, as if it were the one asked for.
+#[test]
+fn ctrl_c_during_montecarlo_gives_no_figures_and_exit_130() {
+    let child = Command::new(bin())
+        .args(["montecarlo", "-n", "20000", "--lat", "55.7", "--json"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let t = Instant::now();
+    interrupt(child.id());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted after") && err.contains("of 20000 measurements"), "{err}");
+    assert!(o.stdout.is_empty(), "{}", String::from_utf8_lossy(&o.stdout));
+    // After the measurements under way (each well under a second of wall time).
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+}

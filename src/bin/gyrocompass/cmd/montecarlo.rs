@@ -188,7 +188,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             b.set_position(done as u64);
         }
     })
-    .map_err(|e| usage(e.to_string()))?;
+    .map_err(|e| {
+        if let Some(b) = &bar {
+            b.finish_and_clear();
+        }
+        fail(e.class(), e)
+    })?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
