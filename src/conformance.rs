@@ -257,11 +257,7 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Run {
     let mut p =
         Probe { t, address, seq: 0x40, decoder: Decoder::new(), trouble: 0, stopping: false };
     // A unit still busy from an earlier session is waited for, a run stopped.
-    if let Ok(st) = p.until_idle(20.0) {
-        if st.run_id != 0 {
-            let _ = p.ask(&Message::StopRun { run_id: st.run_id });
-        }
-    }
+    let _ = stop_any_run(&mut p);
     let mut out = vec![];
     let mut interrupted = None;
     for (rule, title, check) in RULES {
@@ -297,15 +293,24 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Run {
     Run { verdicts: out, interrupted }
 }
 
+/// Wait for the unit to be Idle (or Faulted) and stop the run it has, if any: its
+/// status before the stop.
+fn stop_any_run(p: &mut Probe) -> Result<Status, String> {
+    let st = p.until_idle(20.0)?;
+    if st.run_id != 0 {
+        p.ask(&Message::StopRun { run_id: st.run_id })?;
+    }
+    Ok(st)
+}
+
 /// After a stop request: the unit's run stopped and its platform at position 0,
 /// as far as it answers; what was done, in words.
 fn leave_idle(p: &mut Probe) -> String {
     p.stopping = true;
     let mut done = vec![];
     let r = (|| -> Result<(), String> {
-        let st = p.until_idle(20.0)?;
+        let st = stop_any_run(p)?;
         if st.run_id != 0 {
-            p.ask(&Message::StopRun { run_id: st.run_id })?;
             done.push(format!("run {} stopped", st.run_id));
         }
         if st.position != 0 {

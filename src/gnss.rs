@@ -359,13 +359,7 @@ impl ReceiverAddress {
                 Box::new(std::io::BufReader::new(port))
             }
             ReceiverAddress::Tcp(a) => {
-                use std::net::ToSocketAddrs;
-                let sa = a
-                    .to_socket_addrs()
-                    .map_err(|e| err(e.to_string()))?
-                    .next()
-                    .ok_or_else(|| err("no address".into()))?;
-                let s = std::net::TcpStream::connect_timeout(&sa, Duration::from_secs(5))
+                let s = crate::transport::tcp::connect(a)
                     .map_err(|e| err(format!("cannot connect: {e}")))?;
                 s.set_read_timeout(Some(Duration::from_millis(200)))
                     .map_err(|e| err(e.to_string()))?;

@@ -109,11 +109,15 @@ impl std::fmt::Display for Latitude {
 
 /// As people write one: `55.7`, `-33.9`, `55.7N`, `55°42′30″N`
 /// ([`crate::units::parse_latitude_deg`]).
+/// A latitude written as text (55.7, 33.9S, 55°42′30″N), degrees, any range.
+fn latitude_text_deg(s: &str) -> Result<f64, SiteError> {
+    crate::units::parse_latitude_deg(s).map_err(|e| SiteError::LatitudeText(e.0))
+}
+
 impl std::str::FromStr for Latitude {
     type Err = SiteError;
     fn from_str(s: &str) -> Result<Latitude, SiteError> {
-        let deg = crate::units::parse_latitude_deg(s).map_err(|e| SiteError::LatitudeText(e.0))?;
-        Latitude::from_deg(deg)
+        Latitude::from_deg(latitude_text_deg(s)?)
     }
 }
 
@@ -147,8 +151,7 @@ impl From<Latitude> for WorldLatitude {
 impl std::str::FromStr for WorldLatitude {
     type Err = SiteError;
     fn from_str(s: &str) -> Result<WorldLatitude, SiteError> {
-        let deg = crate::units::parse_latitude_deg(s).map_err(|e| SiteError::LatitudeText(e.0))?;
-        WorldLatitude::from_deg(deg)
+        WorldLatitude::from_deg(latitude_text_deg(s)?)
     }
 }
 

@@ -14,16 +14,21 @@ pub struct TcpLine {
     addr: String,
 }
 
+/// Connect to `HOST:PORT`: its first address, within 5 s (the unit's device server
+/// and a GNSS receiver's NMEA stream alike).
+pub(crate) fn connect(addr: &str) -> io::Result<TcpStream> {
+    let sa = addr
+        .to_socket_addrs()?
+        .next()
+        .ok_or_else(|| io::Error::new(io::ErrorKind::NotFound, "no address"))?;
+    TcpStream::connect_timeout(&sa, Duration::from_secs(5))
+}
+
 impl TcpLine {
     /// Connect to `HOST:PORT` (5 s timeout).
     pub fn connect(addr: &str) -> Result<TcpLine, OpenError> {
         let err = |source| OpenError::Tcp { addr: addr.to_string(), source };
-        let sa = addr
-            .to_socket_addrs()
-            .map_err(err)?
-            .next()
-            .ok_or_else(|| err(io::Error::new(io::ErrorKind::NotFound, "no address")))?;
-        let stream = TcpStream::connect_timeout(&sa, Duration::from_secs(5)).map_err(err)?;
+        let stream = connect(addr).map_err(err)?;
         stream.set_nodelay(true).map_err(err)?;
         Ok(TcpLine { stream, addr: addr.to_string() })
     }
