@@ -235,12 +235,18 @@ impl Timing {
     /// last preliminary position, and the classic scheme's closing check dwell
     /// (back at the first fine position) unless [`Timing::check`] is off.
     pub fn order(&self, scheme: Scheme, plus_position: u8, dwell_s: f64) -> Vec<PlannedDwell> {
-        let mut p = plan(scheme, plus_position, dwell_s);
         let from = self.preliminary_positions[1];
-        if self.nearer_first
-            && scheme == Scheme::Classic
-            && steps_between(from, p[1].position) < steps_between(from, p[0].position)
-        {
+        let opposite = (plus_position + POSITIONS / 2) % POSITIONS;
+        let nearer = steps_between(from, opposite) < steps_between(from, plus_position);
+        // The symmetric scheme is the same whichever of the pair it calls "+": it
+        // starts at the nearer.
+        let plus_position = if self.nearer_first && nearer && scheme == Scheme::Symmetric {
+            opposite
+        } else {
+            plus_position
+        };
+        let mut p = plan(scheme, plus_position, dwell_s);
+        if self.nearer_first && nearer && scheme == Scheme::Classic {
             p.swap(0, 1);
         }
         let check_s = self.check.seconds(dwell_s);
@@ -291,5 +297,43 @@ mod tests {
         assert_eq!(steps_between(4, 12), 8);
         assert!(Scheme::parse("multi:5").is_err());
         assert!(Scheme::parse("zigzag").is_err());
+    }
+
+    #[test]
+    fn the_fast_timing_starts_a_two_position_scheme_at_the_nearer_of_its_pair() {
+        // From the last preliminary position (1), "+" at 12 is 5 steps away and its
+        // opposite (4) 3: both schemes start at 4.
+        let fast = Timing::fast(FAST_PRELIMINARY_S).without_check();
+        let pos = |s| fast.order(s, 12, 100.0).iter().map(|d| d.position).collect::<Vec<_>>();
+        assert_eq!(pos(Scheme::Classic), [4, 12]);
+        assert_eq!(pos(Scheme::Symmetric), [4, 12, 4]);
+        // Its halves and whole keep their roles: "+" twice for half the dwell.
+        let sym = fast.order(Scheme::Symmetric, 12, 100.0);
+        let kinds: Vec<_> = sym.iter().map(|d| (d.kind, d.dwell_s)).collect();
+        assert_eq!(
+            kinds,
+            [(DwellKind::Plus, 50.0), (DwellKind::Minus, 100.0), (DwellKind::Plus2, 50.0)]
+        );
+        // The nearer already first, and the seed's timing: as planned.
+        assert_eq!(
+            fast.order(Scheme::Symmetric, 3, 100.0).iter().map(|d| d.position).collect::<Vec<_>>(),
+            [3, 11, 3]
+        );
+        let seed = Timing::seed(SEED_PRELIMINARY_S).without_check();
+        let p: Vec<u8> =
+            seed.order(Scheme::Symmetric, 12, 100.0).iter().map(|d| d.position).collect();
+        assert_eq!(p, [12, 4, 12]);
+        // On average over where "+" falls, the turn to the first fine dwell is
+        // 2 steps instead of 4: 2 s of device time.
+        let t = |s| crate::solve::target::expected_device_time_s(s, 100.0, &fast);
+        let plain = Timing { nearer_first: false, ..fast.clone() };
+        let t_plain =
+            crate::solve::target::expected_device_time_s(Scheme::Symmetric, 100.0, &plain);
+        assert!(
+            (t_plain - t(Scheme::Symmetric) - 2.0).abs() < 0.1,
+            "{t_plain} {}",
+            t(Scheme::Symmetric)
+        );
+        assert!((t(Scheme::Symmetric) - t(Scheme::Classic) - 8.5).abs() < 0.1);
     }
 }
