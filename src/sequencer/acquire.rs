@@ -111,7 +111,7 @@ impl Sequencer<'_> {
         let opts = &self.job.solve;
         let (r, dof) =
             solve::dwell_noise_ratio(&d, info.pulse_rad(), &self.job.profile, opts.block_s)?;
-        let scale = solve::noise_scale(opts.prior_dof, r, dof).0;
+        let (scale, conflict) = solve::noise_scale(opts.prior_dof, r, dof);
         let scale2 = scale.powi(2);
         let room = self.balance_room(rule, first_s);
         let done = now_s - first_s;
@@ -129,13 +129,20 @@ impl Sequencer<'_> {
                 let next = (2.0 * done).min(first_look);
                 return Some(((first_s + next) * 1e6).round() as u64);
             }
-            let want = self.replan_quiet(rule, scale).unwrap_or(planned_s * scale2).min(room);
+            // (The replan is of the "+" dwell; the first dwell is its share of it.)
+            let share = planned_s / self.job.dwell_s;
+            let want =
+                self.replan_quiet(rule, scale).map_or(planned_s * scale2, |d| d * share).min(room);
             if done + 0.05 >= want {
                 return None;
             }
             return Some(((first_s + want) * 1e6).round() as u64);
         }
-        let want = (planned_s * scale2).min(room);
+        // Where no stop rule ends the last dwell (the symmetric scheme), only noise
+        // the profile cannot explain moves the plan: a scale from noise that agrees
+        // with it would only add its scatter to the run's length.
+        let keeps_plan = !StopRule::applies_to(self.job.scheme) && !conflict && !quiet;
+        let want = if keeps_plan { planned_s } else { planned_s * scale2 }.min(room);
         if done + 0.05 >= want {
             return None;
         }
@@ -161,13 +168,18 @@ impl Sequencer<'_> {
         .map(|(d, _)| d)
     }
 
-    /// The longest the first dwell may be, starting at `first_s`, with a reversal
-    /// and a second dwell as long within the rule's limit: what the limit leaves is
-    /// best split evenly (at least 2 s).
+    /// The longest the first dwell may be, starting at `first_s`, with the
+    /// scheme's reversals and the dwells after it in proportion within the rule's
+    /// limit (at least 2 s): half of what the limit leaves after one reversal for
+    /// the classic scheme, a quarter of it after two for the symmetric one.
     pub(super) fn balance_room(&self, rule: &StopRule, first_s: f64) -> f64 {
         let reversal = solve::target::expected_turn_s(8, &self.job.timing);
         let started = self.started_s.unwrap_or(first_s);
-        (0.5 * (rule.max_time_s - (first_s - started) - reversal)).max(2.0)
+        let (share, reversals) = match self.job.scheme {
+            crate::scheme::Scheme::Symmetric => (0.25, 2.0),
+            _ => (0.5, 1.0),
+        };
+        (share * (rule.max_time_s - (first_s - started) - reversals * reversal)).max(2.0)
     }
 
     /// The stop rule's verdict at the end of a window: stop, or read on to this

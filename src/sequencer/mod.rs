@@ -80,9 +80,18 @@ impl StopRule {
     /// lengthening the last dwell of a symmetric or palindromic scheme breaks the
     /// symmetry that cancels a drift trend, so its bound falls slowly or not at all
     /// (a Monte Carlo of symmetric runs ran to the time limit in over 10 % of runs).
-    /// Those schemes run the plan chosen for the target as it is.
+    /// Those schemes run the plan chosen for the target, or (the symmetric one) the
+    /// plan its first dwell chose ([`StopRule::balances`]).
     pub fn applies_to(scheme: Scheme) -> bool {
         scheme == Scheme::Classic
+    }
+
+    /// Whether the rule sets the length of this scheme's first fine dwell from the
+    /// noise it shows (the quiet look and the balance), the dwells after it planned
+    /// in proportion: the classic scheme's, and the symmetric one's, whose "− +"
+    /// then keep its 1:2:1 and so its cancelled trend.
+    pub fn balances(scheme: Scheme) -> bool {
+        matches!(scheme, Scheme::Classic | Scheme::Symmetric)
     }
 }
 
@@ -474,10 +483,11 @@ impl<'a> Sequencer<'a> {
                 )
         });
         let rule =
-            self.job.stop.clone().filter(|_| StopRule::applies_to(self.job.scheme)).map(|mut r| {
+            self.job.stop.clone().filter(|_| StopRule::balances(self.job.scheme)).map(|mut r| {
                 r.max_time_s = (r.max_time_s - check_cost).max(r.max_time_s / 2.0);
                 r
             });
+        let ends_last = StopRule::applies_to(self.job.scheme);
         for k in 0..order.len() {
             let mut d = order[k].clone();
             let plan_s = d.dwell_s;
@@ -494,18 +504,21 @@ impl<'a> Sequencer<'a> {
                 d.dwell_s = d.dwell_s.min(self.balance_room(r, start + turn));
             }
             let end = match &rule {
-                Some(r) if k == last => DwellEnd::Target(r),
+                Some(r) if k == last && ends_last => DwellEnd::Target(r),
                 Some(r) if k == 0 => DwellEnd::Balance(r, plan_s),
                 _ => DwellEnd::Plan,
             };
             let a = self.acquire(d.kind, d.position, d.dwell_s, end, progress)?;
             if let DwellEnd::Balance(..) = end {
-                // The dwells after it are planned as long as it turned out.
+                // The dwells after it are planned in proportion to how long it
+                // turned out (the classic "−" as long, the symmetric "−" twice and
+                // its second "+" as long; the check its share of the "+" dwell).
                 let len = a.dwell.duration_s();
+                let plus_s = len * self.job.dwell_s / plan_s;
                 for later in &mut order[k + 1..] {
                     later.dwell_s = match later.kind {
-                        DwellKind::Check => self.job.timing.check.seconds(len),
-                        _ => len,
+                        DwellKind::Check => self.job.timing.check.seconds(plus_s),
+                        _ => later.dwell_s * len / plan_s,
                     };
                 }
             }

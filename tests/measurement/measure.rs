@@ -60,14 +60,14 @@ fn a_target_ends_the_last_dwell_when_the_bound_reaches_it_or_the_time_runs_out()
         lengths.push(ph[3].duration_s);
     }
     assert!(lengths.iter().any(|l| (l - 113.0).abs() > 1.0), "{lengths:?}");
-    // A symmetric scheme runs its plan as it is: lengthening its last dwell alone
-    // would break the symmetry that cancels the trend.
-    // Its result says so when its bound misses the target (the tilts of these two
-    // units leave one over it and one under).
+    // A symmetric scheme whose noise agrees with its profile runs its plan as it
+    // is: lengthening its last dwell alone would break the symmetry that cancels the
+    // trend. Its result says so when its bound misses the target (these two units
+    // leave one over it and one under).
     let sym = JobSpec { scheme: Scheme::Symmetric, ..fast.clone() };
     let planned = Job::new(sym.clone()).unwrap().dwell_s();
     let mut missed = vec![];
-    for seed in [5, 6] {
+    for seed in [5, 8] {
         let m = run(&format!("seed={seed}"), sym.clone()).unwrap();
         let last = m.phases.last().unwrap();
         assert!((last.duration_s - planned / 2.0).abs() < 0.02, "{last:?}");
@@ -564,5 +564,39 @@ fn a_unit_quieter_than_its_profile_gets_the_bar_its_data_show_and_a_target_run_a
         // The right profile's plan takes about 4.8 min; the loud one's, 40 min.
         assert!(m.duration_s < 9.0 * 60.0, "seed {seed}: {:.1} min", m.duration_s / 60.0);
         assert!(m.azimuth.p90_deg.unwrap() <= 10.0 / 60.0 + 1e-9, "seed {seed}: {:?}", m.azimuth);
+    }
+}
+
+#[test]
+fn a_symmetric_target_run_follows_the_noise_its_first_dwell_shows_and_keeps_its_proportions() {
+    // A host profile twice as noisy as the unit: the plan is 2 × 1210 s, 4 × the
+    // right one. The symmetric scheme ran it as it was (40 min); its first dwell now
+    // looks at the noise, as the classic one's does, and the "− +" after it keep
+    // "+ ½ − 1 + ½", so the trend still cancels.
+    let mut loud = Profile::named("dup4").unwrap();
+    loud.drift_resid_deg_h *= 2.0;
+    for seed in 1..=4 {
+        let spec = format!("azimuth={},seed={seed}", 31.0 * seed as f64);
+        let target = JobSpec {
+            profile: loud.clone(),
+            timing: Timing::fast(3.0),
+            until: target(10.0 / 60.0, 16.0 * 3600.0),
+            ..cfg(Scheme::Symmetric)
+        };
+        let m = run(&spec, target).unwrap();
+        assert!(m.duration_s < 9.0 * 60.0, "seed {seed}: {:.1} min", m.duration_s / 60.0);
+        let fine: Vec<(String, f64)> = m
+            .phases
+            .iter()
+            .filter(|d| d.name != "preliminary")
+            .map(|d| (d.name.clone(), d.duration_s))
+            .collect();
+        let names: Vec<&str> = fine.iter().map(|(p, _)| p.as_str()).collect();
+        assert_eq!(names, ["plus", "minus", "plus2"], "seed {seed}");
+        let (a, b, c) = (fine[0].1, fine[1].1, fine[2].1);
+        assert!((b / a - 2.0).abs() < 0.02 && (c / a - 1.0).abs() < 0.02, "seed {seed}: {fine:?}");
+        // The bar is the data's: near the target, not the loud profile's half of it.
+        let p90 = m.azimuth.p90_deg.unwrap() * 60.0;
+        assert!((8.0..12.0).contains(&p90), "seed {seed}: p90 {p90:.2}′");
     }
 }

@@ -186,6 +186,8 @@ fn say_plan(job: &Job) {
             }
             let how = if gyrocompass::sequencer::StopRule::applies_to(job.scheme()) {
                 "the first fine dwell follows the noise it shows, and the last ends when the measurement's own bound reaches the target"
+            } else if gyrocompass::sequencer::StopRule::balances(job.scheme()) {
+                "the first fine dwell follows the noise it shows, and the dwells after it keep their proportions"
             } else {
                 "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
             };
