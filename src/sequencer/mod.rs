@@ -95,6 +95,24 @@ impl StopRule {
     }
 }
 
+/// The symmetric scheme's "−" and second "+" dwells, s, after a first "+" dwell of
+/// `first_s` that ran past half the "+" dwell `plus_s` the target needs (its balance
+/// learnt the unit was quiet only late): the second "+" makes the two "+" dwells
+/// `plus_s` together (but at least a quarter of the first, for the heading check),
+/// and the "−" is the shortest whose white noise then meets the target's,
+/// 1/(first + second) + 1/minus = 2/plus_s. `None` when the first dwell kept to its
+/// half: the later dwells follow it at 2× and 1×, as planned. The run then no longer
+/// cancels a trend exactly; its bound budgets the trend as the classic scheme's does.
+fn symmetric_rest(first_s: f64, plus_s: Option<f64>) -> Option<(f64, f64)> {
+    let plus_s = plus_s?;
+    if first_s <= 0.5 * plus_s + 1.0 {
+        return None;
+    }
+    let second = (plus_s - first_s).max(0.25 * first_s);
+    let minus = 1.0 / (2.0 / plus_s - 1.0 / (first_s + second));
+    Some((minus.max(second), second))
+}
+
 /// How a dwell ends.
 #[derive(Debug, Clone, Copy)]
 pub(super) enum DwellEnd<'a> {
@@ -279,6 +297,10 @@ pub struct Sequencer<'a> {
     started_s: Option<f64>,
     /// The stop rule said its target was not reached.
     target_missed: bool,
+    /// The "+" dwell the first fine dwell's balance found the target to need, s
+    /// (the plan's, scaled by the noise the dwell showed or made anew for a quiet
+    /// unit): what the symmetric scheme's later dwells are fitted to.
+    balanced_plus_s: Option<f64>,
 }
 
 impl<'a> Sequencer<'a> {
@@ -301,6 +323,7 @@ impl<'a> Sequencer<'a> {
             live_encoder_deg: 0.0,
             started_s: None,
             target_missed: false,
+            balanced_plus_s: None,
         }
     }
 
@@ -440,6 +463,7 @@ impl<'a> Sequencer<'a> {
         let mut pre = vec![];
         self.live_pre.clear();
         self.live_fine.clear();
+        self.balanced_plus_s = None;
         let timing = self.job.timing.clone();
         for p in timing.preliminary_positions {
             let a = self.acquire(
@@ -520,6 +544,12 @@ impl<'a> Sequencer<'a> {
                         DwellKind::Check => self.job.timing.check.seconds(plus_s),
                         _ => later.dwell_s * len / plan_s,
                     };
+                }
+                if self.job.scheme == crate::scheme::Scheme::Symmetric {
+                    if let Some((minus, plus2)) = symmetric_rest(len, self.balanced_plus_s) {
+                        order[k + 1].dwell_s = minus;
+                        order[k + 2].dwell_s = plus2;
+                    }
                 }
             }
             if d.kind != DwellKind::Check && (progress.wants_live() || self.job.stop.is_some()) {
@@ -773,4 +803,30 @@ pub fn run_to_end(
         m
     });
     (result, fault)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::symmetric_rest;
+
+    #[test]
+    fn a_symmetric_run_whose_first_dwell_ran_long_is_fitted_to_its_target() {
+        // Kept to its half (within a second): the later dwells follow it, 2× and 1×.
+        assert_eq!(symmetric_rest(54.0, Some(108.0)), None);
+        assert_eq!(symmetric_rest(54.9, Some(108.0)), None);
+        assert_eq!(symmetric_rest(80.0, None), None);
+        // Ran to 80 s of a "+" dwell of 108 s: the second "+" makes up the 108 s, and
+        // the "−" is then 108 s too (1/108 + 1/108 = 2/108), 216 s in all instead of
+        // 1:2:1's 320 s.
+        let (minus, plus2) = symmetric_rest(80.0, Some(108.0)).unwrap();
+        assert!((plus2 - 28.0).abs() < 1e-9 && (minus - 108.0).abs() < 1e-9, "{minus} {plus2}");
+        // Past the whole "+" dwell: the second "+" is a quarter of the first, and the
+        // "−" only what the white noise still needs.
+        let (first, plus_s) = (160.0, 108.0);
+        let (minus, plus2) = symmetric_rest(first, Some(plus_s)).unwrap();
+        assert!((plus2 - 40.0).abs() < 1e-9);
+        let white = 1.0 / (first + plus2) + 1.0 / minus;
+        assert!((white - 2.0 / plus_s).abs() < 1e-12, "{white}");
+        assert!(minus < plus_s && minus >= plus2);
+    }
 }

@@ -570,11 +570,13 @@ fn a_unit_quieter_than_its_profile_gets_the_bar_its_data_show_and_a_target_run_a
 #[test]
 fn a_symmetric_target_run_follows_the_noise_its_first_dwell_shows_and_keeps_its_proportions() {
     // A host profile twice as noisy as the unit: the plan is 2 × 1210 s, 4 × the
-    // right one. The symmetric scheme ran it as it was (40 min); its first dwell now
+    // right one. The symmetric scheme ran it as it was (15 min); its first dwell now
     // looks at the noise, as the classic one's does, and the "− +" after it keep
-    // "+ ½ − 1 + ½", so the trend still cancels.
+    // "+ ½ − 1 + ½", so the trend still cancels, or are fitted to the target where
+    // the look spoke late.
     let mut loud = Profile::named("dup4").unwrap();
     loud.drift_resid_deg_h *= 2.0;
+    let mut late = 0;
     for seed in 1..=4 {
         let spec = format!("azimuth={},seed={seed}", 31.0 * seed as f64);
         let target = JobSpec {
@@ -593,10 +595,15 @@ fn a_symmetric_target_run_follows_the_noise_its_first_dwell_shows_and_keeps_its_
             .collect();
         let names: Vec<&str> = fine.iter().map(|(p, _)| p.as_str()).collect();
         assert_eq!(names, ["plus", "minus", "plus2"], "seed {seed}");
+        // The two "+" add up to the "−": 1:2:1, or, where the look spoke late and the
+        // first ran long, the second "+" what the target still needs of them.
         let (a, b, c) = (fine[0].1, fine[1].1, fine[2].1);
-        assert!((b / a - 2.0).abs() < 0.02 && (c / a - 1.0).abs() < 0.02, "seed {seed}: {fine:?}");
+        assert!(((a + c) / b - 1.0).abs() < 0.02 && c >= 0.25 * a - 0.05, "seed {seed}: {fine:?}");
+        late += usize::from((c / a - 1.0).abs() > 0.02);
         // The bar is the data's: near the target, not the loud profile's half of it.
         let p90 = m.azimuth.p90_deg.unwrap() * 60.0;
         assert!((8.0..12.0).contains(&p90), "seed {seed}: p90 {p90:.2}′");
     }
+    // These four units show both: kept to 1:2:1, and fitted after a late look.
+    assert!((1..4).contains(&late), "{late} of 4 fitted after a late look");
 }
