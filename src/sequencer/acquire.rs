@@ -132,7 +132,7 @@ impl Sequencer<'_> {
             // (The replan is of the "+" dwell; the first dwell is its share of it.)
             let share = planned_s / self.job.dwell_s;
             let plus_s = self.replan_quiet(rule, scale).unwrap_or(self.job.dwell_s * scale2);
-            self.balanced_plus_s = Some(plus_s);
+            self.balanced = Some((plus_s, scale));
             let want = (plus_s * share).min(room);
             if done + 0.05 >= want {
                 return None;
@@ -143,8 +143,8 @@ impl Sequencer<'_> {
         // the profile cannot explain moves the plan: a scale from noise that agrees
         // with it would only add its scatter to the run's length.
         let keeps_plan = !StopRule::applies_to(self.job.scheme) && !conflict && !quiet;
-        let scale2 = if keeps_plan { 1.0 } else { scale2 };
-        self.balanced_plus_s = Some(self.job.dwell_s * scale2);
+        let (scale, scale2) = if keeps_plan { (1.0, 1.0) } else { (scale, scale2) };
+        self.balanced = Some((self.job.dwell_s * scale2, scale));
         let want = (planned_s * scale2).min(room);
         if done + 0.05 >= want {
             return None;

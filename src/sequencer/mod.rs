@@ -95,14 +95,15 @@ impl StopRule {
     }
 }
 
-/// The symmetric scheme's "−" and second "+" dwells, s, after a first "+" dwell of
-/// `first_s` that ran past half the "+" dwell `plus_s` the target needs (its balance
-/// learnt the unit was quiet only late): the second "+" makes the two "+" dwells
-/// `plus_s` together (but at least a quarter of the first, for the heading check),
-/// and the "−" is the shortest whose white noise then meets the target's,
-/// 1/(first + second) + 1/minus = 2/plus_s. `None` when the first dwell kept to its
-/// half: the later dwells follow it at 2× and 1×, as planned. The run then no longer
-/// cancels a trend exactly; its bound budgets the trend as the classic scheme's does.
+/// The symmetric scheme's "−" and second "+" dwells, s, by white noise alone, after
+/// a first "+" dwell of `first_s` that ran past half the "+" dwell `plus_s` the
+/// target needs (its balance learnt the unit was quiet only late): the second "+"
+/// makes the two "+" dwells `plus_s` together (but at least a quarter of the first,
+/// for the heading check), and the "−" is the shortest whose white noise then meets
+/// the target's, 1/(first + second) + 1/minus = 2/plus_s. `None` when the first
+/// dwell kept to its half: the later dwells follow it at 2× and 1×, as planned.
+/// [`Sequencer::fitted_rest`] starts here and adds what the trend, no longer
+/// cancelled, costs.
 fn symmetric_rest(first_s: f64, plus_s: Option<f64>) -> Option<(f64, f64)> {
     let plus_s = plus_s?;
     if first_s <= 0.5 * plus_s + 1.0 {
@@ -299,8 +300,9 @@ pub struct Sequencer<'a> {
     target_missed: bool,
     /// The "+" dwell the first fine dwell's balance found the target to need, s
     /// (the plan's, scaled by the noise the dwell showed or made anew for a quiet
-    /// unit): what the symmetric scheme's later dwells are fitted to.
-    balanced_plus_s: Option<f64>,
+    /// unit), and the scale of the profile's gyro noise it used: what the symmetric
+    /// scheme's later dwells are fitted to.
+    balanced: Option<(f64, f64)>,
 }
 
 impl<'a> Sequencer<'a> {
@@ -323,7 +325,7 @@ impl<'a> Sequencer<'a> {
             live_encoder_deg: 0.0,
             started_s: None,
             target_missed: false,
-            balanced_plus_s: None,
+            balanced: None,
         }
     }
 
@@ -463,7 +465,7 @@ impl<'a> Sequencer<'a> {
         let mut pre = vec![];
         self.live_pre.clear();
         self.live_fine.clear();
-        self.balanced_plus_s = None;
+        self.balanced = None;
         let timing = self.job.timing.clone();
         for p in timing.preliminary_positions {
             let a = self.acquire(
@@ -546,7 +548,8 @@ impl<'a> Sequencer<'a> {
                     };
                 }
                 if self.job.scheme == crate::scheme::Scheme::Symmetric {
-                    if let Some((minus, plus2)) = symmetric_rest(len, self.balanced_plus_s) {
+                    let end_s = a.dwell.gyro.last().map_or(0.0, |g| g.0);
+                    if let Some((minus, plus2)) = self.fitted_rest(len, end_s, rule.as_ref()) {
                         order[k + 1].dwell_s = minus;
                         order[k + 2].dwell_s = plus2;
                     }
@@ -558,6 +561,73 @@ impl<'a> Sequencer<'a> {
             fine.push(a);
         }
         Ok((pre, fine))
+    }
+
+    /// The symmetric scheme's "−" and second "+", s, after a first dwell of
+    /// `first_s` ending at device time `end_s` that ran long ([`symmetric_rest`]):
+    /// for second "+" dwells from the white-noise one up to the first's length, the
+    /// shortest "−" whose layout meets the target on the whole a priori budget (the
+    /// trend it no longer cancels included, the profile's noise scaled as the balance
+    /// found it) within the rule's time limit, and the pair with the least time.
+    /// `None`: the later dwells follow the first in proportion.
+    fn fitted_rest(&self, first_s: f64, end_s: f64, rule: Option<&StopRule>) -> Option<(f64, f64)> {
+        let rule = rule?;
+        let (plus_s, scale) = self.balanced?;
+        let (minus, plus2) = symmetric_rest(first_s, Some(plus_s))?;
+        let mut profile = self.job.profile.clone();
+        profile.drift_resid_deg_h *= scale;
+        let pulse = self.info().pulse_rad();
+        let timing = self.job.timing.without_check();
+        let layout = |m: f64, c: f64| {
+            use crate::scheme::{DwellKind::*, PlannedDwell};
+            let d = |kind, position, dwell_s| PlannedDwell { kind, position, dwell_s };
+            [d(Plus, 4, first_s), d(Minus, 12, m), d(Plus2, 4, c)]
+        };
+        let meets = |m: f64, c: f64| {
+            solve::a_priori_budget_of(
+                &profile,
+                self.job.site.lat,
+                &layout(m, c),
+                pulse,
+                &self.job.solve,
+                &timing,
+            )
+            .is_ok_and(|b| rule.confidence.of(&b) <= rule.target_deg)
+        };
+        // What the limit leaves the "−" and the second "+": after this dwell, two
+        // reversals.
+        let reversal = crate::solve::target::expected_turn_s(8, &self.job.timing);
+        let left = rule.max_time_s - (end_s - self.started_s.unwrap_or(end_s)) - 2.0 * reversal;
+        // The second "+" from the white noise's least up to as long as the first
+        // (which cancels the trend again), each with the shortest "−" that meets the
+        // target; the pair with the least time wins.
+        let mut best: Option<(f64, f64)> = None;
+        for k in 0..=4 {
+            let c = plus2 + (first_s - plus2).max(0.0) * k as f64 / 4.0;
+            let (lo, hi) = (minus.min(left - c), (left - c).max(minus));
+            if hi <= 0.0 || !meets(hi, c) {
+                continue;
+            }
+            let (mut lo, mut hi) = (lo.max(1.0), hi);
+            if meets(lo, c) {
+                hi = lo;
+            }
+            while hi - lo > 0.5 {
+                let mid = 0.5 * (lo + hi);
+                if meets(mid, c) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            let m = hi.ceil();
+            if best.is_none_or(|(bm, bc)| m + c < bm + bc) {
+                best = Some((m, c));
+            }
+        }
+        // Out of reach within the limit: the white-noise fit, and the result says
+        // where its bound came to.
+        Some(best.unwrap_or((minus, plus2)))
     }
 
     /// Every dwell, solved and checked. The whole set of dwells is measured again

@@ -479,28 +479,44 @@ impl Query {
         if !(dwell_s.is_finite() && *dwell_s >= super::MIN_DWELL_S) {
             return Err(SolveError::PlannedDwell { dwell_s: *dwell_s });
         }
-        let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
-        let synth = SynthOptions {
-            preliminary_s: timing.preliminary_s,
-            preliminary_positions: timing.preliminary_positions,
-            ..SynthOptions::default()
-        };
         let order = timing.without_check().order(*scheme, 4, *dwell_s);
-        let (pre, fine) = synthesize(&truth, lat.rad(), &order, &synth);
-        let input = SolveInput {
-            preliminary: pre,
-            dwells: fine,
-            lat: *lat,
-            pulse_rad: *pulse_rad,
-            profile: profile.clone(),
-            options: options.clone(),
-        };
-        let p = super::prepare(&input)?;
-        let (up, _) = super::tilts(&p, profile)?;
-        let rough = super::rough(&p, &up);
-        let c = core(&p, &input, rough.map(|r| r.1), rough.map(|r| r.0))?;
-        sensitivity_budget(&p, &input, &c, None, rough)
+        a_priori_budget_of(profile, *lat, &order, *pulse_rad, options, timing)
     }
+}
+
+/// The a priori budget of the fine dwells `order` as given (positions, lengths),
+/// after `timing`'s preliminaries: what [`a_priori_budget_timed`] computes for a
+/// scheme's own layout, for any layout (a symmetric run whose dwells were fitted to
+/// its target as it went). `order` has "+" at position 4 (east–west for the
+/// synthetic truth's heading of 0).
+pub fn a_priori_budget_of(
+    profile: &Profile,
+    lat: Latitude,
+    order: &[crate::scheme::PlannedDwell],
+    pulse_rad: f64,
+    options: &super::SolveOptions,
+    timing: &Timing,
+) -> Result<Budget, SolveError> {
+    let truth = Attitude { heading_rad: 0.0, pitch_rad: 0.0, roll_rad: 0.0 };
+    let synth = SynthOptions {
+        preliminary_s: timing.preliminary_s,
+        preliminary_positions: timing.preliminary_positions,
+        ..SynthOptions::default()
+    };
+    let (pre, fine) = synthesize(&truth, lat.rad(), order, &synth);
+    let input = SolveInput {
+        preliminary: pre,
+        dwells: fine,
+        lat,
+        pulse_rad,
+        profile: profile.clone(),
+        options: options.clone(),
+    };
+    let p = super::prepare(&input)?;
+    let (up, _) = super::tilts(&p, profile)?;
+    let rough = super::rough(&p, &up);
+    let c = core(&p, &input, rough.map(|r| r.1), rough.map(|r| r.0))?;
+    sensitivity_budget(&p, &input, &c, None, rough)
 }
 
 /// The paper's eq. (10) with its closed-form terms: drift (13) with the magnetic

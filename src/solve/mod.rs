@@ -28,8 +28,8 @@ pub mod target;
 mod tilts;
 
 pub use budget::{
-    a_priori_budget, a_priori_budget_timed, noise_scale, paper_budget, quiet_unit, Budget,
-    BudgetTerm, Term, P90_FACTOR, Z_NOISE_CONFLICT,
+    a_priori_budget, a_priori_budget_of, a_priori_budget_timed, noise_scale, paper_budget,
+    quiet_unit, Budget, BudgetTerm, Term, P90_FACTOR, Z_NOISE_CONFLICT,
 };
 pub use heading::preliminary_heading;
 pub use noise::dwell_noise_ratio;

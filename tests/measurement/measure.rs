@@ -572,8 +572,8 @@ fn a_symmetric_target_run_follows_the_noise_its_first_dwell_shows_and_keeps_its_
     // A host profile twice as noisy as the unit: the plan is 2 × 1210 s, 4 × the
     // right one. The symmetric scheme ran it as it was (15 min); its first dwell now
     // looks at the noise, as the classic one's does, and the "− +" after it keep
-    // "+ ½ − 1 + ½", so the trend still cancels, or are fitted to the target where
-    // the look spoke late.
+    // "+ ½ − 1 + ½", so the trend still cancels, or, where the look spoke late, are
+    // fitted to the target on the layout's whole budget.
     let mut loud = Profile::named("dup4").unwrap();
     loud.drift_resid_deg_h *= 2.0;
     let mut late = 0;
@@ -595,11 +595,14 @@ fn a_symmetric_target_run_follows_the_noise_its_first_dwell_shows_and_keeps_its_
             .collect();
         let names: Vec<&str> = fine.iter().map(|(p, _)| p.as_str()).collect();
         assert_eq!(names, ["plus", "minus", "plus2"], "seed {seed}");
-        // The two "+" add up to the "−": 1:2:1, or, where the look spoke late and the
-        // first ran long, the second "+" what the target still needs of them.
+        // 1:2:1, or, where the look spoke late and the first ran long, the "− +"
+        // fitted to what the target still needs: shorter than 2× and 1×, the second
+        // "+" at least a quarter of the first.
         let (a, b, c) = (fine[0].1, fine[1].1, fine[2].1);
-        assert!(((a + c) / b - 1.0).abs() < 0.02 && c >= 0.25 * a - 0.05, "seed {seed}: {fine:?}");
-        late += usize::from((c / a - 1.0).abs() > 0.02);
+        let kept = (b / a - 2.0).abs() < 0.02 && (c / a - 1.0).abs() < 0.02;
+        let fitted = b + c < 3.0 * a - 1.0 && (0.25 * a - 0.05..=a + 0.05).contains(&c);
+        assert!(kept || fitted, "seed {seed}: {fine:?}");
+        late += usize::from(fitted);
         // The bar is the data's: near the target, not the loud profile's half of it.
         let p90 = m.azimuth.p90_deg.unwrap() * 60.0;
         assert!((8.0..12.0).contains(&p90), "seed {seed}: p90 {p90:.2}′");
