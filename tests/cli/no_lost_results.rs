@@ -236,6 +236,32 @@ fn ctrl_c_stops_the_unit_returns_the_platform_and_closes_the_capture() {
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
 }
 
+#[test]
+fn two_signals_at_once_are_one_request_and_still_leave_the_unit_idle() {
+    // `timeout -s INT` signals the command and then its process group: two SIGINTs
+    // a moment apart. They were a "second Ctrl-C" and ended the process at once, with
+    // the unit still accumulating (two runs in three, by hand); they are one request.
+    let (mut unit, port) = standalone("speed=50");
+    for attempt in 1..=3 {
+        let child = Command::new(bin())
+            .args(["measure", "--lat", "55.7", "--port", &port, "--device-speed", "50", "--json"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(2500));
+        interrupt(child.id());
+        interrupt(child.id());
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(130), "attempt {attempt}: {}", stderr(&o));
+        let v = stdout_json(&o);
+        assert_eq!(v["interrupted"], true, "attempt {attempt}: {v}");
+        assert_eq!(unit_state(&port), ("idle".to_string(), 0), "attempt {attempt}");
+    }
+    unit.kill().unwrap();
+    let _ = unit.wait();
+}
+
 /// The unit's state and platform position, as `gyrocompass status` reads them.
 fn unit_state(port: &str) -> (String, u64) {
     let st = Command::new(bin()).args(["status", "--json", "--port", port]).output().unwrap();
