@@ -293,14 +293,21 @@ pub fn run(t: Box<dyn Transport>, address: u8) -> Run {
     Run { verdicts: out, interrupted }
 }
 
-/// Wait for the unit to be Idle (or Faulted) and stop the run it has, if any: its
-/// status before the stop.
+/// Stop the run the unit has, if any, and wait for it to be Idle (or Faulted): its
+/// status then, with the run it had. A unit in a run is never Idle by itself, so a
+/// run under way is stopped first (one left by an earlier session or by a rule cut
+/// short); a turn or a boot is waited for.
 fn stop_any_run(p: &mut Probe) -> Result<Status, String> {
+    let first = p.status()?;
+    if first.state == DeviceState::Accumulating && first.run_id != 0 {
+        p.ask(&Message::StopRun { run_id: first.run_id })?;
+    }
     let st = p.until_idle(20.0)?;
     if st.run_id != 0 {
         p.ask(&Message::StopRun { run_id: st.run_id })?;
     }
-    Ok(st)
+    let run_id = if first.state == DeviceState::Accumulating { first.run_id } else { st.run_id };
+    Ok(Status { run_id, ..st })
 }
 
 /// After a stop request: the unit's run stopped and its platform at position 0,
@@ -882,5 +889,34 @@ mod tests {
             }
         }
         assert!(missed.is_empty(), "conformance missed: {missed:#?}");
+    }
+
+    /// A unit left in a run (by an earlier session, or by a rule cut short by Ctrl-C)
+    /// is never Idle by itself: the run is stopped, not waited for. It was waited for
+    /// 20 s, and every later `conformance` said "the unit could not be left idle".
+    #[test]
+    fn a_unit_left_in_a_run_is_stopped_and_left_idle() {
+        let sc = Scenario::parse("seed=4").unwrap();
+        let mut t = SimTransport::new(&sc, 55.7);
+        t.idle(Duration::from_secs(5));
+        let mut p = Probe {
+            t: Box::new(t),
+            address: 1,
+            seq: 0x40,
+            decoder: Decoder::new(),
+            trouble: 0,
+            stopping: false,
+        };
+        p.ask(&Message::Rotate { position: 3 }).unwrap();
+        p.until_idle(20.0).unwrap();
+        assert!(matches!(
+            p.ask(&Message::StartRun { run_id: 77 }).unwrap(),
+            Message::StartRunAck { .. }
+        ));
+        assert_eq!(p.status().unwrap().state, DeviceState::Accumulating);
+        let said = leave_idle(&mut p);
+        assert_eq!(said, "run 77 stopped; platform returned to position 0; the unit is idle");
+        let st = p.status().unwrap();
+        assert_eq!((st.state, st.position), (DeviceState::Idle, 0), "{said}");
     }
 }
