@@ -604,13 +604,15 @@ impl<'a> Sequencer<'a> {
         let mut best: Option<(f64, f64)> = None;
         for k in 0..=4 {
             let c = plus2 + (first_s - plus2).max(0.0) * k as f64 / 4.0;
-            let (lo, hi) = (minus.min(left - c), (left - c).max(minus));
-            if hi <= 0.0 || !meets(hi, c) {
+            // The longest "−" the limit leaves with this second "+".
+            let most = left - c;
+            if most < 1.0 || !meets(most, c) {
                 continue;
             }
-            let (mut lo, mut hi) = (lo.max(1.0), hi);
+            let (mut lo, mut hi) = (minus.min(most), most);
             if meets(lo, c) {
                 hi = lo;
+                lo = 1.0;
             }
             while hi - lo > 0.5 {
                 let mid = 0.5 * (lo + hi);
@@ -620,14 +622,17 @@ impl<'a> Sequencer<'a> {
                     lo = mid;
                 }
             }
-            let m = hi.ceil();
+            let m = hi.ceil().min(most.floor().max(1.0));
             if best.is_none_or(|(bm, bc)| m + c < bm + bc) {
                 best = Some((m, c));
             }
         }
-        // Out of reach within the limit: the white-noise fit, and the result says
-        // where its bound came to.
-        Some(best.unwrap_or((minus, plus2)))
+        // Out of reach within the limit: the white-noise fit, cut to the limit, and
+        // the result says where its bound came to.
+        Some(best.unwrap_or_else(|| {
+            let c = plus2.min((left - 1.0).max(1.0));
+            (minus.min((left - c).max(1.0)), c)
+        }))
     }
 
     /// Every dwell, solved and checked. The whole set of dwells is measured again
