@@ -212,7 +212,7 @@ fn the_simulated_unit_passes_every_conformance_rule_in_process_and_over_a_pty() 
 fn ctrl_c_during_conformance_leaves_the_unit_idle_at_position_0() {
     let _g = PTY.lock().unwrap_or_else(|e| e.into_inner());
     let unit = serve(&["--pty"]);
-    let mut child = Command::new(bin())
+    let child = Command::new(bin())
         .args(["conformance", "--port", &unit.1, "--json"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -220,20 +220,12 @@ fn ctrl_c_during_conformance_leaves_the_unit_idle_at_position_0() {
         .unwrap();
     // Some rules in, before the whole run's 2 min.
     std::thread::sleep(Duration::from_secs(5));
-    let t = Instant::now();
-    assert!(Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
-    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(30) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    if child.try_wait().unwrap().is_none() {
-        let _ = child.kill();
-        panic!("conformance did not stop within 30 s of Ctrl-C");
-    }
-    let o = child.wait_with_output().unwrap();
+    crate::common::interrupt(child.id());
+    let o = crate::common::output_within(
+        child,
+        Duration::from_secs(30),
+        "conformance did not stop within 30 s of Ctrl-C",
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted after") && err.contains("of 19 rules"), "{err}");

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::bin;
+use crate::common::{bin, interrupt};
 
 const SHORT: [&str; 4] = ["--dwell", "20s", "--preliminary", "3s"];
 
@@ -195,10 +195,6 @@ fn standalone(scenario: &str) -> (std::process::Child, String) {
     .unwrap();
     let addr = line.trim().trim_start_matches("tcp:").to_string();
     (child, format!("tcp:{addr}"))
-}
-
-fn interrupt(pid: u32) {
-    assert!(Command::new("kill").args(["-INT", &pid.to_string()]).status().unwrap().success());
 }
 
 #[test]

@@ -39,6 +39,30 @@ pub fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_gyrocompass")
 }
 
+/// Ctrl-C to process `pid`, as a terminal sends it (`kill -INT`).
+pub fn interrupt(pid: u32) {
+    let sent = std::process::Command::new("kill").args(["-INT", &pid.to_string()]).status();
+    assert!(sent.unwrap().success(), "kill -INT {pid}");
+}
+
+/// `child`'s output once it has ended, within `limit`; killed, and the test failed
+/// with `what`, if it is still running then.
+pub fn output_within(
+    mut child: std::process::Child,
+    limit: std::time::Duration,
+    what: &str,
+) -> std::process::Output {
+    let t = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() && t.elapsed() < limit {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    if child.try_wait().unwrap().is_none() {
+        let _ = child.kill();
+        panic!("{what}");
+    }
+    child.wait_with_output().unwrap()
+}
+
 /// A pseudo-terminal pair: the master (the test's end), the slave (the program's:
 /// a serial line, or a terminal as stdin) and the slave's path.
 #[cfg(unix)]

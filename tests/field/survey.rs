@@ -587,8 +587,7 @@ fn ctrl_c_ends_the_wait_for_a_live_receivers_fix() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     let t = Instant::now();
-    let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    crate::common::interrupt(child.id());
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
@@ -613,7 +612,7 @@ fn the_prompt_between_stations_takes_enter_and_ctrl_c() {
     )
     .unwrap();
     let (mut master, slave, _) = crate::common::pty();
-    let mut child = Command::new(bin())
+    let child = Command::new(bin())
         .args(["survey"])
         .arg(&plan)
         .stdin(slave)
@@ -636,18 +635,13 @@ fn the_prompt_between_stations_takes_enter_and_ctrl_c() {
     master.write_all(b"\n").unwrap();
     wait_for(2);
     std::thread::sleep(Duration::from_millis(500));
-    let t = Instant::now();
-    let pid = child.id().to_string();
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    crate::common::interrupt(child.id());
     // At once; a survey still waiting for its line after 10 s is killed and fails.
-    while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    if child.try_wait().unwrap().is_none() {
-        let _ = child.kill();
-        panic!("Ctrl-C at the prompt did not stop the survey in 10 s");
-    }
-    let o = child.wait_with_output().unwrap();
+    let o = crate::common::output_within(
+        child,
+        Duration::from_secs(10),
+        "Ctrl-C at the prompt did not stop the survey in 10 s",
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
     assert!(err.contains("interrupted at the prompt for station C"), "{err}");
