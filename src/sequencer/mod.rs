@@ -109,9 +109,9 @@ fn symmetric_rest(first_s: f64, plus_s: Option<f64>) -> Option<(f64, f64)> {
     if first_s <= 0.5 * plus_s + 1.0 {
         return None;
     }
-    let second = (plus_s - first_s).max(0.25 * first_s);
-    let minus = 1.0 / (2.0 / plus_s - 1.0 / (first_s + second));
-    Some((minus.max(second), second))
+    let second_s = (plus_s - first_s).max(0.25 * first_s);
+    let minus_s = 1.0 / (2.0 / plus_s - 1.0 / (first_s + second_s));
+    Some((minus_s.max(second_s), second_s))
 }
 
 /// How a dwell ends.
@@ -573,21 +573,21 @@ impl<'a> Sequencer<'a> {
     fn fitted_rest(&self, first_s: f64, end_s: f64, rule: Option<&StopRule>) -> Option<(f64, f64)> {
         let rule = rule?;
         let (plus_s, scale) = self.balanced?;
-        let (minus, plus2) = symmetric_rest(first_s, Some(plus_s))?;
+        let (minus_s, plus2_s) = symmetric_rest(first_s, Some(plus_s))?;
         let mut profile = self.job.profile.clone();
         profile.drift_resid_deg_h *= scale;
         let pulse = self.info().pulse_rad();
         let timing = self.job.timing.without_check();
-        let layout = |m: f64, c: f64| {
+        let layout = |m_s: f64, c_s: f64| {
             use crate::scheme::{DwellKind::*, PlannedDwell};
             let d = |kind, position, dwell_s| PlannedDwell { kind, position, dwell_s };
-            [d(Plus, 4, first_s), d(Minus, 12, m), d(Plus2, 4, c)]
+            [d(Plus, 4, first_s), d(Minus, 12, m_s), d(Plus2, 4, c_s)]
         };
-        let meets = |m: f64, c: f64| {
+        let meets = |m_s: f64, c_s: f64| {
             solve::a_priori_budget_of(
                 &profile,
                 self.job.site.lat,
-                &layout(m, c),
+                &layout(m_s, c_s),
                 pulse,
                 &self.job.solve,
                 &timing,
@@ -596,42 +596,42 @@ impl<'a> Sequencer<'a> {
         };
         // What the limit leaves the "−" and the second "+": after this dwell, two
         // reversals.
-        let reversal = crate::solve::target::expected_turn_s(8, &self.job.timing);
-        let left = rule.max_time_s - (end_s - self.started_s.unwrap_or(end_s)) - 2.0 * reversal;
+        let reversal_s = crate::solve::target::expected_turn_s(8, &self.job.timing);
+        let left_s = rule.max_time_s - (end_s - self.started_s.unwrap_or(end_s)) - 2.0 * reversal_s;
         // The second "+" from the white noise's least up to as long as the first
         // (which cancels the trend again), each with the shortest "−" that meets the
         // target; the pair with the least time wins.
         let mut best: Option<(f64, f64)> = None;
         for k in 0..=4 {
-            let c = plus2 + (first_s - plus2).max(0.0) * k as f64 / 4.0;
+            let c_s = plus2_s + (first_s - plus2_s).max(0.0) * k as f64 / 4.0;
             // The longest "−" the limit leaves with this second "+".
-            let most = left - c;
-            if most < 1.0 || !meets(most, c) {
+            let most_s = left_s - c_s;
+            if most_s < 1.0 || !meets(most_s, c_s) {
                 continue;
             }
-            let (mut lo, mut hi) = (minus.min(most), most);
-            if meets(lo, c) {
-                hi = lo;
-                lo = 1.0;
+            let (mut lo_s, mut hi_s) = (minus_s.min(most_s), most_s);
+            if meets(lo_s, c_s) {
+                hi_s = lo_s;
+                lo_s = 1.0;
             }
-            while hi - lo > 0.5 {
-                let mid = 0.5 * (lo + hi);
-                if meets(mid, c) {
-                    hi = mid;
+            while hi_s - lo_s > 0.5 {
+                let mid_s = 0.5 * (lo_s + hi_s);
+                if meets(mid_s, c_s) {
+                    hi_s = mid_s;
                 } else {
-                    lo = mid;
+                    lo_s = mid_s;
                 }
             }
-            let m = hi.ceil().min(most.floor().max(1.0));
-            if best.is_none_or(|(bm, bc)| m + c < bm + bc) {
-                best = Some((m, c));
+            let m_s = hi_s.ceil().min(most_s.floor().max(1.0));
+            if best.is_none_or(|(bm_s, bc_s)| m_s + c_s < bm_s + bc_s) {
+                best = Some((m_s, c_s));
             }
         }
         // Out of reach within the limit: the white-noise fit, cut to the limit, and
         // the result says where its bound came to.
         Some(best.unwrap_or_else(|| {
-            let c = plus2.min((left - 1.0).max(1.0));
-            (minus.min((left - c).max(1.0)), c)
+            let c_s = plus2_s.min((left_s - 1.0).max(1.0));
+            (minus_s.min((left_s - c_s).max(1.0)), c_s)
         }))
     }
 
