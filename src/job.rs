@@ -185,6 +185,9 @@ impl Job {
             field,
         } = spec;
         let mut profile = profile;
+        // The scheme's own preliminary and dwell step, where the timing leaves them
+        // to it (the preliminary fitted to the dwell once that is known).
+        let mut timing = timing.for_scheme(scheme);
         if site.lat_auto && !matches!(scheme, Scheme::Multi(_)) {
             return Err(JobError::LatAutoScheme);
         }
@@ -205,6 +208,7 @@ impl Job {
         let (dwell_s, a_priori) = match &until {
             Until::Dwell { dwell_s } => {
                 check_dwell(scheme, *dwell_s)?;
+                timing = timing.fitted_to(scheme, *dwell_s);
                 let b = (!site.lat_auto)
                     .then(|| {
                         crate::solve::a_priori_budget_timed(
@@ -216,7 +220,7 @@ impl Job {
                 (*dwell_s, b)
             }
             Until::Target { target_deg, confidence, max_time_s } => {
-                let (d, b) = target::dwell_for_target(
+                let (d, b, fitted) = target::plan_for_target(
                     &profile,
                     site.lat,
                     scheme,
@@ -226,6 +230,7 @@ impl Job {
                     &timing,
                 )
                 .map_err(JobError::Target)?;
+                timing = fitted;
                 if let Some(mt) = max_time_s {
                     target::longest_dwell_within(scheme, *mt, &timing)
                         .map_err(JobError::MaxTime)?;
@@ -234,9 +239,10 @@ impl Job {
                 (d, Some(b))
             }
             Until::MaxTime { max_time_s } => {
-                let (d, b) =
+                let (d, b, fitted) =
                     target::dwell_for_time(&profile, site.lat, scheme, *max_time_s, &timing, q)
                         .map_err(JobError::MaxTime)?;
+                timing = fitted;
                 check_dwell(scheme, d)?;
                 (d, Some(b))
             }

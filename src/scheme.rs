@@ -53,6 +53,19 @@ impl Scheme {
             Scheme::Multi(n) => format!("multi:{n}"),
         }
     }
+
+    /// The scheme a measurement takes when none is named (`--scheme`, the plan's
+    /// `scheme`, `GYROCOMPASS_SCHEME`): on its own in the Earth's field, with its
+    /// reversal checked, the symmetric one, the quickest run that checks its
+    /// reversal (docs/performance.md, "Standing clear of the vehicle"); otherwise
+    /// the paper's classic one, so that a vehicle's plans and results stay as they
+    /// were before the field was known.
+    pub fn default_for(field: crate::field::FieldKind, check: CheckDwell) -> Scheme {
+        match (field, check) {
+            (crate::field::FieldKind::Earth, c) if c != CheckDwell::Off => Scheme::Symmetric,
+            _ => Scheme::Classic,
+        }
+    }
 }
 
 /// What a dwell is in the method.
@@ -150,6 +163,12 @@ pub struct Timing {
     /// its only defence against a turn of the housing during the reversal
     /// (docs/error-budget.md, "A knock during the reversal").
     pub check: CheckDwell,
+    /// The fast timing with no preliminary length given: the scheme's own
+    /// preliminary and dwell step ([`Timing::for_scheme`]).
+    pub scheme_lengths: bool,
+    /// A planned dwell is a whole number of these, s: 1 s, or 0.1 s for the
+    /// symmetric scheme's fast timing.
+    pub dwell_step_s: f64,
 }
 
 /// How long the classic scheme's closing check dwell is.
@@ -168,6 +187,13 @@ pub enum CheckDwell {
 pub const DEFAULT_CHECK_SHARE: f64 = 60.0 / 230.0;
 /// The shortest check dwell, s.
 pub const MIN_CHECK_S: f64 = 2.0;
+
+impl Default for CheckDwell {
+    /// `auto`: [`DEFAULT_CHECK_SHARE`] of the "+" dwell.
+    fn default() -> CheckDwell {
+        CheckDwell::Share(DEFAULT_CHECK_SHARE)
+    }
+}
 
 impl CheckDwell {
     /// Parse `auto`, `0` (none) or a duration of 2 s to 1 h (`--heading-check`, the
@@ -205,6 +231,29 @@ pub const SEED_PRELIMINARY_S: f64 = 10.0;
 /// about half the weight of a second at east–west.
 pub const FAST_PRELIMINARY_S: f64 = 3.0;
 
+/// The symmetric scheme's shortest preliminary dwell under the fast timing, s. The
+/// rough azimuth then errs about as much from the counter (about 3° in 1 s at 55.7°)
+/// as from the unknown zero drift (3.4°), both well inside the ±11.25° that picks
+/// the position nearest east–west.
+pub const SYMMETRIC_PRELIMINARY_S: f64 = 1.0;
+
+/// The symmetric scheme's preliminary dwell under the fast timing as a share of its
+/// "+" dwell ([`Timing::fitted_to`]), between [`SYMMETRIC_PRELIMINARY_S`] and
+/// [`FAST_PRELIMINARY_S`]. A rough azimuth a little off puts every fine second a
+/// little off east–west, so what a longer preliminary buys grows with the fine
+/// dwells, while it costs only its own seconds: 1 s at 55.7° and 10′ (a "+" dwell
+/// of 107 s), where 1-s and 3-s preliminaries gave the same share within the target
+/// for the 4 s they differ by, and 3 s at 70° (290 s), where 1-s ones let the error
+/// grow by 2.5 % (docs/performance.md, "Standing clear of the vehicle"). The
+/// classic scheme keeps [`FAST_PRELIMINARY_S`], so that its plans and results, a
+/// vehicle's default, stay as they were.
+pub const SYMMETRIC_PRELIMINARY_SHARE: f64 = 0.01;
+
+/// The symmetric scheme's planned dwell under the fast timing is a whole number of
+/// these, s: rounding 106.7 s up to 107 s spends 0.3 s of each of its three dwells'
+/// worth for nothing.
+pub const SYMMETRIC_DWELL_STEP_S: f64 = 0.1;
+
 impl Timing {
     /// The seed's timing: 10-s preliminary dwells at positions 0 and 4, dwells on
     /// whole seconds, "+" first.
@@ -215,6 +264,8 @@ impl Timing {
             whole_second_start: true,
             nearer_first: false,
             check: CheckDwell::Share(DEFAULT_CHECK_SHARE),
+            scheme_lengths: false,
+            dwell_step_s: 1.0,
         }
     }
 
@@ -228,7 +279,45 @@ impl Timing {
             whole_second_start: false,
             nearer_first: true,
             check: CheckDwell::Share(DEFAULT_CHECK_SHARE),
+            scheme_lengths: false,
+            dwell_step_s: 1.0,
         }
+    }
+
+    /// The fast timing with the lengths left to the scheme: [`FAST_PRELIMINARY_S`]
+    /// and whole-second dwells, or the symmetric scheme's own
+    /// ([`Timing::for_scheme`]).
+    pub fn fast_default() -> Timing {
+        Timing { scheme_lengths: true, ..Timing::fast(FAST_PRELIMINARY_S) }
+    }
+
+    /// This timing as `scheme` runs it: where the lengths are left to the scheme
+    /// ([`Timing::fast_default`]), the symmetric scheme's shortest preliminaries
+    /// ([`SYMMETRIC_PRELIMINARY_S`], until [`Timing::fitted_to`] knows the dwell)
+    /// and dwells planned to 0.1 s ([`SYMMETRIC_DWELL_STEP_S`]); otherwise as it is.
+    pub fn for_scheme(&self, scheme: Scheme) -> Timing {
+        if self.scheme_lengths && scheme == Scheme::Symmetric {
+            Timing {
+                preliminary_s: SYMMETRIC_PRELIMINARY_S,
+                dwell_step_s: SYMMETRIC_DWELL_STEP_S,
+                ..self.clone()
+            }
+        } else {
+            self.clone()
+        }
+    }
+
+    /// This timing for a "+" dwell of `dwell_s` of `scheme`: where the lengths are
+    /// the symmetric scheme's own, preliminaries of [`SYMMETRIC_PRELIMINARY_SHARE`]
+    /// of the dwell in whole seconds, 1 to 3 s (1 s up to a "+" dwell of 150 s, 3 s
+    /// from 250 s); otherwise as it is.
+    pub fn fitted_to(&self, scheme: Scheme, dwell_s: f64) -> Timing {
+        let t = self.for_scheme(scheme);
+        if !(t.scheme_lengths && scheme == Scheme::Symmetric && dwell_s.is_finite()) {
+            return t;
+        }
+        let p = (SYMMETRIC_PRELIMINARY_SHARE * dwell_s).round();
+        Timing { preliminary_s: p.clamp(SYMMETRIC_PRELIMINARY_S, FAST_PRELIMINARY_S), ..t }
     }
 
     /// The fine dwells of `scheme` in the order this timing takes them, from the
@@ -297,6 +386,59 @@ mod tests {
         assert_eq!(steps_between(4, 12), 8);
         assert!(Scheme::parse("multi:5").is_err());
         assert!(Scheme::parse("zigzag").is_err());
+    }
+
+    #[test]
+    fn a_unit_on_its_own_takes_the_quickest_checked_scheme_and_a_vehicle_the_papers() {
+        use crate::field::FieldKind::{Earth, Vehicle};
+        let auto = CheckDwell::default();
+        assert_eq!(Scheme::default_for(Earth, auto), Scheme::Symmetric);
+        assert_eq!(Scheme::default_for(Earth, CheckDwell::Fixed(30.0)), Scheme::Symmetric);
+        // No check asked for: the classic "+ −", one reversal fewer.
+        assert_eq!(Scheme::default_for(Earth, CheckDwell::Off), Scheme::Classic);
+        assert_eq!(Scheme::default_for(Vehicle, auto), Scheme::Classic);
+        assert_eq!(Scheme::default_for(Vehicle, CheckDwell::Off), Scheme::Classic);
+    }
+
+    #[test]
+    fn the_symmetric_scheme_takes_its_own_fast_lengths_where_none_are_given() {
+        let fast = Timing::fast_default();
+        let sym = fast.for_scheme(Scheme::Symmetric);
+        assert_eq!((sym.preliminary_s, sym.dwell_step_s), (1.0, 0.1));
+        // Everything else as the fast timing has it.
+        assert_eq!(
+            Timing { preliminary_s: 3.0, dwell_step_s: 1.0, ..sym.clone() },
+            fast,
+            "{sym:?}"
+        );
+        // The classic scheme keeps 3 s and whole seconds (a vehicle's plans stay as
+        // they were), as do a preliminary given and the seed's timing.
+        for (t, s) in [
+            (fast.clone(), Scheme::Classic),
+            (fast.clone(), Scheme::Multi(16)),
+            (Timing::fast(3.0), Scheme::Symmetric),
+            (Timing::fast(5.0), Scheme::Symmetric),
+            (Timing::seed(SEED_PRELIMINARY_S), Scheme::Symmetric),
+        ] {
+            assert_eq!(t.for_scheme(s), t, "{s:?}");
+        }
+        // Asked twice, the same.
+        assert_eq!(sym.for_scheme(Scheme::Symmetric), sym);
+        // Its preliminaries grow with its dwell: 1 s at 55.7° and 10′ (107 s), 3 s
+        // at 70° (290 s), never under 1 s nor over 3 s; the others' stay.
+        let pre = |d: f64| fast.fitted_to(Scheme::Symmetric, d).preliminary_s;
+        assert_eq!(
+            [pre(20.0), pre(107.0), pre(149.0), pre(151.0), pre(290.0), pre(5e4)],
+            [1.0, 1.0, 1.0, 2.0, 3.0, 3.0]
+        );
+        assert_eq!(fast.fitted_to(Scheme::Symmetric, 290.0).dwell_step_s, 0.1);
+        assert_eq!(fast.fitted_to(Scheme::Classic, 290.0), fast);
+        assert_eq!(Timing::fast(1.5).fitted_to(Scheme::Symmetric, 290.0), Timing::fast(1.5));
+        // 4 s less of preliminaries: two dwells 2 s shorter each.
+        let t = |tm: &Timing| {
+            crate::solve::target::expected_device_time_s(Scheme::Symmetric, 100.0, tm)
+        };
+        assert!((t(&fast) - t(&sym) - 4.0).abs() < 1e-9, "{} {}", t(&fast), t(&sym));
     }
 
     #[test]

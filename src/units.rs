@@ -251,6 +251,16 @@ pub fn format_duration(seconds: f64) -> String {
     }
 }
 
+/// A planned dwell's seconds as a plan gives them: whole seconds as `107`, a plan
+/// made to a tenth of a second as `106.9`.
+pub fn format_dwell_s(seconds: f64) -> String {
+    if (seconds - seconds.round()).abs() < 1e-6 {
+        format!("{seconds:.0}")
+    } else {
+        format!("{seconds:.1}")
+    }
+}
+
 /// Degrees as `d° m′ s.s″`, rounded to 0.1″ with carries done right (never 60″).
 pub fn format_dms(deg: f64) -> String {
     let sign = if deg < 0.0 { "-" } else { "" };

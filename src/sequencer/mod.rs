@@ -765,8 +765,19 @@ impl<'a> Sequencer<'a> {
             // the plan ran, and its bound may still miss the target.
             let got = r.confidence.of(&sol.budget);
             if got > r.target_deg {
+                // A scheme that runs its plan reads its bound from the noise the
+                // run showed, which falls either side of the profile's: about half
+                // its runs end a little over the target they were planned for.
+                let why = match sol.noise_ratio {
+                    Some((ratio, dof)) if !StopRule::applies_to(self.job.scheme) => format!(
+                        "the {} scheme runs the dwells planned for the target, and its bound follows the noise this run showed, {ratio:.2} × the profile's on {dof:.0} degrees of freedom; the classic scheme dwells on until its bound reaches the target",
+                        self.job.scheme.name()
+                    ),
+                    _ => "the a priori plan was optimistic for this unit; measure again or longer"
+                        .to_string(),
+                };
                 self.warnings.push(format!(
-                    "the target {:.2}′ was not reached: the measured {} is {:.2}′ (the a priori plan was optimistic for this unit; measure again or longer)",
+                    "the target {:.2}′ was not reached: the measured {} is {:.2}′ ({why})",
                     r.target_deg * 60.0,
                     r.confidence.name(),
                     got * 60.0

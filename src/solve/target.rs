@@ -119,8 +119,9 @@ pub fn dwell_for_target(
         if v <= target_deg {
             let mut hi = d;
             let mut lo_d = lo.unwrap_or(d);
+            let step = timing.dwell_step_s;
             for _ in 0..30 {
-                if hi - lo_d < 0.5 {
+                if hi - lo_d < 0.5 * step {
                     break;
                 }
                 let mid = 0.5 * (lo_d + hi);
@@ -130,7 +131,9 @@ pub fn dwell_for_target(
                     lo_d = mid;
                 }
             }
-            let hi = hi.ceil();
+            // Up to the timing's step (a whole second, or a tenth: 106.9, not
+            // 106.90000000000001).
+            let hi = ((hi / step).ceil() * step * 1e6).round() / 1e6;
             return Ok((hi, at(hi)?));
         }
         lo = Some(d);
@@ -145,6 +148,46 @@ pub fn dwell_for_target(
         best_deg: best.0,
         best_dwell_s: best.1,
     })
+}
+
+/// [`dwell_for_target`] with the timing as the scheme runs it and fitted to the
+/// dwell found ([`Timing::fitted_to`]: the symmetric scheme's preliminaries grow
+/// with its dwell), planned again with it: the dwell, its budget and that timing.
+pub fn plan_for_target(
+    profile: &Profile,
+    lat: Latitude,
+    scheme: Scheme,
+    target_deg: f64,
+    conf: Confidence,
+    pulse_rad: f64,
+    timing: &Timing,
+) -> Result<(f64, Budget, Timing), SolveError> {
+    let first = timing.for_scheme(scheme);
+    let (d, b) = dwell_for_target(profile, lat, scheme, target_deg, conf, pulse_rad, &first)?;
+    let fitted = first.fitted_to(scheme, d);
+    if fitted == first {
+        return Ok((d, b, first));
+    }
+    let (d, b) = dwell_for_target(profile, lat, scheme, target_deg, conf, pulse_rad, &fitted)?;
+    Ok((d, b, fitted))
+}
+
+/// [`longest_dwell_within`] with the timing as the scheme runs it, fitted to the
+/// dwell the limit leaves with its shortest preliminaries; the dwell the limit then
+/// leaves (the preliminaries are no longer for it than for the first, so the whole
+/// still fits) and that timing.
+pub fn plan_within(
+    scheme: Scheme,
+    max_time_s: f64,
+    timing: &Timing,
+) -> Result<(f64, Timing), SolveError> {
+    let first = timing.for_scheme(scheme);
+    let d = longest_dwell_within(scheme, max_time_s, &first)?;
+    let fitted = first.fitted_to(scheme, d);
+    if fitted == first {
+        return Ok((d, first));
+    }
+    Ok((longest_dwell_within(scheme, max_time_s, &fitted)?, fitted))
 }
 
 /// An angle of a target's size, degrees, as a surveyor reads it: arcseconds under
@@ -163,7 +206,7 @@ pub(crate) fn small_angle(deg: f64) -> String {
 /// Shortest "+" dwell a time limit may leave, s.
 pub(crate) const MIN_DWELL_WITHIN_LIMIT_S: f64 = 10.0;
 
-/// The longest "+" dwell, s (whole seconds), that `max_time_s` of device time leaves
+/// The longest "+" dwell, s (whole [`Timing::dwell_step_s`]), that `max_time_s` of device time leaves
 /// after the scheme's turns and preliminary dwells; an error if that is under
 /// [`MIN_DWELL_WITHIN_LIMIT_S`]: no measurement keeps to such a limit, with a target or without.
 pub fn longest_dwell_within(
@@ -177,10 +220,15 @@ pub fn longest_dwell_within(
     let slope = (expected_device_time_s(scheme, 1000.0, timing)
         - expected_device_time_s(scheme, 500.0, timing))
         / 500.0;
-    let mut d = ((max_time_s - fixed) / slope).floor();
-    while d >= MIN_DWELL_WITHIN_LIMIT_S && expected_device_time_s(scheme, d, timing) > max_time_s {
-        d -= 1.0;
+    let step = timing.dwell_step_s;
+    let on_step = |k: f64| (k * step * 1e6).round() / 1e6;
+    let mut k = ((max_time_s - fixed) / slope / step).floor();
+    while on_step(k) >= MIN_DWELL_WITHIN_LIMIT_S
+        && expected_device_time_s(scheme, on_step(k), timing) > max_time_s
+    {
+        k -= 1.0;
     }
+    let d = on_step(k);
     if d.is_nan() || d < MIN_DWELL_WITHIN_LIMIT_S {
         return Err(SolveError::NoDwellWithin { max_time_s, fixed_s: fixed });
     }
@@ -188,7 +236,8 @@ pub fn longest_dwell_within(
 }
 
 /// The longest "+" dwell, s, whose whole measurement fits `max_time_s` of device
-/// time (at least 10 s), and that budget.
+/// time (at least 10 s), that budget, and the timing as the scheme runs it
+/// ([`plan_within`]).
 pub fn dwell_for_time(
     profile: &Profile,
     lat: Latitude,
@@ -196,11 +245,11 @@ pub fn dwell_for_time(
     max_time_s: f64,
     timing: &Timing,
     pulse_rad: f64,
-) -> Result<(f64, Budget), SolveError> {
-    let d = longest_dwell_within(scheme, max_time_s, timing)?;
+) -> Result<(f64, Budget, Timing), SolveError> {
+    let (d, timing) = plan_within(scheme, max_time_s, timing)?;
     let opts = SolveOptions::default();
-    let b = a_priori_budget_timed(profile, lat, scheme, d, pulse_rad, &opts, timing)?;
-    Ok((d, b))
+    let b = a_priori_budget_timed(profile, lat, scheme, d, pulse_rad, &opts, &timing)?;
+    Ok((d, b, timing))
 }
 
 #[cfg(test)]
@@ -225,10 +274,23 @@ mod tests {
         assert!(shorter.p90_deg > target, "{d} s is not the shortest");
         assert!(dwell_for_target(&p, lat(), c, 0.1 / 3600.0, Confidence::P90, q, &tm).is_err());
         // The time budget: the measurement fits.
-        let (d, _) = dwell_for_time(&p, lat(), c, 300.0, &tm, q).unwrap();
+        let (d, _, _) = dwell_for_time(&p, lat(), c, 300.0, &tm, q).unwrap();
         assert!(expected_device_time_s(c, d, &tm) <= 300.0);
         assert!(expected_device_time_s(c, d + 2.0, &tm) > 300.0);
         assert!(dwell_for_time(&p, lat(), c, 20.0, &tm, q).is_err());
+        // The symmetric scheme's fast timing plans to a tenth of a second: the
+        // shortest such dwell, a tenth shorter misses.
+        let sym = Scheme::Symmetric;
+        let tm_s = Timing::fast_default().for_scheme(sym);
+        let (d, b) = dwell_for_target(&p, lat(), sym, target, Confidence::P90, q, &tm_s).unwrap();
+        assert!(b.p90_deg <= target, "{} > {target}", b.p90_deg);
+        assert!((d * 10.0 - (d * 10.0).round()).abs() < 1e-6, "{d}");
+        assert!((d - d.round()).abs() > 1e-6, "{d} is a whole second: the step was not taken");
+        let shorter = a_priori_budget_timed(&p, lat(), sym, d - 0.1, q, &o, &tm_s).unwrap();
+        assert!(shorter.p90_deg > target, "{d} s is not the shortest to 0.1 s");
+        let (d, _, _) = dwell_for_time(&p, lat(), sym, 240.0, &tm_s, q).unwrap();
+        assert!(expected_device_time_s(sym, d, &tm_s) <= 240.0);
+        assert!(expected_device_time_s(sym, d + 0.1, &tm_s) > 240.0, "{d}");
         // The seed's timing: 10 + 4.3 + 10, the turn to "+" (4 steps on average, up
         // to 8), 2 × 230 s and the reversal of 8.3 s, each turn with 0.7 s settling;
         // then the turn back to "+" and the 60-s check dwell.

@@ -83,7 +83,8 @@ pub struct Plan {
     /// it the site default (`GYROCOMPASS_PORT`, the config file) is used.
     #[serde(default)]
     pub port: Option<String>,
-    /// Scheme (default classic).
+    /// Scheme (default as `measure`'s: symmetric with `field = "earth"` unless
+    /// `heading_check` is "0", else classic).
     #[serde(default)]
     pub scheme: Option<String>,
     /// "+" dwell (default 230s).
@@ -99,7 +100,8 @@ pub struct Plan {
     /// --max-time`; default twice the station's plan).
     #[serde(default)]
     pub max_time: Option<String>,
-    /// Each preliminary dwell (default 10s).
+    /// Each preliminary dwell (default 10s; with `target_p90` or `max_time`, the fast
+    /// timing's: 3s, or 1s for the symmetric scheme).
     #[serde(default)]
     pub preliminary: Option<String>,
     /// The classic scheme's closing check dwell, as `measure --heading-check`:

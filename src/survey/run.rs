@@ -118,7 +118,8 @@ struct Setup {
     port: PortAddress,
     scheme: Scheme,
     dwell_s: f64,
-    preliminary_s: f64,
+    /// The plan's `preliminary`, if it gives one.
+    preliminary_s: Option<f64>,
     /// The classic scheme's closing check dwell (`heading_check`).
     check: crate::scheme::CheckDwell,
     /// The p90 bound to stop at, degrees (the plan's `target_p90`).
@@ -130,6 +131,11 @@ struct Setup {
     on_failure: OnFailure,
     /// The field the unit stands in (`field`, `field_anomaly_oe`).
     field: crate::field::Field,
+}
+
+/// The fast timing with the plan's `preliminary`, or with the scheme's own.
+fn fast_timing(preliminary_s: Option<f64>) -> Timing {
+    preliminary_s.map_or_else(Timing::fast_default, Timing::fast)
 }
 
 fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
@@ -150,22 +156,13 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         }
     };
     let port: PortAddress = port.parse().map_err(|e| u(format!("{from}: {e}")))?;
-    let scheme = Scheme::parse(plan.scheme.as_deref().unwrap_or("classic")).map_err(u)?;
     let dwell_s = parse_duration_s(plan.dwell.as_deref().unwrap_or("230s")).map_err(u)?;
     let target_deg = plan.target_p90.as_deref().map(crate::units::parse_angle_deg).transpose();
     let target_deg = target_deg.map_err(u)?;
     let max_time_s = plan.max_time.as_deref().map(parse_duration_s).transpose().map_err(u)?;
-    // A measurement that stops at a target runs the fast timing (3-s preliminary
-    // dwells), as `measure --target` does.
-    let preliminary = if target_deg.is_some() { "3s" } else { "10s" };
-    let preliminary_s =
-        parse_duration_s(plan.preliminary.as_deref().unwrap_or(preliminary)).map_err(u)?;
-    if let Some(mt) = max_time_s {
-        // A limit no measurement keeps to, whatever the station.
-        let timing = crate::scheme::Timing::fast(preliminary_s);
-        crate::solve::target::longest_dwell_within(scheme, mt, &timing)
-            .map_err(|e| u(format!("max_time: {e}")))?;
-    }
+    // A measurement that stops at a target runs the fast timing (the scheme's own
+    // preliminary dwells unless the plan gives them), as `measure --target` does.
+    let preliminary_s = plan.preliminary.as_deref().map(parse_duration_s).transpose().map_err(u)?;
     let check = crate::scheme::CheckDwell::parse(plan.heading_check.as_deref().unwrap_or("auto"))
         .map_err(|e| u(format!("heading_check: {e}")))?;
     let profile = Profile::by_name(plan.profile.as_deref().unwrap_or("dup4")).map_err(u)?;
@@ -185,6 +182,15 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
         ..crate::field::Field::vehicle()
     };
     field.validate().map_err(|e| u(format!("field_anomaly_oe: {e}")))?;
+    let scheme = match plan.scheme.as_deref() {
+        Some(s) => Scheme::parse(s).map_err(u)?,
+        None => Scheme::default_for(field.kind, check),
+    };
+    if let Some(mt) = max_time_s {
+        // A limit no measurement keeps to, whatever the station.
+        crate::solve::target::plan_within(scheme, mt, &fast_timing(preliminary_s))
+            .map_err(|e| u(format!("max_time: {e}")))?;
+    }
     if field.kind == crate::field::FieldKind::Earth {
         if let Some(st) = plan.station.iter().find(|s| s.lon.is_none() && opts.gnss.is_none()) {
             return Err(u(format!(
@@ -253,9 +259,12 @@ impl Setup {
         profile: Profile,
     ) -> Result<Job, String> {
         let (timing, until) = match self.target_deg {
-            None => (Timing::seed(self.preliminary_s), Until::Dwell { dwell_s: self.dwell_s }),
+            None => (
+                Timing::seed(self.preliminary_s.unwrap_or(crate::scheme::SEED_PRELIMINARY_S)),
+                Until::Dwell { dwell_s: self.dwell_s },
+            ),
             Some(target_deg) => (
-                Timing::fast(self.preliminary_s),
+                fast_timing(self.preliminary_s),
                 Until::Target {
                     target_deg,
                     confidence: crate::solve::target::Confidence::P90,

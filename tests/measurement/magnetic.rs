@@ -132,6 +132,130 @@ fn standing_clear_of_the_vehicle_the_bar_holds_and_a_target_run_is_shorter() {
 }
 
 #[test]
+fn on_its_own_a_target_run_takes_the_quickest_checked_scheme_and_a_vehicle_keeps_the_papers() {
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "measure",
+            "--lat",
+            "55.7",
+            "--lon",
+            "37.6",
+            "--date",
+            "2026-12-22",
+            "--target",
+            "10′",
+            "--port",
+            "sim:seed=4",
+        ];
+        args.extend_from_slice(extra);
+        let o = gc(&args);
+        assert!(o.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, String::from_utf8_lossy(&o.stderr).to_string())
+    };
+    let phases = |v: &serde_json::Value| -> Vec<(String, f64)> {
+        v["phases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p["name"].as_str().unwrap().to_string(), p["duration_s"].as_f64().unwrap()))
+            .collect()
+    };
+    // Standing clear: "+ − +", after two 1-s preliminaries, dwells planned to a
+    // tenth of a second, and the plan says which scheme it is.
+    let (earth, err) = run(&["--field", "earth"]);
+    assert_eq!(earth["scheme"], "symmetric", "{err}");
+    let p = phases(&earth);
+    let names: Vec<&str> = p.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["preliminary", "preliminary", "plus", "minus", "plus2"]);
+    assert!(p[..2].iter().all(|(_, d)| (d - 1.0).abs() < 0.011), "{p:?}");
+    assert!(err.contains("the symmetric scheme, after two preliminary dwells of 1 s"), "{err}");
+    let planned: f64 = err
+        .split("plan: dwells of ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!((planned - planned.round()).abs() > 0.05, "{planned}: not to a tenth");
+    // This unit's noise read 1.03 × its profile's: the plan ran, its bound came to a
+    // little over the target, and the warning says why, not that the plan was wrong.
+    let w = earth["warnings"].to_string();
+    assert!(w.contains("not reached") && w.contains("× the profile's on"), "{w}");
+    assert!(!w.contains("optimistic"), "{w}");
+    // A vehicle, and a crew that turns the check off: the classic "+ −" with its
+    // 3-s preliminaries, as before; a scheme named is the scheme run.
+    for extra in [&["--field", "vehicle"][..], &["--field", "earth", "--heading-check", "0"]] {
+        let (v, err) = run(extra);
+        assert_eq!(v["scheme"], "classic", "{extra:?}: {err}");
+        let p = phases(&v);
+        assert!(p[..2].iter().all(|(n, d)| n == "preliminary" && (d - 3.0).abs() < 0.011), "{p:?}");
+    }
+    let (v, _) = run(&["--field", "earth", "--scheme", "classic"]);
+    assert_eq!(v["scheme"], "classic");
+    // The Monte Carlo, the plan of a survey and `budget` default the same way.
+    let o = gc(&[
+        "montecarlo",
+        "--lat",
+        "55.7",
+        "--lon",
+        "37.6",
+        "--date",
+        "2026-12-22",
+        "--field",
+        "earth",
+        "--target",
+        "10′",
+        "-n",
+        "4",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["configs"][0]["scheme"], "symmetric");
+    let o = gc(&[
+        "budget",
+        "--lat",
+        "55.7",
+        "--lon",
+        "37.6",
+        "--date",
+        "2026-12-22",
+        "--field",
+        "earth",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["scheme"], "symmetric");
+    // Further north the fine dwells are longer and the symmetric scheme's
+    // preliminaries with them: 3 s at 70°, as the classic scheme's.
+    let o = gc(&[
+        "plan",
+        "--lat",
+        "70",
+        "--lon",
+        "37.6",
+        "--date",
+        "2026-12-22",
+        "--field",
+        "earth",
+        "--target",
+        "10′",
+        "--scheme",
+        "symmetric,classic",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let pre: Vec<(String, f64)> = v["schemes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["comparison"] != true)
+        .map(|r| (r["scheme"].as_str().unwrap().into(), r["preliminary_s"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(pre, [("symmetric".to_string(), 3.0), ("classic".to_string(), 3.0)]);
+}
+
+#[test]
 fn a_replay_takes_the_field_on_the_day_of_the_capture_and_an_older_captures_bare_seconds() {
     let dir = std::env::temp_dir().join(format!("gc-mag-replay-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 
 use gyrocompass::field::FieldKind;
 use gyrocompass::job::Until;
-use gyrocompass::scheme::{CheckDwell, Timing, FAST_PRELIMINARY_S, SEED_PRELIMINARY_S};
+use gyrocompass::scheme::{CheckDwell, Timing, SEED_PRELIMINARY_S};
 use gyrocompass::site::{Latitude, Longitude, Site, SiteError};
 use gyrocompass::solve::{Method, TrendMode};
 use gyrocompass::transport::{OpenError, OpenOptions, PortAddress};
@@ -205,9 +205,9 @@ pub struct TargetArgs {
     #[arg(long = "max-time", value_name = "DURATION", value_parser = parse_seconds, conflicts_with = "dwell_s")]
     pub max_time_s: Option<f64>,
     /// seed: 10-s preliminary dwells at positions 0 and 4, dwells on whole seconds,
-    /// "+" first; fast: 3-s preliminary dwells one step apart, no idle time, the
-    /// nearer of "+" and "−" first [default: fast with --target or --max-time, else
-    /// seed].
+    /// "+" first; fast: 3-s preliminary dwells one step apart (1 s for the symmetric
+    /// scheme, whose dwells are planned to 0.1 s), no idle time, the nearer of "+"
+    /// and "−" first [default: fast with --target or --max-time, else seed].
     #[arg(long, value_enum)]
     pub timing: Option<TimingName>,
     /// The classic scheme's closing check dwell back at its first position, which
@@ -235,7 +235,7 @@ pub enum TimingName {
 /// with its preliminary dwell (or the timing's own).
 pub fn timing_of(name: Option<TimingName>, stopping: bool, preliminary_s: Option<f64>) -> Timing {
     match name.unwrap_or(if stopping { TimingName::Fast } else { TimingName::Seed }) {
-        TimingName::Fast => Timing::fast(preliminary_s.unwrap_or(FAST_PRELIMINARY_S)),
+        TimingName::Fast => preliminary_s.map_or_else(Timing::fast_default, Timing::fast),
         TimingName::Seed => Timing::seed(preliminary_s.unwrap_or(SEED_PRELIMINARY_S)),
     }
 }

@@ -25,9 +25,9 @@ pub struct Args {
     /// A profile file (TOML, as `characterise --profile-out` writes it) instead of a named profile.
     #[arg(long, value_name = "FILE")]
     pub profile_file: Option<std::path::PathBuf>,
-    /// Scheme.
-    #[arg(long, env = "GYROCOMPASS_SCHEME", default_value = "classic")]
-    pub scheme: String,
+    /// Scheme [default: as `measure`: symmetric with --field earth, else classic].
+    #[arg(long, env = "GYROCOMPASS_SCHEME")]
+    pub scheme: Option<String>,
     /// The "+" dwell.
     #[arg(long = "dwell", value_name = "DURATION", default_value = "230s", value_parser = parse_seconds)]
     pub dwell_s: f64,
@@ -112,7 +112,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             prof.set(k, v).map_err(usage)?;
         }
     }
-    let scheme = Scheme::parse(&scheme).map_err(usage)?;
+    let scheme = match &scheme {
+        Some(s) => Scheme::parse(s).map_err(usage)?,
+        None => Scheme::default_for(site.field, gyrocompass::scheme::CheckDwell::default()),
+    };
     let vehicle_oe = prof.mag_field_oe;
     let field = site.field();
     let site_field = field.at(lat.deg(), site.lon.map(|l| l.deg())).map_err(field_error)?;
@@ -211,7 +214,7 @@ fn compare_fields(
 ) -> Vec<serde_json::Value> {
     use gyrocompass::field::{Field, FieldKind};
     let Some(site_field) = site_field else { return vec![] };
-    let timing = gyrocompass::scheme::Timing::fast(gyrocompass::scheme::FAST_PRELIMINARY_S);
+    let timing = gyrocompass::scheme::Timing::fast_default();
     let q = gyrocompass::units::arcsec_to_rad(gyrocompass::solve::target::NOMINAL_PULSE_ARCSEC);
     [FieldKind::Vehicle, FieldKind::Earth]
         .into_iter()
@@ -219,7 +222,7 @@ fn compare_fields(
             let f = Field { kind, ..field.clone() };
             let mut p = prof.clone();
             p.mag_field_oe = f.budget_oe(vehicle_oe, Some(site_field)).unwrap_or(vehicle_oe);
-            let plan = solve::target::dwell_for_target(
+            let plan = solve::target::plan_for_target(
                 &p,
                 lat,
                 scheme,
@@ -229,9 +232,9 @@ fn compare_fields(
                 &timing,
             );
             let (dwell, device, mag) = match &plan {
-                Ok((d, b)) => (
+                Ok((d, b, timing)) => (
                     Some(*d),
-                    Some(solve::target::expected_device_time_s(scheme, *d, &timing)),
+                    Some(solve::target::expected_device_time_s(scheme, *d, timing)),
                     b.terms.iter().find(|t| t.name == solve::Term::Magnetic).map(|t| t.sigma_deg),
                 ),
                 Err(_) => (None, None, None),

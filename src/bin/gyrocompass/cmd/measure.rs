@@ -25,9 +25,11 @@ pub struct Args {
     pub site: FieldArgs,
     #[command(flatten)]
     pub port: PortArgs,
-    /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or multi:N.
-    #[arg(long, env = "GYROCOMPASS_SCHEME", default_value = "classic")]
-    pub scheme: String,
+    /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or
+    /// multi:N [default: symmetric with --field earth, the quickest run that checks
+    /// its reversal (classic with --heading-check 0); else classic].
+    #[arg(long, env = "GYROCOMPASS_SCHEME")]
+    pub scheme: Option<String>,
     /// Each preliminary dwell (device time), e.g. 10s [default: 10s; 3s with
     /// --target or --max-time].
     #[arg(long = "preliminary", value_name = "DURATION", value_parser = parse_seconds)]
@@ -145,7 +147,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 /// The job `measure` runs, from its flags (and the simulated unit's profile when
 /// no other is named).
 pub fn job(a: &Args) -> anyhow::Result<Job> {
-    let scheme = Scheme::parse(&a.scheme).map_err(usage)?;
+    let scheme = match &a.scheme {
+        Some(s) => Scheme::parse(s).map_err(usage)?,
+        None => Scheme::default_for(a.site.field, a.until.heading_check),
+    };
     #[cfg(feature = "sim")]
     if a.lat.auto && a.port.port.scenario().is_some_and(|sc| sc.lat.is_none()) {
         return Err(usage(
@@ -192,17 +197,19 @@ fn say_plan(job: &Job) {
                 "this scheme runs the plan as it is (lengthening its last dwell would break its symmetry)"
             };
             say(format!(
-                "plan: dwells of {:.0} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min); {how}",
-                job.dwell_s(),
+                "plan: dwells of {} s for {} ≤ {:.2}′ (a priori {:.2}′; expected device time {:.1} min; the {} scheme, after two preliminary dwells of {} s); {how}",
+                gyrocompass::units::format_dwell_s(job.dwell_s()),
                 conf.name(),
                 t * 60.0,
                 conf.of(b) * 60.0,
-                expected / 60.0
+                expected / 60.0,
+                job.scheme().name(),
+                gyrocompass::units::format_dwell_s(job.timing().preliminary_s),
             ));
         }
         Until::MaxTime { max_time_s } => say(format!(
-            "dwell {:.0} s fits {} of device time (a priori p90 {:.2}′)",
-            job.dwell_s(),
+            "dwell {} s fits {} of device time (a priori p90 {:.2}′)",
+            gyrocompass::units::format_dwell_s(job.dwell_s()),
             format_duration(*max_time_s),
             b.p90_deg * 60.0
         )),

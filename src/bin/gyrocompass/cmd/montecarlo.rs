@@ -25,9 +25,10 @@ pub struct Args {
     /// Latitudes, degrees, comma-separated.
     #[arg(long, default_value = "55.7", allow_negative_numbers = true)]
     pub lat: String,
-    /// Schemes, comma-separated.
-    #[arg(long, default_value = "classic")]
-    pub scheme: String,
+    /// Schemes, comma-separated [default: as `measure`: symmetric with --field
+    /// earth (unless --heading-check 0), else classic].
+    #[arg(long)]
+    pub scheme: Option<String>,
     /// Drift models (white, trend, walk), comma-separated.
     #[arg(long, default_value = "white")]
     pub drift: String,
@@ -148,6 +149,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let json = out.json();
     let host_profile = profile_file.as_deref().map(profile_from_file).transpose()?;
     use gyrocompass::montecarlo::{self as mc, Plan};
+    let scheme = scheme.unwrap_or_else(|| Scheme::default_for(site.field, heading_check).name());
     let configs = configs(&profile, &lat, &scheme, &drift)?;
     let n = if quick { 50 } else { n };
     if !(2..=MAX_MONTECARLO_RUNS).contains(&n) {

@@ -3,6 +3,7 @@
 //! model the a priori budget uses.
 
 use clap::Args as ClapArgs;
+use gyrocompass::units::format_dwell_s;
 
 use gyrocompass::field::FieldKind;
 use gyrocompass::job::{Job, JobSpec};
@@ -132,6 +133,7 @@ fn row(job: &Job) -> serde_json::Value {
             "dwell_s": p.dwell_s,
         })).collect::<Vec<_>>(),
         "device_time_s": job.expected_device_time_s(),
+        "preliminary_s": job.timing().preliminary_s,
         "field": job.field().kind.name(),
         "field_oe": job.profile().mag_field_oe,
         "magnetic_sigma_deg": b.and_then(|b| b.terms.iter().find(|t| t.name == gyrocompass::solve::Term::Magnetic)).map(|t| t.sigma_deg),
@@ -174,18 +176,18 @@ fn text(
                 v.iter()
                     .map(|d| {
                         format!(
-                            "{}@{} {:.0}s",
+                            "{}@{} {}s",
                             d["phase"].as_str().unwrap_or(""),
                             d["position_from_plus"],
-                            d["dwell_s"].as_f64().unwrap_or(0.0)
+                            format_dwell_s(d["dwell_s"].as_f64().unwrap_or(0.0))
                         )
                     })
                     .collect()
             })
             .unwrap_or_default();
         s.push_str(&format!(
-            "{scheme:<10} {field:<8} {:>5.0} s {:>8.1} min {:>7.2}′ {:>7.2}′ {:>8.2}′\n",
-            r["dwell_s"].as_f64().unwrap_or(0.0),
+            "{scheme:<10} {field:<8} {:>5} s {:>8.1} min {:>7.2}′ {:>7.2}′ {:>8.2}′\n",
+            format_dwell_s(r["dwell_s"].as_f64().unwrap_or(0.0)),
             r["device_time_s"].as_f64().unwrap_or(0.0) / 60.0,
             r["sigma_deg"].as_f64().unwrap_or(0.0) * 60.0,
             r["p90_deg"].as_f64().unwrap_or(0.0) * 60.0,
@@ -197,9 +199,9 @@ fn text(
             .unwrap_or_default();
         let listed = if dwells.len() > 4 && lens.windows(2).all(|w| w[0] == w[1]) {
             format!(
-                "{} × {:.0} s, {} … {}",
+                "{} × {} s, {} … {}",
                 dwells.len(),
-                lens[0],
+                format_dwell_s(lens[0]),
                 dwells.first().map_or("", |d| d.as_str()),
                 dwells.last().map_or("", |d| d.as_str())
             )
@@ -209,11 +211,28 @@ fn text(
         s.push_str(&wrap(&format!("  dwells: {listed}"), 80, 10));
     }
     let [p0, p1] = timing.preliminary_positions;
+    // Each scheme's own preliminaries (the symmetric scheme's are shorter under the
+    // fast timing), said once where they agree.
+    let mut pre: Vec<(String, f64)> = vec![];
+    for r in rows {
+        if let (Some(sc), Some(p)) = (r["scheme"].as_str(), r["preliminary_s"].as_f64()) {
+            if !pre.iter().any(|(s, _)| s == sc) {
+                pre.push((sc.to_string(), p));
+            }
+        }
+    }
+    let pre_s = if pre.windows(2).all(|w| w[0].1 == w[1].1) {
+        format!("{} s", format_dwell_s(pre.first().map_or(timing.preliminary_s, |p| p.1)))
+    } else {
+        pre.iter()
+            .map(|(sc, p)| format!("{} s ({sc})", format_dwell_s(*p)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     s.push_str(&wrap(&format!(
-        "plus 2 preliminary dwells of {:.0} s at positions {p0} and {p1}; σ and p90 a priori (the profile's noise), magnetic: its 1σ term (field vehicle: the profile's {:.2} Oe per axis; earth: the model's east component and the anomaly allowance); device time with turns, from the first dwell's start to the last one's end{}",
-        timing.preliminary_s,
+        "plus 2 preliminary dwells of {pre_s} at positions {p0} and {p1}; σ and p90 a priori (the profile's noise), magnetic: its 1σ term (field vehicle: the profile's {:.2} Oe per axis; earth: the model's east component and the anomaly allowance); device time with turns, from the first dwell's start to the last one's end{}",
         profile.mag_field_oe,
-        if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic), and the last ends when the measurement's own bound reaches the target" } else { "" }
+        if a.until.target.is_some() { "; with --target the first fine dwell follows the noise it shows (classic and symmetric), and the classic scheme's last ends when the measurement's own bound reaches the target (the symmetric one's keep their proportions)" } else { "" }
     ), 80, 0));
     s.trim_end().to_string()
 }
