@@ -766,11 +766,12 @@ impl<'a> Sequencer<'a> {
             let got = r.confidence.of(&sol.budget);
             if got > r.target_deg {
                 // A scheme that runs its plan reads its bound from the noise the
-                // run showed, which falls either side of the profile's: about half
+                // run showed, which falls either side of the profile's, and from
+                // its positions, which the plan took exactly east–west: about half
                 // its runs end a little over the target they were planned for.
                 let why = match sol.noise_ratio {
                     Some((ratio, dof)) if !StopRule::applies_to(self.job.scheme) => format!(
-                        "the {} scheme runs the dwells planned for the target, and its bound follows the noise this run showed, {ratio:.2} × the profile's on {dof:.0} degrees of freedom; the classic scheme dwells on until its bound reaches the target",
+                        "the {} scheme runs the dwells planned for the target, with \"+\" exactly east–west and the profile's noise; this run's bound takes where its positions fell, up to 11.25° off east–west, and the noise it showed, {ratio:.2} × the profile's on {dof:.0} degrees of freedom; the classic scheme dwells on until its bound reaches the target",
                         self.job.scheme.name()
                     ),
                     _ => "the a priori plan was optimistic for this unit; measure again or longer"
