@@ -55,14 +55,15 @@ impl Scheme {
     }
 
     /// The scheme a measurement takes when none is named (`--scheme`, the plan's
-    /// `scheme`, `GYROCOMPASS_SCHEME`): on its own in the Earth's field, with its
-    /// reversal checked, the symmetric one, the quickest run that checks its
+    /// `scheme`, `GYROCOMPASS_SCHEME`): on its own in the Earth's field with the
+    /// heading check left `auto`, the symmetric one, the quickest run that checks its
     /// reversal (docs/performance.md, "Standing clear of the vehicle"); otherwise
-    /// the paper's classic one, so that a vehicle's plans and results stay as they
-    /// were before the field was known.
+    /// the paper's classic one: on a vehicle, so that its plans and results stay as
+    /// they were before the field was known, and where the classic scheme's check
+    /// dwell is turned off or given a length.
     pub fn default_for(field: crate::field::FieldKind, check: CheckDwell) -> Scheme {
         match (field, check) {
-            (crate::field::FieldKind::Earth, c) if c != CheckDwell::Off => Scheme::Symmetric,
+            (crate::field::FieldKind::Earth, CheckDwell::Share(_)) => Scheme::Symmetric,
             _ => Scheme::Classic,
         }
     }
@@ -393,9 +394,10 @@ mod tests {
         use crate::field::FieldKind::{Earth, Vehicle};
         let auto = CheckDwell::default();
         assert_eq!(Scheme::default_for(Earth, auto), Scheme::Symmetric);
-        assert_eq!(Scheme::default_for(Earth, CheckDwell::Fixed(30.0)), Scheme::Symmetric);
-        // No check asked for: the classic "+ −", one reversal fewer.
+        // No check asked for: the classic "+ −", one reversal fewer; the classic
+        // scheme's check dwell given a length: the classic scheme.
         assert_eq!(Scheme::default_for(Earth, CheckDwell::Off), Scheme::Classic);
+        assert_eq!(Scheme::default_for(Earth, CheckDwell::Fixed(30.0)), Scheme::Classic);
         assert_eq!(Scheme::default_for(Vehicle, auto), Scheme::Classic);
         assert_eq!(Scheme::default_for(Vehicle, CheckDwell::Off), Scheme::Classic);
     }

@@ -84,7 +84,7 @@ pub struct Plan {
     #[serde(default)]
     pub port: Option<String>,
     /// Scheme (default as `measure`'s: symmetric with `field = "earth"` unless
-    /// `heading_check` is "0", else classic).
+    /// `heading_check` is "0" or a duration, else classic).
     #[serde(default)]
     pub scheme: Option<String>,
     /// "+" dwell (default 230s).

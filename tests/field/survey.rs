@@ -529,14 +529,14 @@ fn a_line_angle_or_a_known_azimuth_outside_the_circle_is_refused() {
 /// each measurement with its check dwell by default, and not with "0"; a length no
 /// measurement takes is refused before the unit is touched.
 #[test]
-fn a_plan_sets_the_classic_schemes_check_dwell() {
+fn a_plan_sets_the_classic_schemes_check_dwell_and_its_field_the_scheme() {
     let phases = |key: &str| {
         let dir = tmp(&format!("check-{}", key.len()));
         let p = dir.join("plan.toml");
         std::fs::write(
             &p,
             format!(
-                "port = \"sim:azimuth=100\"\ndwell = \"20s\"\npreliminary = \"2s\"\njournal = \"survey.jsonl\"\n{key}\n[[station]]\nid = \"A\"\nlat = 55.7\n"
+                "port = \"sim:azimuth=100\"\ndwell = \"20s\"\npreliminary = \"2s\"\njournal = \"survey.jsonl\"\nfield_date = \"2026-12-22\"\n{key}\n[[station]]\nid = \"A\"\nlat = 55.7\nlon = 37.6\n"
             ),
         )
         .unwrap();
@@ -562,6 +562,13 @@ fn a_plan_sets_the_classic_schemes_check_dwell() {
     let (code, err) = phases("heading_check = \"1s\"").unwrap_err();
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("heading_check"), "{err}");
+    // Standing clear, with no scheme named: the symmetric one, its reversal checked
+    // by its second "+"; with the check off, the classic "+ −".
+    let earth = phases("field = \"earth\"").unwrap();
+    assert_eq!(earth[2..], ["plus", "minus", "plus2"], "{earth:?}");
+    let off = phases("field = \"earth\"\nheading_check = \"0\"").unwrap();
+    assert_eq!(off.len(), 4, "{off:?}");
+    assert!(off.contains(&"plus".to_string()) && off.contains(&"minus".to_string()), "{off:?}");
 }
 
 /// A live receiver (here over TCP) that gives no fix: Ctrl-C ends the wait at once

@@ -192,59 +192,21 @@ fn on_its_own_a_target_run_takes_the_quickest_checked_scheme_and_a_vehicle_keeps
     }
     let (v, _) = run(&["--field", "earth", "--scheme", "classic"]);
     assert_eq!(v["scheme"], "classic");
-    // The Monte Carlo, the plan of a survey and `budget` default the same way.
-    let o = gc(&[
-        "montecarlo",
-        "--lat",
-        "55.7",
-        "--lon",
-        "37.6",
-        "--date",
-        "2026-12-22",
-        "--field",
-        "earth",
-        "--target",
-        "10′",
-        "-n",
-        "4",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // The Monte Carlo and `budget` default the same way.
+    let json = |cmd: &str, lat: &str, more: &[&str]| -> serde_json::Value {
+        let mut args = vec![cmd, "--lat", lat, "--lon", "37.6", "--date", "2026-12-22"];
+        args.extend_from_slice(&["--field", "earth", "--json"]);
+        args.extend_from_slice(more);
+        let o = gc(&args);
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let v = json("montecarlo", "55.7", &["--target", "10′", "-n", "4"]);
     assert_eq!(v["configs"][0]["scheme"], "symmetric");
-    let o = gc(&[
-        "budget",
-        "--lat",
-        "55.7",
-        "--lon",
-        "37.6",
-        "--date",
-        "2026-12-22",
-        "--field",
-        "earth",
-        "--json",
-    ]);
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["scheme"], "symmetric");
+    assert_eq!(json("budget", "55.7", &[])["scheme"], "symmetric");
     // Further north the fine dwells are longer and the symmetric scheme's
     // preliminaries with them: 3 s at 70°, as the classic scheme's.
-    let o = gc(&[
-        "plan",
-        "--lat",
-        "70",
-        "--lon",
-        "37.6",
-        "--date",
-        "2026-12-22",
-        "--field",
-        "earth",
-        "--target",
-        "10′",
-        "--scheme",
-        "symmetric,classic",
-        "--json",
-    ]);
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = json("plan", "70", &["--target", "10′", "--scheme", "symmetric,classic"]);
     let pre: Vec<(String, f64)> = v["schemes"]
         .as_array()
         .unwrap()

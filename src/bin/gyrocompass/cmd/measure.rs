@@ -27,7 +27,7 @@ pub struct Args {
     pub port: PortArgs,
     /// classic ("+ −", the paper's), symmetric ("+ − − +"), multi (16 positions) or
     /// multi:N [default: symmetric with --field earth, the quickest run that checks
-    /// its reversal (classic with --heading-check 0); else classic].
+    /// its reversal (classic where --heading-check is 0 or a duration); else classic].
     #[arg(long, env = "GYROCOMPASS_SCHEME")]
     pub scheme: Option<String>,
     /// Each preliminary dwell (device time), e.g. 10s [default: 10s; 3s with

@@ -26,7 +26,7 @@ pub struct Args {
     #[arg(long, default_value = "55.7", allow_negative_numbers = true)]
     pub lat: String,
     /// Schemes, comma-separated [default: as `measure`: symmetric with --field
-    /// earth (unless --heading-check 0), else classic].
+    /// earth (unless --heading-check is 0 or a duration), else classic].
     #[arg(long)]
     pub scheme: Option<String>,
     /// Drift models (white, trend, walk), comma-separated.
