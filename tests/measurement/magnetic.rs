@@ -134,19 +134,8 @@ fn standing_clear_of_the_vehicle_the_bar_holds_and_a_target_run_is_shorter() {
 #[test]
 fn on_its_own_a_target_run_takes_the_quickest_checked_scheme_and_a_vehicle_keeps_the_papers() {
     let run = |extra: &[&str]| {
-        let mut args = vec![
-            "measure",
-            "--lat",
-            "55.7",
-            "--lon",
-            "37.6",
-            "--date",
-            "2026-12-22",
-            "--target",
-            "10′",
-            "--port",
-            "sim:seed=4",
-        ];
+        let base = "measure --lat 55.7 --lon 37.6 --date 2026-12-22 --target 10′ --port sim:seed=4";
+        let mut args: Vec<&str> = base.split(' ').collect();
         args.extend_from_slice(extra);
         let o = gc(&args);
         assert!(o.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
