@@ -386,9 +386,11 @@ fn piped(path: &Path) -> Option<Capture> {
 
 /// The revision of the measurement method a capture was made with (`# method:`),
 /// so a replay runs the method as recorded: 2 closes the classic scheme with a
-/// check dwell (`--heading-check`); a capture without the line is of revision 1,
-/// which had none.
-pub const METHOD_REVISION: u32 = 2;
+/// check dwell (`--heading-check`); 3 takes the symmetric scheme where none is named
+/// standing clear of a vehicle (`Scheme::default_for`), and gives it its own fast
+/// timing (`Timing::fitted_to`: shorter preliminaries, dwells to 0.1 s). A capture
+/// without the line is of revision 1, which had no check dwell.
+pub const METHOD_REVISION: u32 = 3;
 
 /// The provenance lines of a new capture: the program and its version, the
 /// command and its arguments as JSON (what `replay` re-runs), the host's UTC date,

@@ -253,3 +253,52 @@ fn a_replay_takes_the_field_on_the_day_of_the_capture_and_an_older_captures_bare
     assert!((d - then.declination_deg).abs() < 1e-12, "{d} against {}", then.declination_deg);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A capture made before the symmetric scheme became the default standing clear
+/// (method revision 2) measured with the classic scheme and the fast timing's 3-s
+/// preliminaries for every scheme: it is replayed so, and gives what it gave.
+#[test]
+fn a_capture_of_revision_2_standing_clear_replays_with_the_scheme_and_timing_it_ran() {
+    let dir = std::env::temp_dir().join(format!("gc-rev2-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // (recorded with, then the flags revision 2 did not need taken out)
+    for (recorded, taken_out) in [
+        (&["--scheme", "classic"][..], r#","--scheme","classic""#),
+        (&["--scheme", "symmetric", "--preliminary", "3s"][..], r#","--preliminary","3s""#),
+    ] {
+        let cap = dir.join(format!("{}.capture", recorded[1]));
+        let base = "measure --lat 55.7 --lon 37.6 --date 2026-12-22 --field earth --target 10′ --port sim:seed=5";
+        let mut args: Vec<&str> = base.split(' ').collect();
+        args.extend_from_slice(recorded);
+        args.extend_from_slice(&["--record", cap.to_str().unwrap()]);
+        let o = gc(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let text = std::fs::read_to_string(&cap).unwrap();
+        assert!(text.contains("\n# method: 3\n"), "{}", &text[..400]);
+        let old: String = text
+            .lines()
+            .map(|l| match l {
+                "# method: 3" => "# method: 2".to_string(),
+                l if l.starts_with("# argv: ") => l.replacen(taken_out, "", 1),
+                l => l.to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+            + "\n";
+        assert_ne!(old, text);
+        std::fs::write(&cap, &old).unwrap();
+        let o = gc(&["replay", cap.to_str().unwrap()]);
+        assert!(o.status.success(), "{recorded:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(r["scheme"], m["scheme"]);
+        assert_eq!(r["azimuth"]["deg"], m["azimuth"]["deg"], "{recorded:?}");
+        // The same capture as of revision 3 would run today's method, and does not
+        // match what was recorded.
+        std::fs::write(&cap, old.replace("# method: 2", "# method: 3")).unwrap();
+        let o = gc(&["replay", cap.to_str().unwrap()]);
+        assert!(!o.status.success(), "{recorded:?}: a revision-3 replay matched");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -142,6 +142,22 @@ pub fn replay_args(
         && argv.iter().any(|a| a == "measure")
         && !argv.iter().any(|a| a.starts_with("--heading-check"));
     let measure = argv.iter().any(|a| a == "measure");
+    let revision: u32 = header.get("method").and_then(|m| m.trim().parse().ok()).unwrap_or(1);
+    let has = |flag: &str| {
+        argv.iter().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|r| r.starts_with('=')))
+    };
+    // Before revision 3 a measurement that named no scheme took the classic one
+    // whatever its field (unless the environment named one, as it may again), and
+    // the fast timing's preliminaries were 3 s for every scheme.
+    let classic_by_default = measure
+        && revision < 3
+        && !has("--scheme")
+        && std::env::var_os("GYROCOMPASS_SCHEME").is_none();
+    let fast = has("--target")
+        || has("--max-time")
+        || argv.windows(2).any(|w| w[0] == "--timing" && w[1] == "fast")
+        || argv.iter().any(|a| a == "--timing=fast");
+    let three_s = measure && revision < 3 && fast && !has("--preliminary");
     let dated = argv.iter().any(|a| a == "--date" || a.starts_with("--date="));
     let mut args = vec!["gyrocompass".to_string()];
     let mut it = argv.into_iter();
@@ -188,6 +204,14 @@ pub fn replay_args(
     if old_method {
         args.push("--heading-check".into());
         args.push("0s".into());
+    }
+    if classic_by_default {
+        args.push("--scheme".into());
+        args.push("classic".into());
+    }
+    if three_s {
+        args.push("--preliminary".into());
+        args.push("3s".into());
     }
     // The field model is taken on the day the capture was made, not the day it is
     // replayed, so the declination is what the measurement gave.
