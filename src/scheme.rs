@@ -292,6 +292,12 @@ impl Timing {
         Timing { scheme_lengths: true, ..Timing::fast(FAST_PRELIMINARY_S) }
     }
 
+    /// The fast timing with the preliminary dwell given (`--preliminary`, a plan's
+    /// `preliminary`), else with the lengths left to the scheme.
+    pub fn fast_with(preliminary_s: Option<f64>) -> Timing {
+        preliminary_s.map_or_else(Timing::fast_default, Timing::fast)
+    }
+
     /// This timing as `scheme` runs it: where the lengths are left to the scheme
     /// ([`Timing::fast_default`]), the symmetric scheme's shortest preliminaries
     /// ([`SYMMETRIC_PRELIMINARY_S`], until [`Timing::fitted_to`] knows the dwell)

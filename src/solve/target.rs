@@ -131,9 +131,8 @@ pub fn dwell_for_target(
                     lo_d = mid;
                 }
             }
-            // Up to the timing's step (a whole second, or a tenth: 106.9, not
-            // 106.90000000000001).
-            let hi = ((hi / step).ceil() * step * 1e6).round() / 1e6;
+            // Up to the timing's step.
+            let hi = on_step((hi / step).ceil(), step);
             return Ok((hi, at(hi)?));
         }
         lo = Some(d);
@@ -148,6 +147,12 @@ pub fn dwell_for_target(
         best_deg: best.0,
         best_dwell_s: best.1,
     })
+}
+
+/// `k` steps of `step_s` seconds, s, as a plan gives them: a whole second, or a
+/// tenth (106.9, not 106.90000000000001).
+fn on_step(k: f64, step_s: f64) -> f64 {
+    (k * step_s * 1e6).round() / 1e6
 }
 
 /// [`dwell_for_target`] with the timing as the scheme runs it and fitted to the
@@ -221,14 +226,13 @@ pub fn longest_dwell_within(
         - expected_device_time_s(scheme, 500.0, timing))
         / 500.0;
     let step = timing.dwell_step_s;
-    let on_step = |k: f64| (k * step * 1e6).round() / 1e6;
     let mut k = ((max_time_s - fixed) / slope / step).floor();
-    while on_step(k) >= MIN_DWELL_WITHIN_LIMIT_S
-        && expected_device_time_s(scheme, on_step(k), timing) > max_time_s
+    while on_step(k, step) >= MIN_DWELL_WITHIN_LIMIT_S
+        && expected_device_time_s(scheme, on_step(k, step), timing) > max_time_s
     {
         k -= 1.0;
     }
-    let d = on_step(k);
+    let d = on_step(k, step);
     if d.is_nan() || d < MIN_DWELL_WITHIN_LIMIT_S {
         return Err(SolveError::NoDwellWithin { max_time_s, fixed_s: fixed });
     }

@@ -133,11 +133,6 @@ struct Setup {
     field: crate::field::Field,
 }
 
-/// The fast timing with the plan's `preliminary`, or with the scheme's own.
-fn fast_timing(preliminary_s: Option<f64>) -> Timing {
-    preliminary_s.map_or_else(Timing::fast_default, Timing::fast)
-}
-
 fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     fn u(e: impl Into<String>) -> RunError {
         RunError::of(Class::Usage, e)
@@ -188,7 +183,7 @@ fn setup(plan_path: &Path, opts: &RunOptions) -> Result<Setup, RunError> {
     };
     if let Some(mt) = max_time_s {
         // A limit no measurement keeps to, whatever the station.
-        crate::solve::target::plan_within(scheme, mt, &fast_timing(preliminary_s))
+        crate::solve::target::plan_within(scheme, mt, &Timing::fast_with(preliminary_s))
             .map_err(|e| u(format!("max_time: {e}")))?;
     }
     if field.kind == crate::field::FieldKind::Earth {
@@ -264,7 +259,7 @@ impl Setup {
                 Until::Dwell { dwell_s: self.dwell_s },
             ),
             Some(target_deg) => (
-                fast_timing(self.preliminary_s),
+                Timing::fast_with(self.preliminary_s),
                 Until::Target {
                     target_deg,
                     confidence: crate::solve::target::Confidence::P90,

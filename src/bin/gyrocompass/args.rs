@@ -235,7 +235,7 @@ pub enum TimingName {
 /// with its preliminary dwell (or the timing's own).
 pub fn timing_of(name: Option<TimingName>, stopping: bool, preliminary_s: Option<f64>) -> Timing {
     match name.unwrap_or(if stopping { TimingName::Fast } else { TimingName::Seed }) {
-        TimingName::Fast => preliminary_s.map_or_else(Timing::fast_default, Timing::fast),
+        TimingName::Fast => Timing::fast_with(preliminary_s),
         TimingName::Seed => Timing::seed(preliminary_s.unwrap_or(SEED_PRELIMINARY_S)),
     }
 }

@@ -138,14 +138,13 @@ pub fn replay_args(
 ) -> Vec<String> {
     // A capture of method revision 1 (no `# method:` line) measured without the
     // classic scheme's closing check dwell: it is replayed so.
-    let old_method = header.get("method").is_none()
-        && argv.iter().any(|a| a == "measure")
-        && !argv.iter().any(|a| a.starts_with("--heading-check"));
-    let measure = argv.iter().any(|a| a == "measure");
-    let revision: u32 = header.get("method").and_then(|m| m.trim().parse().ok()).unwrap_or(1);
+    // The flag given, alone or as `--flag=value`.
     let has = |flag: &str| {
         argv.iter().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|r| r.starts_with('=')))
     };
+    let measure = argv.iter().any(|a| a == "measure");
+    let old_method = header.get("method").is_none() && measure && !has("--heading-check");
+    let revision: u32 = header.get("method").and_then(|m| m.trim().parse().ok()).unwrap_or(1);
     // Before revision 3 a measurement that named no scheme took the classic one
     // whatever its field (unless the environment named one, as it may again), and
     // the fast timing's preliminaries were 3 s for every scheme.
@@ -158,7 +157,7 @@ pub fn replay_args(
         || argv.windows(2).any(|w| w[0] == "--timing" && w[1] == "fast")
         || argv.iter().any(|a| a == "--timing=fast");
     let three_s = measure && revision < 3 && fast && !has("--preliminary");
-    let dated = argv.iter().any(|a| a == "--date" || a.starts_with("--date="));
+    let dated = has("--date");
     let mut args = vec!["gyrocompass".to_string()];
     let mut it = argv.into_iter();
     // Before durations took their unit, a bare number was seconds: an older
